@@ -1,0 +1,232 @@
+// pybind11 bindings of the core: take C-contiguous float64/int64 arrays, check shapes,
+// run with the GIL released, return fresh numpy arrays. std::invalid_argument becomes
+// ValueError; anisoadapt::MeshTopologyError becomes anisoadapt.MeshTopologyError.
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include <cstring>
+#include <string>
+
+#include "anisoadapt/quality.hpp"
+#include "anisoadapt/remesh.hpp"
+
+namespace py = pybind11;
+using namespace anisoadapt;
+
+namespace {
+
+using F64 = py::array_t<double, py::array::c_style | py::array::forcecast>;
+using I64 = py::array_t<int64_t, py::array::c_style | py::array::forcecast>;
+
+void require_shape(const py::array& a, const char* name, py::ssize_t cols) {
+  if (a.ndim() != 2 || a.shape(1) != cols) {
+    std::string shape = "(";
+    for (py::ssize_t d = 0; d < a.ndim(); ++d) shape += (d ? ", " : "") + std::to_string(a.shape(d));
+    shape += a.ndim() == 1 ? ",)" : ")";
+    throw std::invalid_argument(std::string(name) + " has shape " + shape + ", expected (N, " +
+                                std::to_string(cols) + ")");
+  }
+}
+
+template <class T, class A>
+std::vector<T> to_vector(const A& a, const char* name, py::ssize_t cols) {
+  require_shape(a, name, cols);
+  std::vector<T> out(a.shape(0));
+  static_assert(sizeof(T) == sizeof(typename A::value_type) * 0 + sizeof(T));
+  if (!out.empty()) std::memcpy(out.data(), a.data(), a.size() * sizeof(typename A::value_type));
+  return out;
+}
+
+template <class T>
+py::array_t<typename T::value_type> rows(const std::vector<T>& v, py::ssize_t cols) {
+  py::array_t<typename T::value_type> out({(py::ssize_t)v.size(), cols});
+  if (!v.empty()) std::memcpy(out.mutable_data(), v.data(), v.size() * sizeof(T));
+  return out;
+}
+
+py::array_t<double> vec2_rows(const std::vector<Vec2>& v) {
+  py::array_t<double> out({(py::ssize_t)v.size(), (py::ssize_t)2});
+  if (!v.empty()) std::memcpy(out.mutable_data(), v.data(), v.size() * sizeof(Vec2));
+  return out;
+}
+
+py::array_t<double> metric_rows(const std::vector<Metric2>& v) {
+  py::array_t<double> out({(py::ssize_t)v.size(), (py::ssize_t)3});
+  if (!v.empty()) std::memcpy(out.mutable_data(), v.data(), v.size() * sizeof(Metric2));
+  return out;
+}
+
+using Tri = std::array<int64_t, 3>;
+
+py::dict stats_dict(const RemeshStats& s) {
+  py::dict d;
+  d["splits"] = s.splits;
+  d["collapses"] = s.collapses;
+  d["swaps"] = s.swaps;
+  d["smooths"] = s.smooths;
+  d["iterations"] = s.iterations;
+  d["converged"] = s.converged;
+  d["length_histogram"] = std::vector<long long>(s.length_histogram.begin(), s.length_histogram.end());
+  d["quality_histogram"] =
+      std::vector<long long>(s.quality_histogram.begin(), s.quality_histogram.begin() + 10);
+  d["min_length"] = s.min_length;
+  d["max_length"] = s.max_length;
+  d["min_quality"] = s.min_quality;
+  d["fraction_lengths_in_range"] = s.fraction_lengths_in_range;
+  return d;
+}
+
+}  // namespace
+
+PYBIND11_MODULE(_core, m) {
+  m.doc() = "anisoadapt C++ core: metric-based remeshing on CGAL's TDS_2";
+  static py::exception<MeshTopologyError> topo(m, "MeshTopologyError", PyExc_RuntimeError);
+  static_assert(sizeof(Vec2) == 2 * sizeof(double) && sizeof(Metric2) == 3 * sizeof(double));
+
+  py::enum_<SwapCriterion>(m, "SwapCriterion")
+      .value("quality", SwapCriterion::quality)
+      .value("error", SwapCriterion::error);
+
+  py::class_<RemeshOptions>(m, "RemeshOptions")
+      .def(py::init<>())
+      .def_readwrite("min_length_desired", &RemeshOptions::min_length_desired)
+      .def_readwrite("max_length_desired", &RemeshOptions::max_length_desired)
+      .def_readwrite("min_quality_allowed", &RemeshOptions::min_quality_allowed)
+      .def_readwrite("should_split", &RemeshOptions::should_split)
+      .def_readwrite("should_collapse", &RemeshOptions::should_collapse)
+      .def_readwrite("should_swap", &RemeshOptions::should_swap)
+      .def_readwrite("should_smooth", &RemeshOptions::should_smooth)
+      .def_readwrite("max_iterations", &RemeshOptions::max_iterations)
+      .def_readwrite("smoothing_steps", &RemeshOptions::smoothing_steps)
+      .def_readwrite("swap_criterion", &RemeshOptions::swap_criterion)
+      .def_readwrite("max_vertices", &RemeshOptions::max_vertices);
+
+  m.def(
+      "remesh",
+      [](const F64& points, const I64& triangles, const F64& metric, const RemeshOptions& opts) {
+        MeshArrays in{to_vector<Vec2>(points, "points", 2), to_vector<Tri>(triangles, "triangles", 3),
+                      to_vector<Metric2>(metric, "metric", 3)};
+        RemeshStats stats;
+        MeshArrays out;
+        {
+          py::gil_scoped_release release;
+          out = remesh(in, opts, stats);
+        }
+        return py::make_tuple(vec2_rows(out.points), rows(out.triangles, 3),
+                              metric_rows(out.metric), stats_dict(stats));
+      },
+      py::arg("points"), py::arg("triangles"), py::arg("metric"), py::arg("options"),
+      "remesh(points (n,2), triangles (m,3) CCW, metric (n,3) packed (xx, xy, yy), options)\n"
+      "-> (points, triangles, metric, stats)");
+
+  m.def(
+      "gradate",
+      [](const F64& points, const I64& edges, const F64& metric, double beta, int max_sweeps) {
+        auto p = to_vector<Vec2>(points, "points", 2);
+        auto e = to_vector<std::array<int64_t, 2>>(edges, "edges", 2);
+        auto mm = to_vector<Metric2>(metric, "metric", 3);
+        std::vector<Metric2> out;
+        {
+          py::gil_scoped_release release;
+          out = gradate(p, e, std::move(mm), beta, max_sweeps);
+        }
+        return metric_rows(out);
+      },
+      py::arg("points"), py::arg("edges"), py::arg("metric"), py::arg("beta"),
+      py::arg("max_sweeps") = 100, "Anisotropic metric gradation; returns the new (n,3) metric.");
+
+  m.def(
+      "boundary_info",
+      [](const F64& points, const I64& triangles) {
+        std::vector<int8_t> kind;
+        std::vector<Vec2> dir;
+        boundary_info(to_vector<Vec2>(points, "points", 2), to_vector<Tri>(triangles, "triangles", 3),
+                      kind, dir);
+        py::array_t<int8_t> k(kind.size());
+        if (!kind.empty()) std::memcpy(k.mutable_data(), kind.data(), kind.size());
+        return py::make_tuple(k, vec2_rows(dir));
+      },
+      py::arg("points"), py::arg("triangles"),
+      "-> (kind (n,) int8: 0 interior, 1 sliding boundary, 2 corner; direction (n,2))");
+
+  m.def(
+      "independent_vertices",
+      [](py::ssize_t n, const I64& triangles, const py::array_t<int8_t>& kind, const I64& order) {
+        std::vector<int8_t> k(kind.data(), kind.data() + kind.size());
+        std::vector<int64_t> o(order.data(), order.data() + order.size());
+        auto chosen = independent_vertices(n, to_vector<Tri>(triangles, "triangles", 3), k, o);
+        py::array_t<int64_t> out(chosen.size());
+        if (!chosen.empty()) std::memcpy(out.mutable_data(), chosen.data(), chosen.size() * 8);
+        return out;
+      },
+      py::arg("n_points"), py::arg("triangles"), py::arg("kind"), py::arg("order"));
+
+  m.def(
+      "check_moves",
+      [](const F64& points, const I64& triangles, const I64& vertices, const F64& candidates,
+         double min_angle_deg) {
+        std::vector<int64_t> v(vertices.data(), vertices.data() + vertices.size());
+        auto ok = check_moves(to_vector<Vec2>(points, "points", 2),
+                              to_vector<Tri>(triangles, "triangles", 3), v,
+                              to_vector<Vec2>(candidates, "candidates", 2), min_angle_deg);
+        py::array_t<bool> out(ok.size());
+        if (!ok.empty()) std::memcpy(out.mutable_data(), ok.data(), ok.size());
+        return out;
+      },
+      py::arg("points"), py::arg("triangles"), py::arg("vertices"), py::arg("candidates"),
+      py::arg("min_angle_deg"));
+
+  m.def(
+      "check_mesh",
+      [](const F64& points, const I64& triangles) {
+        return check_mesh(to_vector<Vec2>(points, "points", 2), to_vector<Tri>(triangles, "triangles", 3));
+      },
+      py::arg("points"), py::arg("triangles"),
+      "Exact validity check; returns a list of problems (empty when valid).");
+
+  // Vectorised access to the metric and element math, for tests and Python helpers.
+  m.def(
+      "metric_map",
+      [](const F64& a, const std::string& op) {
+        auto v = to_vector<Metric2>(a, "metric", 3);
+        for (auto& x : v) {
+          if (op == "log") x = log(x);
+          else if (op == "exp") x = exp(x);
+          else throw std::invalid_argument("unknown op " + op);
+        }
+        return metric_rows(v);
+      },
+      py::arg("metric"), py::arg("op"), "Apply 'log' or 'exp' to each packed metric.");
+  m.def(
+      "metric_intersect",
+      [](const F64& a, const F64& b) {
+        auto va = to_vector<Metric2>(a, "a", 3), vb = to_vector<Metric2>(b, "b", 3);
+        if (va.size() != vb.size()) throw std::invalid_argument("a and b differ in length");
+        for (size_t i = 0; i < va.size(); ++i) {
+          if (!is_spd(va[i]) || !is_spd(vb[i])) throw std::invalid_argument("metric is not SPD");
+          va[i] = intersect(va[i], vb[i]);
+        }
+        return metric_rows(va);
+      },
+      py::arg("a"), py::arg("b"));
+  m.def(
+      "element_measures",
+      [](const F64& corners, const F64& metric) {
+        // corners (m, 6): x0 y0 x1 y1 x2 y2; metric (m, 3) -> (quality (m,), error (m,))
+        auto c = to_vector<std::array<double, 6>>(corners, "corners", 6);
+        auto mm = to_vector<Metric2>(metric, "metric", 3);
+        if (c.size() != mm.size()) throw std::invalid_argument("corners and metric differ in length");
+        py::array_t<double> q(c.size()), e(c.size());
+        auto qd = q.mutable_unchecked<1>();
+        auto ed = e.mutable_unchecked<1>();
+        for (size_t i = 0; i < c.size(); ++i) {
+          const Vec2 p0{c[i][0], c[i][1]}, p1{c[i][2], c[i][3]}, p2{c[i][4], c[i][5]};
+          qd(i) = quality(p0, p1, p2, mm[i]);
+          ed(i) = element_error(p0, p1, p2, mm[i]);
+        }
+        return py::make_tuple(q, e);
+      },
+      py::arg("corners"), py::arg("metric"),
+      "Metric quality and interpolation-error constant E_K of each triangle.");
+}

@@ -1,0 +1,117 @@
+// Small fixed-size types for 2D Riemannian metrics.
+//
+// A metric is a 2x2 symmetric positive definite matrix stored as (xx, xy, yy):
+// this packed order is the one of MMG/medit `.sol` files (m11 m12 m22), so metric
+// files compare directly. Interpolation is log-Euclidean (Arsigny et al. 2006;
+// Alauzet & Loseille, "A decade of progress on anisotropic mesh adaptation",
+// 2016), intersection by simultaneous reduction (Frey & George, ch. 10).
+#pragma once
+
+#include <algorithm>
+#include <cmath>
+
+namespace anisoadapt {
+
+struct Vec2 {
+  double x = 0.0, y = 0.0;
+};
+
+inline Vec2 operator+(Vec2 a, Vec2 b) { return {a.x + b.x, a.y + b.y}; }
+inline Vec2 operator-(Vec2 a, Vec2 b) { return {a.x - b.x, a.y - b.y}; }
+inline Vec2 operator*(double s, Vec2 a) { return {s * a.x, s * a.y}; }
+inline double dot(Vec2 a, Vec2 b) { return a.x * b.x + a.y * b.y; }
+inline double cross(Vec2 a, Vec2 b) { return a.x * b.y - a.y * b.x; }
+inline double norm(Vec2 a) { return std::sqrt(dot(a, a)); }
+
+struct Metric2 {
+  double xx = 1.0, xy = 0.0, yy = 1.0;
+};
+
+inline Metric2 operator+(Metric2 a, Metric2 b) { return {a.xx + b.xx, a.xy + b.xy, a.yy + b.yy}; }
+inline Metric2 operator*(double s, Metric2 a) { return {s * a.xx, s * a.xy, s * a.yy}; }
+
+inline double det(const Metric2& m) { return m.xx * m.yy - m.xy * m.xy; }
+
+// v^T M v
+inline double quad(const Metric2& m, Vec2 v) {
+  return m.xx * v.x * v.x + 2.0 * m.xy * v.x * v.y + m.yy * v.y * v.y;
+}
+
+inline double length(const Metric2& m, Vec2 v) { return std::sqrt(std::max(0.0, quad(m, v))); }
+
+// Eigen decomposition M = R diag(l1, l2) R^T, l1 >= l2, R = [[c, -s], [s, c]].
+struct Eigen2 {
+  double l1, l2;  // eigenvalues, l1 >= l2
+  double c, s;    // first eigenvector (c, s); the second is (-s, c)
+};
+
+inline Eigen2 eigen(const Metric2& m) {
+  const double half_tr = 0.5 * (m.xx + m.yy);
+  const double half_diff = 0.5 * (m.xx - m.yy);
+  const double r = std::hypot(half_diff, m.xy);
+  Eigen2 e{half_tr + r, half_tr - r, 1.0, 0.0};
+  if (r > 0.0) {
+    // angle of the first eigenvector: tan(2 theta) = 2 xy / (xx - yy)
+    const double theta = 0.5 * std::atan2(m.xy, half_diff);
+    e.c = std::cos(theta);
+    e.s = std::sin(theta);
+  }
+  return e;
+}
+
+inline Metric2 from_eigen(double l1, double l2, double c, double s) {
+  return {l1 * c * c + l2 * s * s, (l1 - l2) * c * s, l1 * s * s + l2 * c * c};
+}
+
+template <class F>
+inline Metric2 map_eigenvalues(const Metric2& m, F f) {
+  const Eigen2 e = eigen(m);
+  return from_eigen(f(e.l1), f(e.l2), e.c, e.s);
+}
+
+inline Metric2 log(const Metric2& m) {
+  return map_eigenvalues(m, [](double l) { return std::log(l); });
+}
+inline Metric2 exp(const Metric2& m) {
+  return map_eigenvalues(m, [](double l) { return std::exp(l); });
+}
+
+// Log-Euclidean weighted mean of metrics given by their logarithms.
+inline Metric2 interpolate_log(const Metric2* logs, const double* w, int n) {
+  Metric2 acc{0.0, 0.0, 0.0};
+  for (int i = 0; i < n; ++i) acc = acc + w[i] * logs[i];
+  return exp(acc);
+}
+
+// Largest metric contained in both (the intersection of their unit balls' dual):
+// with S = A^{-1/2}, B = S M2 S = R diag(mu) R^T, A cap M2 = A^{1/2} R diag(max(1, mu)) R^T A^{1/2}.
+inline Metric2 intersect(const Metric2& a, const Metric2& b) {
+  const Eigen2 ea = eigen(a);
+  const Metric2 s = from_eigen(1.0 / std::sqrt(ea.l1), 1.0 / std::sqrt(ea.l2), ea.c, ea.s);
+  const Metric2 h = from_eigen(std::sqrt(ea.l1), std::sqrt(ea.l2), ea.c, ea.s);
+  // B = S b S
+  const double t_xx = s.xx * b.xx + s.xy * b.xy, t_xy = s.xx * b.xy + s.xy * b.yy;
+  const double t_yx = s.xy * b.xx + s.yy * b.xy, t_yy = s.xy * b.xy + s.yy * b.yy;
+  const Metric2 bb{t_xx * s.xx + t_xy * s.xy, t_xx * s.xy + t_xy * s.yy, t_yx * s.xy + t_yy * s.yy};
+  const Metric2 c = map_eigenvalues(bb, [](double mu) { return std::max(1.0, mu); });
+  // H c H
+  const double u_xx = h.xx * c.xx + h.xy * c.xy, u_xy = h.xx * c.xy + h.xy * c.yy;
+  const double u_yx = h.xy * c.xx + h.yy * c.xy, u_yy = h.xy * c.xy + h.yy * c.yy;
+  return {u_xx * h.xx + u_xy * h.xy, u_xx * h.xy + u_xy * h.yy, u_yx * h.xy + u_yy * h.yy};
+}
+
+inline bool is_spd(const Metric2& m) {
+  return std::isfinite(m.xx) && std::isfinite(m.xy) && std::isfinite(m.yy) && m.xx > 0.0 &&
+         m.yy > 0.0 && det(m) > 0.0;
+}
+
+// Length of edge a->b when the metric varies geometrically from la = |v|_Ma to lb = |v|_Mb
+// (the usual formula of Alauzet & Loseille: (la - lb) / ln(la / lb)).
+inline double edge_length(double la, double lb) {
+  if (la <= 0.0 || lb <= 0.0) return 0.5 * (la + lb);
+  const double r = la / lb;
+  if (std::fabs(r - 1.0) < 1e-3) return 0.5 * (la + lb);
+  return (la - lb) / std::log(r);
+}
+
+}  // namespace anisoadapt

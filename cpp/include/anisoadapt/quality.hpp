@@ -1,0 +1,51 @@
+// Element measures under one metric per element.
+//
+// Quality and the interpolation-error constant of a triangle are measured under a
+// single metric for the whole element: the vertex metric of largest determinant
+// ("maxdet", as Omega_h does). It is the most demanding of the three, so a triangle is
+// judged against the finest size asked for at any of its corners, and it costs no
+// log/exp per evaluation.
+#pragma once
+
+#include <cmath>
+
+#include "anisoadapt/metric.hpp"
+
+namespace anisoadapt {
+
+inline const Metric2& maxdet(const Metric2& a, const Metric2& b, const Metric2& c) {
+  const double da = det(a), db = det(b), dc = det(c);
+  if (da >= db && da >= dc) return a;
+  return db >= dc ? b : c;
+}
+
+// Mean-ratio quality 4*sqrt(3)*A_M / sum(l_i^2) in metric m: 1 for a triangle that is
+// equilateral in m, 0 for a degenerate one, negative for an inverted one.
+inline double quality(Vec2 p0, Vec2 p1, Vec2 p2, const Metric2& m) {
+  const Vec2 e0 = p2 - p1, e1 = p0 - p2, e2 = p1 - p0;
+  const double area = 0.5 * cross(e2, p2 - p0);
+  const double s = quad(m, e0) + quad(m, e1) + quad(m, e2);
+  if (s <= 0.0) return 0.0;
+  return 4.0 * std::sqrt(3.0) * area * std::sqrt(std::max(0.0, det(m))) / s;
+}
+
+// Maximum of |q - Pi_h q| over the triangle for q = 1/2 x^T M x, M SPD (ERRATA item 1):
+// half the squared circumradius in M when the M-circumcentre is inside the triangle
+// (prod_i v_i^T M v_i / (32 det M A^2)), else 1/8 v^T M v for the longest edge.
+inline double element_error(Vec2 p0, Vec2 p1, Vec2 p2, const Metric2& m) {
+  const Vec2 e0 = p2 - p1, e1 = p0 - p2, e2 = p1 - p0;
+  const double q0 = quad(m, e0), q1 = quad(m, e1), q2 = quad(m, e2);
+  auto mdot = [&m](Vec2 a, Vec2 b) {
+    return m.xx * a.x * b.x + m.xy * (a.x * b.y + a.y * b.x) + m.yy * a.y * b.y;
+  };
+  // The circumcentre is inside iff no angle is obtuse in the metric.
+  const bool acute = mdot(e2, -1.0 * e1) >= 0.0 && mdot(e0, -1.0 * e2) >= 0.0 &&
+                     mdot(e1, -1.0 * e0) >= 0.0;
+  if (!acute) return 0.125 * std::max(q0, std::max(q1, q2));
+  const double area = 0.5 * cross(e2, p2 - p0);
+  const double d = det(m) * area * area;
+  if (d <= 0.0) return 0.125 * std::max(q0, std::max(q1, q2));
+  return q0 * q1 * q2 / (32.0 * d);
+}
+
+}  // namespace anisoadapt

@@ -1,0 +1,93 @@
+// Public entry points of the remeshing core. No CGAL type appears here.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "anisoadapt/metric.hpp"
+
+namespace anisoadapt {
+
+// Thrown when a mesh invariant breaks (registered as anisoadapt.MeshTopologyError).
+struct MeshTopologyError : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+enum class SwapCriterion { quality = 0, error = 1 };
+
+// Mirrors anisoadapt.options.RemeshOptions; defaults are Omega_h's 2D ones.
+struct RemeshOptions {
+  double min_length_desired = 0.7071067811865476;  // 1/sqrt(2)
+  double max_length_desired = 1.4142135623730951;  // sqrt(2)
+  double min_quality_allowed = 0.30;
+  bool should_split = true;
+  bool should_collapse = true;
+  bool should_swap = true;
+  bool should_smooth = true;
+  int max_iterations = 30;
+  int smoothing_steps = 2;
+  SwapCriterion swap_criterion = SwapCriterion::quality;
+  long long max_vertices = 50000000;
+};
+
+constexpr int kHistogramBins = 12;
+
+struct RemeshStats {
+  long long splits = 0, collapses = 0, swaps = 0, smooths = 0;
+  int iterations = 0;
+  bool converged = false;
+  // edge lengths in the metric, bins of width 0.25 over [0, 3) (last bin: >= 2.75)
+  std::array<long long, kHistogramBins> length_histogram{};
+  // element qualities, bins of width 0.1 over [0, 1] (last two bins unused)
+  std::array<long long, kHistogramBins> quality_histogram{};
+  double min_length = 0, max_length = 0, min_quality = 0;
+  double fraction_lengths_in_range = 0;
+};
+
+struct MeshArrays {
+  std::vector<Vec2> points;
+  std::vector<std::array<int64_t, 3>> triangles;
+  std::vector<Metric2> metric;
+};
+
+// Adapts the mesh so that every edge has metric length in
+// [min_length_desired, max_length_desired]. Validates the input (throws
+// std::invalid_argument naming the problem).
+MeshArrays remesh(const MeshArrays& in, const RemeshOptions& opts, RemeshStats& stats);
+
+// Bounds the growth of the metric along edges (anisotropic gradation, Alauzet 2010,
+// "Size gradation control of anisotropic meshes"): sizes may grow by at most `beta`
+// per unit of metric length.
+std::vector<Metric2> gradate(const std::vector<Vec2>& points,
+                             const std::vector<std::array<int64_t, 2>>& edges,
+                             std::vector<Metric2> metric, double beta, int max_sweeps);
+
+// Boundary classification of a triangle mesh: kind 0 interior, 1 boundary vertex that
+// may slide along its straight boundary segment (direction returned), 2 corner.
+void boundary_info(const std::vector<Vec2>& points,
+                   const std::vector<std::array<int64_t, 3>>& triangles,
+                   std::vector<int8_t>& kind, std::vector<Vec2>& direction);
+
+// Greedy independent set of `order` (vertices in priority order) in the vertex graph
+// of the mesh, skipping corners.
+std::vector<int64_t> independent_vertices(size_t n_points,
+                                          const std::vector<std::array<int64_t, 3>>& triangles,
+                                          const std::vector<int8_t>& kind,
+                                          const std::vector<int64_t>& order);
+
+// For each (vertex, candidate position) pair: true iff moving the vertex there keeps
+// every triangle of its ball positively oriented (exact predicate) with all angles of at
+// least min_angle_deg (or no worse than before if already below).
+std::vector<uint8_t> check_moves(const std::vector<Vec2>& points,
+                                 const std::vector<std::array<int64_t, 3>>& triangles,
+                                 const std::vector<int64_t>& vertices,
+                                 const std::vector<Vec2>& candidates, double min_angle_deg);
+
+// Exact validity report of a triangle mesh; returns a list of problems (empty if valid).
+std::vector<std::string> check_mesh(const std::vector<Vec2>& points,
+                                    const std::vector<std::array<int64_t, 3>>& triangles);
+
+}  // namespace anisoadapt

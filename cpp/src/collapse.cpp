@@ -1,0 +1,93 @@
+// Collapse: every edge shorter than min_length_desired (1/sqrt 2) in the metric is
+// removed by merging one end into the other, shortest first, re-checked when popped.
+// A collapse is accepted only if it passes the link condition, keeps every new triangle
+// positively oriented (exact predicate) with quality at least min_quality_allowed (or
+// no worse than the ball's current worst), and creates no edge longer than
+// max_length_desired. Corners never go; a boundary vertex goes only along its boundary.
+// Refs: CGAL PMP collapse_short_edges (collapse_would_invert_face); Omega_h coarsen.
+#include <queue>
+
+#include "operations.hpp"
+
+namespace anisoadapt {
+namespace {
+
+struct Candidate {
+  double length;
+  int64_t a, b;
+  bool operator<(const Candidate& o) const { return length > o.length; }  // shortest first
+};
+
+bool is_boundary_edge(const TDS& tds, VH a, VH b) {
+  FH f;
+  int i;
+  if (!find_edge(tds, a, b, f, i)) return false;
+  return Mesh::is_ghost(f) || Mesh::is_ghost(f->neighbor(i));
+}
+
+// Worst quality after merging `gone` into `keep`, or -1 if the collapse is not allowed.
+double collapse_quality(const Mesh& mesh, VH gone, VH keep, const RemeshOptions& opts) {
+  if (gone->info().corner || gone->info().ghost || keep->info().ghost) return -1.0;
+  if (gone->info().segment >= 0 && !is_boundary_edge(mesh.tds, gone, keep)) return -1.0;
+  if (!link_condition(gone, keep)) return -1.0;
+  const Vec2 pk = Mesh::pos(keep);
+  double old_q = 1e300, new_q = 1e300;
+  TDS::Face_circulator fc(gone), done = fc;
+  do {
+    if (Mesh::is_ghost(fc)) continue;
+    old_q = std::min(old_q, Mesh::face_quality(fc));
+    if (fc->has_vertex(keep)) continue;
+    const int j = fc->index(gone);
+    VH u = fc->vertex(ccw(j)), w = fc->vertex(cw(j));
+    if (!positive(pk, Mesh::pos(u), Mesh::pos(w))) return -1.0;
+    new_q = std::min(new_q, quality(pk, Mesh::pos(u), Mesh::pos(w),
+                                    maxdet(keep->info().m, u->info().m, w->info().m)));
+    for (VH x : {u, w})
+      if (!x->info().ghost && x != keep && Mesh::edge_length(keep, x) > opts.max_length_desired)
+        return -1.0;
+  } while (++fc != done);
+  if (new_q < std::min(opts.min_quality_allowed, old_q)) return -1.0;
+  return new_q;
+}
+
+void push_short_edges(std::priority_queue<Candidate>& queue, VH v, double min_length) {
+  TDS::Vertex_circulator vc(v), done = vc;
+  do {
+    if (vc->info().ghost) continue;
+    const double l = Mesh::edge_length(v, vc);
+    if (l < min_length) queue.push({l, v->info().id, vc->info().id});
+  } while (++vc != done);
+}
+
+}  // namespace
+
+long long collapse_short_edges(Mesh& mesh, const RemeshOptions& opts) {
+  std::priority_queue<Candidate> queue;
+  for (auto e = mesh.tds.edges_begin(); e != mesh.tds.edges_end(); ++e) {
+    VH a = e->first->vertex(ccw(e->second)), b = e->first->vertex(cw(e->second));
+    if (a->info().ghost || b->info().ghost) continue;
+    const double l = Mesh::edge_length(a, b);
+    if (l < opts.min_length_desired) queue.push({l, a->info().id, b->info().id});
+  }
+  long long count = 0;
+  while (!queue.empty()) {
+    const Candidate c = queue.top();
+    queue.pop();
+    if (!mesh.valid(c.a) || !mesh.valid(c.b)) continue;
+    VH a = mesh.by_id[c.a], b = mesh.by_id[c.b];
+    FH f;
+    int i;
+    if (!find_edge(mesh.tds, a, b, f, i)) continue;
+    if (Mesh::edge_length(a, b) >= opts.min_length_desired) continue;
+    const double qa = collapse_quality(mesh, a, b, opts);  // a goes
+    const double qb = collapse_quality(mesh, b, a, opts);  // b goes
+    if (qa < 0.0 && qb < 0.0) continue;
+    VH gone = qa >= qb ? a : b, keep = qa >= qb ? b : a;
+    mesh.collapse_edge(gone, keep);
+    ++count;
+    push_short_edges(queue, keep, opts.min_length_desired);
+  }
+  return count;
+}
+
+}  // namespace anisoadapt

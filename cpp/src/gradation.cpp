@@ -1,0 +1,54 @@
+// Gradation: bounds how fast the metric may coarsen along edges, like MMG's hgrad and
+// BAMG's ratio. Vertex a's metric, carried to b along edge e, is scaled by
+// (1 + l_a(e) ln beta)^-2 (sizes grow by at most beta per unit of metric length), and b's
+// metric becomes its intersection with it. Sweeps over the edges repeat until nothing
+// changes by more than 1e-3 or max_sweeps is reached.
+// Ref: Alauzet, "Size gradation control of anisotropic meshes", FEAD 46 (2010).
+#include <cmath>
+
+#include "anisoadapt/remesh.hpp"
+
+namespace anisoadapt {
+namespace {
+
+// Intersects metric[to] with metric[from] grown along e; true if metric[to] changed.
+bool propagate(std::vector<Metric2>& metric, int64_t from, int64_t to, Vec2 e, double log_beta) {
+  const double l = length(metric[from], e);
+  const double eta = 1.0 / ((1.0 + l * log_beta) * (1.0 + l * log_beta));
+  const Metric2 grown = eta * metric[from];
+  const Metric2& m = metric[to];
+  // Skip when grown is already below m in every direction (cheap test on eigenvalues).
+  const Metric2 r = intersect(m, grown);
+  const double change = std::fabs(r.xx - m.xx) + std::fabs(r.yy - m.yy) + 2.0 * std::fabs(r.xy - m.xy);
+  if (change <= 1e-3 * (std::fabs(m.xx) + std::fabs(m.yy))) return false;
+  metric[to] = r;
+  return true;
+}
+
+}  // namespace
+
+std::vector<Metric2> gradate(const std::vector<Vec2>& points,
+                             const std::vector<std::array<int64_t, 2>>& edges,
+                             std::vector<Metric2> metric, double beta, int max_sweeps) {
+  if (!(beta > 1.0)) throw std::invalid_argument("gradation must be > 1");
+  const int64_t n = (int64_t)points.size();
+  if ((int64_t)metric.size() != n) throw std::invalid_argument("metric and points differ in length");
+  for (const auto& e : edges)
+    if (e[0] < 0 || e[0] >= n || e[1] < 0 || e[1] >= n)
+      throw std::invalid_argument("edge index out of range");
+  for (const auto& m : metric)
+    if (!is_spd(m)) throw std::invalid_argument("metric is not symmetric positive definite");
+  const double log_beta = std::log(beta);
+  for (int sweep = 0; sweep < max_sweeps; ++sweep) {
+    bool changed = false;
+    for (const auto& e : edges) {
+      const Vec2 d = points[e[1]] - points[e[0]];
+      changed |= propagate(metric, e[0], e[1], d, log_beta);
+      changed |= propagate(metric, e[1], e[0], d, log_beta);
+    }
+    if (!changed) break;
+  }
+  return metric;
+}
+
+}  // namespace anisoadapt

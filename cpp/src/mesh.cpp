@@ -1,0 +1,265 @@
+// Building the TDS from a caller's triangle list (the way CGAL's own file_input does:
+// vertices, one face per triangle, one ghost face per boundary half-edge, then
+// adjacency across matching half-edges), exporting it, and the primitives shared by
+// the operations: edge split, edge collapse, edge lookup and the link condition.
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+#include <unordered_map>
+
+#include "tds.hpp"
+
+namespace anisoadapt {
+namespace {
+
+struct HalfEdgeKey {
+  size_t operator()(const std::pair<int64_t, int64_t>& k) const {
+    return std::hash<int64_t>()(k.first * 0x9E3779B97F4A7C15LL ^ k.second);
+  }
+};
+using HalfEdgeMap = std::unordered_map<std::pair<int64_t, int64_t>, std::pair<FH, int>, HalfEdgeKey>;
+
+void validate_input(const MeshArrays& in) {
+  const int64_t n = (int64_t)in.points.size();
+  if (n < 3) throw std::invalid_argument("mesh has " + std::to_string(n) + " points, needs at least 3");
+  if (in.triangles.empty()) throw std::invalid_argument("mesh has no triangles");
+  if ((int64_t)in.metric.size() != n)
+    throw std::invalid_argument("metric has " + std::to_string(in.metric.size()) + " entries for " +
+                                std::to_string(n) + " points");
+  for (int64_t i = 0; i < n; ++i) {
+    if (!std::isfinite(in.points[i].x) || !std::isfinite(in.points[i].y))
+      throw std::invalid_argument("point " + std::to_string(i) + " is not finite");
+    if (!is_spd(in.metric[i])) {
+      std::ostringstream s;
+      s << "metric at point " << i << " is not symmetric positive definite: (xx, xy, yy) = ("
+        << in.metric[i].xx << ", " << in.metric[i].xy << ", " << in.metric[i].yy << ")";
+      throw std::invalid_argument(s.str());
+    }
+  }
+  std::vector<char> used(n, 0);
+  for (size_t t = 0; t < in.triangles.size(); ++t) {
+    const auto& tri = in.triangles[t];
+    for (int k = 0; k < 3; ++k) {
+      if (tri[k] < 0 || tri[k] >= n)
+        throw std::invalid_argument("triangle " + std::to_string(t) + " has vertex index " +
+                                    std::to_string(tri[k]) + " out of range [0, " +
+                                    std::to_string(n) + ")");
+      used[tri[k]] = 1;
+    }
+    if (tri[0] == tri[1] || tri[1] == tri[2] || tri[0] == tri[2])
+      throw std::invalid_argument("triangle " + std::to_string(t) + " repeats a vertex");
+    if (!positive(in.points[tri[0]], in.points[tri[1]], in.points[tri[2]]))
+      throw std::invalid_argument("triangle " + std::to_string(t) +
+                                  " is clockwise or has zero area");
+  }
+  for (int64_t i = 0; i < n; ++i)
+    if (!used[i]) throw std::invalid_argument("point " + std::to_string(i) + " is in no triangle");
+  std::vector<int64_t> order(n);
+  for (int64_t i = 0; i < n; ++i) order[i] = i;
+  auto key = [&](int64_t i) { return std::make_pair(in.points[i].x, in.points[i].y); };
+  std::sort(order.begin(), order.end(), [&](int64_t a, int64_t b) { return key(a) < key(b); });
+  for (int64_t i = 1; i < n; ++i)
+    if (key(order[i]) == key(order[i - 1]))
+      throw std::invalid_argument("points " + std::to_string(order[i - 1]) + " and " +
+                                  std::to_string(order[i]) + " coincide");
+}
+
+}  // namespace
+
+Mesh::Mesh(const MeshArrays& in) {
+  validate_input(in);
+  const int64_t n = (int64_t)in.points.size();
+  tds.set_dimension(2);
+  for (int64_t i = 0; i < n; ++i) {
+    VH v = tds.create_vertex();
+    v->set_point(Point(in.points[i].x, in.points[i].y));
+    v->info().id = i;
+    set_metric(v, in.metric[i]);
+    by_id.push_back(v);
+  }
+  n_real_vertices = n;
+  // Real faces and their half-edges.
+  HalfEdgeMap half;
+  half.reserve(in.triangles.size() * 4);
+  for (size_t t = 0; t < in.triangles.size(); ++t) {
+    const auto& tri = in.triangles[t];
+    FH f = tds.create_face(by_id[tri[0]], by_id[tri[1]], by_id[tri[2]]);
+    for (int k = 0; k < 3; ++k) {
+      by_id[tri[k]]->set_face(f);
+      // half-edge vertex(ccw(k)) -> vertex(cw(k)) is opposite to k
+      auto key = std::make_pair(tri[ccw(k)], tri[cw(k)]);
+      if (!half.emplace(key, std::make_pair(f, k)).second)
+        throw std::invalid_argument("edge (" + std::to_string(key.first) + ", " +
+                                    std::to_string(key.second) +
+                                    ") is used twice in the same direction: the mesh is "
+                                    "non-manifold or not consistently oriented");
+    }
+  }
+  // Boundary half-edges: those without a twin. next[a] = b for boundary edge a -> b.
+  std::unordered_map<int64_t, int64_t> next;
+  for (const auto& [key, fi] : half) {
+    if (half.count({key.second, key.first})) continue;
+    if (!next.emplace(key.first, key.second).second)
+      throw std::invalid_argument("point " + std::to_string(key.first) +
+                                  " is a non-manifold boundary vertex (two boundary fans meet)");
+  }
+  // Trace the loops; one ghost vertex per loop, one ghost face per boundary edge.
+  std::vector<char> seen(n, 0);
+  std::vector<int64_t> starts;
+  for (const auto& [a, b] : next) starts.push_back(a);
+  std::sort(starts.begin(), starts.end());
+  for (int64_t start : starts) {
+    if (seen[start]) continue;
+    std::vector<int64_t> loop;
+    for (int64_t a = start; !seen[a]; a = next.at(a)) {
+      seen[a] = 1;
+      loop.push_back(a);
+      if (!next.count(next.at(a))) throw std::invalid_argument("boundary is not closed");
+    }
+    VH g = tds.create_vertex();
+    g->info().ghost = true;
+    g->info().id = (int64_t)by_id.size();
+    by_id.push_back(g);
+    for (size_t k = 0; k < loop.size(); ++k) {
+      const int64_t a = loop[k], b = next.at(a);
+      FH f = tds.create_face(by_id[b], by_id[a], g);
+      g->set_face(f);
+      half.emplace(std::make_pair(b, a), std::make_pair(f, 2));
+      half.emplace(std::make_pair(a, g->info().id), std::make_pair(f, 0));
+      half.emplace(std::make_pair(g->info().id, b), std::make_pair(f, 1));
+    }
+    // Corners: boundary vertices where the boundary turns (exact predicate).
+    const size_t m = loop.size();
+    std::vector<size_t> corner_pos;
+    for (size_t k = 0; k < m; ++k) {
+      const Vec2 p = in.points[loop[(k + m - 1) % m]], q = in.points[loop[k]],
+                 r = in.points[loop[(k + 1) % m]];
+      if (CGAL::orientation(Point(p.x, p.y), Point(q.x, q.y), Point(r.x, r.y)) != CGAL::COLLINEAR) {
+        by_id[loop[k]]->info().corner = true;
+        corner_pos.push_back(k);
+      }
+    }
+    if (corner_pos.empty()) throw std::invalid_argument("boundary loop has no corner");
+    for (size_t c = 0; c < corner_pos.size(); ++c) {
+      const size_t k0 = corner_pos[c], k1 = corner_pos[(c + 1) % corner_pos.size()];
+      const int seg = (int)segments.size();
+      segments.push_back({in.points[loop[k0]], in.points[loop[k1]]});
+      corner_pairs_.push_back({loop[k0], loop[k1]});
+      for (size_t k = (k0 + 1) % m; k != k1; k = (k + 1) % m) by_id[loop[k]]->info().segment = seg;
+    }
+  }
+  // Adjacency across every half-edge.
+  for (const auto& [key, fi] : half) {
+    auto it = half.find({key.second, key.first});
+    if (it == half.end()) throw MeshTopologyError("internal: unmatched half-edge");
+    fi.first->set_neighbor(fi.second, it->second.first);
+  }
+  alive.assign(by_id.size(), 1);
+  // Every vertex must have a single fan of faces.
+  std::vector<int> count(by_id.size(), 0);
+  for (auto f = tds.faces_begin(); f != tds.faces_end(); ++f)
+    for (int k = 0; k < 3; ++k) ++count[f->vertex(k)->info().id];
+  for (int64_t i = 0; i < n; ++i) {
+    int deg = 0;
+    TDS::Face_circulator fc(by_id[i]), done = fc;
+    do {
+      if (++deg > count[i]) break;
+    } while (++fc != done);
+    if (deg != count[i])
+      throw std::invalid_argument("point " + std::to_string(i) +
+                                  " is a non-manifold vertex (its triangles form several fans)");
+  }
+}
+
+MeshArrays Mesh::to_arrays() const {
+  MeshArrays out;
+  std::vector<int64_t> index(by_id.size(), -1);
+  for (size_t id = 0; id < by_id.size(); ++id) {
+    if (!alive[id] || by_id[id]->info().ghost) continue;
+    index[id] = (int64_t)out.points.size();
+    out.points.push_back(pos(by_id[id]));
+    out.metric.push_back(by_id[id]->info().m);
+  }
+  for (auto f = tds.faces_begin(); f != tds.faces_end(); ++f) {
+    if (is_ghost(f)) continue;
+    out.triangles.push_back({index[f->vertex(0)->info().id], index[f->vertex(1)->info().id],
+                             index[f->vertex(2)->info().id]});
+  }
+  return out;
+}
+
+int Mesh::edge_segment(VH a, VH b) const {
+  if (a->info().segment >= 0) return a->info().segment;
+  if (b->info().segment >= 0) return b->info().segment;
+  const int64_t ia = a->info().id, ib = b->info().id;
+  for (size_t s = 0; s < corner_pairs_.size(); ++s) {
+    const auto& [c0, c1] = corner_pairs_[s];
+    if ((c0 == ia && c1 == ib) || (c0 == ib && c1 == ia)) return (int)s;
+  }
+  return -1;
+}
+
+Vec2 Mesh::project(int segment, Vec2 p) const {
+  const Segment& s = segments[segment];
+  if (s.a.x == s.b.x) return {s.a.x, p.y};
+  if (s.a.y == s.b.y) return {p.x, s.a.y};
+  const Vec2 d = s.b - s.a;
+  const double t = dot(p - s.a, d) / dot(d, d);
+  return s.a + t * d;
+}
+
+VH Mesh::split_edge(FH f, int i, Vec2 p, const Metric2& m, int segment) {
+  VH v = tds.insert_in_edge(f, i);
+  v->set_point(Point(p.x, p.y));
+  v->info().id = (int64_t)by_id.size();
+  v->info().segment = segment;
+  set_metric(v, m);
+  by_id.push_back(v);
+  alive.push_back(1);
+  ++n_real_vertices;
+  return v;
+}
+
+void Mesh::collapse_edge(VH gone, VH keep) {
+  FH f;
+  int i;
+  if (!find_edge(tds, keep, gone, f, i)) throw MeshTopologyError("collapse of a non-edge");
+  alive[gone->info().id] = 0;
+  tds.join_vertices(f, i);  // keeps f->vertex(ccw(i)) == keep
+  --n_real_vertices;
+}
+
+double Mesh::ball_min_quality(VH v) {
+  double q = 1e300;
+  TDS::Face_circulator fc(v), done = fc;
+  do {
+    if (!is_ghost(fc)) q = std::min(q, face_quality(fc));
+  } while (++fc != done);
+  return q;
+}
+
+bool find_edge(const TDS& tds, VH a, VH b, FH& f, int& i) {
+  if (!tds.is_edge(a, b, f, i)) return false;
+  // is_edge gives the edge opposite to i in f; orient it so that a == vertex(ccw(i)).
+  if (f->vertex(ccw(i)) != a) {
+    FH g = f->neighbor(i);
+    i = tds.mirror_index(f, i);
+    f = g;
+  }
+  return f->vertex(ccw(i)) == a;
+}
+
+bool link_condition(VH a, VH b) {
+  std::vector<VH> na;
+  TDS::Vertex_circulator vc(a), done = vc;
+  do na.push_back(vc); while (++vc != done);
+  int common = 0;
+  vc = TDS::Vertex_circulator(b);
+  done = vc;
+  do {
+    if (std::find(na.begin(), na.end(), VH(vc)) != na.end()) ++common;
+  } while (++vc != done);
+  return common == 2;
+}
+
+}  // namespace anisoadapt

@@ -1,0 +1,172 @@
+// Bookkeeping for the measured-error polishing stage (driven from Python, which
+// evaluates f in batches): boundary classification, a greedy independent set of the
+// vertices to move (so each triangle has at most one moving vertex and ball errors can
+// be evaluated independently), and validation of candidate moves with the exact
+// orientation predicate and a minimum-angle floor. Also the exact mesh checker.
+#include <algorithm>
+#include <cmath>
+#include <map>
+#include <unordered_map>
+
+#include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
+
+#include "anisoadapt/remesh.hpp"
+
+namespace anisoadapt {
+namespace {
+
+using Point = CGAL::Exact_predicates_inexact_constructions_kernel::Point_2;
+
+CGAL::Orientation orient(Vec2 a, Vec2 b, Vec2 c) {
+  return CGAL::orientation(Point(a.x, a.y), Point(b.x, b.y), Point(c.x, c.y));
+}
+
+double min_angle(Vec2 a, Vec2 b, Vec2 c) {
+  auto angle = [](Vec2 p, Vec2 q, Vec2 r) {
+    const Vec2 u = q - p, v = r - p;
+    return std::atan2(std::fabs(cross(u, v)), dot(u, v));
+  };
+  return std::min(angle(a, b, c), std::min(angle(b, c, a), angle(c, a, b)));
+}
+
+void check_indices(size_t n, const std::vector<std::array<int64_t, 3>>& triangles) {
+  for (size_t t = 0; t < triangles.size(); ++t)
+    for (int64_t v : triangles[t])
+      if (v < 0 || v >= (int64_t)n)
+        throw std::invalid_argument("triangle " + std::to_string(t) + " has vertex index " +
+                                    std::to_string(v) + " out of range");
+}
+
+// Vertex -> triangles, compressed rows.
+struct Incidence {
+  std::vector<int64_t> start, tri;
+  Incidence(size_t n, const std::vector<std::array<int64_t, 3>>& triangles) : start(n + 1, 0) {
+    for (const auto& t : triangles)
+      for (int64_t v : t) ++start[v + 1];
+    for (size_t i = 0; i < n; ++i) start[i + 1] += start[i];
+    tri.resize(start[n]);
+    std::vector<int64_t> fill(start.begin(), start.end() - 1);
+    for (size_t t = 0; t < triangles.size(); ++t)
+      for (int64_t v : triangles[t]) tri[fill[v]++] = (int64_t)t;
+  }
+};
+
+}  // namespace
+
+void boundary_info(const std::vector<Vec2>& points,
+                   const std::vector<std::array<int64_t, 3>>& triangles,
+                   std::vector<int8_t>& kind, std::vector<Vec2>& direction) {
+  const size_t n = points.size();
+  check_indices(n, triangles);
+  std::map<std::pair<int64_t, int64_t>, int> half;
+  for (const auto& t : triangles)
+    for (int k = 0; k < 3; ++k) ++half[{t[k], t[(k + 1) % 3]}];
+  std::vector<int64_t> next(n, -1), prev(n, -1);
+  std::vector<int> count(n, 0);
+  for (const auto& [e, c] : half) {
+    if (half.count({e.second, e.first})) continue;
+    next[e.first] = e.second;
+    prev[e.second] = e.first;
+    ++count[e.first];
+  }
+  kind.assign(n, 0);
+  direction.assign(n, Vec2{0.0, 0.0});
+  for (size_t v = 0; v < n; ++v) {
+    if (next[v] < 0) continue;
+    const Vec2 a = points[prev[v]], b = points[v], c = points[next[v]];
+    if (count[v] > 1 || orient(a, b, c) != CGAL::COLLINEAR) {
+      kind[v] = 2;
+      continue;
+    }
+    kind[v] = 1;
+    const Vec2 d = c - a;
+    direction[v] = (1.0 / norm(d)) * d;
+  }
+}
+
+std::vector<int64_t> independent_vertices(size_t n,
+                                          const std::vector<std::array<int64_t, 3>>& triangles,
+                                          const std::vector<int8_t>& kind,
+                                          const std::vector<int64_t>& order) {
+  check_indices(n, triangles);
+  if (kind.size() != n) throw std::invalid_argument("kind has the wrong length");
+  const Incidence inc(n, triangles);
+  std::vector<char> blocked(n, 0);
+  std::vector<int64_t> chosen;
+  for (int64_t v : order) {
+    if (v < 0 || v >= (int64_t)n) throw std::invalid_argument("vertex index out of range");
+    if (blocked[v] || kind[v] == 2) continue;
+    chosen.push_back(v);
+    for (int64_t k = inc.start[v]; k < inc.start[v + 1]; ++k)
+      for (int64_t u : triangles[inc.tri[k]]) blocked[u] = 1;
+  }
+  return chosen;
+}
+
+std::vector<uint8_t> check_moves(const std::vector<Vec2>& points,
+                                 const std::vector<std::array<int64_t, 3>>& triangles,
+                                 const std::vector<int64_t>& vertices,
+                                 const std::vector<Vec2>& candidates, double min_angle_deg) {
+  const size_t n = points.size();
+  check_indices(n, triangles);
+  if (vertices.size() != candidates.size())
+    throw std::invalid_argument("vertices and candidates differ in length");
+  const Incidence inc(n, triangles);
+  const double floor = min_angle_deg * M_PI / 180.0;
+  std::vector<uint8_t> ok(vertices.size(), 0);
+  for (size_t k = 0; k < vertices.size(); ++k) {
+    const int64_t v = vertices[k];
+    if (v < 0 || v >= (int64_t)n) throw std::invalid_argument("vertex index out of range");
+    const Vec2 p = candidates[k];
+    if (!std::isfinite(p.x) || !std::isfinite(p.y)) continue;
+    double old_min = 1e300, new_min = 1e300;
+    bool valid = true;
+    for (int64_t j = inc.start[v]; j < inc.start[v + 1] && valid; ++j) {
+      const auto& t = triangles[inc.tri[j]];
+      Vec2 q[3] = {points[t[0]], points[t[1]], points[t[2]]};
+      old_min = std::min(old_min, min_angle(q[0], q[1], q[2]));
+      for (int i = 0; i < 3; ++i)
+        if (t[i] == v) q[i] = p;
+      valid = orient(q[0], q[1], q[2]) == CGAL::LEFT_TURN;
+      new_min = std::min(new_min, min_angle(q[0], q[1], q[2]));
+    }
+    ok[k] = valid && new_min >= std::min(floor, old_min);
+  }
+  return ok;
+}
+
+std::vector<std::string> check_mesh(const std::vector<Vec2>& points,
+                                    const std::vector<std::array<int64_t, 3>>& triangles) {
+  std::vector<std::string> problems;
+  const size_t n = points.size();
+  check_indices(n, triangles);
+  std::vector<char> used(n, 0);
+  std::map<std::pair<int64_t, int64_t>, int> half;
+  for (size_t t = 0; t < triangles.size(); ++t) {
+    const auto& tri = triangles[t];
+    for (int64_t v : tri) used[v] = 1;
+    if (tri[0] == tri[1] || tri[1] == tri[2] || tri[0] == tri[2]) {
+      problems.push_back("triangle " + std::to_string(t) + " repeats a vertex");
+      continue;
+    }
+    if (orient(points[tri[0]], points[tri[1]], points[tri[2]]) != CGAL::LEFT_TURN)
+      problems.push_back("triangle " + std::to_string(t) + " is not counter-clockwise");
+    for (int k = 0; k < 3; ++k)
+      if (++half[{tri[k], tri[(k + 1) % 3]}] > 1)
+        problems.push_back("half-edge (" + std::to_string(tri[k]) + ", " +
+                           std::to_string(tri[(k + 1) % 3]) + ") is used twice");
+  }
+  for (size_t v = 0; v < n; ++v)
+    if (!used[v]) problems.push_back("point " + std::to_string(v) + " is in no triangle");
+  std::vector<size_t> order(n);
+  for (size_t i = 0; i < n; ++i) order[i] = i;
+  auto key = [&](size_t i) { return std::make_pair(points[i].x, points[i].y); };
+  std::sort(order.begin(), order.end(), [&](size_t a, size_t b) { return key(a) < key(b); });
+  for (size_t i = 1; i < n; ++i)
+    if (key(order[i]) == key(order[i - 1]))
+      problems.push_back("points " + std::to_string(order[i - 1]) + " and " +
+                         std::to_string(order[i]) + " coincide");
+  return problems;
+}
+
+}  // namespace anisoadapt

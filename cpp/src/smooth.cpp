@@ -1,0 +1,93 @@
+// Smooth: each vertex but corners moves towards the point where its edges have unit
+// metric length (the average over its neighbours x_j of x_j + (v - x_j) / L_j, a
+// metric-weighted spring relaxation), with relaxation 1, 1/2, 1/4. A move is accepted
+// only if every triangle of the ball stays positively oriented (exact predicate) and the
+// worst quality of the ball improves. Boundary vertices slide along their segment. The
+// moved vertex's metric is the log-Euclidean interpolation in the old ball.
+// Refs: Bossen & Heckbert (1996) spring smoothing; Omega_h/CGAL tangential relaxation.
+#include <vector>
+
+#include "operations.hpp"
+
+namespace anisoadapt {
+namespace {
+
+// Log-Euclidean interpolation of the metric at p inside v's (unmoved) ball.
+Metric2 metric_in_ball(VH v, Vec2 p) {
+  TDS::Face_circulator fc(v), done = fc;
+  do {
+    if (Mesh::is_ghost(fc)) continue;
+    const Vec2 a = Mesh::pos(fc->vertex(0)), b = Mesh::pos(fc->vertex(1)), c = Mesh::pos(fc->vertex(2));
+    const double area = cross(b - a, c - a);
+    double w[3] = {cross(b - p, c - p) / area, cross(c - p, a - p) / area, 0.0};
+    w[2] = 1.0 - w[0] - w[1];
+    if (w[0] < -1e-12 || w[1] < -1e-12 || w[2] < -1e-12) continue;
+    const Metric2 logs[3] = {fc->vertex(0)->info().logm, fc->vertex(1)->info().logm,
+                             fc->vertex(2)->info().logm};
+    return interpolate_log(logs, w, 3);
+  } while (++fc != done);
+  return v->info().m;
+}
+
+// Worst quality of v's ball with v at p and metric m, or -1 if a triangle inverts.
+double ball_quality_at(VH v, Vec2 p, const Metric2& m) {
+  double q = 1e300;
+  TDS::Face_circulator fc(v), done = fc;
+  do {
+    if (Mesh::is_ghost(fc)) continue;
+    const int j = fc->index(v);
+    VH u = fc->vertex(ccw(j)), w = fc->vertex(cw(j));
+    const Vec2 pu = Mesh::pos(u), pw = Mesh::pos(w);
+    if (!positive(p, pu, pw)) return -1.0;
+    q = std::min(q, quality(p, pu, pw, maxdet(m, u->info().m, w->info().m)));
+  } while (++fc != done);
+  return q;
+}
+
+bool smooth_vertex(Mesh& mesh, VH v) {
+  const Vec2 p = Mesh::pos(v);
+  Vec2 target{0.0, 0.0};
+  int n = 0;
+  TDS::Vertex_circulator vc(v), done = vc;
+  do {
+    if (vc->info().ghost) continue;
+    const double l = Mesh::edge_length(v, vc);
+    if (!(l > 0.0)) continue;
+    const Vec2 x = Mesh::pos(vc);
+    target = target + (x + (1.0 / l) * (p - x));
+    ++n;
+  } while (++vc != done);
+  if (n == 0) return false;
+  target = (1.0 / n) * target;
+  const int segment = v->info().segment;
+  if (segment >= 0) target = mesh.project(segment, target);
+  const double old_q = Mesh::ball_min_quality(v);
+  for (double omega : {1.0, 0.5, 0.25}) {
+    Vec2 c = p + omega * (target - p);
+    if (segment >= 0) c = mesh.project(segment, c);
+    const Metric2 m = metric_in_ball(v, c);
+    if (ball_quality_at(v, c, m) > old_q + 1e-6) {
+      v->set_point(Point(c.x, c.y));
+      mesh.set_metric(v, m);
+      return true;
+    }
+  }
+  return false;
+}
+
+}  // namespace
+
+long long smooth_vertices(Mesh& mesh, const RemeshOptions& opts) {
+  long long count = 0;
+  for (int step = 0; step < opts.smoothing_steps; ++step) {
+    for (size_t id = 0; id < mesh.by_id.size(); ++id) {
+      if (!mesh.alive[id]) continue;
+      VH v = mesh.by_id[id];
+      if (v->info().ghost || v->info().corner) continue;
+      if (smooth_vertex(mesh, v)) ++count;
+    }
+  }
+  return count;
+}
+
+}  // namespace anisoadapt

@@ -1,0 +1,87 @@
+// Split: every edge longer than max_length_desired (sqrt 2) in the metric is cut at its
+// metric midpoint, longest first, from a priority queue whose items are re-checked when
+// popped (the edge may be gone or shorter by then). The new vertex gets the log-Euclidean
+// interpolation of the end metrics; a boundary edge's midpoint is put on its segment.
+// A split is skipped if a new triangle would not be positively oriented (exact predicate).
+// Refs: CGAL PMP split_long_edges; Alauzet & Loseille (2016) for the metric midpoint.
+#include <cmath>
+#include <queue>
+
+#include "operations.hpp"
+
+namespace anisoadapt {
+namespace {
+
+struct Candidate {
+  double length;
+  int64_t a, b;
+  bool operator<(const Candidate& o) const { return length < o.length; }
+};
+
+// Parameter t in [0, 1] at which the metric length from a is half the edge's, when the
+// unit length varies geometrically from la to lb along the edge.
+double metric_midpoint(double la, double lb) {
+  if (la <= 0.0 || lb <= 0.0) return 0.5;
+  const double r = lb / la;
+  if (std::fabs(r - 1.0) < 1e-6) return 0.5;
+  return std::log(0.5 * (1.0 + r)) / std::log(r);
+}
+
+void push_if_long(std::priority_queue<Candidate>& queue, VH a, VH b, double max_length) {
+  if (a->info().ghost || b->info().ghost) return;
+  const double l = Mesh::edge_length(a, b);
+  if (l > max_length) queue.push({l, a->info().id, b->info().id});
+}
+
+bool try_split(Mesh& mesh, VH a, VH b, std::priority_queue<Candidate>& queue, double max_len) {
+  FH f;
+  int i;
+  if (!find_edge(mesh.tds, a, b, f, i)) return false;
+  FH g = f->neighbor(i);
+  const bool boundary = Mesh::is_ghost(f) || Mesh::is_ghost(g);
+  const Vec2 pa = Mesh::pos(a), pb = Mesh::pos(b), e = pb - pa;
+  const double t = metric_midpoint(length(a->info().m, e), length(b->info().m, e));
+  Vec2 p = pa + t * e;
+  int segment = -1;
+  if (boundary) {
+    segment = mesh.edge_segment(a, b);
+    if (segment < 0) return false;
+    p = mesh.project(segment, p);
+  }
+  // New triangles (a, p, c) and (p, b, c) for each real side with apex c.
+  for (FH h : {f, g}) {
+    if (Mesh::is_ghost(h)) continue;
+    const int k = (h == f) ? i : mesh.tds.mirror_index(f, i);
+    const Vec2 c = Mesh::pos(h->vertex(k));
+    const Vec2 u = Mesh::pos(h->vertex(ccw(k))), w = Mesh::pos(h->vertex(cw(k)));
+    if (!positive(u, p, c) || !positive(p, w, c)) return false;
+  }
+  const double wts[2] = {1.0 - t, t};
+  const Metric2 logs[2] = {a->info().logm, b->info().logm};
+  const VH apex_f = f->vertex(i), apex_g = g->vertex(mesh.tds.mirror_index(f, i));
+  VH v = mesh.split_edge(f, i, p, interpolate_log(logs, wts, 2), segment);
+  for (VH x : {a, b, apex_f, apex_g}) push_if_long(queue, v, x, max_len);
+  return true;
+}
+
+}  // namespace
+
+long long split_long_edges(Mesh& mesh, const RemeshOptions& opts) {
+  std::priority_queue<Candidate> queue;
+  for (auto e = mesh.tds.edges_begin(); e != mesh.tds.edges_end(); ++e) {
+    push_if_long(queue, e->first->vertex(ccw(e->second)), e->first->vertex(cw(e->second)),
+                 opts.max_length_desired);
+  }
+  long long count = 0;
+  while (!queue.empty()) {
+    const Candidate c = queue.top();
+    queue.pop();
+    if (mesh.n_real_vertices >= opts.max_vertices) break;
+    VH a = mesh.by_id[c.a], b = mesh.by_id[c.b];
+    // Re-check: the edge may have been split already.
+    if (try_split(mesh, a, b, queue, opts.max_length_desired)) ++count;
+  }
+  return count;
+}
+
+}  // namespace anisoadapt

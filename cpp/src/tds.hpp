@@ -1,0 +1,106 @@
+// Internal: the CGAL triangulation data structure that holds the mesh during remeshing.
+//
+// The mesh is a CGAL Triangulation_data_structure_2 built from the caller's triangles.
+// Each boundary loop is closed by a "ghost" vertex of its own, coned to the loop, so the
+// TDS is a topological sphere for any polygonal domain (L-shapes, holes): faces with a
+// ghost vertex are ghost faces and edges between a real and a ghost face are boundary
+// edges. Boundary vertices slide along straight boundary segments between corners.
+// CGAL types stay in this header and the .cpp files.
+#pragma once
+
+#include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
+#include <CGAL/Triangulation_data_structure_2.h>
+#include <CGAL/Triangulation_face_base_2.h>
+#include <CGAL/Triangulation_vertex_base_with_info_2.h>
+
+#include <vector>
+
+#include "anisoadapt/metric.hpp"
+#include "anisoadapt/quality.hpp"
+#include "anisoadapt/remesh.hpp"
+
+namespace anisoadapt {
+
+struct VertexInfo {
+  int64_t id = -1;
+  Metric2 m, logm;
+  int segment = -1;  // boundary segment of a sliding boundary vertex, else -1
+  bool corner = false;
+  bool ghost = false;
+};
+
+using Kernel = CGAL::Exact_predicates_inexact_constructions_kernel;
+using Vb = CGAL::Triangulation_vertex_base_with_info_2<VertexInfo, Kernel>;
+using Fb = CGAL::Triangulation_face_base_2<Kernel>;
+using TDS = CGAL::Triangulation_data_structure_2<Vb, Fb>;
+using VH = TDS::Vertex_handle;
+using FH = TDS::Face_handle;
+using Point = Kernel::Point_2;
+
+struct Segment {
+  Vec2 a, b;
+};
+
+inline int ccw(int i) { return (i + 1) % 3; }
+inline int cw(int i) { return (i + 2) % 3; }
+
+class Mesh {
+ public:
+  explicit Mesh(const MeshArrays& in);  // validates, throws std::invalid_argument
+  MeshArrays to_arrays() const;
+
+  TDS tds;
+  std::vector<Segment> segments;
+  std::vector<VH> by_id;  // vertex handle by id; ghosts included
+  std::vector<char> alive;
+  long long n_real_vertices = 0;
+
+  static Vec2 pos(VH v) { return {v->point().x(), v->point().y()}; }
+  static bool is_ghost(FH f) {
+    return f->vertex(0)->info().ghost || f->vertex(1)->info().ghost || f->vertex(2)->info().ghost;
+  }
+  static bool is_boundary_vertex(VH v) { return v->info().corner || v->info().segment >= 0; }
+  bool valid(int64_t id) const { return id >= 0 && id < (int64_t)by_id.size() && alive[id]; }
+
+  void set_metric(VH v, const Metric2& m) const {
+    v->info().m = m;
+    v->info().logm = log(m);
+  }
+  // Metric length of the edge between a and b.
+  static double edge_length(VH a, VH b) {
+    const Vec2 e = pos(b) - pos(a);
+    return anisoadapt::edge_length(length(a->info().m, e), length(b->info().m, e));
+  }
+  static double face_quality(FH f) {
+    return quality(pos(f->vertex(0)), pos(f->vertex(1)), pos(f->vertex(2)),
+                   maxdet(f->vertex(0)->info().m, f->vertex(1)->info().m, f->vertex(2)->info().m));
+  }
+  // Segment of the boundary edge (a, b), or -1 if both are corners with no segment known.
+  int edge_segment(VH a, VH b) const;
+  // Projects p onto a boundary segment (exactly for axis-aligned segments).
+  Vec2 project(int segment, Vec2 p) const;
+
+  // Splits edge (f, i) at p with metric m; returns the new vertex.
+  VH split_edge(FH f, int i, Vec2 p, const Metric2& m, int segment);
+  // Removes vertex `gone` by collapsing it onto `keep` (they must share an edge).
+  void collapse_edge(VH gone, VH keep);
+
+  // Minimum quality of the real faces around v.
+  static double ball_min_quality(VH v);
+
+ private:
+  std::vector<std::pair<int64_t, int64_t>> corner_pairs_;  // segment endpoints (corner ids)
+};
+
+inline bool positive(Vec2 a, Vec2 b, Vec2 c) {
+  return CGAL::orientation(Point(a.x, a.y), Point(b.x, b.y), Point(c.x, c.y)) == CGAL::LEFT_TURN;
+}
+
+// Finds the face f and index i such that the edge (a, b) is opposite to i in f and
+// a == f->vertex(ccw(i)). Returns false if a and b are not adjacent.
+bool find_edge(const TDS& tds, VH a, VH b, FH& f, int& i);
+
+// Common neighbours of a and b must be exactly the opposite vertices of the edge.
+bool link_condition(VH a, VH b);
+
+}  // namespace anisoadapt

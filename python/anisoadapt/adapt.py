@@ -1,0 +1,163 @@
+"""The adaptation loop: Hessian -> metric -> remesh, iterated, then polishing."""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from anisoadapt.error import interpolation_error
+from anisoadapt.mesh import Mesh, rectangle
+from anisoadapt.metric import gamma_of_n, hessian_integral, linf_metric
+from anisoadapt.options import PolishOptions, RemeshOptions
+from anisoadapt.polish import PolishReport, polish
+from anisoadapt.recovery import recover_hessian
+from anisoadapt.remesh import remesh
+
+log = logging.getLogger("anisoadapt")
+
+
+@dataclass(frozen=True)
+class MetricOptions:
+    """Options of the L-infinity metric (see `linf_metric`)."""
+
+    h_min: float | None = None
+    h_max: float | None = None
+    max_aspect: float = 1.0e3
+    gradation: float | None = 1.4
+
+    def __post_init__(self):
+        if not self.max_aspect >= 1.0:
+            raise ValueError(f"max_aspect must be >= 1, got {self.max_aspect}")
+        if self.gradation is not None and not self.gradation > 1.0:
+            raise ValueError(f"gradation must be > 1 or None, got {self.gradation}")
+        for name in ("h_min", "h_max"):
+            v = getattr(self, name)
+            if v is not None and not v > 0.0:
+                raise ValueError(f"{name} must be > 0, got {v}")
+
+
+@dataclass
+class Iteration:
+    """One row of the adaptation history."""
+
+    iteration: int
+    triangles: int
+    vertices: int
+    error: float
+    gamma: float
+    seconds: float
+    stats: dict = field(default_factory=dict, repr=False)
+
+
+@dataclass
+class AdaptResult:
+    """What `adapt` returns: the final mesh, its per-triangle error and the history."""
+
+    mesh: Mesh
+    history: list
+    error: float
+    triangle_error: np.ndarray
+    polish: PolishReport | None = None
+    stats: dict = field(default_factory=dict)
+
+    def to_meshio(self):
+        return self.mesh.to_meshio()
+
+
+def _hessian(f, hessian, mesh: Mesh, recovery: str) -> np.ndarray:
+    x, y = mesh.points[:, 0], mesh.points[:, 1]
+    if callable(hessian):
+        h = np.asarray(hessian(x, y), dtype=np.float64)
+        if h.shape != (mesh.n_points, 2, 2):
+            raise ValueError(f"hessian(x, y) returned shape {h.shape}, expected ({mesh.n_points}, 2, 2)")
+        return h
+    if hessian != "recovered":
+        raise ValueError(f"hessian must be 'recovered' or a callable, got {hessian!r}")
+    return recover_hessian(mesh.points, mesh.triangles, np.asarray(f(x, y), dtype=np.float64), method=recovery)
+
+
+def adapt(
+    f,
+    mesh: Mesh | None = None,
+    elements: int = 1000,
+    iterations: int = 10,
+    hessian="recovered",
+    *,
+    domain=None,
+    recovery: str = "quadratic",
+    metric_options: MetricOptions | None = None,
+    remesh_options: RemeshOptions | None = None,
+    polish_options: PolishOptions | None = PolishOptions(),
+    order: int = 16,
+    callback=None,
+) -> AdaptResult:
+    """Adapt a mesh to f for the L-infinity norm of its P1 interpolation error.
+
+    Parameters
+    ----------
+    f : callable
+        f(x, y) on numpy arrays of any shape.
+    mesh : Mesh, optional
+        Starting mesh; default: ``rectangle(*domain, elements)``.
+    elements : int
+        Target number of triangles; the metric constant k is rescaled each iteration so
+        the final count lands on it.
+    iterations : int
+        Hessian -> metric -> remesh cycles.
+    hessian : "recovered" or callable
+        "recovered": from the nodal values of f (`recovery` method: "quadratic" or the
+        paper's "lsq"); a callable hessian(x, y) -> (n, 2, 2) gives the exact Hessian.
+    polish_options : PolishOptions or None
+        Final measured-error polishing at fixed count; None skips it.
+    order : int
+        Sampling order of the reported L-infinity error.
+    callback : callable, optional
+        Called with each `Iteration`; returning True stops the loop early.
+
+    Returns
+    -------
+    AdaptResult
+    """
+    if not (isinstance(elements, (int, np.integer)) or float(elements).is_integer()) or elements < 2:
+        raise ValueError(f"elements must be an integer >= 2, got {elements}")
+    if iterations < 1:
+        raise ValueError(f"iterations must be >= 1, got {iterations}")
+    if mesh is None:
+        if domain is None:
+            raise ValueError("give a starting mesh or a domain (x0, x1, y0, y1)")
+        mesh = rectangle(*domain, elements=elements)
+    mo = metric_options or MetricOptions()
+    ro = remesh_options or RemeshOptions()
+    correction = 1.0
+    history = []
+    stats: dict = {}
+    it = 0
+    extra = 0
+    while True:
+        t0 = time.perf_counter()
+        h = _hessian(f, hessian, mesh, recovery)
+        m = linf_metric(mesh, h, elements * correction, mo.h_min, mo.h_max, mo.max_aspect, mo.gradation)
+        mesh, stats = remesh(mesh, m, ro)
+        correction *= elements / mesh.n_triangles
+        err, tri_err = interpolation_error(mesh.points, mesh.triangles, f, order=order)
+        gamma = gamma_of_n(hessian_integral(mesh, _hessian(f, hessian, mesh, recovery)), elements)
+        row = Iteration(it, mesh.n_triangles, mesh.n_points, err, gamma, time.perf_counter() - t0, stats)
+        history.append(row)
+        log.info("iteration %d: %d triangles, L-inf %.4g", it, row.triangles, err)
+        it += 1
+        if callback is not None and callback(row):
+            break
+        on_target = abs(mesh.n_triangles / elements - 1.0) <= 0.02
+        if it >= iterations and (on_target or extra >= 5):
+            break
+        if it >= iterations:
+            extra += 1
+    report = None
+    if polish_options is not None:
+        mesh, report = polish(mesh, f, polish_options)
+        err, tri_err = interpolation_error(mesh.points, mesh.triangles, f, order=order)
+    mesh = mesh.replace(cell_data={**mesh.cell_data, "error": tri_err})
+    return AdaptResult(mesh, history, float(err), tri_err, report, stats)

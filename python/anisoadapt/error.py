@@ -1,0 +1,369 @@
+"""L-infinity interpolation error of P1 (piecewise-linear) interpolation on triangle meshes.
+
+This module measures and predicts the error ``f - Pi_h f`` of the piecewise-linear
+interpolant ``Pi_h f`` on a triangulation:
+
+* :func:`interpolation_error` samples the error on a barycentric lattice of every triangle
+  (vectorised, chunked over triangles);
+* :func:`element_error_constant` gives the exact maximum of ``|q - Pi_h q|`` on each triangle
+  for the quadratic ``q = 1/2 x^T |H| x`` (the per-element error predicted by the Hessian);
+* :func:`gamma_continuous` and :func:`figure_of_merit` relate a mesh's error to the
+  continuous optimum for ``N`` elements.
+
+All formulas follow the corrected forms of ``ERRATA.md`` (items 1 and 3): the element error
+constant has ``32`` (not the paper's ``16``) in the denominator, and the equidistributed error
+of an optimal ``N``-element mesh is ``gamma(N) = 2 I / (3 sqrt(3) N)`` with
+``I = integral of sqrt(lambda_1 lambda_2)``.
+
+Meshes are given as ``points`` of shape ``(n, 2)`` (float64) and ``triangles`` of shape
+``(m, 3)`` (int64, counter-clockwise). A function ``f(x, y)`` takes two float64 arrays of the
+same (arbitrary) shape and returns an array of that shape.
+"""
+from __future__ import annotations
+
+import functools
+import math
+from typing import Callable
+
+import numpy as np
+
+__all__ = [
+    "lattice",
+    "interpolation_error",
+    "element_error_constant",
+    "gamma_continuous",
+    "figure_of_merit",
+]
+
+#: Target number of sample points evaluated per call of ``f`` (per chunk of triangles).
+_SAMPLES_PER_CHUNK = 3_000_000
+
+
+def _check_order(order) -> int:
+    if isinstance(order, (bool, np.bool_)) or not isinstance(order, (int, np.integer)):
+        raise ValueError(f"order must be an int >= 1, got {order!r}")
+    order = int(order)
+    if order < 1:
+        raise ValueError(f"order must be an int >= 1, got {order}")
+    return order
+
+
+@functools.lru_cache(maxsize=64)
+def _lattice_cached(order: int) -> np.ndarray:
+    i, j = np.meshgrid(np.arange(order + 1), np.arange(order + 1), indexing="ij")
+    i = i.ravel()
+    j = j.ravel()
+    keep = i + j <= order
+    i = i[keep]
+    j = j[keep]
+    k = order - i - j
+    # drop the three vertices (one index equal to `order`)
+    not_vertex = (i != order) & (j != order) & (k != order)
+    ijk = np.stack([i[not_vertex], j[not_vertex], k[not_vertex]], axis=1)
+    lam = ijk.astype(np.float64) / order
+    lam.setflags(write=False)
+    return lam
+
+
+def lattice(order: int) -> np.ndarray:
+    """Barycentric coordinates of the order-``order`` triangular lattice, without vertices.
+
+    The lattice consists of the points with barycentric coordinates
+    ``(i/order, j/order, (order-i-j)/order)`` for integers ``i, j >= 0`` with
+    ``i + j <= order``. The three triangle vertices are excluded because the P1
+    interpolation error vanishes there.
+
+    Parameters
+    ----------
+    order : int
+        Lattice order, ``>= 1``.
+
+    Returns
+    -------
+    lam : ndarray, shape (k, 3), float64
+        Barycentric coordinates, ``k = (order+1)(order+2)/2 - 3`` (``k = 0`` for
+        ``order = 1``). Each row is non-negative and sums to 1. The array is cached per
+        order and read-only.
+
+    Raises
+    ------
+    ValueError
+        If ``order`` is not an integer ``>= 1``.
+    """
+    return _lattice_cached(_check_order(order))
+
+
+def _check_mesh(points, triangles) -> tuple[np.ndarray, np.ndarray]:
+    points = np.asarray(points, dtype=np.float64)
+    triangles = np.asarray(triangles)
+    if points.ndim != 2 or points.shape[1] != 2:
+        raise ValueError(f"points must have shape (n, 2), got {points.shape}")
+    if triangles.ndim != 2 or triangles.shape[1] != 3:
+        raise ValueError(f"triangles must have shape (m, 3), got {triangles.shape}")
+    if triangles.size and not np.issubdtype(triangles.dtype, np.integer):
+        raise ValueError(f"triangles must be an integer array, got dtype {triangles.dtype}")
+    triangles = triangles.astype(np.int64, copy=False)
+    if triangles.size:
+        lo, hi = int(triangles.min()), int(triangles.max())
+        if lo < 0 or hi >= points.shape[0]:
+            raise ValueError(
+                f"triangle vertex indices must lie in [0, {points.shape[0] - 1}], "
+                f"got range [{lo}, {hi}]"
+            )
+    return points, triangles
+
+
+def _call_f(f, x, y, what: str) -> np.ndarray:
+    out = np.asarray(f(x, y))
+    if out.shape != x.shape:
+        raise ValueError(
+            f"f returned an array of shape {out.shape} when evaluated at {what} "
+            f"of shape {x.shape}; f(x, y) must return an array of the same shape as x"
+        )
+    if np.iscomplexobj(out):
+        raise ValueError(f"f returned complex values at {what}; real values are required")
+    return out.astype(np.float64, copy=False)
+
+
+def interpolation_error(
+    points,
+    triangles,
+    f: Callable[[np.ndarray, np.ndarray], np.ndarray],
+    order: int = 16,
+    chunk: int | None = None,
+    vertex_values=None,
+) -> tuple[float, np.ndarray]:
+    """Sampled L-infinity norm of the P1 interpolation error ``f - Pi_h f``.
+
+    On every triangle, ``f`` is evaluated at the points of the barycentric lattice of
+    order ``order`` (see :func:`lattice`) and compared with the linear interpolant
+    ``sum_i lambda_i f(v_i)`` of its vertex values. The per-triangle maximum of the absolute
+    difference is returned, together with its maximum over the mesh.
+
+    ``f`` is called once at the mesh vertices (unless ``vertex_values`` is given) and once
+    per chunk of triangles, with arrays of shape ``(triangles in chunk, k)``.
+
+    Parameters
+    ----------
+    points : array_like, shape (n, 2)
+        Vertex coordinates (float64).
+    triangles : array_like, shape (m, 3)
+        Vertex indices of each triangle (int64).
+    f : callable
+        ``f(x, y) -> z``, vectorised: ``x``, ``y`` are float64 arrays of equal shape and
+        ``z`` must be a finite real array of the same shape.
+    order : int, optional
+        Lattice order (``>= 1``); each triangle gets ``(order+1)(order+2)/2 - 3`` sample
+        points. Default 16.
+    chunk : int, optional
+        Number of triangles per call of ``f``. Default: about 3 million sample points per
+        chunk (``3_000_000 // k`` triangles).
+    vertex_values : array_like, shape (n,), optional
+        Values of ``f`` at the vertices, used for the interpolant instead of evaluating
+        ``f(points[:, 0], points[:, 1])``.
+
+    Returns
+    -------
+    max_error : float
+        ``max(per_triangle)`` (0.0 for an empty mesh).
+    per_triangle : ndarray, shape (m,), float64
+        Sampled ``max |f - Pi_h f|`` on each triangle.
+
+    Raises
+    ------
+    ValueError
+        If ``order`` is not an int ``>= 1``, ``chunk`` is not a positive int, the mesh arrays
+        have wrong shapes or out-of-range indices, ``vertex_values`` has the wrong shape or
+        non-finite entries, or ``f`` returns an array of the wrong shape or NaN/inf values.
+    """
+    order = _check_order(order)
+    points, triangles = _check_mesh(points, triangles)
+    n = points.shape[0]
+    m = triangles.shape[0]
+
+    if vertex_values is None:
+        px = np.ascontiguousarray(points[:, 0])
+        py = np.ascontiguousarray(points[:, 1])
+        fvert = _call_f(f, px, py, "the mesh vertices")
+    else:
+        fvert = np.asarray(vertex_values)
+        if fvert.shape != (n,):
+            raise ValueError(f"vertex_values must have shape ({n},), got {fvert.shape}")
+        if np.iscomplexobj(fvert):
+            raise ValueError("vertex_values must be real")
+        fvert = fvert.astype(np.float64, copy=False)
+    if not np.all(np.isfinite(fvert)):
+        bad = int(np.count_nonzero(~np.isfinite(fvert)))
+        src = "f returned" if vertex_values is None else "vertex_values contain"
+        raise ValueError(f"{src} NaN/inf at {bad} mesh vertices; finite values are required")
+
+    per_triangle = np.zeros(m, dtype=np.float64)
+    lam = lattice(order)
+    k = lam.shape[0]
+    if m == 0 or k == 0:  # order 1: only the vertices, where the error vanishes
+        return 0.0, per_triangle
+
+    if chunk is None:
+        chunk = max(1, _SAMPLES_PER_CHUNK // k)
+    elif isinstance(chunk, (bool, np.bool_)) or not isinstance(chunk, (int, np.integer)):
+        raise ValueError(f"chunk must be a positive int, got {chunk!r}")
+    elif chunk < 1:
+        raise ValueError(f"chunk must be a positive int, got {chunk}")
+    chunk = int(min(chunk, m))
+
+    lam_t = np.ascontiguousarray(lam.T)  # (3, k)
+    # Per-triangle vertex coordinates / values, gathered per chunk: (c, 3) @ (3, k) -> (c, k).
+    px = np.ascontiguousarray(points[:, 0])
+    py = np.ascontiguousarray(points[:, 1])
+    # Reused buffers for the sample coordinates (avoids re-faulting large fresh pages per chunk).
+    xbuf = np.empty((chunk, k), dtype=np.float64)
+    ybuf = np.empty((chunk, k), dtype=np.float64)
+
+    for start in range(0, m, chunk):
+        stop = min(start + chunk, m)
+        c = stop - start
+        tri = triangles[start:stop]
+        x = xbuf[:c]
+        y = ybuf[:c]
+        np.matmul(px[tri], lam_t, out=x)
+        np.matmul(py[tri], lam_t, out=y)
+        fv = _call_f(f, x, y, "the lattice sample points")
+        # Interpolant in a fresh array we own, then |f - Pi f| in place.
+        diff = np.matmul(fvert[tri], lam_t)
+        np.subtract(fv, diff, out=diff)
+        np.abs(diff, out=diff)
+        err = diff.max(axis=1)
+        # NaN propagates through max, +-inf gives inf: one cheap (c,) check per chunk.
+        if not np.all(np.isfinite(err)):
+            raise ValueError(
+                "f returned NaN/inf at lattice sample points of "
+                f"{int(np.count_nonzero(~np.isfinite(err)))} triangles; finite values are required"
+            )
+        per_triangle[start:stop] = err
+        del fv, diff
+
+    return float(per_triangle.max()), per_triangle
+
+
+def element_error_constant(points, triangles, hessian) -> np.ndarray:
+    """Exact maximum of ``|q - Pi_h q|`` per triangle for the quadratic ``q = 1/2 x^T |H| x``.
+
+    ``|H| = R |Lambda| R^T`` is obtained from the eigen-decomposition of the (symmetric)
+    per-triangle Hessian ``H``. With ``q_i = v_i^T |H| v_i`` for the three edge vectors
+    ``v_i``:
+
+    * if the |H|-circumcentre lies inside the triangle (no obtuse angle measured in |H|,
+      i.e. ``max q_i <= sum of the other two``), the maximum is half the squared
+      |H|-circumradius, ``prod_i q_i / (32 det|H| A^2)`` with ``A`` the Euclidean area
+      (ERRATA item 1; the paper prints 16);
+    * otherwise it is attained at the midpoint of the longest |H|-edge: ``max_i q_i / 8``.
+
+    For a non-obtuse triangle the first value lies mathematically in
+    ``[max q_i / 8, max q_i / 6]``; it is clipped to that range to absorb round-off, and
+    degenerate cases (singular ``|H|`` or zero area) use the edge formula.
+
+    Parameters
+    ----------
+    points : array_like, shape (n, 2)
+        Vertex coordinates.
+    triangles : array_like, shape (m, 3)
+        Vertex indices of each triangle.
+    hessian : array_like, shape (m, 2, 2)
+        Symmetric Hessian per triangle (symmetrised as ``(H + H^T)/2``).
+
+    Returns
+    -------
+    e : ndarray, shape (m,), float64
+        Predicted element error ``max_K |q - Pi_h q|``.
+
+    Raises
+    ------
+    ValueError
+        If the array shapes do not match.
+    """
+    points, triangles = _check_mesh(points, triangles)
+    m = triangles.shape[0]
+    h = np.asarray(hessian, dtype=np.float64)
+    if h.shape != (m, 2, 2):
+        raise ValueError(f"hessian must have shape ({m}, 2, 2), got {h.shape}")
+    if m == 0:
+        return np.zeros(0, dtype=np.float64)
+    h = 0.5 * (h + np.swapaxes(h, 1, 2))
+    w, r = np.linalg.eigh(h)  # w: (m, 2), r: (m, 2, 2) columns are eigenvectors
+    aw = np.abs(w)
+    det_abs = aw[:, 0] * aw[:, 1]
+
+    p = points[triangles]  # (m, 3, 2)
+    # edge opposite vertex i: v_i = p[i+2] - p[i+1]
+    edges = np.roll(p, -2, axis=1) - np.roll(p, -1, axis=1)  # (m, 3, 2)
+    # q_i = sum_k |w_k| (r_k . v_i)^2
+    proj = np.einsum("mil,mlk->mik", edges, r)  # (m, 3, 2): components along eigenvectors
+    q = np.einsum("mik,mk->mi", proj * proj, aw)  # (m, 3)
+
+    e1 = p[:, 1] - p[:, 0]
+    e2 = p[:, 2] - p[:, 0]
+    area = 0.5 * np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
+
+    qmax = q.max(axis=1)
+    edge_value = qmax / 8.0
+    denom = 32.0 * det_abs * area * area
+    inside = (2.0 * qmax <= q.sum(axis=1)) & (denom > 0.0)
+    out = edge_value.copy()
+    if np.any(inside):
+        qi = q[inside]
+        circ = qi.prod(axis=1) / denom[inside]
+        out[inside] = np.clip(circ, edge_value[inside], qmax[inside] / 6.0)
+    return out
+
+
+def gamma_continuous(I: float, n_elements) -> float | np.ndarray:
+    """Equidistributed L-infinity error of the continuous optimal mesh with ``N`` elements.
+
+    ``gamma(N) = 2 I / (3 sqrt(3) N)`` (ERRATA item 3), where
+    ``I = integral over Omega of sqrt(lambda_1 lambda_2)`` of ``|H|``.
+
+    Parameters
+    ----------
+    I : float
+        The integral ``I`` (``> 0``).
+    n_elements : int or array_like
+        Number of triangles ``N`` (``> 0``); arrays broadcast.
+
+    Returns
+    -------
+    gamma : float or ndarray
+        Target element error; a float for scalar input, else an array of ``n_elements``'s
+        shape.
+    """
+    n = np.asarray(n_elements, dtype=np.float64)
+    if np.any(n <= 0):
+        raise ValueError("n_elements must be positive")
+    g = 2.0 * float(I) / (3.0 * math.sqrt(3.0) * n)
+    return float(g) if g.ndim == 0 else g
+
+
+def figure_of_merit(linf, n_triangles, I: float) -> float | np.ndarray:
+    """Figure of merit ``r = linf * N / (2 I / (3 sqrt(3)))`` of a mesh (ERRATA item 3).
+
+    ``r = linf / gamma_continuous(I, N)``: 1 at the continuous optimum for an SPD Hessian,
+    larger for worse meshes (well-aligned meshes can beat 1 where ``H`` is indefinite).
+
+    Parameters
+    ----------
+    linf : float or array_like
+        Measured L-infinity interpolation error of the mesh.
+    n_triangles : int or array_like
+        Number of triangles ``N`` of the mesh.
+    I : float
+        ``integral over Omega of sqrt(lambda_1 lambda_2)`` (``> 0``).
+
+    Returns
+    -------
+    r : float or ndarray
+        The figure of merit (broadcast shape of ``linf`` and ``n_triangles``).
+    """
+    if not float(I) > 0.0:
+        raise ValueError(f"I must be positive, got {I!r}")
+    r = np.asarray(linf, dtype=np.float64) * np.asarray(n_triangles, dtype=np.float64)
+    r = r / (2.0 * float(I) / (3.0 * math.sqrt(3.0)))
+    return float(r) if r.ndim == 0 else r

@@ -1,0 +1,171 @@
+"""The Mesh data object: plain numpy arrays, validated once, connectivity cached."""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from anisoadapt import _core
+
+
+@dataclass(frozen=True, eq=False)
+class Mesh:
+    """A triangular mesh of a planar polygonal domain.
+
+    Parameters
+    ----------
+    points : (n, 2) float64
+        Vertex coordinates.
+    triangles : (m, 3) int64
+        Vertex indices of each triangle, counter-clockwise.
+    point_data, cell_data : dict of str -> ndarray
+        Fields with one row per vertex / per triangle.
+    """
+
+    points: np.ndarray
+    triangles: np.ndarray
+    point_data: dict = field(default_factory=dict)
+    cell_data: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        p = np.ascontiguousarray(self.points, dtype=np.float64)
+        t = np.asarray(self.triangles)
+        if p.ndim != 2 or p.shape[1] != 2:
+            raise ValueError(f"points has shape {p.shape}, expected (N, 2)")
+        if t.ndim != 2 or t.shape[1] != 3:
+            raise ValueError(f"triangles has shape {t.shape}, expected (M, 3)")
+        if t.size and not np.issubdtype(t.dtype, np.integer):
+            if not np.all(np.equal(np.mod(t, 1), 0)):
+                raise ValueError("triangles must hold integer vertex indices")
+        t = np.ascontiguousarray(t, dtype=np.int64)
+        if not np.all(np.isfinite(p)):
+            bad = int(np.flatnonzero(~np.isfinite(p).all(axis=1))[0])
+            raise ValueError(f"point {bad} is not finite: {p[bad].tolist()}")
+        if t.size and (t.min() < 0 or t.max() >= len(p)):
+            raise ValueError(
+                f"triangles index points in [{t.min()}, {t.max()}], expected [0, {len(p) - 1}]"
+            )
+        object.__setattr__(self, "points", p)
+        object.__setattr__(self, "triangles", t)
+
+    @property
+    def n_points(self) -> int:
+        return len(self.points)
+
+    @property
+    def n_triangles(self) -> int:
+        return len(self.triangles)
+
+    @functools.cached_property
+    def areas(self) -> np.ndarray:
+        """(m,) signed areas (positive for counter-clockwise triangles)."""
+        a, b, c = (self.points[self.triangles[:, k]] for k in range(3))
+        return 0.5 * ((b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0]))
+
+    @functools.cached_property
+    def edges(self) -> np.ndarray:
+        """(e, 2) int64 unique undirected edges, sorted pairs."""
+        t = self.triangles
+        e = np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]])
+        e.sort(axis=1)
+        return np.unique(e, axis=0)
+
+    @functools.cached_property
+    def boundary_edges(self) -> np.ndarray:
+        """(b, 2) int64 boundary edges, oriented with the domain on their left."""
+        t = self.triangles
+        half = np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]])
+        key = np.sort(half, axis=1)
+        _, inverse, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)
+        return half[counts[inverse.ravel()] == 1]
+
+    @functools.cached_property
+    def boundary_kind(self) -> np.ndarray:
+        """(n,) int8: 0 interior, 1 boundary vertex on a straight segment, 2 corner."""
+        kind, _ = _core.boundary_info(self.points, self.triangles)
+        return kind
+
+    @functools.cached_property
+    def boundary_triangles(self) -> np.ndarray:
+        """(m,) bool: triangles with at least one vertex on the boundary."""
+        return (self.boundary_kind[self.triangles] > 0).any(axis=1)
+
+    def check(self) -> None:
+        """Raise anisoadapt.MeshTopologyError if the mesh is not valid.
+
+        Checks with exact predicates: every triangle counter-clockwise, conforming
+        (each half-edge used once), every point used, no two points equal.
+        """
+        problems = _core.check_mesh(self.points, self.triangles)
+        if problems:
+            more = f" (and {len(problems) - 3} more)" if len(problems) > 3 else ""
+            raise _core.MeshTopologyError("; ".join(problems[:3]) + more)
+
+    def replace(self, **changes) -> Mesh:
+        return dataclasses.replace(self, **changes)
+
+    # ---------------------------------------------------------------- I/O
+    def to_meshio(self):
+        import meshio
+
+        return meshio.Mesh(
+            self.points,
+            [("triangle", self.triangles)],
+            point_data=dict(self.point_data),
+            cell_data={k: [v] for k, v in self.cell_data.items()},
+        )
+
+    @classmethod
+    def from_meshio(cls, m) -> Mesh:
+        tris = [c.data for c in m.cells if c.type == "triangle"]
+        if not tris:
+            raise ValueError("the file has no triangle cells")
+        blocks = [i for i, c in enumerate(m.cells) if c.type == "triangle"]
+        cell_data = {
+            k: np.concatenate([np.asarray(v[i]) for i in blocks]) for k, v in m.cell_data.items()
+        }
+        return cls(np.asarray(m.points)[:, :2], np.concatenate(tris), dict(m.point_data), cell_data)
+
+    def write(self, path, **kwargs) -> None:
+        self.to_meshio().write(path, **kwargs)
+
+    @classmethod
+    def read(cls, path) -> Mesh:
+        import meshio
+
+        return cls.from_meshio(meshio.read(path))
+
+
+def rectangle(x0: float, x1: float, y0: float, y1: float, elements: int = 1000) -> Mesh:
+    """Uniform structured mesh of [x0, x1] x [y0, y1] with about `elements` triangles.
+
+    The cells are as square as the rectangle allows (nx/ny close to the aspect ratio),
+    each split into two triangles by one diagonal.
+    """
+    if not (np.isfinite([x0, x1, y0, y1]).all() and x1 > x0 and y1 > y0):
+        raise ValueError(f"rectangle needs x0 < x1 and y0 < y1, got {x0}, {x1}, {y0}, {y1}")
+    if elements < 2:
+        raise ValueError(f"elements must be >= 2, got {elements}")
+    aspect = (x1 - x0) / (y1 - y0)
+    ny = max(1, int(round(np.sqrt(elements / (2.0 * aspect)))))
+    nx = max(1, int(round(elements / (2.0 * ny))))
+    return grid(x0, x1, y0, y1, nx, ny)
+
+
+def grid(x0: float, x1: float, y0: float, y1: float, nx: int, ny: int) -> Mesh:
+    """Structured mesh of nx x ny cells, each split by its (0,0)-(1,1) diagonal."""
+    if nx < 1 or ny < 1:
+        raise ValueError(f"grid needs nx, ny >= 1, got {nx}, {ny}")
+    x = np.linspace(x0, x1, nx + 1)
+    y = np.linspace(y0, y1, ny + 1)
+    x[0], x[-1], y[0], y[-1] = x0, x1, y0, y1
+    X, Y = np.meshgrid(x, y)
+    points = np.column_stack([X.ravel(), Y.ravel()])
+    i, j = np.meshgrid(np.arange(nx), np.arange(ny))
+    v00 = (j * (nx + 1) + i).ravel()
+    v10, v01, v11 = v00 + 1, v00 + nx + 1, v00 + nx + 2
+    tris = np.concatenate([np.column_stack([v00, v10, v11]), np.column_stack([v00, v11, v01])])
+    return Mesh(points, tris)

@@ -1,0 +1,180 @@
+"""The L-infinity metric M = k|H| and its helpers.
+
+Metrics are (n, 2, 2) symmetric positive definite arrays in the Python API and are
+packed as (n, 3) in the order (xx, xy, yy) only at the C++/file boundary (the order of
+MMG/medit ``.sol`` files).
+
+Constants follow ``ERRATA.md`` (the paper prints them wrongly): the unit triangle for a
+target error gamma is equilateral in |H| with side sqrt(6 gamma), so M = |H| / (6 gamma);
+a unit mesh of M has about N = (4/sqrt 3) * integral sqrt(det M) triangles, so for
+M = k|H|, k = sqrt(3) N / (4 I) with I = integral sqrt(lambda_1 lambda_2), and the
+equidistributed error is gamma(N) = 2 I / (3 sqrt(3) N).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from anisoadapt import _core
+from anisoadapt.mesh import Mesh
+
+SQRT3 = np.sqrt(3.0)
+
+
+def pack(m: np.ndarray) -> np.ndarray:
+    """(n, 2, 2) -> (n, 3) packed (xx, xy, yy)."""
+    m = np.asarray(m, dtype=np.float64)
+    return np.ascontiguousarray(np.stack([m[:, 0, 0], 0.5 * (m[:, 0, 1] + m[:, 1, 0]), m[:, 1, 1]], axis=1))
+
+
+def unpack(m: np.ndarray) -> np.ndarray:
+    """(n, 3) packed (xx, xy, yy) -> (n, 2, 2)."""
+    m = np.asarray(m, dtype=np.float64)
+    if m.ndim != 2 or m.shape[1] != 3:
+        raise ValueError(f"packed metric has shape {m.shape}, expected (N, 3)")
+    out = np.empty((len(m), 2, 2))
+    out[:, 0, 0], out[:, 0, 1], out[:, 1, 0], out[:, 1, 1] = m[:, 0], m[:, 1], m[:, 1], m[:, 2]
+    return out
+
+
+def validate_metric(m: np.ndarray, n: int) -> np.ndarray:
+    """Check an (n, 2, 2) or packed (n, 3) metric is finite, symmetric and SPD; return (n, 2, 2)."""
+    m = np.asarray(m, dtype=np.float64)
+    if m.ndim == 2 and m.shape[1] == 3:
+        m = unpack(m)
+    if m.shape != (n, 2, 2):
+        raise ValueError(f"metric has shape {m.shape}, expected ({n}, 2, 2) or ({n}, 3)")
+    if not np.all(np.isfinite(m)):
+        bad = int(np.flatnonzero(~np.isfinite(m).all(axis=(1, 2)))[0])
+        raise ValueError(f"metric at point {bad} is not finite")
+    if not np.allclose(m[:, 0, 1], m[:, 1, 0], rtol=1e-10, atol=0.0):
+        bad = int(np.flatnonzero(~np.isclose(m[:, 0, 1], m[:, 1, 0], rtol=1e-10, atol=0.0))[0])
+        raise ValueError(f"metric at point {bad} is not symmetric")
+    det = m[:, 0, 0] * m[:, 1, 1] - m[:, 0, 1] ** 2
+    bad = np.flatnonzero((m[:, 0, 0] <= 0) | (det <= 0))
+    if bad.size:
+        raise ValueError(
+            f"metric at point {int(bad[0])} is not positive definite: {m[bad[0]].tolist()}"
+        )
+    return m
+
+
+def abs_eigen(h: np.ndarray):
+    """Eigen-decomposition of |H|: (lambda (n, 2) ascending >= 0, vectors (n, 2, 2))."""
+    h = np.asarray(h, dtype=np.float64)
+    lam, vec = np.linalg.eigh(0.5 * (h + np.swapaxes(h, 1, 2)))
+    return np.abs(lam), vec
+
+
+def from_eigen(lam: np.ndarray, vec: np.ndarray) -> np.ndarray:
+    """R diag(lam) R^T for lam (n, 2), R (n, 2, 2)."""
+    return np.einsum("nij,nj,nkj->nik", vec, lam, vec)
+
+
+def integral_sqrt_det(mesh: Mesh, m_det_sqrt: np.ndarray) -> float:
+    """Integral over the mesh of a P1 nodal field (vertex average times area)."""
+    return float(np.sum(mesh.areas * m_det_sqrt[mesh.triangles].mean(axis=1)))
+
+
+def hessian_integral(mesh: Mesh, hessian: np.ndarray) -> float:
+    """I = integral of sqrt(lambda_1 lambda_2) of |H| (P1 quadrature on the mesh)."""
+    lam, _ = abs_eigen(hessian)
+    return integral_sqrt_det(mesh, np.sqrt(lam[:, 0] * lam[:, 1]))
+
+
+def predicted_triangles(mesh: Mesh, metric: np.ndarray) -> float:
+    """Number of triangles of a unit mesh: (4 / sqrt 3) * integral sqrt(det M)."""
+    det = metric[:, 0, 0] * metric[:, 1, 1] - metric[:, 0, 1] ** 2
+    return 4.0 / SQRT3 * integral_sqrt_det(mesh, np.sqrt(np.maximum(det, 0.0)))
+
+
+def gamma_of_n(integral: float, elements: float) -> float:
+    """Equidistributed L-infinity error of the continuous optimum, 2 I / (3 sqrt(3) N)."""
+    return 2.0 * integral / (3.0 * SQRT3 * elements)
+
+
+def gradate(mesh: Mesh, metric: np.ndarray, gradation: float) -> np.ndarray:
+    """Bound the metric's growth along edges by `gradation` per unit metric length (C++)."""
+    out = _core.gradate(mesh.points, mesh.edges, pack(metric), float(gradation))
+    return unpack(out)
+
+
+def linf_metric(
+    mesh: Mesh,
+    hessian: np.ndarray,
+    elements: float,
+    h_min: float | None = None,
+    h_max: float | None = None,
+    max_aspect: float = 1.0e3,
+    gradation: float | None = 1.4,
+    normalization_steps: int = 6,
+) -> np.ndarray:
+    """The L-infinity metric M = k|H| scaled for `elements` triangles.
+
+    Parameters
+    ----------
+    mesh : Mesh
+        Mesh whose vertices carry the Hessian.
+    hessian : (n, 2, 2)
+        Hessian of f at the vertices (need not be definite).
+    elements : float
+        Target number of triangles.
+    h_min, h_max : float, optional
+        Bounds on the edge size asked for (eigenvalues of M are clamped to
+        [1/h_max^2, 1/h_min^2], ERRATA item 5). Defaults: h_max = domain diameter,
+        h_min = 1e-7 times it.
+    max_aspect : float
+        Largest ratio of the largest to the smallest size of a unit triangle.
+    gradation : float or None
+        Size growth allowed per unit of metric length along an edge (like MMG's
+        ``hgrad``); None turns gradation off.
+    normalization_steps : int
+        Fixed-point steps that rescale k so the predicted count (after clamping and
+        gradation) is `elements`.
+
+    Returns
+    -------
+    metric : (n, 2, 2)
+    """
+    n = mesh.n_points
+    hessian = np.asarray(hessian, dtype=np.float64)
+    if hessian.shape != (n, 2, 2):
+        raise ValueError(f"hessian has shape {hessian.shape}, expected ({n}, 2, 2)")
+    if not np.all(np.isfinite(hessian)):
+        raise ValueError("hessian has non-finite entries")
+    if not (np.isfinite(elements) and elements >= 2):
+        raise ValueError(f"elements must be >= 2, got {elements}")
+    if not max_aspect >= 1.0:
+        raise ValueError(f"max_aspect must be >= 1, got {max_aspect}")
+    if gradation is not None and not gradation > 1.0:
+        raise ValueError(f"gradation must be > 1 or None, got {gradation}")
+    diameter = float(np.linalg.norm(mesh.points.max(axis=0) - mesh.points.min(axis=0)))
+    h_max = diameter if h_max is None else float(h_max)
+    h_min = 1e-7 * diameter if h_min is None else float(h_min)
+    if not (0.0 < h_min < h_max):
+        raise ValueError(f"need 0 < h_min < h_max, got h_min={h_min}, h_max={h_max}")
+
+    lam, vec = abs_eigen(hessian)
+    integral = integral_sqrt_det(mesh, np.sqrt(lam[:, 0] * lam[:, 1]))
+    area = float(mesh.areas.sum())
+    if integral > 0.0:
+        k = SQRT3 * elements / (4.0 * integral)
+    else:  # f is (nearly) linear or a ridge: start from a uniform size
+        k = 1.0
+        lam = np.full_like(lam, SQRT3 * elements / (4.0 * area))
+    lo, hi = 1.0 / h_max**2, 1.0 / h_min**2
+
+    def build(k: float) -> np.ndarray:
+        mu = np.clip(k * lam, lo, hi)
+        mu[:, 0] = np.maximum(mu[:, 0], mu[:, 1] / max_aspect**2)
+        m = from_eigen(mu, vec)
+        return gradate(mesh, m, gradation) if gradation is not None else m
+
+    metric = build(k)
+    for _ in range(normalization_steps):
+        count = predicted_triangles(mesh, metric)
+        if abs(count / elements - 1.0) < 1e-3:
+            break
+        k *= elements / count
+        metric = build(k)
+    return metric

@@ -1,0 +1,37 @@
+"""The Python face of the C++ remesher."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from anisoadapt import _core
+from anisoadapt.mesh import Mesh
+from anisoadapt.metric import pack, unpack, validate_metric
+from anisoadapt.options import RemeshOptions
+
+
+def remesh(mesh: Mesh, metric: np.ndarray, options: RemeshOptions | None = None):
+    """Adapt `mesh` to `metric` (split, collapse, swap, smooth until nothing changes).
+
+    Parameters
+    ----------
+    mesh : Mesh
+    metric : (n, 2, 2) or packed (n, 3) SPD metric at the vertices.
+    options : RemeshOptions
+
+    Returns
+    -------
+    mesh : Mesh
+        The new mesh; ``point_data["metric"]`` holds the packed (n, 3) metric carried
+        by its vertices (log-Euclidean interpolation at new vertices).
+    stats : dict
+        Operation counts, iterations, metric edge-length histogram (bins of 0.25 over
+        [0, 3)), quality histogram (bins of 0.1), fraction of lengths in range.
+    """
+    options = options or RemeshOptions()
+    m = validate_metric(metric, mesh.n_points)
+    p, t, mm, stats = _core.remesh(mesh.points, mesh.triangles, pack(m), options.to_core())
+    return Mesh(p, t, point_data={"metric": mm}), stats
+
+
+__all__ = ["remesh", "unpack"]

@@ -1,0 +1,169 @@
+"""Each C++ operation on two- to five-triangle hand-built meshes, checked after the call:
+valid TDS export, every triangle CCW by the exact predicate, area preserved, corners kept."""
+
+import numpy as np
+import pytest
+
+from anisoadapt.mesh import Mesh, grid
+from anisoadapt.options import RemeshOptions
+from anisoadapt.remesh import remesh
+from helpers import assert_valid_rectangle
+
+ONLY = dict(should_split=False, should_collapse=False, should_swap=False, should_smooth=False)
+
+
+def only(op, **kw):
+    return RemeshOptions(**{**ONLY, f"should_{op}": True, **kw})
+
+
+def iso(n, h):
+    """Isotropic metric asking for edge size h at n vertices."""
+    return np.tile(np.eye(2) / h**2, (n, 1, 1))
+
+
+SQUARE = Mesh(np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]), np.array([[0, 1, 2], [0, 2, 3]]))
+
+
+def test_split_long_edges_until_short():
+    out, st = remesh(SQUARE, iso(4, 0.3), only("split", max_iterations=1))
+    assert_valid_rectangle(out, 0, 1, 0, 1)
+    assert st["splits"] > 0 and st["collapses"] == st["swaps"] == st["smooths"] == 0
+    assert st["max_length"] <= np.sqrt(2) + 1e-12
+    # all four corners still there and the boundary vertices exactly on the sides
+    assert out.n_points == 4 + st["splits"]
+
+
+def test_split_of_boundary_edge_lands_on_boundary():
+    # Metric short along x only: only horizontal edges (incl. the boundary) are long.
+    m = np.tile(np.diag([1 / 0.2**2, 1.0]), (4, 1, 1))
+    out, st = remesh(SQUARE, m, only("split", max_iterations=1))
+    assert_valid_rectangle(out, 0, 1, 0, 1)
+    bottom = out.points[out.points[:, 1] == 0.0]
+    assert len(bottom) > 2  # the bottom side was split, exactly on y = 0
+
+
+def test_collapse_removes_interior_vertex_and_keeps_corners():
+    pts = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0], [0.4, 0.45]])
+    tris = np.array([[0, 1, 4], [1, 2, 4], [2, 3, 4], [3, 0, 4]])
+    out, st = remesh(Mesh(pts, tris), iso(5, 10.0), only("collapse", min_quality_allowed=0.0))
+    assert_valid_rectangle(out, 0, 1, 0, 1)
+    assert st["collapses"] == 1 and out.n_points == 4 and out.n_triangles == 2
+
+
+def test_collapse_refused_when_it_would_invert():
+    # The interior vertex can only go onto a corner; every such collapse inverts a triangle
+    # of this non-convex star except along the edge to vertex 4's nearest corner.
+    pts = np.array([[0.0, 0.0], [4.0, 0.0], [4.0, 1.0], [0.0, 1.0], [2.0, 0.5]])
+    tris = np.array([[0, 1, 4], [1, 2, 4], [2, 3, 4], [3, 0, 4]])
+    out, st = remesh(Mesh(pts, tris), iso(5, 100.0), only("collapse", min_quality_allowed=0.0))
+    assert_valid_rectangle(out, 0, 4, 0, 1)
+    assert st["collapses"] <= 1  # corners never go, so at most the centre vertex
+
+
+def test_collapse_never_removes_corners():
+    out, st = remesh(SQUARE, iso(4, 100.0), only("collapse", min_quality_allowed=0.0))
+    assert st["collapses"] == 0 and out.n_points == 4
+
+
+def test_swap_improves_worst_quality():
+    # Diagonal 0-2 is long in a metric that shrinks the (1, 1) direction... swap to 1-3.
+    r = np.array([[1, -1], [1, 1]]) / np.sqrt(2)
+    m = r @ np.diag([25.0, 1.0]) @ r.T  # short unit length along (1,1)/sqrt2 => 0-2 is long
+    out, st = remesh(SQUARE, np.tile(m, (4, 1, 1)), only("swap"))
+    assert_valid_rectangle(out, 0, 1, 0, 1)
+    assert st["swaps"] == 1
+    assert sorted(map(sorted, out.edges.tolist())) == [[0, 1], [0, 3], [1, 2], [1, 3], [2, 3]]
+    # and swapping back is never better: a second call does nothing
+    _, st2 = remesh(out, np.tile(m, (4, 1, 1)), only("swap"))
+    assert st2["swaps"] == 0
+
+
+def test_swap_refuses_non_convex_quadrilateral():
+    pts = np.array([[0.0, 0.0], [1.0, 0.0], [0.3, 0.3], [0.0, 1.0]])
+    tris = np.array([[0, 1, 2], [0, 2, 3]])
+    r = np.array([[1, -1], [1, 1]]) / np.sqrt(2)
+    m = r @ np.diag([25.0, 1.0]) @ r.T
+    out, st = remesh(Mesh(pts, tris), np.tile(m, (4, 1, 1)), only("swap"))
+    assert st["swaps"] == 0
+    out.check()
+
+
+@pytest.mark.parametrize("criterion", ["quality", "error"])
+def test_swap_criteria_on_grid(criterion):
+    mesh = grid(0, 1, 0, 1, 4, 4)
+    r = np.array([[1, -1], [1, 1]]) / np.sqrt(2)
+    m = r @ np.diag([25.0, 1.0]) @ r.T
+    out, st = remesh(mesh, np.tile(m, (mesh.n_points, 1, 1)), only("swap", swap_criterion=criterion))
+    assert_valid_rectangle(out, 0, 1, 0, 1)
+    assert st["swaps"] == 16  # every cell's diagonal flips to the metric's short direction
+
+
+def test_smooth_moves_interior_vertex_to_centre_and_boundary_stays_on_side():
+    mesh = grid(0, 1, 0, 1, 2, 2)
+    p = mesh.points.copy()
+    p[4] = [0.7, 0.62]  # interior vertex off centre
+    p[1] = [0.8, 0.0]  # bottom-side vertex off its midpoint
+    mesh = Mesh(p, mesh.triangles)
+    out, st = remesh(mesh, iso(9, 0.5), only("smooth", smoothing_steps=20))
+    assert_valid_rectangle(out, 0, 1, 0, 1)
+    assert st["smooths"] > 0
+    assert np.linalg.norm(out.points[4] - [0.5, 0.5]) < np.linalg.norm(p[4] - [0.5, 0.5]) / 3
+    assert out.points[1, 1] == 0.0 and abs(out.points[1, 0] - 0.5) < 0.1
+
+
+def test_l_shape_is_not_convexified():
+    # L-shaped domain: the reflex corner must survive and no triangle may cover the notch.
+    pts = np.array([[0, 0], [2, 0], [2, 1], [1, 1], [1, 2], [0, 2], [1, 0], [0, 1]], dtype=float)
+    tris = np.array([[0, 6, 3], [0, 3, 7], [6, 1, 2], [6, 2, 3], [7, 3, 4], [7, 4, 5]])
+    mesh = Mesh(pts, tris)
+    out, st = remesh(mesh, iso(8, 0.15), RemeshOptions())
+    out.check()
+    assert abs(out.areas.sum() - 3.0) < 1e-12
+    c = out.points[out.triangles].mean(axis=1)
+    assert not np.any((c[:, 0] > 1) & (c[:, 1] > 1))
+    assert np.any((out.points == [1.0, 1.0]).all(axis=1))
+
+
+def test_square_with_hole():
+    outer = grid(0, 3, 0, 3, 3, 3)
+    keep = ~np.all(np.isin(outer.triangles, [5, 6, 9, 10]), axis=1)  # drop the centre cell
+    mesh = Mesh(outer.points, outer.triangles[keep])
+    out, _ = remesh(mesh, iso(16, 0.2), RemeshOptions())
+    out.check()
+    assert abs(out.areas.sum() - 8.0) < 1e-12
+
+
+BAD = [
+    (np.array([[0, 2, 1]]), "clockwise"),
+    (np.array([[0, 1, 1]]), "repeats a vertex"),
+    (np.array([[0, 1, 7]]), "out of range"),
+]
+
+
+@pytest.mark.parametrize(("tris", "message"), BAD)
+def test_bad_triangles_raise(tris, message):
+    pts = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
+    with pytest.raises(ValueError, match=message):
+        remesh(Mesh(pts, tris) if "range" not in message else _raw(pts, tris), iso(3, 1.0))
+
+
+def _raw(pts, tris):
+    m = Mesh(pts, np.array([[0, 1, 2]]))
+    object.__setattr__(m, "triangles", tris)
+    return m
+
+
+def test_bad_metric_and_points_raise():
+    with pytest.raises(ValueError, match="not positive definite"):
+        remesh(SQUARE, np.tile(np.diag([1.0, -1.0]), (4, 1, 1)))
+    with pytest.raises(ValueError, match="shape"):
+        remesh(SQUARE, np.ones((3, 3)))
+    with pytest.raises(ValueError, match="not finite"):
+        Mesh(np.array([[0.0, np.nan], [1, 0], [0, 1]]), np.array([[0, 1, 2]]))
+    dup = Mesh(np.array([[0.0, 0], [1, 0], [0, 1], [1, 1], [1, 0]]), np.array([[0, 1, 2], [4, 3, 2]]))
+    with pytest.raises(ValueError, match="coincide"):
+        remesh(dup, iso(5, 1.0))
+    # two triangles sharing only a vertex: a non-manifold "bow tie"
+    bow = Mesh(np.array([[0.0, 0], [1, 0], [0, 1], [-1, 0], [0, -1]]), np.array([[0, 1, 2], [0, 3, 4]]))
+    with pytest.raises(ValueError, match="non-manifold"):
+        remesh(bow, iso(5, 1.0))
