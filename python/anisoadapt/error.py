@@ -36,7 +36,10 @@ __all__ = [
 ]
 
 #: Target number of sample points evaluated per call of ``f`` (per chunk of triangles).
-_SAMPLES_PER_CHUNK = 3_000_000
+#: Chunks of a few hundred thousand samples keep the working arrays (~2 MB each) in cache;
+#: measured on 1M triangles at order 16 this is ~25% faster than 3-million-sample chunks,
+#: while the per-call overhead of ``f`` stays negligible (~600 calls for 150M samples).
+_SAMPLES_PER_CHUNK = 262_144
 
 
 def _check_order(order) -> int:
@@ -156,8 +159,8 @@ def interpolation_error(
         Lattice order (``>= 1``); each triangle gets ``(order+1)(order+2)/2 - 3`` sample
         points. Default 16.
     chunk : int, optional
-        Number of triangles per call of ``f``. Default: about 3 million sample points per
-        chunk (``3_000_000 // k`` triangles).
+        Number of triangles per call of ``f``. Default: about 262 144 sample points per
+        chunk (``262_144 // k`` triangles, e.g. 1747 at order 16).
     vertex_values : array_like, shape (n,), optional
         Values of ``f`` at the vertices, used for the interpolant instead of evaluating
         ``f(points[:, 0], points[:, 1])``.
@@ -293,16 +296,18 @@ def element_error_constant(points, triangles, hessian) -> np.ndarray:
     aw = np.abs(w)
     det_abs = aw[:, 0] * aw[:, 1]
 
-    p = points[triangles]  # (m, 3, 2)
-    # edge opposite vertex i: v_i = p[i+2] - p[i+1]
-    edges = np.roll(p, -2, axis=1) - np.roll(p, -1, axis=1)  # (m, 3, 2)
-    # q_i = sum_k |w_k| (r_k . v_i)^2
-    proj = np.einsum("mil,mlk->mik", edges, r)  # (m, 3, 2): components along eigenvectors
-    q = np.einsum("mik,mk->mi", proj * proj, aw)  # (m, 3)
+    px = points[:, 0][triangles]  # (m, 3)
+    py = points[:, 1][triangles]
+    # edge opposite vertex i: v_i = p[i+2] - p[i+1]  -> components (m, 3)
+    ex = px[:, [2, 0, 1]] - px[:, [1, 2, 0]]
+    ey = py[:, [2, 0, 1]] - py[:, [1, 2, 0]]
+    # q_i = v_i^T |H| v_i = sum_k |w_k| (r_k . v_i)^2, r_k = k-th eigenvector (column of r)
+    c0 = ex * r[:, 0, 0:1] + ey * r[:, 1, 0:1]
+    c1 = ex * r[:, 0, 1:2] + ey * r[:, 1, 1:2]
+    q = aw[:, 0:1] * (c0 * c0) + aw[:, 1:2] * (c1 * c1)  # (m, 3)
 
-    e1 = p[:, 1] - p[:, 0]
-    e2 = p[:, 2] - p[:, 0]
-    area = 0.5 * np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
+    # Euclidean area from edges v_2 = p1 - p0 and -v_1 = p2 - p0
+    area = 0.5 * np.abs(ex[:, 2] * (-ey[:, 1]) - ey[:, 2] * (-ex[:, 1]))
 
     qmax = q.max(axis=1)
     edge_value = qmax / 8.0
