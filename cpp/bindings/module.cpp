@@ -93,11 +93,13 @@ PYBIND11_MODULE(_core, m) {
       .def_readwrite("min_length_desired", &RemeshOptions::min_length_desired)
       .def_readwrite("max_length_desired", &RemeshOptions::max_length_desired)
       .def_readwrite("min_quality_allowed", &RemeshOptions::min_quality_allowed)
+      .def_readwrite("min_quality_smoothing", &RemeshOptions::min_quality_smoothing)
       .def_readwrite("should_split", &RemeshOptions::should_split)
       .def_readwrite("should_collapse", &RemeshOptions::should_collapse)
       .def_readwrite("should_swap", &RemeshOptions::should_swap)
       .def_readwrite("should_smooth", &RemeshOptions::should_smooth)
       .def_readwrite("max_iterations", &RemeshOptions::max_iterations)
+      .def_readwrite("convergence_fraction", &RemeshOptions::convergence_fraction)
       .def_readwrite("smoothing_steps", &RemeshOptions::smoothing_steps)
       .def_readwrite("swap_criterion", &RemeshOptions::swap_criterion)
       .def_readwrite("max_vertices", &RemeshOptions::max_vertices);
@@ -119,6 +121,19 @@ PYBIND11_MODULE(_core, m) {
       py::arg("points"), py::arg("triangles"), py::arg("metric"), py::arg("options"),
       "remesh(points (n,2), triangles (m,3) CCW, metric (n,3) packed (xx, xy, yy), options)\n"
       "-> (points, triangles, metric, stats)");
+
+  m.def(
+      "split_edges",
+      [](const F64& points, const I64& triangles, const F64& metric, const I64& edges) {
+        MeshArrays in{to_vector<Vec2>(points, "points", 2), to_vector<Tri>(triangles, "triangles", 3),
+                      to_vector<Metric2>(metric, "metric", 3)};
+        auto e = to_vector<std::array<int64_t, 2>>(edges, "edges", 2);
+        long long count = 0;
+        MeshArrays out = split_edges(in, e, count);
+        return py::make_tuple(vec2_rows(out.points), rows(out.triangles, 3), metric_rows(out.metric), count);
+      },
+      py::arg("points"), py::arg("triangles"), py::arg("metric"), py::arg("edges"),
+      "Split the listed edges at their metric midpoints -> (points, triangles, metric, count).");
 
   m.def(
       "gradate",

@@ -1,5 +1,6 @@
 // The remeshing loop: split -> collapse -> swap -> smooth, until an iteration makes no
-// topological change (smoothing alone does not count) or max_iterations is reached,
+// topological change (smoothing alone does not count; up to convergence_fraction of the
+// vertex count is tolerated) or max_iterations is reached,
 // then the metric edge-length and quality histograms of the result.
 // Refs: Omega_h adapt()/satisfy_lengths(); CGAL isotropic_remeshing's iteration loop.
 #include <algorithm>
@@ -56,7 +57,9 @@ MeshArrays remesh(const MeshArrays& in, const RemeshOptions& opts, RemeshStats& 
     stats.swaps += w;
     stats.smooths += m;
     stats.iterations = it + 1;
-    if (s + c + w == 0) {
+    // Done when an iteration changes (almost) nothing: a few edges can cycle between
+    // split and collapse where the metric varies fast, so a tiny fraction is tolerated.
+    if ((double)(s + c + w) <= opts.convergence_fraction * (double)mesh.n_real_vertices) {
       stats.converged = true;
       break;
     }

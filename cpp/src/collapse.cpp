@@ -15,7 +15,9 @@ namespace {
 struct Candidate {
   double length;
   int64_t a, b;
-  bool operator<(const Candidate& o) const { return length > o.length; }  // shortest first
+  bool operator<(const Candidate& o) const {  // shortest first, ties by ids
+    return length > o.length || (length == o.length && (a > o.a || (a == o.a && b > o.b)));
+  }
 };
 
 bool is_boundary_edge(const TDS& tds, VH a, VH b) {
@@ -55,7 +57,8 @@ void push_short_edges(std::priority_queue<Candidate>& queue, VH v, double min_le
   do {
     if (vc->info().ghost) continue;
     const double l = Mesh::edge_length(v, vc);
-    if (l < min_length) queue.push({l, v->info().id, vc->info().id});
+    const int64_t a = std::min(v->info().id, vc->info().id), b = std::max(v->info().id, vc->info().id);
+    if (l < min_length) queue.push({l, a, b});
   } while (++vc != done);
 }
 
@@ -66,6 +69,7 @@ long long collapse_short_edges(Mesh& mesh, const RemeshOptions& opts) {
   for (auto e = mesh.tds.edges_begin(); e != mesh.tds.edges_end(); ++e) {
     VH a = e->first->vertex(ccw(e->second)), b = e->first->vertex(cw(e->second));
     if (a->info().ghost || b->info().ghost) continue;
+    if (a->info().id > b->info().id) std::swap(a, b);  // independent of face addresses
     const double l = Mesh::edge_length(a, b);
     if (l < opts.min_length_desired) queue.push({l, a->info().id, b->info().id});
   }

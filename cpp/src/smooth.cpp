@@ -1,8 +1,10 @@
 // Smooth: each vertex but corners moves towards the point where its edges have unit
 // metric length (the average over its neighbours x_j of x_j + (v - x_j) / L_j, a
 // metric-weighted spring relaxation), with relaxation 1, 1/2, 1/4. A move is accepted
-// only if every triangle of the ball stays positively oriented (exact predicate) and the
-// worst quality of the ball improves. Boundary vertices slide along their segment. The
+// only if every triangle of the ball stays positively oriented (exact predicate) and
+// either the worst quality of the ball improves or the spring energy sum (L - 1)^2 of its
+// edges (the paper's objective) decreases with the worst quality kept above
+// min_quality_smoothing. Boundary vertices slide along their segment. The
 // moved vertex's metric is the log-Euclidean interpolation in the old ball.
 // Refs: Bossen & Heckbert (1996) spring smoothing; Omega_h/CGAL tangential relaxation.
 #include <vector>
@@ -29,6 +31,19 @@ Metric2 metric_in_ball(VH v, Vec2 p) {
   return v->info().m;
 }
 
+// Sum over v's edges of (L - 1)^2 with v at p and metric m: the paper's spring energy.
+double ball_energy_at(VH v, Vec2 p, const Metric2& m) {
+  double e = 0.0;
+  TDS::Vertex_circulator vc(v), done = vc;
+  do {
+    if (vc->info().ghost) continue;
+    const Vec2 d = Mesh::pos(vc) - p;
+    const double l = anisoadapt::edge_length(length(m, d), length(vc->info().m, d));
+    e += (l - 1.0) * (l - 1.0);
+  } while (++vc != done);
+  return e;
+}
+
 // Worst quality of v's ball with v at p and metric m, or -1 if a triangle inverts.
 double ball_quality_at(VH v, Vec2 p, const Metric2& m) {
   double q = 1e300;
@@ -44,7 +59,7 @@ double ball_quality_at(VH v, Vec2 p, const Metric2& m) {
   return q;
 }
 
-bool smooth_vertex(Mesh& mesh, VH v) {
+bool smooth_vertex(Mesh& mesh, VH v, double floor_q) {
   const Vec2 p = Mesh::pos(v);
   Vec2 target{0.0, 0.0};
   int n = 0;
@@ -62,11 +77,17 @@ bool smooth_vertex(Mesh& mesh, VH v) {
   const int segment = v->info().segment;
   if (segment >= 0) target = mesh.project(segment, target);
   const double old_q = Mesh::ball_min_quality(v);
+  const double old_e = ball_energy_at(v, p, v->info().m);
   for (double omega : {1.0, 0.5, 0.25}) {
     Vec2 c = p + omega * (target - p);
     if (segment >= 0) c = mesh.project(segment, c);
     const Metric2 m = metric_in_ball(v, c);
-    if (ball_quality_at(v, c, m) > old_q + 1e-6) {
+    const double q = ball_quality_at(v, c, m);
+    // Accept a better worst quality, or a lower length energy that keeps the worst
+    // quality above the floor (so that a change of size alone moves vertices too).
+    const bool better_q = q > old_q + 1e-6;
+    const bool better_e = q >= std::min(old_q, floor_q) && ball_energy_at(v, c, m) < old_e * (1.0 - 1e-3);
+    if (better_q || better_e) {
       v->set_point(Point(c.x, c.y));
       mesh.set_metric(v, m);
       return true;
@@ -84,7 +105,7 @@ long long smooth_vertices(Mesh& mesh, const RemeshOptions& opts) {
       if (!mesh.alive[id]) continue;
       VH v = mesh.by_id[id];
       if (v->info().ghost || v->info().corner) continue;
-      if (smooth_vertex(mesh, v)) ++count;
+      if (smooth_vertex(mesh, v, opts.min_quality_smoothing)) ++count;
     }
   }
   return count;

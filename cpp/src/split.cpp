@@ -15,7 +15,9 @@ namespace {
 struct Candidate {
   double length;
   int64_t a, b;
-  bool operator<(const Candidate& o) const { return length < o.length; }
+  bool operator<(const Candidate& o) const {
+    return length < o.length || (length == o.length && (a > o.a || (a == o.a && b > o.b)));
+  }
 };
 
 // Parameter t in [0, 1] at which the metric length from a is half the edge's, when the
@@ -27,8 +29,11 @@ double metric_midpoint(double la, double lb) {
   return std::log(0.5 * (1.0 + r)) / std::log(r);
 }
 
+// Candidates are keyed by (smaller id, larger id): CGAL's edge iterator picks an edge's
+// face by address, and the split point must not depend on that (determinism).
 void push_if_long(std::priority_queue<Candidate>& queue, VH a, VH b, double max_length) {
   if (a->info().ghost || b->info().ghost) return;
+  if (a->info().id > b->info().id) std::swap(a, b);
   const double l = Mesh::edge_length(a, b);
   if (l > max_length) queue.push({l, a->info().id, b->info().id});
 }
@@ -65,6 +70,26 @@ bool try_split(Mesh& mesh, VH a, VH b, std::priority_queue<Candidate>& queue, do
 }
 
 }  // namespace
+
+MeshArrays split_edges(const MeshArrays& in, const std::vector<std::array<int64_t, 2>>& edges,
+                       long long& count) {
+  Mesh mesh(in);
+  std::priority_queue<Candidate> unused;
+  count = 0;
+  for (const auto& e : edges) {
+    if (e[0] < 0 || e[1] < 0 || e[0] >= (int64_t)in.points.size() || e[1] >= (int64_t)in.points.size())
+      throw std::invalid_argument("edge (" + std::to_string(e[0]) + ", " + std::to_string(e[1]) +
+                                  ") has an index out of range");
+    FH f;
+    int i;
+    if (!find_edge(mesh.tds, mesh.by_id[e[0]], mesh.by_id[e[1]], f, i))
+      throw std::invalid_argument("(" + std::to_string(e[0]) + ", " + std::to_string(e[1]) +
+                                  ") is not an edge of the mesh");
+    VH a = mesh.by_id[std::min(e[0], e[1])], b = mesh.by_id[std::max(e[0], e[1])];
+    if (try_split(mesh, a, b, unused, 1e300)) ++count;
+  }
+  return mesh.to_arrays();
+}
 
 long long split_long_edges(Mesh& mesh, const RemeshOptions& opts) {
   std::priority_queue<Candidate> queue;

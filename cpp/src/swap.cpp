@@ -5,7 +5,9 @@
 // max(E_K1, E_K2) of ERRATA item 1, both triangles measured under the mean metric of the
 // quadrilateral's four vertices. Flipped edges' neighbours are re-queued.
 // Refs: the paper, section 4; CGAL TDS flip; Omega_h swap2d.
+#include <algorithm>
 #include <deque>
+#include <vector>
 
 #include "operations.hpp"
 
@@ -35,10 +37,16 @@ double flip_gain(const Quad& q, const RemeshOptions& opts) {
 }  // namespace
 
 long long swap_edges(Mesh& mesh, const RemeshOptions& opts) {
-  std::deque<std::pair<int64_t, int64_t>> queue;
-  for (auto e = mesh.tds.edges_begin(); e != mesh.tds.edges_end(); ++e)
-    queue.push_back({e->first->vertex(ccw(e->second))->info().id,
-                     e->first->vertex(cw(e->second))->info().id});
+  // Edges in id order: CGAL's edge iterator visits edges in an order that depends on
+  // face addresses, and a FIFO sweep must not (determinism).
+  std::vector<std::pair<int64_t, int64_t>> edges;
+  for (auto e = mesh.tds.edges_begin(); e != mesh.tds.edges_end(); ++e) {
+    const int64_t a = e->first->vertex(ccw(e->second))->info().id;
+    const int64_t b = e->first->vertex(cw(e->second))->info().id;
+    edges.push_back({std::min(a, b), std::max(a, b)});
+  }
+  std::sort(edges.begin(), edges.end());
+  std::deque<std::pair<int64_t, int64_t>> queue(edges.begin(), edges.end());
   long long count = 0;
   const long long budget = 20 * (long long)queue.size();
   for (long long step = 0; !queue.empty() && step < budget; ++step) {
@@ -60,7 +68,7 @@ long long swap_edges(Mesh& mesh, const RemeshOptions& opts) {
     mesh.tds.flip(f, i);
     ++count;
     for (auto [x, y] : {std::pair{q.c, q.u}, {q.u, q.d}, {q.d, q.w}, {q.w, q.c}})
-      queue.push_back({x->info().id, y->info().id});
+      queue.push_back({std::min(x->info().id, y->info().id), std::max(x->info().id, y->info().id)});
   }
   return count;
 }

@@ -8,13 +8,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from anisoadapt import _core
 from anisoadapt.error import interpolation_error
 from anisoadapt.mesh import Mesh, rectangle
-from anisoadapt.metric import gamma_of_n, hessian_integral, linf_metric
+from anisoadapt.metric import gamma_of_n, hessian_integral, linf_metric, pack, unpack
 from anisoadapt.options import PolishOptions, RemeshOptions
-from anisoadapt.polish import PolishReport, polish
+from anisoadapt.polish import PolishReport, polish, refine_spikes
 from anisoadapt.recovery import recover_hessian
 from anisoadapt.remesh import remesh
+from anisoadapt.transfer import transfer
 
 log = logging.getLogger("anisoadapt")
 
@@ -26,7 +28,7 @@ class MetricOptions:
     h_min: float | None = None
     h_max: float | None = None
     max_aspect: float = 1.0e3
-    gradation: float | None = 1.4
+    gradation: float | None = 1.6
 
     def __post_init__(self):
         if not self.max_aspect >= 1.0:
@@ -54,7 +56,11 @@ class Iteration:
 
 @dataclass
 class AdaptResult:
-    """What `adapt` returns: the final mesh, its per-triangle error and the history."""
+    """What `adapt` returns: the final mesh, its per-triangle error and the history.
+
+    `stats` are the last remesh call's (operation counts, metric edge-length and quality
+    histograms); `unpolished` is the mesh before polishing, with its per-triangle error.
+    """
 
     mesh: Mesh
     history: list
@@ -62,9 +68,24 @@ class AdaptResult:
     triangle_error: np.ndarray
     polish: PolishReport | None = None
     stats: dict = field(default_factory=dict)
+    unpolished: Mesh | None = None
 
     def to_meshio(self):
         return self.mesh.to_meshio()
+
+
+def _error_factor(mesh: Mesh, tri_err: np.ndarray, damping: float = 0.5) -> np.ndarray:
+    """Per-vertex metric factor (e_v / mean e)^damping, e_v the vertex's worst triangle error
+    averaged with its neighbours', clipped to [0.8, 1.4]."""
+    n = mesh.n_points
+    ev = np.zeros(n)
+    np.maximum.at(ev, mesh.triangles.ravel(), np.repeat(tri_err, 3))
+    e = mesh.edges
+    deg = np.bincount(e.ravel(), minlength=n) + 1.0
+    smooth = ev + np.bincount(e[:, 0], ev[e[:, 1]], n) + np.bincount(e[:, 1], ev[e[:, 0]], n)
+    ev = smooth / deg
+    ref = np.exp(np.mean(np.log(np.maximum(ev, 1e-300))))
+    return np.clip((np.maximum(ev, 1e-300) / ref) ** damping, 0.8, 1.4)
 
 
 def _hessian(f, hessian, mesh: Mesh, recovery: str) -> np.ndarray:
@@ -83,7 +104,7 @@ def adapt(
     f,
     mesh: Mesh | None = None,
     elements: int = 1000,
-    iterations: int = 10,
+    iterations: int = 15,
     hessian="recovered",
     *,
     domain=None,
@@ -92,6 +113,7 @@ def adapt(
     remesh_options: RemeshOptions | None = None,
     polish_options: PolishOptions | None = PolishOptions(),
     order: int = 16,
+    error_correction: bool = True,
     callback=None,
 ) -> AdaptResult:
     """Adapt a mesh to f for the L-infinity norm of its P1 interpolation error.
@@ -114,6 +136,13 @@ def adapt(
         Final measured-error polishing at fixed count; None skips it.
     order : int
         Sampling order of the reported L-infinity error.
+    error_correction : bool
+        From the second iteration on, rescale the metric where the measured error is
+        above or below its mean (error scales like size squared, so the metric is
+        multiplied by the square root of the error ratio), so that the budget moves to
+        where the error is, whatever the cause (boundary, saddles, third derivatives).
+        In the last 5 iterations the correction is frozen and each new metric is
+        averaged (log-Euclidean) with the previous one, so that the run settles.
     callback : callable, optional
         Called with each `Iteration`; returning True stops the loop early.
 
@@ -136,13 +165,31 @@ def adapt(
     stats: dict = {}
     it = 0
     extra = 0
+    scale = None
+    prev_log = None
+    old = mesh
     while True:
         t0 = time.perf_counter()
         h = _hessian(f, hessian, mesh, recovery)
-        m = linf_metric(mesh, h, elements * correction, mo.h_min, mo.h_max, mo.max_aspect, mo.gradation)
+        m = linf_metric(
+            mesh, h, elements * correction, mo.h_min, mo.h_max, mo.max_aspect, mo.gradation, scale=scale
+        )
+        settling = it >= iterations - 5
+        if prev_log is not None and settling:
+            # Relaxation: log-Euclidean mean with the previous metric, so that the noise of
+            # a recovered Hessian does not keep reshaping the mesh in the last iterations.
+            new_log = _core.metric_map(pack(m), "log")
+            m = unpack(_core.metric_map(0.5 * (new_log + transfer(old, prev_log, mesh.points)), "exp"))
+        prev_log = _core.metric_map(pack(m), "log")
+        old = mesh
         mesh, stats = remesh(mesh, m, ro)
         correction *= elements / mesh.n_triangles
         err, tri_err = interpolation_error(mesh.points, mesh.triangles, f, order=order)
+        if error_correction and it >= 1 and not settling:
+            carried = np.ones(mesh.n_points) if scale is None else transfer(old, scale, mesh.points)
+            scale = np.clip(carried * _error_factor(mesh, tri_err), 0.5, 4.0)
+        elif scale is not None:
+            scale = transfer(old, scale, mesh.points)
         gamma = gamma_of_n(hessian_integral(mesh, _hessian(f, hessian, mesh, recovery)), elements)
         row = Iteration(it, mesh.n_triangles, mesh.n_points, err, gamma, time.perf_counter() - t0, stats)
         history.append(row)
@@ -150,14 +197,27 @@ def adapt(
         it += 1
         if callback is not None and callback(row):
             break
+        # The requested iterations, then at most 5 more while the count is off by > 2%.
         on_target = abs(mesh.n_triangles / elements - 1.0) <= 0.02
         if it >= iterations and (on_target or extra >= 5):
             break
         if it >= iterations:
             extra += 1
     report = None
+    unpolished = mesh.replace(cell_data={**mesh.cell_data, "error": tri_err})
     if polish_options is not None:
         mesh, report = polish(mesh, f, polish_options)
         err, tri_err = interpolation_error(mesh.points, mesh.triangles, f, order=order)
+        for _ in range(polish_options.spike_rounds):
+            refined, splits = refine_spikes(mesh, tri_err)
+            if splits == 0 or refined.n_triangles > (1.0 + 0.02) * elements:
+                break
+            candidate, rep = polish(refined, f, polish_options)
+            cand_err, cand_tri = interpolation_error(candidate.points, candidate.triangles, f, order=order)
+            if cand_err >= err:
+                break
+            mesh, err, tri_err = candidate, cand_err, cand_tri
+            report = PolishReport(report.iterations + rep.iterations, report.moves + rep.moves,
+                                  report.error_before, rep.error_after, report.spike_splits + splits)
     mesh = mesh.replace(cell_data={**mesh.cell_data, "error": tri_err})
-    return AdaptResult(mesh, history, float(err), tri_err, report, stats)
+    return AdaptResult(mesh, history, float(err), tri_err, report, stats, unpolished)

@@ -66,6 +66,16 @@ class Mesh:
         return 0.5 * ((b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0]))
 
     @functools.cached_property
+    def min_angles(self) -> np.ndarray:
+        """(m,) smallest angle of each triangle, in degrees."""
+        p = self.points[self.triangles]  # (m, 3, 2)
+        u = np.roll(p, -1, axis=1) - p
+        v = np.roll(p, 1, axis=1) - p
+        cross = np.abs(u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0])
+        dot = (u * v).sum(axis=2)
+        return np.degrees(np.arctan2(cross, dot).min(axis=1))
+
+    @functools.cached_property
     def edges(self) -> np.ndarray:
         """(e, 2) int64 unique undirected edges, sorted pairs."""
         t = self.triangles
@@ -108,11 +118,13 @@ class Mesh:
         return dataclasses.replace(self, **changes)
 
     # ---------------------------------------------------------------- I/O
-    def to_meshio(self):
+    def to_meshio(self, dim: int = 2):
+        """meshio.Mesh with a "triangle" block; `dim=3` pads the points with z = 0."""
         import meshio
 
+        points = self.points if dim == 2 else np.column_stack([self.points, np.zeros(self.n_points)])
         return meshio.Mesh(
-            self.points,
+            points,
             [("triangle", self.triangles)],
             point_data=dict(self.point_data),
             cell_data={k: [v] for k, v in self.cell_data.items()},
@@ -130,7 +142,9 @@ class Mesh:
         return cls(np.asarray(m.points)[:, :2], np.concatenate(tris), dict(m.point_data), cell_data)
 
     def write(self, path, **kwargs) -> None:
-        self.to_meshio().write(path, **kwargs)
+        """Write through meshio (format from the suffix); VTK formats get z = 0."""
+        three_d = str(path).lower().endswith((".vtu", ".vtk", ".vtp", ".xdmf", ".xmf"))
+        self.to_meshio(dim=3 if three_d else 2).write(path, **kwargs)
 
     @classmethod
     def read(cls, path) -> Mesh:

@@ -106,8 +106,9 @@ def linf_metric(
     h_min: float | None = None,
     h_max: float | None = None,
     max_aspect: float = 1.0e3,
-    gradation: float | None = 1.4,
+    gradation: float | None = 1.6,
     normalization_steps: int = 6,
+    scale: np.ndarray | None = None,
 ) -> np.ndarray:
     """The L-infinity metric M = k|H| scaled for `elements` triangles.
 
@@ -131,6 +132,9 @@ def linf_metric(
     normalization_steps : int
         Fixed-point steps that rescale k so the predicted count (after clamping and
         gradation) is `elements`.
+    scale : (n,) positive, optional
+        Per-vertex factor multiplying the metric after clamping and gradation (the
+        measured-error correction of `adapt`); the count normalisation includes it.
 
     Returns
     -------
@@ -155,6 +159,10 @@ def linf_metric(
         raise ValueError(f"need 0 < h_min < h_max, got h_min={h_min}, h_max={h_max}")
 
     lam, vec = abs_eigen(hessian)
+    if scale is not None:
+        scale = np.asarray(scale, dtype=np.float64)
+        if scale.shape != (n,) or not np.all(np.isfinite(scale) & (scale > 0)):
+            raise ValueError(f"scale must be ({n},) finite and positive")
     integral = integral_sqrt_det(mesh, np.sqrt(lam[:, 0] * lam[:, 1]))
     area = float(mesh.areas.sum())
     if integral > 0.0:
@@ -168,7 +176,8 @@ def linf_metric(
         mu = np.clip(k * lam, lo, hi)
         mu[:, 0] = np.maximum(mu[:, 0], mu[:, 1] / max_aspect**2)
         m = from_eigen(mu, vec)
-        return gradate(mesh, m, gradation) if gradation is not None else m
+        m = gradate(mesh, m, gradation) if gradation is not None else m
+        return m if scale is None else m * scale[:, None, None]
 
     metric = build(k)
     for _ in range(normalization_steps):

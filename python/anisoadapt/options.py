@@ -15,6 +15,11 @@ class RemeshOptions:
     Edges are split above `max_length_desired` and collapsed below
     `min_length_desired` (metric lengths); no collapse may leave a triangle below
     `min_quality_allowed` (mean-ratio quality in the metric, 1 = equilateral).
+    Smoothing moves a vertex if that improves the worst quality of its ball, or lowers
+    the spring energy sum (L - 1)^2 of its edges while keeping the worst quality above
+    `min_quality_smoothing` (or no lower than before). The loop ends when a sweep makes
+    at most `convergence_fraction` topological changes per vertex, or after
+    `max_iterations` sweeps.
     `swap_criterion` is "quality" (maximise the worse metric quality) or "error"
     (the paper's: minimise the larger interpolation-error constant).
     """
@@ -22,11 +27,13 @@ class RemeshOptions:
     min_length_desired: float = 1.0 / math.sqrt(2.0)
     max_length_desired: float = math.sqrt(2.0)
     min_quality_allowed: float = 0.30
+    min_quality_smoothing: float = 0.50
     should_split: bool = True
     should_collapse: bool = True
     should_swap: bool = True
     should_smooth: bool = True
     max_iterations: int = 30
+    convergence_fraction: float = 1e-3
     smoothing_steps: int = 2
     swap_criterion: str = "quality"
     max_vertices: int = 50_000_000
@@ -37,13 +44,16 @@ class RemeshOptions:
                 "need 0 < min_length_desired < max_length_desired, got "
                 f"{self.min_length_desired} and {self.max_length_desired}"
             )
-        if not (0.0 <= self.min_quality_allowed < 1.0):
-            raise ValueError(f"min_quality_allowed must be in [0, 1), got {self.min_quality_allowed}")
+        for name in ("min_quality_allowed", "min_quality_smoothing"):
+            if not (0.0 <= getattr(self, name) < 1.0):
+                raise ValueError(f"{name} must be in [0, 1), got {getattr(self, name)}")
         if self.max_iterations < 0 or self.smoothing_steps < 0:
             raise ValueError(
                 f"max_iterations ({self.max_iterations}) and smoothing_steps "
                 f"({self.smoothing_steps}) must be >= 0"
             )
+        if not (0.0 <= self.convergence_fraction < 1.0):
+            raise ValueError(f"convergence_fraction must be in [0, 1), got {self.convergence_fraction}")
         if self.swap_criterion not in ("quality", "error"):
             raise ValueError(f"swap_criterion must be 'quality' or 'error', got {self.swap_criterion!r}")
         if self.max_vertices < 3:
@@ -65,14 +75,23 @@ class PolishOptions:
 
     `min_angle` (degrees) is the quality floor: no move may create an angle below it
     (or below the ball's current worst, if already smaller). `order` is the sampling
-    order of the error evaluation used to judge moves.
+    order of the error evaluation used to judge moves. Each pass moves vertices of the
+    triangles whose error is at least `tail` times the maximum (at most a `fraction`
+    of all triangles), in `directions` directions; polishing stops after `iterations`
+    passes, or once the maximum has not dropped for `patience` passes. Then up to
+    `spike_rounds` times, isolated error spikes that relocation cannot lower get their
+    edges split (adding a few triangles, at most 2% above the target count) and the mesh
+    is polished again, kept only if the maximum drops.
     """
 
-    iterations: int = 60
+    iterations: int = 200
     min_angle: float = 5.0
-    order: int = 10
-    fraction: float = 0.15
+    order: int = 14
+    fraction: float = 0.3
+    tail: float = 0.7
     directions: int = 8
+    patience: int = 30
+    spike_rounds: int = 3
 
     def __post_init__(self):
         if self.iterations < 0:
@@ -81,7 +100,13 @@ class PolishOptions:
             raise ValueError(f"min_angle must be in [0, 60) degrees, got {self.min_angle}")
         if self.order < 2:
             raise ValueError(f"order must be >= 2, got {self.order}")
+        if not (0.0 <= self.tail < 1.0):
+            raise ValueError(f"tail must be in [0, 1), got {self.tail}")
         if not (0.0 < self.fraction <= 1.0):
             raise ValueError(f"fraction must be in (0, 1], got {self.fraction}")
+        if self.spike_rounds < 0:
+            raise ValueError(f"spike_rounds must be >= 0, got {self.spike_rounds}")
+        if self.patience < 1:
+            raise ValueError(f"patience must be >= 1, got {self.patience}")
         if self.directions < 2:
             raise ValueError(f"directions must be >= 2, got {self.directions}")

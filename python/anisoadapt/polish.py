@@ -4,7 +4,8 @@ The L-infinity error is set by the single worst triangle, so after metric adapta
 the vertices of the worst triangles are relocated to minimise the measured maximum
 error over their ball. Each pass picks an independent set of such vertices (no two in
 one triangle, so every ball is judged on its own), proposes moves in several directions
-at a per-vertex step, checks them in C++ (exact orientation, minimum-angle floor,
+at a per-vertex step measured in the metric the mesh was built for (so moves follow
+the anisotropy), checks them in C++ (exact orientation, minimum-angle floor,
 boundary vertices slide on their segment), evaluates f for all candidates in one batch,
 and keeps the best move of a vertex only if it lowers its ball's maximum error; the
 global maximum therefore never rises. Steps grow on success and shrink on failure.
@@ -20,6 +21,7 @@ import scipy.sparse as sp
 from anisoadapt import _core
 from anisoadapt.error import interpolation_error, lattice
 from anisoadapt.mesh import Mesh
+from anisoadapt.metric import unpack
 from anisoadapt.options import PolishOptions
 
 
@@ -29,6 +31,27 @@ class PolishReport:
     moves: int
     error_before: float
     error_after: float
+    spike_splits: int = 0
+
+
+def metric_of(shape: np.ndarray) -> np.ndarray:
+    """M = (S S^T)^-1 for the step shapes S = M^-1/2."""
+    return np.linalg.inv(shape @ np.swapaxes(shape, 1, 2))
+
+
+def _step_shape(mesh: Mesh) -> np.ndarray:
+    """M^-1/2 per vertex, from the metric the mesh carries, else from its edge lengths."""
+    n = mesh.n_points
+    packed = mesh.point_data.get("metric")
+    if packed is not None and np.shape(packed) == (n, 3):
+        lam, vec = np.linalg.eigh(unpack(np.asarray(packed)))
+        return np.einsum("nij,nj,nkj->nik", vec, 1.0 / np.sqrt(lam), vec)
+    e = mesh.edges
+    elen = np.linalg.norm(mesh.points[e[:, 0]] - mesh.points[e[:, 1]], axis=1)
+    h = np.full(n, np.inf)
+    np.minimum.at(h, e[:, 0], elen)
+    np.minimum.at(h, e[:, 1], elen)
+    return h[:, None, None] * np.eye(2)
 
 
 def _incidence(n: int, triangles: np.ndarray) -> sp.csr_matrix:
@@ -52,8 +75,8 @@ def _ball_errors(points, triangles, fv, f, lam, verts, cands, inc):
     fp = np.asarray(f(cands[:, 0], cands[:, 1]), dtype=np.float64)
     coords[moving] = cands[pair_cand]
     vals[moving] = fp[pair_cand]
-    xy = np.einsum("kj,pjd->pkd", lam, coords)
-    fs = np.asarray(f(xy[..., 0], xy[..., 1]), dtype=np.float64)
+    lt = np.ascontiguousarray(lam.T)
+    fs = np.asarray(f(coords[:, :, 0] @ lt, coords[:, :, 1] @ lt), dtype=np.float64)
     err = np.abs(fs - vals @ lam.T).max(axis=1)
     ball = np.full(len(verts), -np.inf)
     np.maximum.at(ball, pair_cand, err)
@@ -79,31 +102,33 @@ def polish(mesh: Mesh, f, options: PolishOptions | None = None, seed: int = 0):
     tris = mesh.triangles
     n = len(points)
     kind, direction = _core.boundary_info(points, tris)
-    fv = np.asarray(f(points[:, 0], points[:, 1]), dtype=np.float64)
+    fv = np.array(f(points[:, 0], points[:, 1]), dtype=np.float64)
     lam = lattice(opts.order)
     _, err = interpolation_error(points, tris, f, order=opts.order, vertex_values=fv)
     before = float(err.max())
     inc = _incidence(n, tris)
-    e = mesh.edges
-    elen = np.linalg.norm(points[e[:, 0]] - points[e[:, 1]], axis=1)
-    step = np.full(n, np.inf)
-    np.minimum.at(step, e[:, 0], elen)
-    np.minimum.at(step, e[:, 1], elen)
-    step *= 0.2
-    floor = step * 1e-3
+    shape = _step_shape(mesh)  # (n, 2, 2): unit-metric-length displacements
+    step = np.full(n, 0.15)  # in units of metric length
+    floor = 1e-4
     rng = np.random.default_rng(seed)
     d = opts.directions
     moves = 0
     it = 0
+    best, best_it = before, 0
     for it in range(opts.iterations):  # noqa: B007
+        if err.max() < best * (1.0 - 1e-4):
+            best, best_it = err.max(), it
+        elif it - best_it >= opts.patience:
+            break  # the maximum has not moved for `patience` passes
         # Vertices of the worst triangles, worst first.
-        k = max(1, int(opts.fraction * len(tris)))
+        # Triangles within `tail` of the maximum, at most a `fraction` of them.
+        k = max(1, min(int(opts.fraction * len(tris)), int(np.count_nonzero(err >= opts.tail * err.max()))))
         worst = np.argpartition(-err, k - 1)[:k]
         worst = worst[np.argsort(-err[worst], kind="stable")]
         order = tris[worst].ravel()
         _, first = np.unique(order, return_index=True)
         order = order[np.sort(first)]
-        order = order[(kind[order] != 2) & (step[order] > floor[order])]
+        order = order[(kind[order] != 2) & (step[order] > floor)]
         if order.size == 0:
             break
         verts = _core.independent_vertices(n, tris, kind, order)
@@ -114,9 +139,13 @@ def polish(mesh: Mesh, f, options: PolishOptions | None = None, seed: int = 0):
         dirs = np.column_stack([np.cos(theta), np.sin(theta)])
         scales = np.array([1.0, 0.5])
         nv = len(verts)
-        dv = np.broadcast_to(dirs, (nv, d, 2)).copy()
+        dv = np.einsum("vij,dj->vdi", shape[verts], dirs)
         slide = kind[verts] == 1
-        dv[slide] = direction[verts[slide]][:, None, :] * np.where(np.arange(d) % 2 == 0, 1.0, -1.0)[:, None]
+        if slide.any():  # along the segment, by the metric length of that direction
+            u = direction[verts[slide]]
+            unit = 1.0 / np.sqrt(np.einsum("vi,vij,vj->v", u, metric_of(shape[verts[slide]]), u))
+            sign = np.where(np.arange(d) % 2 == 0, 1.0, -1.0)
+            dv[slide] = (u * unit[:, None])[:, None, :] * sign[:, None]
         disp = dv[:, None, :, :] * (scales[None, :, None, None] * step[verts][:, None, None, None])
         cand = (points[verts][:, None, None, :] + disp).reshape(nv, -1, 2)
         nc = cand.shape[1]
@@ -147,3 +176,29 @@ def polish(mesh: Mesh, f, options: PolishOptions | None = None, seed: int = 0):
     out = mesh.replace(points=points)
     _, final = interpolation_error(points, tris, f, order=opts.order, vertex_values=fv)
     return out, PolishReport(it + 1, moves, before, float(final.max()))
+
+
+def refine_spikes(mesh: Mesh, tri_err: np.ndarray, ratio: float = 1.15, quantile: float = 0.99):
+    """Split the longest edge of each isolated error spike, which relocation cannot lower.
+
+    Triangles whose error exceeds `ratio` times the `quantile` of all errors are spikes;
+    the longest edge of each, measured in the metric the mesh carries, is split at its
+    metric midpoint (C++, boundary-aware). Returns (mesh, number of splits); the mesh is
+    unchanged when there is no spike or the mesh carries no metric.
+    """
+    packed = mesh.point_data.get("metric")
+    if packed is None or len(tri_err) < 20:
+        return mesh, 0
+    spikes = np.flatnonzero(tri_err > ratio * np.quantile(tri_err, quantile))
+    if spikes.size == 0:
+        return mesh, 0
+    m = unpack(np.asarray(packed))
+    tri = mesh.triangles[spikes]
+    pairs = np.stack([tri[:, [1, 2]], tri[:, [2, 0]], tri[:, [0, 1]]], axis=1)  # (s, 3, 2)
+    v = mesh.points[pairs[..., 1]] - mesh.points[pairs[..., 0]]
+    mm = 0.5 * (m[pairs[..., 0]] + m[pairs[..., 1]])
+    lengths = np.einsum("sei,seij,sej->se", v, mm, v)
+    longest = pairs[np.arange(len(spikes)), lengths.argmax(axis=1)]
+    edges = np.unique(np.sort(longest, axis=1), axis=0)
+    p, t, mt, count = _core.split_edges(mesh.points, mesh.triangles, np.asarray(packed), edges)
+    return Mesh(p, t, point_data={"metric": mt}), int(count)

@@ -23,11 +23,13 @@ struct RemeshOptions {
   double min_length_desired = 0.7071067811865476;  // 1/sqrt(2)
   double max_length_desired = 1.4142135623730951;  // sqrt(2)
   double min_quality_allowed = 0.30;
+  double min_quality_smoothing = 0.50;  // smoothing for lengths keeps quality above this
   bool should_split = true;
   bool should_collapse = true;
   bool should_swap = true;
   bool should_smooth = true;
   int max_iterations = 30;
+  double convergence_fraction = 1e-3;  // topological changes per vertex that count as none
   int smoothing_steps = 2;
   SwapCriterion swap_criterion = SwapCriterion::quality;
   long long max_vertices = 50000000;
@@ -57,6 +59,11 @@ struct MeshArrays {
 // [min_length_desired, max_length_desired]. Validates the input (throws
 // std::invalid_argument naming the problem).
 MeshArrays remesh(const MeshArrays& in, const RemeshOptions& opts, RemeshStats& stats);
+
+// Splits each listed edge (pairs of vertex indices of `in`) at its metric midpoint;
+// `count` is the number actually split (a split that would invert is skipped).
+MeshArrays split_edges(const MeshArrays& in, const std::vector<std::array<int64_t, 2>>& edges,
+                       long long& count);
 
 // Bounds the growth of the metric along edges (anisotropic gradation, Alauzet 2010,
 // "Size gradation control of anisotropic meshes"): sizes may grow by at most `beta`

@@ -1,0 +1,185 @@
+#!/usr/bin/env python3
+"""The paper's experiments, reproduced, and the acceptance sweep of the core issue.
+
+Prints tables and writes ``results.json`` in the output folder:
+
+1. Figure 1: f1 = y cos x + sin y + 1 on [0, 6.5] x [0, 2.5] at 500/1000/2000 elements,
+   uniform (aspect-matched structured grid) against the exact-Hessian adapted mesh,
+   beside the paper's numbers.
+2. The f2 experiment: uniform grid of ~1000 triangles against 15 iterations with the
+   recovered Hessian, with the per-iteration history (Figure 7).
+3. Exact-Hessian sweep: f1 and f2 at N = 500 ... 16000.
+4. Recovered-Hessian runs: f1 and f2 at 1000 and 4000, 15 iterations.
+
+r = L-inf * N / (2 I / (3 sqrt 3)) as in ERRATA.md (1 = continuous optimum for an SPD
+Hessian). Errors are measured by order-20 lattice sampling of every triangle.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from anisoadapt.adapt import adapt
+from anisoadapt.error import interpolation_error
+from anisoadapt.expression import F1, F2, PAPER_DOMAIN, Expression
+from anisoadapt.mesh import Mesh, rectangle
+
+ORDER = 20
+I_EXACT = {"f1": 14.74, "f2": 95.29}  # ERRATA.md, fine quadrature of the exact Hessian
+FUNCTIONS = {"f1": F1, "f2": F2}
+PAPER_FIG1 = {500: (4.63e-2, 3.05e-2), 1000: (2.15e-2, 9.13e-3), 2000: (9.77e-3, 9.60e-3)}
+PAPER_F2 = (1.292, 0.048)
+
+
+def r_of(err: float, n: int, name: str) -> float:
+    return err * n / (2.0 * I_EXACT[name] / (3.0 * np.sqrt(3.0)))
+
+
+def domain_ok(mesh: Mesh) -> bool:
+    """Valid by exact predicates, area kept to 1e-12, corners kept, boundary on the sides."""
+    x0, x1, y0, y1 = PAPER_DOMAIN
+    try:
+        mesh.check()
+    except Exception:  # noqa: BLE001 - reported as invalid
+        return False
+    area = (x1 - x0) * (y1 - y0)
+    p = mesh.points
+    corners = all(np.any((p[:, 0] == cx) & (p[:, 1] == cy)) for cx in (x0, x1) for cy in (y0, y1))
+    b = np.unique(mesh.boundary_edges)
+    on = ((p[b, 0] == x0) | (p[b, 0] == x1) | (p[b, 1] == y0) | (p[b, 1] == y1)).all()
+    return bool(abs(mesh.areas.sum() - area) <= 1e-12 * area and corners and on)
+
+
+def uniform(name: str, n: int) -> dict:
+    f = Expression(FUNCTIONS[name])
+    mesh = rectangle(*PAPER_DOMAIN, elements=n)
+    err, _ = interpolation_error(mesh.points, mesh.triangles, f, order=ORDER)
+    return {"triangles": mesh.n_triangles, "error": err, "r": r_of(err, mesh.n_triangles, name)}
+
+
+def run(name: str, n: int, hessian: str, iterations: int) -> dict:
+    f = Expression(FUNCTIONS[name])
+    t0 = time.perf_counter()
+    res = adapt(
+        f,
+        domain=PAPER_DOMAIN,
+        elements=n,
+        iterations=iterations,
+        hessian=f.hessian if hessian == "exact" else "recovered",
+    )
+    seconds = time.perf_counter() - t0
+    mesh = res.mesh
+    err, tri_err = interpolation_error(mesh.points, mesh.triangles, f, order=ORDER)
+    pre = res.unpolished
+    pre_err, _ = interpolation_error(pre.points, pre.triangles, f, order=ORDER)
+    bt = mesh.boundary_triangles
+    hist = [h.error for h in res.history]
+    last5 = hist[-5:]
+    return {
+        "function": name,
+        "target": n,
+        "hessian": hessian,
+        "triangles": mesh.n_triangles,
+        "count_deviation": mesh.n_triangles / n - 1.0,
+        "error": err,
+        "r": r_of(err, mesh.n_triangles, name),
+        "r_before_polish": r_of(pre_err, pre.n_triangles, name),
+        "boundary_over_interior": float(tri_err[bt].max() / tri_err[~bt].max()),
+        "lengths_in_range": res.stats["fraction_lengths_in_range"],
+        "length_histogram": res.stats["length_histogram"],
+        "quality_histogram": res.stats["quality_histogram"],
+        "min_angle_before": float(pre.min_angles.min()),
+        "min_angle_after": float(mesh.min_angles.min()),
+        "valid": domain_ok(mesh) and domain_ok(pre),
+        "last5_variation": (max(last5) - min(last5)) / min(last5),
+        "history": [
+            {"iteration": h.iteration, "triangles": h.triangles, "error": h.error, "gamma": h.gamma}
+            for h in res.history
+        ],
+        "seconds": seconds,
+        "mesh": mesh,
+    }
+
+
+def table(rows, columns):
+    widths = [max(len(c), *(len(fmt(r.get(c))) for r in rows)) for c in columns]
+    print("  ".join(c.rjust(w) for c, w in zip(columns, widths)))
+    for r in rows:
+        print("  ".join(fmt(r.get(c)).rjust(w) for c, w in zip(columns, widths)))
+
+
+def fmt(v) -> str:
+    if isinstance(v, bool):
+        return "yes" if v else "NO"
+    if isinstance(v, float):
+        return f"{v:.3g}" if abs(v) < 1e-2 or abs(v) >= 1e3 else f"{v:.3f}"
+    return "" if v is None else str(v)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--output", default="out/paper", help="folder for results.json and meshes")
+    ap.add_argument("--quick", action="store_true", help="N = 1000 only, fewer iterations")
+    args = ap.parse_args(argv)
+    out = Path(args.output)
+    out.mkdir(parents=True, exist_ok=True)
+    sizes = [1000] if args.quick else [500, 1000, 2000, 4000, 16000]
+    recovered_sizes = [1000] if args.quick else [1000, 4000]
+    iterations_rec = 15
+    results: dict = {"order": ORDER, "I": I_EXACT}
+    t_start = time.perf_counter()
+
+    print("== Figure 1: f1, uniform vs exact-metric adapted (L-inf error)")
+    exact = {(name, n): run(name, n, "exact", 15) for name in ("f1", "f2") for n in sizes}
+    fig1 = []
+    for n in (500, 1000, 2000):
+        if ("f1", n) not in exact:
+            continue
+        u = uniform("f1", n)
+        a = exact[("f1", n)]
+        fig1.append({
+            "elements": n, "uniform_tris": u["triangles"], "uniform": u["error"],
+            "paper_uniform": PAPER_FIG1[n][0], "adapted_tris": a["triangles"], "adapted": a["error"],
+            "paper_optimal": PAPER_FIG1[n][1], "r": a["r"],
+        })
+    table(fig1, list(fig1[0]))
+    print("uniform grids: rectangle(elements=N), cells as square as the rectangle allows, one diagonal each")
+    results["figure1"] = fig1
+
+    print("\n== f2: uniform vs 15 iterations with the recovered Hessian (paper: 1.292 -> 0.048)")
+    u2 = uniform("f2", 1000)
+    rec = {(name, n): run(name, n, "recovered", iterations_rec) for name in ("f2", "f1") for n in recovered_sizes}
+    a2 = rec[("f2", 1000)]
+    f2row = [{"uniform_tris": u2["triangles"], "uniform": u2["error"], "paper_uniform": PAPER_F2[0],
+              "adapted_tris": a2["triangles"], "adapted": a2["error"], "paper_adapted": PAPER_F2[1],
+              "r": a2["r"]}]
+    table(f2row, list(f2row[0]))
+    print("history (Figure 7):")
+    table(a2["history"], ["iteration", "triangles", "error", "gamma"])
+    results["f2_experiment"] = {**f2row[0], "history": a2["history"]}
+
+    cols = ["function", "target", "triangles", "count_deviation", "error", "r", "r_before_polish",
+            "boundary_over_interior", "lengths_in_range", "min_angle_before", "min_angle_after",
+            "valid", "seconds"]
+    print("\n== Exact Hessian (15 iterations + polishing)")
+    table(list(exact.values()), cols)
+    print("\n== Recovered Hessian (15 iterations + polishing)")
+    table(list(rec.values()), cols + ["last5_variation"])
+    for r in [*exact.values(), *rec.values()]:
+        r.pop("mesh").write(out / f"{r['function']}_{r['target']}_{r['hessian']}.vtu")
+    results["exact"] = list(exact.values())
+    results["recovered"] = list(rec.values())
+    results["seconds"] = time.perf_counter() - t_start
+    (out / "results.json").write_text(json.dumps(results, indent=1, default=float))
+    print(f"\nwrote {out / 'results.json'} ({results['seconds']:.0f} s)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
