@@ -17,8 +17,15 @@ Hessian). Errors are measured by order-20 lattice sampling of every triangle.
 
 from __future__ import annotations
 
+import os
+
+# Runs go in parallel processes: one BLAS thread each, or they fight over the 2 cores.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
 import argparse
 import json
+from concurrent.futures import ProcessPoolExecutor
 import sys
 import time
 from pathlib import Path
@@ -125,7 +132,8 @@ def fmt(v) -> str:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--output", default="out/paper", help="folder for results.json and meshes")
-    ap.add_argument("--quick", action="store_true", help="N = 1000 only, fewer iterations")
+    ap.add_argument("--quick", action="store_true", help="N = 1000 only")
+    ap.add_argument("--jobs", type=int, default=2, help="runs in parallel (default 2)")
     args = ap.parse_args(argv)
     out = Path(args.output)
     out.mkdir(parents=True, exist_ok=True)
@@ -135,8 +143,16 @@ def main(argv=None) -> int:
     results: dict = {"order": ORDER, "I": I_EXACT}
     t_start = time.perf_counter()
 
+    # All adaptation runs, largest first, on `--jobs` processes.
+    jobs = [(name, n, "exact", 15) for name in ("f1", "f2") for n in sizes]
+    jobs += [(name, n, "recovered", iterations_rec) for name in ("f2", "f1") for n in recovered_sizes]
+    jobs.sort(key=lambda j: -j[1])
+    with ProcessPoolExecutor(max_workers=max(1, args.jobs)) as pool:
+        done = dict(zip(jobs, pool.map(run, *zip(*jobs))))
+    exact = {(name, n): done[(name, n, "exact", 15)] for name in ("f1", "f2") for n in sizes}
+    rec = {(name, n): done[(name, n, "recovered", iterations_rec)] for name in ("f2", "f1") for n in recovered_sizes}
+
     print("== Figure 1: f1, uniform vs exact-metric adapted (L-inf error)")
-    exact = {(name, n): run(name, n, "exact", 15) for name in ("f1", "f2") for n in sizes}
     fig1 = []
     for n in (500, 1000, 2000):
         if ("f1", n) not in exact:
@@ -154,7 +170,6 @@ def main(argv=None) -> int:
 
     print("\n== f2: uniform vs 15 iterations with the recovered Hessian (paper: 1.292 -> 0.048)")
     u2 = uniform("f2", 1000)
-    rec = {(name, n): run(name, n, "recovered", iterations_rec) for name in ("f2", "f1") for n in recovered_sizes}
     a2 = rec[("f2", 1000)]
     f2row = [{"uniform_tris": u2["triangles"], "uniform": u2["error"], "paper_uniform": PAPER_F2[0],
               "adapted_tris": a2["triangles"], "adapted": a2["error"], "paper_adapted": PAPER_F2[1],

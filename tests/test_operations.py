@@ -167,3 +167,36 @@ def test_bad_metric_and_points_raise():
     bow = Mesh(np.array([[0.0, 0], [1, 0], [0, 1], [-1, 0], [0, -1]]), np.array([[0, 1, 2], [0, 3, 4]]))
     with pytest.raises(ValueError, match="non-manifold"):
         remesh(bow, iso(5, 1.0))
+
+
+def test_split_edges_splits_exactly_the_listed_edges():
+    from anisoadapt import _core
+    from anisoadapt.metric import pack
+
+    mesh = grid(0, 1, 0, 1, 3, 3)
+    metric = pack(iso(mesh.n_points, 0.3))
+    edges = np.array([[0, 1], [5, 10]])  # a boundary edge and an interior diagonal
+    p, t, m, count = _core.split_edges(mesh.points, mesh.triangles, metric, edges)
+    out = Mesh(p, t)
+    assert count == 2 and out.n_points == mesh.n_points + 2 and out.n_triangles == mesh.n_triangles + 3
+    assert_valid_rectangle(out, 0, 1, 0, 1)
+    assert np.any((p == [1 / 6, 0.0]).all(axis=1))  # the boundary midpoint, exactly on y = 0
+    with pytest.raises(ValueError, match="not an edge"):
+        _core.split_edges(mesh.points, mesh.triangles, metric, np.array([[0, 15]]))
+    with pytest.raises(ValueError, match="out of range"):
+        _core.split_edges(mesh.points, mesh.triangles, metric, np.array([[0, 99]]))
+
+
+def test_remesh_is_deterministic():
+    import hashlib
+
+    mesh = grid(0, 2, 0, 1, 12, 6)
+    x, y = mesh.points.T
+    lam1 = 1.0 / (0.02 + 0.5 * (y - 0.5 - 0.2 * np.sin(3 * x)) ** 2) ** 2
+    m = np.zeros((mesh.n_points, 2, 2))
+    m[:, 0, 0], m[:, 1, 1] = 100.0, lam1
+    digests = set()
+    for _ in range(3):
+        out, _ = remesh(mesh, m)
+        digests.add(hashlib.sha256(out.points.tobytes() + out.triangles.tobytes()).hexdigest())
+    assert len(digests) == 1

@@ -13,7 +13,7 @@ from anisoadapt.error import interpolation_error
 from anisoadapt.mesh import Mesh, rectangle
 from anisoadapt.metric import gamma_of_n, hessian_integral, linf_metric, pack, unpack
 from anisoadapt.options import PolishOptions, RemeshOptions
-from anisoadapt.polish import PolishReport, polish, refine_spikes
+from anisoadapt.polish import PolishReport, neighbourhood, polish, refine_worst
 from anisoadapt.recovery import recover_hessian
 from anisoadapt.remesh import remesh
 from anisoadapt.transfer import transfer
@@ -86,6 +86,37 @@ def _error_factor(mesh: Mesh, tri_err: np.ndarray, damping: float = 0.5) -> np.n
     ev = smooth / deg
     ref = np.exp(np.mean(np.log(np.maximum(ev, 1e-300))))
     return np.clip((np.maximum(ev, 1e-300) / ref) ** damping, 0.8, 1.4)
+
+
+def _polish_stage(mesh: Mesh, f, elements: int, po: PolishOptions, order: int):
+    """Polish; then split the worst triangles' edges (spikes, and the budget left) and
+    polish around them, kept only if the maximum drops; then a last global polish."""
+    mesh, report = polish(mesh, f, po)
+    err, tri_err = interpolation_error(mesh.points, mesh.triangles, f, order=order)
+    refined_any = False
+    for _ in range(po.spike_rounds):
+        budget = int(max(0, elements - mesh.n_triangles) // 2)  # a split adds 2 triangles
+        refined, splits = refine_worst(mesh, tri_err, budget)
+        if splits == 0 or refined.n_triangles > (1.0 + 0.02) * elements:
+            break
+        # Polish only around the new vertices (appended after the old ones).
+        near = neighbourhood(refined, np.arange(mesh.n_points, refined.n_points))
+        candidate, rep = polish(refined, f, po, active=near)
+        cand_err, cand_tri = interpolation_error(candidate.points, candidate.triangles, f, order=order)
+        if cand_err >= err:
+            break
+        refined_any = True
+        mesh, err, tri_err = candidate, cand_err, cand_tri
+        report = PolishReport(report.iterations + rep.iterations, report.moves + rep.moves,
+                              report.error_before, rep.error_after, report.spike_splits + splits)
+    if refined_any:
+        candidate, rep = polish(mesh, f, po)
+        cand_err, cand_tri = interpolation_error(candidate.points, candidate.triangles, f, order=order)
+        if cand_err < err:
+            mesh, err, tri_err = candidate, cand_err, cand_tri
+            report = PolishReport(report.iterations + rep.iterations, report.moves + rep.moves,
+                                  report.error_before, rep.error_after, report.spike_splits)
+    return mesh, report, err, tri_err
 
 
 def _hessian(f, hessian, mesh: Mesh, recovery: str) -> np.ndarray:
@@ -206,18 +237,6 @@ def adapt(
     report = None
     unpolished = mesh.replace(cell_data={**mesh.cell_data, "error": tri_err})
     if polish_options is not None:
-        mesh, report = polish(mesh, f, polish_options)
-        err, tri_err = interpolation_error(mesh.points, mesh.triangles, f, order=order)
-        for _ in range(polish_options.spike_rounds):
-            refined, splits = refine_spikes(mesh, tri_err)
-            if splits == 0 or refined.n_triangles > (1.0 + 0.02) * elements:
-                break
-            candidate, rep = polish(refined, f, polish_options)
-            cand_err, cand_tri = interpolation_error(candidate.points, candidate.triangles, f, order=order)
-            if cand_err >= err:
-                break
-            mesh, err, tri_err = candidate, cand_err, cand_tri
-            report = PolishReport(report.iterations + rep.iterations, report.moves + rep.moves,
-                                  report.error_before, rep.error_after, report.spike_splits + splits)
+        mesh, report, err, tri_err = _polish_stage(mesh, f, elements, polish_options, order)
     mesh = mesh.replace(cell_data={**mesh.cell_data, "error": tri_err})
     return AdaptResult(mesh, history, float(err), tri_err, report, stats, unpolished)

@@ -75,22 +75,26 @@ class PolishOptions:
 
     `min_angle` (degrees) is the quality floor: no move may create an angle below it
     (or below the ball's current worst, if already smaller). `order` is the sampling
-    order of the error evaluation used to judge moves. Each pass moves vertices of the
+    order of the error evaluation used to judge moves; with `fit_order` > 0 the error
+    there is interpolated from f at the `fit_order` lattice (12 evaluations per triangle
+    for 4) instead of evaluating f at every sample. Each pass moves vertices of the
     triangles whose error is at least `tail` times the maximum (at most a `fraction`
     of all triangles), in `directions` directions; polishing stops after `iterations`
     passes, or once the maximum has not dropped for `patience` passes. Then up to
-    `spike_rounds` times, isolated error spikes that relocation cannot lower get their
-    edges split (adding a few triangles, at most 2% above the target count) and the mesh
-    is polished again, kept only if the maximum drops.
+    `spike_rounds` times, the longest edges of isolated error spikes (which relocation
+    cannot lower) and, while the count is below the target, of the worst triangles are
+    split (never more than 2% above the target count) and the mesh is polished around
+    them, kept only if the maximum drops; a last polish then covers the whole mesh.
     """
 
     iterations: int = 200
     min_angle: float = 5.0
-    order: int = 14
+    order: int = 12
+    fit_order: int = 4
     fraction: float = 0.3
-    tail: float = 0.7
+    tail: float = 0.9
     directions: int = 8
-    patience: int = 30
+    patience: int = 15
     spike_rounds: int = 3
 
     def __post_init__(self):
@@ -98,6 +102,8 @@ class PolishOptions:
             raise ValueError(f"iterations must be >= 0, got {self.iterations}")
         if not (0.0 <= self.min_angle < 60.0):
             raise ValueError(f"min_angle must be in [0, 60) degrees, got {self.min_angle}")
+        if self.fit_order < 0 or self.fit_order > self.order:
+            raise ValueError(f"fit_order must be in [0, order], got {self.fit_order}")
         if self.order < 2:
             raise ValueError(f"order must be >= 2, got {self.order}")
         if not (0.0 <= self.tail < 1.0):

@@ -61,7 +61,37 @@ def _incidence(n: int, triangles: np.ndarray) -> sp.csr_matrix:
     return sp.csr_matrix((np.ones(3 * m, dtype=np.int8), (rows, cols)), shape=(n, m))
 
 
-def _ball_errors(points, triangles, fv, f, lam, verts, cands, inc):
+def error_estimator(order: int, fit_order: int):
+    """Nodes and matrix to estimate the error on the order-`order` lattice from f at the
+    non-vertex nodes of the order-`fit_order` lattice.
+
+    The P1 error e = f - Pi_h f vanishes at the vertices; its degree-`fit_order` Lagrange
+    interpolant on the `fit_order` lattice, sampled on the dense lattice, is
+    ``e_dense = e_nodes @ B.T``. It is exact for polynomials f of that degree, so with
+    fit_order = 4 each candidate triangle costs 12 evaluations of f instead of
+    (order + 1)(order + 2)/2 - 3. fit_order = 0 samples f on the dense lattice itself.
+
+    Returns
+    -------
+    nodes : (k, 3) barycentric coordinates where f is evaluated
+    b : (d, k) matrix, or None when sampling directly
+    """
+    dense = lattice(order)
+    if fit_order == 0:
+        return dense, None
+    nodes = lattice(fit_order)
+    corners = np.eye(3)
+    full = np.vstack([corners, nodes])
+    powers = [(i, j) for i in range(fit_order + 1) for j in range(fit_order + 1 - i)]
+
+    def vander(lam):
+        return np.stack([lam[:, 0] ** i * lam[:, 1] ** j for i, j in powers], axis=1)
+
+    basis = vander(dense) @ np.linalg.inv(vander(full))  # Lagrange basis at the dense points
+    return nodes, np.ascontiguousarray(basis[:, 3:])
+
+
+def _ball_errors(points, triangles, fv, f, est, verts, cands, inc):
     """Max error of each candidate's ball, and the per-(candidate, triangle) errors."""
     counts = np.diff(inc.indptr)[verts]
     pair_cand = np.repeat(np.arange(len(verts)), counts)
@@ -75,15 +105,17 @@ def _ball_errors(points, triangles, fv, f, lam, verts, cands, inc):
     fp = np.asarray(f(cands[:, 0], cands[:, 1]), dtype=np.float64)
     coords[moving] = cands[pair_cand]
     vals[moving] = fp[pair_cand]
-    lt = np.ascontiguousarray(lam.T)
+    nodes, b = est
+    lt = np.ascontiguousarray(nodes.T)
     fs = np.asarray(f(coords[:, :, 0] @ lt, coords[:, :, 1] @ lt), dtype=np.float64)
-    err = np.abs(fs - vals @ lam.T).max(axis=1)
+    e = fs - vals @ lt
+    err = np.abs(e if b is None else e @ b.T).max(axis=1)
     ball = np.full(len(verts), -np.inf)
     np.maximum.at(ball, pair_cand, err)
     return ball, pair_cand, pair_tri, err, fp
 
 
-def polish(mesh: Mesh, f, options: PolishOptions | None = None, seed: int = 0):
+def polish(mesh: Mesh, f, options: PolishOptions | None = None, seed: int = 0, active=None):
     """Relocate vertices of the worst triangles to lower the measured L-infinity error.
 
     Parameters
@@ -91,6 +123,8 @@ def polish(mesh: Mesh, f, options: PolishOptions | None = None, seed: int = 0):
     mesh : Mesh
     f : callable f(x, y) on numpy arrays
     options : PolishOptions
+    active : (n,) bool, optional
+        Only these vertices may move (default: all but corners).
 
     Returns
     -------
@@ -103,7 +137,7 @@ def polish(mesh: Mesh, f, options: PolishOptions | None = None, seed: int = 0):
     n = len(points)
     kind, direction = _core.boundary_info(points, tris)
     fv = np.array(f(points[:, 0], points[:, 1]), dtype=np.float64)
-    lam = lattice(opts.order)
+    est = error_estimator(opts.order, opts.fit_order)
     _, err = interpolation_error(points, tris, f, order=opts.order, vertex_values=fv)
     before = float(err.max())
     inc = _incidence(n, tris)
@@ -129,6 +163,8 @@ def polish(mesh: Mesh, f, options: PolishOptions | None = None, seed: int = 0):
         _, first = np.unique(order, return_index=True)
         order = order[np.sort(first)]
         order = order[(kind[order] != 2) & (step[order] > floor)]
+        if active is not None:
+            order = order[active[order]]
         if order.size == 0:
             break
         verts = _core.independent_vertices(n, tris, kind, order)
@@ -155,7 +191,7 @@ def polish(mesh: Mesh, f, options: PolishOptions | None = None, seed: int = 0):
         cv, cp = cv[ok], cp[ok]
         improved = np.zeros(nv, dtype=bool)
         if cv.size:
-            ball, pair_cand, pair_tri, pair_err, fp = _ball_errors(points, tris, fv, f, lam, cv, cp, inc)
+            ball, pair_cand, pair_tri, pair_err, fp = _ball_errors(points, tris, fv, f, est, cv, cp, inc)
             current = np.zeros(n)
             np.maximum.at(current, tris.ravel(), np.repeat(err, 3))
             # Best candidate per vertex.
@@ -178,18 +214,26 @@ def polish(mesh: Mesh, f, options: PolishOptions | None = None, seed: int = 0):
     return out, PolishReport(it + 1, moves, before, float(final.max()))
 
 
-def refine_spikes(mesh: Mesh, tri_err: np.ndarray, ratio: float = 1.15, quantile: float = 0.99):
-    """Split the longest edge of each isolated error spike, which relocation cannot lower.
+def refine_worst(mesh: Mesh, tri_err: np.ndarray, budget: int = 0, ratio: float = 1.15,
+                 quantile: float = 0.99):
+    """Split the longest edge of the worst triangles: spikes, plus more while under budget.
 
-    Triangles whose error exceeds `ratio` times the `quantile` of all errors are spikes;
-    the longest edge of each, measured in the metric the mesh carries, is split at its
-    metric midpoint (C++, boundary-aware). Returns (mesh, number of splits); the mesh is
-    unchanged when there is no spike or the mesh carries no metric.
+    Triangles whose error exceeds `ratio` times the `quantile` of all errors are spikes,
+    which vertex relocation cannot lower; besides them, the `budget` worst triangles are
+    refined too (a split adds two triangles, so this spends up to 2 * budget triangles
+    where the error is largest). The longest edge of each, measured in the metric the
+    mesh carries, is split at its metric midpoint (C++, boundary-aware).
+
+    Returns (mesh, number of splits); the mesh is unchanged when nothing is selected or it
+    carries no metric.
     """
     packed = mesh.point_data.get("metric")
     if packed is None or len(tri_err) < 20:
         return mesh, 0
     spikes = np.flatnonzero(tri_err > ratio * np.quantile(tri_err, quantile))
+    if budget > 0:
+        worst = np.argsort(-tri_err, kind="stable")[:budget]
+        spikes = np.union1d(spikes, worst)
     if spikes.size == 0:
         return mesh, 0
     m = unpack(np.asarray(packed))
@@ -202,3 +246,14 @@ def refine_spikes(mesh: Mesh, tri_err: np.ndarray, ratio: float = 1.15, quantile
     edges = np.unique(np.sort(longest, axis=1), axis=0)
     p, t, mt, count = _core.split_edges(mesh.points, mesh.triangles, np.asarray(packed), edges)
     return Mesh(p, t, point_data={"metric": mt}), int(count)
+
+
+def neighbourhood(mesh: Mesh, seeds: np.ndarray, rings: int = 2) -> np.ndarray:
+    """(n,) bool mask of the vertices within `rings` edges of the `seeds` vertices."""
+    mask = np.zeros(mesh.n_points, dtype=bool)
+    mask[seeds] = True
+    e = mesh.edges
+    for _ in range(rings):
+        hit = mask[e[:, 0]] | mask[e[:, 1]]
+        mask[e[hit].ravel()] = True
+    return mask
