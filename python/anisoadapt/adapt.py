@@ -177,6 +177,9 @@ def adapt(
     callback : callable, optional
         Called with each `Iteration`; returning True stops the loop early.
 
+    The mesh that is polished and returned is the best iterate (lowest error times
+    triangle count) among those with a count within 3% of `elements`, else the last.
+
     Returns
     -------
     AdaptResult
@@ -199,6 +202,7 @@ def adapt(
     scale = None
     prev_log = None
     old = mesh
+    best = None
     while True:
         t0 = time.perf_counter()
         h = _hessian(f, hessian, mesh, recovery)
@@ -225,6 +229,11 @@ def adapt(
         row = Iteration(it, mesh.n_triangles, mesh.n_points, err, gamma, time.perf_counter() - t0, stats)
         history.append(row)
         log.info("iteration %d: %d triangles, L-inf %.4g", it, row.triangles, err)
+        # Keep the best iterate with the count within 3% (error x count, lower is better):
+        # a safety net for functions whose recovered Hessian makes the loop oscillate.
+        score = err * mesh.n_triangles
+        if abs(mesh.n_triangles / elements - 1.0) <= 0.03 and (best is None or score < best[0]):
+            best = (score, mesh, err, tri_err, stats)
         it += 1
         if callback is not None and callback(row):
             break
@@ -234,6 +243,9 @@ def adapt(
             break
         if it >= iterations:
             extra += 1
+    if best is not None and best[1] is not mesh:
+        _, mesh, err, tri_err, stats = best
+        log.info("keeping the best iterate: %d triangles, L-inf %.4g", mesh.n_triangles, err)
     report = None
     unpolished = mesh.replace(cell_data={**mesh.cell_data, "error": tri_err})
     if polish_options is not None:

@@ -107,7 +107,7 @@ def linf_metric(
     h_max: float | None = None,
     max_aspect: float = 1.0e3,
     gradation: float | None = 1.6,
-    normalization_steps: int = 6,
+    normalization_steps: int = 10,
     scale: np.ndarray | None = None,
 ) -> np.ndarray:
     """The L-infinity metric M = k|H| scaled for `elements` triangles.
@@ -163,7 +163,10 @@ def linf_metric(
         scale = np.asarray(scale, dtype=np.float64)
         if scale.shape != (n,) or not np.all(np.isfinite(scale) & (scale > 0)):
             raise ValueError(f"scale must be ({n},) finite and positive")
-    integral = integral_sqrt_det(mesh, np.sqrt(lam[:, 0] * lam[:, 1]))
+    # The first guess of k uses the aspect-capped eigenvalues: for a rank-one Hessian
+    # (a 1D feature) the plain integral of sqrt(l1 l2) is 0 and says nothing.
+    capped = np.maximum(lam[:, 0], lam[:, 1] / max_aspect**2)
+    integral = integral_sqrt_det(mesh, np.sqrt(capped * lam[:, 1]))
     area = float(mesh.areas.sum())
     if integral > 0.0:
         k = SQRT3 * elements / (4.0 * integral)
