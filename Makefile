@@ -26,7 +26,8 @@ test: install
 
 bench: install
 	$(PYTHON) -m pip install --quiet ".[bench]"
-	$(PYTHON) benchmarks/paper.py --output $(OUT)/paper --peers
+	$(PYTHON) benchmarks/paper.py --output $(OUT)/paper
+	$(PYTHON) benchmarks/peers.py --output $(OUT)/peers
 
 clean:
 	rm -rf build $(OUT) .pytest_cache

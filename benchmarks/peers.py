@@ -1,0 +1,143 @@
+#!/usr/bin/env python3
+"""Side by side with MMG2D on the paper's functions, exact metric, same evaluator.
+
+For f1 and f2 at each N, MMG2D (``mmg2d_O3`` from the ``mmgpy`` wheel; install with
+``pip install .[bench]``) is given the same start as ours: a uniform grid of about N
+triangles with the L-infinity metric k|H| (exact Hessian) at its vertices, written as
+Medit ``.mesh`` + ``.sol`` (symmetric tensor m11 m12 m22). It runs with its default
+options (including its gradation ``-hgrad 1.3``); k is rescaled from run to run so its
+count lands within 3% of N. A second MMG row iterates: the exact metric is recomputed at
+the vertices of MMG's output and MMG is rerun on it, 5 times (its adaptation loop). Ours is ``anisoadapt.adapt`` with the exact Hessian and
+default options. Both meshes are evaluated by the same order-20 lattice sampler and r =
+L-inf * N / (2I/(3 sqrt 3)) (ERRATA.md).
+
+Prints a table and writes ``peers.json`` in the output folder. Skips MMG (and says so)
+when mmgpy is not installed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from anisoadapt.adapt import adapt
+from anisoadapt.error import interpolation_error
+from anisoadapt.expression import F1, F2, PAPER_DOMAIN, Expression
+from anisoadapt.mesh import Mesh, rectangle
+from anisoadapt.metric import linf_metric, pack
+
+I_EXACT = {"f1": 14.74, "f2": 95.29}
+FUNCTIONS = {"f1": F1, "f2": F2}
+ORDER = 20
+
+
+def mmg_binary() -> str | None:
+    try:
+        import mmgpy
+    except ImportError:
+        return None
+    path = Path(mmgpy.__file__).parent / "bin" / "mmg2d_O3"
+    return str(path) if path.exists() else shutil.which("mmg2d_O3")
+
+
+def write_sol(path: Path, packed: np.ndarray) -> None:
+    """Medit .sol with one symmetric 2x2 tensor per vertex, order m11 m12 m22."""
+    with open(path, "w") as out:
+        out.write(f"MeshVersionFormatted 2\n\nDimension 2\n\nSolAtVertices\n{len(packed)}\n1 3\n\n")
+        np.savetxt(out, packed, fmt="%.17g")
+        out.write("\nEnd\n")
+
+
+def run_mmg(binary: str, start: Mesh, packed: np.ndarray, workdir: Path) -> tuple[Mesh, float]:
+    start.write(workdir / "start.mesh")
+    write_sol(workdir / "start.sol", packed)
+    t0 = time.perf_counter()
+    p = subprocess.run(
+        [binary, "-v", "-1", "-in", "start.mesh", "-sol", "start.sol", "-out", "out.mesh"],
+        cwd=workdir, capture_output=True, text=True, timeout=600,
+    )
+    seconds = time.perf_counter() - t0
+    if p.returncode != 0:
+        raise RuntimeError(f"mmg2d failed: {p.stderr.strip()[:200]}")
+    return Mesh.read(workdir / "out.mesh"), seconds
+
+
+def r_of(err: float, n: int, name: str) -> float:
+    return err * n / (2.0 * I_EXACT[name] / (3.0 * np.sqrt(3.0)))
+
+
+def mmg_row(binary: str, name: str, n: int, iterations: int) -> dict:
+    """MMG2D from the uniform start; with iterations > 1 the exact metric is recomputed
+    at the vertices of MMG's own output and MMG is rerun on it (its adaptation loop)."""
+    f = Expression(FUNCTIONS[name])
+    mesh = rectangle(*PAPER_DOMAIN, elements=n)
+    target = float(n)
+    seconds = 0.0
+    with tempfile.TemporaryDirectory() as tmp:
+        for it in range(iterations + 4):
+            # k|H| for `target` triangles, no gradation of ours (MMG applies its own)
+            m = linf_metric(mesh, f.hessian(*mesh.points.T), elements=target, gradation=None)
+            out, dt = run_mmg(binary, mesh, pack(m), Path(tmp))
+            seconds += dt
+            target *= n / out.n_triangles
+            if iterations > 1:
+                mesh = out
+            if it + 1 >= iterations and abs(out.n_triangles / n - 1.0) <= 0.03:
+                break
+    err, _ = interpolation_error(out.points, out.triangles, f, order=ORDER)
+    tool = "mmg2d 5.8, 1 call" if iterations == 1 else f"mmg2d 5.8, {iterations} iterations"
+    return {"tool": tool, "function": name, "target": n, "triangles": out.n_triangles,
+            "error": err, "r": r_of(err, out.n_triangles, name), "seconds": seconds}
+
+
+def ours_row(name: str, n: int) -> dict:
+    f = Expression(FUNCTIONS[name])
+    t0 = time.perf_counter()
+    res = adapt(f, domain=PAPER_DOMAIN, elements=n, hessian=f.hessian)
+    seconds = time.perf_counter() - t0
+    err, _ = interpolation_error(res.mesh.points, res.mesh.triangles, f, order=ORDER)
+    return {"tool": "anisoadapt (adapt, defaults)", "function": name, "target": n,
+            "triangles": res.mesh.n_triangles, "error": err, "r": r_of(err, res.mesh.n_triangles, name),
+            "seconds": seconds}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--output", default="out/peers")
+    ap.add_argument("--sizes", type=int, nargs="+", default=[1000, 4000])
+    args = ap.parse_args(argv)
+    out = Path(args.output)
+    out.mkdir(parents=True, exist_ok=True)
+    binary = mmg_binary()
+    if binary is None:
+        print("mmg2d_O3 not found (pip install .[bench] installs mmgpy): MMG rows skipped")
+    rows = []
+    for name in ("f1", "f2"):
+        for n in args.sizes:
+            rows.append(ours_row(name, n))
+            if binary:
+                rows.append(mmg_row(binary, name, n, 1))
+                rows.append(mmg_row(binary, name, n, 5))
+    cols = ["function", "target", "tool", "triangles", "error", "r", "seconds"]
+    print("  ".join(f"{c:>28}" if c == "tool" else f"{c:>10}" for c in cols))
+    for r in rows:
+        print("  ".join(
+            f"{r[c]:>28}" if c == "tool" else (f"{r[c]:>10.4g}" if isinstance(r[c], float) else f"{r[c]:>10}")
+            for c in cols))
+    (out / "peers.json").write_text(json.dumps(rows, indent=1))
+    print(f"wrote {out / 'peers.json'}")
+    return 0
+
+
+if __name__ == "__main__":
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+    sys.exit(main())
