@@ -87,3 +87,36 @@ def test_adapt_argument_errors():
         adapt(f, mesh=rectangle(0, 1, 0, 1, 50), elements=100, hessian=lambda x, y: np.zeros((3, 2, 2)))
     with pytest.raises(ValueError, match="gradation"):
         MetricOptions(gradation=1.0)
+
+
+def _without(mesh, drop):
+    """Sub-mesh keeping the triangles whose centroid is not in `drop`, renumbered."""
+    from anisoadapt.mesh import Mesh
+
+    c = mesh.points[mesh.triangles].mean(axis=1)
+    tris = mesh.triangles[~drop(c[:, 0], c[:, 1])]
+    used = np.unique(tris)
+    remap = np.full(mesh.n_points, -1)
+    remap[used] = np.arange(len(used))
+    return Mesh(mesh.points[used], remap[tris])
+
+
+@pytest.mark.parametrize(
+    ("name", "expr"),
+    [("lshape", "(x**2 + y**2)**(1/3.)*sin(2/3.*(atan2(y, x) + pi/2))"), ("hole", "sin(3*x)*cos(2*y)")],
+)
+def test_non_convex_domains_stay_valid_and_on_target(name, expr):
+    from anisoadapt.mesh import grid
+
+    if name == "lshape":  # re-entrant corner at the origin, singular solution there
+        mesh = _without(grid(-1, 1, -1, 1, 16, 16), lambda x, y: (x < 0) & (y < 0))
+    else:  # a square hole in the middle
+        mesh = _without(grid(0, 3, 0, 3, 18, 18), lambda x, y: (x > 1) & (x < 2) & (y > 1) & (y < 2))
+    f = Expression(expr)
+    res = adapt(f, mesh=mesh, elements=1500, iterations=8)
+    res.mesh.check()
+    assert abs(res.mesh.areas.sum() - mesh.areas.sum()) <= 1e-12 * mesh.areas.sum()
+    assert abs(res.mesh.n_triangles / 1500 - 1) <= 0.03
+    assert res.mesh.boundary_kind.tolist().count(2) >= (6 if name == "lshape" else 8)  # corners kept
+    uniform, _ = interpolation_error(mesh.points, mesh.triangles, f, order=16)
+    assert res.error < 0.3 * uniform

@@ -145,7 +145,9 @@ def linf_metric(
     if hessian.shape != (n, 2, 2):
         raise ValueError(f"hessian has shape {hessian.shape}, expected ({n}, 2, 2)")
     if not np.all(np.isfinite(hessian)):
-        raise ValueError("hessian has non-finite entries")
+        bad = int(np.flatnonzero(~np.isfinite(hessian).all(axis=(1, 2)))[0])
+        x, y = mesh.points[bad]
+        raise ValueError(f"hessian is not finite at point {bad} ({x:.6g}, {y:.6g})")
     if not (np.isfinite(elements) and elements >= 2):
         raise ValueError(f"elements must be >= 2, got {elements}")
     if not max_aspect >= 1.0:
