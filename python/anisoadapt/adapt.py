@@ -177,8 +177,10 @@ def adapt(
     callback : callable, optional
         Called with each `Iteration`; returning True stops the loop early.
 
-    The mesh that is polished and returned is the best iterate (lowest error times
-    triangle count) among those with a count within 3% of `elements`, else the last.
+    The mesh that is polished and returned is the last iterate, unless the last is off
+    the count by more than 3% or another iterate with a count within 3% has an error
+    times triangle count below 0.8 times the last's: then that best iterate (a safety
+    net for runs that oscillate).
 
     Returns
     -------
@@ -229,8 +231,8 @@ def adapt(
         row = Iteration(it, mesh.n_triangles, mesh.n_points, err, gamma, time.perf_counter() - t0, stats)
         history.append(row)
         log.info("iteration %d: %d triangles, L-inf %.4g", it, row.triangles, err)
-        # Keep the best iterate with the count within 3% (error x count, lower is better):
-        # a safety net for functions whose recovered Hessian makes the loop oscillate.
+        # Remember the best iterate with the count within 3% (error x count, lower is
+        # better): a safety net for functions whose recovered Hessian makes the loop oscillate.
         score = err * mesh.n_triangles
         if abs(mesh.n_triangles / elements - 1.0) <= 0.03 and (best is None or score < best[0]):
             best = (score, mesh, err, tri_err, stats)
@@ -243,7 +245,8 @@ def adapt(
             break
         if it >= iterations:
             extra += 1
-    if best is not None and best[1] is not mesh:
+    last_score = err * mesh.n_triangles if abs(mesh.n_triangles / elements - 1.0) <= 0.03 else np.inf
+    if best is not None and best[1] is not mesh and best[0] < 0.8 * last_score:
         _, mesh, err, tri_err, stats = best
         log.info("keeping the best iterate: %d triangles, L-inf %.4g", mesh.n_triangles, err)
     report = None
