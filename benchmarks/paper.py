@@ -25,13 +25,12 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 
 import argparse
 import json
-from concurrent.futures import ProcessPoolExecutor
 import sys
 import time
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
-
 from anisoadapt.adapt import adapt
 from anisoadapt.error import interpolation_error
 from anisoadapt.expression import F1, F2, PAPER_DOMAIN, Expression

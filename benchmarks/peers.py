@@ -28,7 +28,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-
 from anisoadapt.adapt import adapt
 from anisoadapt.error import interpolation_error
 from anisoadapt.expression import F1, F2, PAPER_DOMAIN, Expression

@@ -1,7 +1,6 @@
 """Shared checks for the tests: mesh validity on a rectangle domain."""
 
 import numpy as np
-
 from anisoadapt.mesh import Mesh
 
 

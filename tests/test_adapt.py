@@ -2,7 +2,6 @@
 
 import numpy as np
 import pytest
-
 from anisoadapt.adapt import MetricOptions, adapt
 from anisoadapt.error import interpolation_error
 from anisoadapt.expression import F1, F2, PAPER_DOMAIN, Expression

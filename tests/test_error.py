@@ -5,7 +5,6 @@ import math
 
 import numpy as np
 import pytest
-
 from anisoadapt.error import (
     element_error_constant,
     figure_of_merit,

@@ -1,6 +1,5 @@
 import numpy as np
 import pytest
-
 from anisoadapt.expression import F2, Expression
 
 

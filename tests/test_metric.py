@@ -2,12 +2,18 @@
 
 import numpy as np
 import pytest
-
 from anisoadapt.error import interpolation_error
 from anisoadapt.expression import Expression
 from anisoadapt.mesh import Mesh, grid, rectangle
 from anisoadapt.metric import (
-    abs_eigen, gamma_of_n, gradate, hessian_integral, linf_metric, pack, predicted_triangles, unpack,
+    abs_eigen,
+    gamma_of_n,
+    gradate,
+    hessian_integral,
+    linf_metric,
+    pack,
+    predicted_triangles,
+    unpack,
     validate_metric,
 )
 

@@ -2,7 +2,6 @@
 
 import numpy as np
 import pytest
-
 from anisoadapt import _core
 from anisoadapt.metric import pack, unpack
 

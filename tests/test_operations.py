@@ -3,7 +3,6 @@ valid TDS export, every triangle CCW by the exact predicate, area preserved, cor
 
 import numpy as np
 import pytest
-
 from anisoadapt.mesh import Mesh, grid
 from anisoadapt.options import RemeshOptions
 from anisoadapt.remesh import remesh

@@ -3,7 +3,6 @@
 import numpy as np
 import pytest
 import scipy.sparse as sp
-
 from anisoadapt.recovery import (
     METHODS,
     recover_hessian,

@@ -19,6 +19,7 @@ from anisoadapt.remesh import remesh
 from anisoadapt.transfer import transfer
 
 log = logging.getLogger("anisoadapt")
+DEFAULT_POLISH = PolishOptions()
 
 
 @dataclass(frozen=True)
@@ -142,7 +143,7 @@ def adapt(
     recovery: str = "quadratic",
     metric_options: MetricOptions | None = None,
     remesh_options: RemeshOptions | None = None,
-    polish_options: PolishOptions | None = PolishOptions(),
+    polish_options: PolishOptions | None = DEFAULT_POLISH,
     order: int = 16,
     error_correction: bool = True,
     callback=None,
