@@ -178,14 +178,17 @@ def adapt(
     callback : callable, optional
         Called with each `Iteration`; returning True stops the loop early.
 
-    The mesh that is polished and returned is the last iterate, unless the last is off
-    the count by more than 3% or another iterate with a count within 3% has an error
-    times triangle count below 0.8 times the last's: then that best iterate (a safety
-    net for runs that oscillate).
-
     Returns
     -------
     AdaptResult
+
+    Notes
+    -----
+    The mesh that is polished and returned is the last iterate, unless the last is off
+    the count by more than 3% or another iterate with a count within 3% has an error
+    times triangle count below 0.8 times the last's: then that best iterate (a safety
+    net for runs that oscillate). After the requested iterations, up to 5 more run
+    while the count is more than 2% off the target.
     """
     if not (isinstance(elements, (int, np.integer)) or float(elements).is_integer()) or elements < 2:
         raise ValueError(f"elements must be an integer >= 2, got {elements}")
@@ -206,9 +209,9 @@ def adapt(
     prev_log = None
     old = mesh
     best = None
+    h = _hessian(f, hessian, mesh, recovery)
     while True:
         t0 = time.perf_counter()
-        h = _hessian(f, hessian, mesh, recovery)
         m = linf_metric(
             mesh, h, elements * correction, mo.h_min, mo.h_max, mo.max_aspect, mo.gradation, scale=scale
         )
@@ -228,7 +231,8 @@ def adapt(
             scale = np.clip(carried * _error_factor(mesh, tri_err), 0.5, 4.0)
         elif scale is not None:
             scale = transfer(old, scale, mesh.points)
-        gamma = gamma_of_n(hessian_integral(mesh, _hessian(f, hessian, mesh, recovery)), elements)
+        h = _hessian(f, hessian, mesh, recovery)  # on the new mesh: for gamma and the next metric
+        gamma = gamma_of_n(hessian_integral(mesh, h), elements)
         row = Iteration(it, mesh.n_triangles, mesh.n_points, err, gamma, time.perf_counter() - t0, stats)
         history.append(row)
         log.info("iteration %d: %d triangles, L-inf %.4g", it, row.triangles, err)
