@@ -1,0 +1,40 @@
+"""Type stubs of the C++ core (cpp/bindings/module.cpp)."""
+
+import numpy as np
+from numpy.typing import NDArray
+
+F64 = NDArray[np.float64]
+I64 = NDArray[np.int64]
+
+class MeshTopologyError(RuntimeError): ...
+
+class SwapCriterion:
+    quality: SwapCriterion
+    error: SwapCriterion
+
+class RemeshOptions:
+    min_length_desired: float
+    max_length_desired: float
+    min_quality_allowed: float
+    min_quality_smoothing: float
+    should_split: bool
+    should_collapse: bool
+    should_swap: bool
+    should_smooth: bool
+    max_iterations: int
+    convergence_fraction: float
+    smoothing_steps: int
+    swap_criterion: SwapCriterion
+    max_vertices: int
+    def __init__(self) -> None: ...
+
+def remesh(points: F64, triangles: I64, metric: F64, options: RemeshOptions) -> tuple[F64, I64, F64, dict]: ...
+def split_edges(points: F64, triangles: I64, metric: F64, edges: I64) -> tuple[F64, I64, F64, int]: ...
+def gradate(points: F64, edges: I64, metric: F64, beta: float, max_sweeps: int = 100) -> F64: ...
+def boundary_info(points: F64, triangles: I64) -> tuple[NDArray[np.int8], F64]: ...
+def independent_vertices(n_points: int, triangles: I64, kind: NDArray[np.int8], order: I64) -> I64: ...
+def check_moves(points: F64, triangles: I64, vertices: I64, candidates: F64, min_angle_deg: float) -> NDArray[np.bool_]: ...
+def check_mesh(points: F64, triangles: I64) -> list[str]: ...
+def metric_map(metric: F64, op: str) -> F64: ...
+def metric_intersect(a: F64, b: F64) -> F64: ...
+def element_measures(corners: F64, metric: F64) -> tuple[F64, F64]: ...
