@@ -17,9 +17,12 @@ when mmgpy is not installed.
 
 from __future__ import annotations
 
+import os
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before numpy is imported
+
 import argparse
 import json
-import os
 import shutil
 import subprocess
 import sys
@@ -138,5 +141,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     sys.exit(main())

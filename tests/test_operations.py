@@ -50,13 +50,16 @@ def test_collapse_removes_interior_vertex_and_keeps_corners():
 
 
 def test_collapse_refused_when_it_would_invert():
-    # The interior vertex can only go onto a corner; every such collapse inverts a triangle
-    # of this non-convex star except along the edge to vertex 4's nearest corner.
-    pts = np.array([[0.0, 0.0], [4.0, 0.0], [4.0, 1.0], [0.0, 1.0], [2.0, 0.5]])
-    tris = np.array([[0, 1, 4], [1, 2, 4], [2, 3, 4], [3, 0, 4]])
-    out, st = remesh(Mesh(pts, tris), iso(5, 100.0), only("collapse", min_quality_allowed=0.0))
-    assert_valid_rectangle(out, 0, 4, 0, 1)
-    assert st["collapses"] <= 1  # corners never go, so at most the centre vertex
+    # A star-shaped hexagon around an interior vertex whose kernel holds no ring vertex:
+    # merging the centre onto any neighbour inverts a triangle, so nothing may collapse.
+    ring = np.array([[0.6, 0.8], [0.3, 0.5], [-0.5, 0.4], [-1.6, 1.1], [-0.4, 0.2], [0.1, -0.6]])
+    pts = np.vstack([ring, [0.0, 0.0]])
+    tris = np.array([[i, (i + 1) % 6, 6] for i in range(6)])
+    area = Mesh(pts, tris).areas.sum()
+    out, st = remesh(Mesh(pts, tris), iso(7, 100.0), only("collapse", min_quality_allowed=0.0))
+    assert st["collapses"] == 0 and out.n_points == 7
+    out.check()
+    assert abs(out.areas.sum() - area) <= 1e-12 * area
 
 
 def test_collapse_never_removes_corners():
@@ -199,3 +202,60 @@ def test_remesh_is_deterministic():
         out, _ = remesh(mesh, m)
         digests.add(hashlib.sha256(out.points.tobytes() + out.triangles.tobytes()).hexdigest())
     assert len(digests) == 1
+
+
+def test_core_helpers_reject_bad_arrays():
+    from anisoadapt import _core
+
+    mesh = grid(0, 1, 0, 1, 2, 2)
+    kind, _ = _core.boundary_info(mesh.points, mesh.triangles)
+    with pytest.raises(ValueError, match="one-dimensional"):
+        _core.independent_vertices(mesh.n_points, mesh.triangles, kind, np.zeros((2, 2), dtype=np.int64))
+    with pytest.raises(ValueError, match="entries for"):
+        _core.independent_vertices(mesh.n_points, mesh.triangles, kind[:4], np.arange(3))
+    # a strided view of kind is read as the values it shows
+    wide = np.repeat(kind, 2)
+    a = _core.independent_vertices(mesh.n_points, mesh.triangles, wide[::2], np.arange(9))
+    b = _core.independent_vertices(mesh.n_points, mesh.triangles, kind.copy(), np.arange(9))
+    np.testing.assert_array_equal(a, b)
+    with pytest.raises(ValueError, match="repeats a vertex"):
+        _core.boundary_info(mesh.points, np.array([[0, 1, 4], [1, 0, 0]]))
+    bad = mesh.points.copy()
+    bad[3] = np.nan
+    with pytest.raises(ValueError, match="not finite"):
+        _core.check_moves(bad, mesh.triangles, np.array([4]), np.array([[0.5, 0.5]]), 5.0)
+    assert _core.check_mesh(bad, mesh.triangles) == ["point 3 is not finite"]
+    with pytest.raises(ValueError, match="differ in length"):
+        _core.check_moves(mesh.points, mesh.triangles, np.array([4, 4]), np.array([[0.5, 0.5]]), 5.0)
+
+
+def test_split_edges_skips_duplicates():
+    from anisoadapt import _core
+    from anisoadapt.metric import pack
+
+    mesh = grid(0, 1, 0, 1, 2, 2)
+    p, t, _, count = _core.split_edges(mesh.points, mesh.triangles, pack(iso(9, 0.3)), np.array([[0, 1], [1, 0]]))
+    assert count == 1 and len(p) == 10
+
+
+def test_slanted_boundary_keeps_its_corners():
+    # A right triangle with a slanted hypotenuse: repeated remeshing must not freeze the
+    # vertices put on the hypotenuse as new corners.
+    n = 8
+    pts, tris = [], []
+    idx = {}
+    for j in range(n + 1):
+        for i in range(n + 1 - j):
+            idx[i, j] = len(pts)
+            pts.append((i / n, j / n))
+    for j in range(n):
+        for i in range(n - j):
+            tris.append((idx[i, j], idx[i + 1, j], idx[i, j + 1]))
+            if i + j + 1 < n:
+                tris.append((idx[i + 1, j], idx[i + 1, j + 1], idx[i, j + 1]))
+    mesh = Mesh(np.array(pts), np.array(tris))
+    for h in (0.05, 0.08, 0.04):
+        mesh, _ = remesh(mesh, iso(mesh.n_points, h))
+        mesh.check()
+        assert abs(mesh.areas.sum() - 0.5) <= 1e-12
+        assert np.count_nonzero(mesh.boundary_kind == 2) == 3

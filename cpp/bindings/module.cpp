@@ -32,11 +32,23 @@ void require_shape(const py::array& a, const char* name, py::ssize_t cols) {
 template <class T, class A>
 std::vector<T> to_vector(const A& a, const char* name, py::ssize_t cols) {
   require_shape(a, name, cols);
+  if (sizeof(T) != (size_t)cols * sizeof(typename A::value_type))
+    throw std::logic_error(std::string("internal: row type does not match ") + name);
   std::vector<T> out(a.shape(0));
-  static_assert(sizeof(T) == sizeof(typename A::value_type) * 0 + sizeof(T));
   if (!out.empty()) std::memcpy(out.data(), a.data(), a.size() * sizeof(typename A::value_type));
   return out;
 }
+
+template <class T>
+std::vector<T> to_vector1(const py::array_t<T, py::array::c_style | py::array::forcecast>& a,
+                          const char* name) {
+  if (a.ndim() != 1)
+    throw std::invalid_argument(std::string(name) + " must be one-dimensional, got " +
+                                std::to_string(a.ndim()) + " dimensions");
+  return std::vector<T>(a.data(), a.data() + a.size());
+}
+
+using I8 = py::array_t<int8_t, py::array::c_style | py::array::forcecast>;
 
 template <class T>
 py::array_t<typename T::value_type> rows(const std::vector<T>& v, py::ssize_t cols) {
@@ -167,9 +179,9 @@ PYBIND11_MODULE(_core, m) {
 
   m.def(
       "independent_vertices",
-      [](py::ssize_t n, const I64& triangles, const py::array_t<int8_t>& kind, const I64& order) {
-        std::vector<int8_t> k(kind.data(), kind.data() + kind.size());
-        std::vector<int64_t> o(order.data(), order.data() + order.size());
+      [](py::ssize_t n, const I64& triangles, const I8& kind, const I64& order) {
+        auto k = to_vector1<int8_t>(kind, "kind");
+        auto o = to_vector1<int64_t>(order, "order");
         auto chosen = independent_vertices(n, to_vector<Tri>(triangles, "triangles", 3), k, o);
         py::array_t<int64_t> out(chosen.size());
         if (!chosen.empty()) std::memcpy(out.mutable_data(), chosen.data(), chosen.size() * 8);
@@ -181,7 +193,7 @@ PYBIND11_MODULE(_core, m) {
       "check_moves",
       [](const F64& points, const I64& triangles, const I64& vertices, const F64& candidates,
          double min_angle_deg) {
-        std::vector<int64_t> v(vertices.data(), vertices.data() + vertices.size());
+        auto v = to_vector1<int64_t>(vertices, "vertices");
         auto ok = check_moves(to_vector<Vec2>(points, "points", 2),
                               to_vector<Tri>(triangles, "triangles", 3), v,
                               to_vector<Vec2>(candidates, "candidates", 2), min_angle_deg);

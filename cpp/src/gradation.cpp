@@ -17,7 +17,6 @@ bool propagate(std::vector<Metric2>& metric, int64_t from, int64_t to, Vec2 e, d
   const double eta = 1.0 / ((1.0 + l * log_beta) * (1.0 + l * log_beta));
   const Metric2 grown = eta * metric[from];
   const Metric2& m = metric[to];
-  // Skip when grown is already below m in every direction (cheap test on eigenvalues).
   const Metric2 r = intersect(m, grown);
   const double change = std::fabs(r.xx - m.xx) + std::fabs(r.yy - m.yy) + 2.0 * std::fabs(r.xy - m.xy);
   if (change <= 1e-3 * (std::fabs(m.xx) + std::fabs(m.yy))) return false;

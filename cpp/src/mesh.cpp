@@ -134,7 +134,7 @@ Mesh::Mesh(const MeshArrays& in) {
     for (size_t k = 0; k < m; ++k) {
       const Vec2 p = in.points[loop[(k + m - 1) % m]], q = in.points[loop[k]],
                  r = in.points[loop[(k + 1) % m]];
-      if (CGAL::orientation(Point(p.x, p.y), Point(q.x, q.y), Point(r.x, r.y)) != CGAL::COLLINEAR) {
+      if (boundary_turns(p, q, r)) {
         by_id[loop[k]]->info().corner = true;
         corner_pos.push_back(k);
       }

@@ -10,6 +10,7 @@
 
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
 
+#include "anisoadapt/quality.hpp"
 #include "anisoadapt/remesh.hpp"
 
 namespace anisoadapt {
@@ -29,12 +30,21 @@ double min_angle(Vec2 a, Vec2 b, Vec2 c) {
   return std::min(angle(a, b, c), std::min(angle(b, c, a), angle(c, a, b)));
 }
 
-void check_indices(size_t n, const std::vector<std::array<int64_t, 3>>& triangles) {
-  for (size_t t = 0; t < triangles.size(); ++t)
-    for (int64_t v : triangles[t])
+void check_input(const std::vector<Vec2>& points,
+                 const std::vector<std::array<int64_t, 3>>& triangles) {
+  const size_t n = points.size();
+  for (size_t i = 0; i < n; ++i)
+    if (!std::isfinite(points[i].x) || !std::isfinite(points[i].y))
+      throw std::invalid_argument("point " + std::to_string(i) + " is not finite");
+  for (size_t t = 0; t < triangles.size(); ++t) {
+    const auto& tri = triangles[t];
+    for (int64_t v : tri)
       if (v < 0 || v >= (int64_t)n)
         throw std::invalid_argument("triangle " + std::to_string(t) + " has vertex index " +
                                     std::to_string(v) + " out of range");
+    if (tri[0] == tri[1] || tri[1] == tri[2] || tri[0] == tri[2])
+      throw std::invalid_argument("triangle " + std::to_string(t) + " repeats a vertex");
+  }
 }
 
 // Vertex -> triangles, compressed rows.
@@ -57,7 +67,7 @@ void boundary_info(const std::vector<Vec2>& points,
                    const std::vector<std::array<int64_t, 3>>& triangles,
                    std::vector<int8_t>& kind, std::vector<Vec2>& direction) {
   const size_t n = points.size();
-  check_indices(n, triangles);
+  check_input(points, triangles);
   std::map<std::pair<int64_t, int64_t>, int> half;
   for (const auto& t : triangles)
     for (int k = 0; k < 3; ++k) ++half[{t[k], t[(k + 1) % 3]}];
@@ -73,8 +83,12 @@ void boundary_info(const std::vector<Vec2>& points,
   direction.assign(n, Vec2{0.0, 0.0});
   for (size_t v = 0; v < n; ++v) {
     if (next[v] < 0) continue;
+    if (prev[v] < 0 || count[v] > 1) {  // not a simple boundary vertex
+      kind[v] = 2;
+      continue;
+    }
     const Vec2 a = points[prev[v]], b = points[v], c = points[next[v]];
-    if (count[v] > 1 || orient(a, b, c) != CGAL::COLLINEAR) {
+    if (boundary_turns(a, b, c)) {
       kind[v] = 2;
       continue;
     }
@@ -88,8 +102,14 @@ std::vector<int64_t> independent_vertices(size_t n,
                                           const std::vector<std::array<int64_t, 3>>& triangles,
                                           const std::vector<int8_t>& kind,
                                           const std::vector<int64_t>& order) {
-  check_indices(n, triangles);
-  if (kind.size() != n) throw std::invalid_argument("kind has the wrong length");
+  for (size_t t = 0; t < triangles.size(); ++t)
+    for (int64_t v : triangles[t])
+      if (v < 0 || v >= (int64_t)n)
+        throw std::invalid_argument("triangle " + std::to_string(t) + " has vertex index " +
+                                    std::to_string(v) + " out of range");
+  if (kind.size() != n)
+    throw std::invalid_argument("kind has " + std::to_string(kind.size()) + " entries for " +
+                                std::to_string(n) + " points");
   const Incidence inc(n, triangles);
   std::vector<char> blocked(n, 0);
   std::vector<int64_t> chosen;
@@ -108,7 +128,7 @@ std::vector<uint8_t> check_moves(const std::vector<Vec2>& points,
                                  const std::vector<int64_t>& vertices,
                                  const std::vector<Vec2>& candidates, double min_angle_deg) {
   const size_t n = points.size();
-  check_indices(n, triangles);
+  check_input(points, triangles);
   if (vertices.size() != candidates.size())
     throw std::invalid_argument("vertices and candidates differ in length");
   const Incidence inc(n, triangles);
@@ -139,7 +159,16 @@ std::vector<std::string> check_mesh(const std::vector<Vec2>& points,
                                     const std::vector<std::array<int64_t, 3>>& triangles) {
   std::vector<std::string> problems;
   const size_t n = points.size();
-  check_indices(n, triangles);
+  for (size_t t = 0; t < triangles.size(); ++t)
+    for (int64_t v : triangles[t])
+      if (v < 0 || v >= (int64_t)n)
+        throw std::invalid_argument("triangle " + std::to_string(t) + " has vertex index " +
+                                    std::to_string(v) + " out of range");
+  for (size_t i = 0; i < n; ++i)
+    if (!std::isfinite(points[i].x) || !std::isfinite(points[i].y)) {
+      problems.push_back("point " + std::to_string(i) + " is not finite");
+      return problems;
+    }
   std::vector<char> used(n, 0);
   std::map<std::pair<int64_t, int64_t>, int> half;
   for (size_t t = 0; t < triangles.size(); ++t) {

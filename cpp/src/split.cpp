@@ -76,6 +76,8 @@ MeshArrays split_edges(const MeshArrays& in, const std::vector<std::array<int64_
   Mesh mesh(in);
   std::priority_queue<Candidate> unused;
   count = 0;
+  // Every listed pair must be an edge of the input; one that an earlier split in this
+  // call already cut (or a duplicate) is skipped.
   for (const auto& e : edges) {
     if (e[0] < 0 || e[1] < 0 || e[0] >= (int64_t)in.points.size() || e[1] >= (int64_t)in.points.size())
       throw std::invalid_argument("edge (" + std::to_string(e[0]) + ", " + std::to_string(e[1]) +
@@ -85,8 +87,10 @@ MeshArrays split_edges(const MeshArrays& in, const std::vector<std::array<int64_
     if (!find_edge(mesh.tds, mesh.by_id[e[0]], mesh.by_id[e[1]], f, i))
       throw std::invalid_argument("(" + std::to_string(e[0]) + ", " + std::to_string(e[1]) +
                                   ") is not an edge of the mesh");
+  }
+  for (const auto& e : edges) {
     VH a = mesh.by_id[std::min(e[0], e[1])], b = mesh.by_id[std::max(e[0], e[1])];
-    if (try_split(mesh, a, b, unused, 1e300)) ++count;
+    if (try_split(mesh, a, b, unused, 1e300)) ++count;  // false if gone or it would invert
   }
   return mesh.to_arrays();
 }

@@ -76,8 +76,8 @@ class AdaptResult:
 
 
 def _error_factor(mesh: Mesh, tri_err: np.ndarray, damping: float = 0.5) -> np.ndarray:
-    """Per-vertex metric factor (e_v / mean e)^damping, e_v the vertex's worst triangle error
-    averaged with its neighbours', clipped to [0.8, 1.4]."""
+    """Per-vertex metric factor (e_v / geometric mean of e)^damping, e_v the vertex's worst
+    triangle error averaged with its neighbours', clipped to [0.8, 1.4]."""
     n = mesh.n_points
     ev = np.zeros(n)
     np.maximum.at(ev, mesh.triangles.ravel(), np.repeat(tri_err, 3))

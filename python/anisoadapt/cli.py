@@ -79,7 +79,7 @@ def main(argv=None) -> int:
     try:
         with np.errstate(all="ignore"):
             return args.run(args)
-    except (ValueError, OSError) as exc:
+    except (ValueError, OSError, RuntimeError) as exc:  # RuntimeError: MeshTopologyError
         message = " ".join(str(exc).split())
         print(f"anisoadapt {args.command}: error: {message}", file=sys.stderr)
         return 2

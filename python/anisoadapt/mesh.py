@@ -104,10 +104,13 @@ class Mesh:
         return (self.boundary_kind[self.triangles] > 0).any(axis=1)
 
     def check(self) -> None:
-        """Raise anisoadapt.MeshTopologyError if the mesh is not valid.
+        """Raise anisoadapt.MeshTopologyError if one of these checks fails.
 
-        Checks with exact predicates: every triangle counter-clockwise, conforming
-        (each half-edge used once), every point used, no two points equal.
+        With exact predicates: every point finite, every triangle counter-clockwise with
+        three distinct vertices, each half-edge used once (so each edge is shared by at
+        most two consistently oriented triangles), every point used, no two points
+        equal. Overlaps between triangles that share no edge are not detected; total
+        area against the domain's is the tests' check for that.
         """
         problems = _core.check_mesh(self.points, self.triangles)
         if problems:

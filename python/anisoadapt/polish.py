@@ -5,10 +5,12 @@ the vertices of the worst triangles are relocated to minimise the measured maxim
 error over their ball. Each pass picks an independent set of such vertices (no two in
 one triangle, so every ball is judged on its own), proposes moves in several directions
 at a per-vertex step measured in the metric the mesh was built for (so moves follow
-the anisotropy), checks them in C++ (exact orientation, minimum-angle floor,
-boundary vertices slide on their segment), evaluates f for all candidates in one batch,
-and keeps the best move of a vertex only if it lowers its ball's maximum error; the
-global maximum therefore never rises. Steps grow on success and shrink on failure.
+the anisotropy; boundary vertices only slide along their segment), checks them in C++
+(exact orientation, minimum-angle floor), evaluates f for all candidates in one batch,
+and keeps the best move of a vertex only if it lowers its ball's maximum error. Steps
+grow on success and shrink on failure. Moves are judged on an error estimate (see
+`error_estimator`); if the sampled maximum at the end is above the one at the start,
+the mesh is returned unchanged, so the global maximum never rises.
 """
 
 from __future__ import annotations
@@ -147,13 +149,14 @@ def polish(mesh: Mesh, f, options: PolishOptions | None = None, seed: int = 0, a
     rng = np.random.default_rng(seed)
     d = opts.directions
     moves = 0
-    it = 0
+    passes = 0
     best, best_it = before, 0
-    for it in range(opts.iterations):  # noqa: B007
+    for it in range(opts.iterations):
         if err.max() < best * (1.0 - 1e-4):
             best, best_it = err.max(), it
         elif it - best_it >= opts.patience:
             break  # the maximum has not moved for `patience` passes
+        passes = it + 1
         # Vertices of the worst triangles, worst first.
         # Triangles within `tail` of the maximum, at most a `fraction` of them.
         k = max(1, min(int(opts.fraction * len(tris)), int(np.count_nonzero(err >= opts.tail * err.max()))))
@@ -180,7 +183,9 @@ def polish(mesh: Mesh, f, options: PolishOptions | None = None, seed: int = 0, a
         if slide.any():  # along the segment, by the metric length of that direction
             u = direction[verts[slide]]
             unit = 1.0 / np.sqrt(np.einsum("vi,vij,vj->v", u, metric_of(shape[verts[slide]]), u))
-            sign = np.where(np.arange(d) % 2 == 0, 1.0, -1.0)
+            # both ways along the segment, at d/2 different lengths (not d copies of two)
+            j = np.arange(d)
+            sign = np.where(j % 2 == 0, 1.0, -1.0) * (j // 2 + 1) / ((d + 1) // 2)
             dv[slide] = (u * unit[:, None])[:, None, :] * sign[:, None]
         disp = dv[:, None, :, :] * (scales[None, :, None, None] * step[verts][:, None, None, None])
         cand = (points[verts][:, None, None, :] + disp).reshape(nv, -1, 2)
@@ -209,9 +214,12 @@ def polish(mesh: Mesh, f, options: PolishOptions | None = None, seed: int = 0, a
                 improved = np.isin(verts, vsel)
         step[verts[improved]] *= 1.5
         step[verts[~improved]] *= 0.5
-    out = mesh.replace(points=points)
     _, final = interpolation_error(points, tris, f, order=opts.order, vertex_values=fv)
-    return out, PolishReport(it + 1, moves, before, float(final.max()))
+    if final.max() > before:
+        # Moves are judged on an estimate of the error (fit_order); should the sampled
+        # maximum have risen all the same, keep the mesh as it was.
+        return mesh, PolishReport(passes, 0, before, before)
+    return mesh.replace(points=points), PolishReport(passes, moves, before, float(final.max()))
 
 
 def refine_worst(mesh: Mesh, tri_err: np.ndarray, budget: int = 0, ratio: float = 1.15,

@@ -48,4 +48,12 @@ inline double element_error(Vec2 p0, Vec2 p1, Vec2 p2, const Metric2& m) {
   return q0 * q1 * q2 / (32.0 * d);
 }
 
+// True where the boundary turns at b (a -> b -> c): a corner. Straight up to a relative
+// tolerance, so that a vertex put on a slanted segment by a floating-point projection is
+// still recognised as lying on it the next time the mesh is read.
+inline bool boundary_turns(Vec2 a, Vec2 b, Vec2 c) {
+  const Vec2 u = b - a, v = c - b;
+  return std::fabs(cross(u, v)) > 1e-10 * norm(u) * norm(v) || dot(u, v) <= 0.0;
+}
+
 }  // namespace anisoadapt
