@@ -32,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 from anisoadapt.adapt import adapt
-from anisoadapt.error import interpolation_error
+from anisoadapt.error import figure_of_merit, interpolation_error
 from anisoadapt.expression import F1, F2, PAPER_DOMAIN, Expression
 from anisoadapt.mesh import Mesh, rectangle
 from anisoadapt.metric import linf_metric, pack
@@ -74,7 +74,7 @@ def run_mmg(binary: str, start: Mesh, packed: np.ndarray, workdir: Path) -> tupl
 
 
 def r_of(err: float, n: int, name: str) -> float:
-    return err * n / (2.0 * I_EXACT[name] / (3.0 * np.sqrt(3.0)))
+    return float(figure_of_merit(err, n, I_EXACT[name]))
 
 
 def mmg_row(binary: str, name: str, n: int, iterations: int) -> dict:

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 from anisoadapt.adapt import MetricOptions, adapt
-from anisoadapt.error import interpolation_error
+from anisoadapt.error import figure_of_merit, interpolation_error
 from anisoadapt.expression import F1, F2, PAPER_DOMAIN, Expression
 from anisoadapt.mesh import rectangle
 from anisoadapt.options import PolishOptions
@@ -14,7 +14,7 @@ I = {"f1": 14.74, "f2": 95.29}
 
 
 def r_of(err, n, name):
-    return err * n / (2 * I[name] / (3 * np.sqrt(3)))
+    return figure_of_merit(err, n, I[name])
 
 
 @pytest.fixture(scope="module")

@@ -16,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from anisoadapt import _core
+from anisoadapt.error import gamma_continuous as gamma_of_n  # noqa: F401 (re-export)
 from anisoadapt.mesh import Mesh
 
 SQRT3 = np.sqrt(3.0)
@@ -86,11 +87,6 @@ def predicted_triangles(mesh: Mesh, metric: np.ndarray) -> float:
     """Number of triangles of a unit mesh: (4 / sqrt 3) * integral sqrt(det M)."""
     det = metric[:, 0, 0] * metric[:, 1, 1] - metric[:, 0, 1] ** 2
     return 4.0 / SQRT3 * integral_sqrt_det(mesh, np.sqrt(np.maximum(det, 0.0)))
-
-
-def gamma_of_n(integral: float, elements: float) -> float:
-    """Equidistributed L-infinity error of the continuous optimum, 2 I / (3 sqrt(3) N)."""
-    return 2.0 * integral / (3.0 * SQRT3 * elements)
 
 
 def gradate(mesh: Mesh, metric: np.ndarray, gradation: float) -> np.ndarray:
