@@ -80,7 +80,8 @@ class PolishOptions:
     for 4) instead of evaluating f at every sample. Each pass moves vertices of the
     triangles whose error is at least `tail` times the maximum (at most a `fraction`
     of all triangles), in `directions` directions; polishing stops after `iterations`
-    passes, or once the maximum has not dropped for `patience` passes. Then up to
+    passes, or once the mean of the top 1% of errors has not dropped for `patience`
+    passes. Then up to
     `spike_rounds` times, the longest edges of isolated error spikes (which relocation
     cannot lower) and, while the count is below the target, of the worst triangles are
     split (never more than 2% above the target count) and the mesh is polished around

@@ -150,12 +150,16 @@ def polish(mesh: Mesh, f, options: PolishOptions | None = None, seed: int = 0, a
     d = opts.directions
     moves = 0
     passes = 0
-    best, best_it = before, 0
+    # Progress is the mean of the top 1% of errors (at least 10): where many triangles
+    # share the maximum, it falls before the maximum itself does.
+    top = max(10, len(tris) // 100)
+    best, best_it = np.inf, 0
     for it in range(opts.iterations):
-        if err.max() < best * (1.0 - 1e-4):
-            best, best_it = err.max(), it
+        progress = float(np.partition(err, len(err) - min(top, len(err)))[-top:].mean())
+        if progress < best * (1.0 - 1e-4):
+            best, best_it = progress, it
         elif it - best_it >= opts.patience:
-            break  # the maximum has not moved for `patience` passes
+            break  # the top errors have not dropped for `patience` passes
         passes = it + 1
         # Vertices of the worst triangles, worst first.
         # Triangles within `tail` of the maximum, at most a `fraction` of them.
