@@ -20,6 +20,8 @@ from anisoadapt.transfer import transfer
 
 log = logging.getLogger("anisoadapt")
 DEFAULT_POLISH = PolishOptions()
+# In the last 5 iterations each new metric enters with this weight (log-Euclidean).
+SETTLE_WEIGHT = 0.3
 
 
 @dataclass(frozen=True)
@@ -174,7 +176,8 @@ def adapt(
         multiplied by the square root of the error ratio), so that the budget moves to
         where the error is, whatever the cause (boundary, saddles, third derivatives).
         In the last 5 iterations the correction is frozen and each new metric is
-        averaged (log-Euclidean) with the previous one, so that the run settles.
+        averaged (log-Euclidean, weight 0.3) with the previous one, so that the run
+        settles.
     callback : callable, optional
         Called with each `Iteration`; returning True stops the loop early.
 
@@ -206,7 +209,6 @@ def adapt(
     it = 0
     extra = 0
     scale = None
-    prev_log = None
     old = mesh
     best = None
     h = _hessian(f, hessian, mesh, recovery)
@@ -216,12 +218,14 @@ def adapt(
             mesh, h, elements * correction, mo.h_min, mo.h_max, mo.max_aspect, mo.gradation, scale=scale
         )
         settling = it >= iterations - 5
-        if prev_log is not None and settling:
-            # Relaxation: log-Euclidean mean with the previous metric, so that the noise of
-            # a recovered Hessian does not keep reshaping the mesh in the last iterations.
-            new_log = _core.metric_map(pack(m), "log")
-            m = unpack(_core.metric_map(0.5 * (new_log + transfer(old, prev_log, mesh.points)), "exp"))
-        prev_log = _core.metric_map(pack(m), "log")
+        carried = mesh.point_data.get("metric")  # the previous metric, carried by remesh
+        if settling and it > 0 and carried is not None:
+            # Relaxation: weighted log-Euclidean mean with the previous metric, so that the
+            # noise of a recovered Hessian does not keep reshaping the mesh at the end.
+            mean_log = SETTLE_WEIGHT * _core.metric_map(pack(m), "log") + (1.0 - SETTLE_WEIGHT) * _core.metric_map(
+                carried, "log"
+            )
+            m = unpack(_core.metric_map(mean_log, "exp"))
         old = mesh
         mesh, stats = remesh(mesh, m, ro)
         correction *= elements / mesh.n_triangles

@@ -93,7 +93,7 @@ class PolishOptions:
     order: int = 12
     fit_order: int = 4
     fraction: float = 0.3
-    tail: float = 0.9
+    tail: float = 0.8
     directions: int = 8
     patience: int = 15
     spike_rounds: int = 3
