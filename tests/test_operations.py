@@ -259,3 +259,15 @@ def test_slanted_boundary_keeps_its_corners():
         mesh.check()
         assert abs(mesh.areas.sum() - 0.5) <= 1e-12
         assert np.count_nonzero(mesh.boundary_kind == 2) == 3
+
+
+def test_split_edges_respects_the_angle_floor():
+    from anisoadapt import _core
+    from anisoadapt.metric import pack
+
+    mesh = grid(0, 1, 0, 1, 3, 3)
+    metric = pack(iso(mesh.n_points, 0.3))
+    # halving the bottom edge of a right isosceles triangle makes a ~27 degree angle
+    *_, loose = _core.split_edges(mesh.points, mesh.triangles, metric, np.array([[0, 1]]), 0.0)
+    *_, strict = _core.split_edges(mesh.points, mesh.triangles, metric, np.array([[0, 1]]), 30.0)
+    assert loose == 1 and strict == 0

@@ -136,16 +136,20 @@ PYBIND11_MODULE(_core, m) {
 
   m.def(
       "split_edges",
-      [](const F64& points, const I64& triangles, const F64& metric, const I64& edges) {
+      [](const F64& points, const I64& triangles, const F64& metric, const I64& edges,
+         double min_angle_deg) {
         MeshArrays in{to_vector<Vec2>(points, "points", 2), to_vector<Tri>(triangles, "triangles", 3),
                       to_vector<Metric2>(metric, "metric", 3)};
         auto e = to_vector<std::array<int64_t, 2>>(edges, "edges", 2);
         long long count = 0;
-        MeshArrays out = split_edges(in, e, count);
+        MeshArrays out = split_edges(in, e, min_angle_deg, count);
         return py::make_tuple(vec2_rows(out.points), rows(out.triangles, 3), metric_rows(out.metric), count);
       },
       py::arg("points"), py::arg("triangles"), py::arg("metric"), py::arg("edges"),
-      "Split the listed edges at their metric midpoints -> (points, triangles, metric, count).");
+      py::arg("min_angle_deg") = 0.0,
+      "Split the listed edges at their metric midpoints, skipping those that are gone, would\n"
+      "invert or would make an angle below min(min_angle_deg, the replaced triangles' smallest)\n"
+      "-> (points, triangles, metric, count).");
 
   m.def(
       "gradate",

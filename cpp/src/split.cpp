@@ -4,6 +4,7 @@
 // interpolation of the end metrics; a boundary edge's midpoint is put on its segment.
 // A split is skipped if a new triangle would not be positively oriented (exact predicate).
 // Refs: CGAL PMP split_long_edges; Alauzet & Loseille (2016) for the metric midpoint.
+#include <algorithm>
 #include <cmath>
 #include <queue>
 
@@ -38,7 +39,18 @@ void push_if_long(std::priority_queue<Candidate>& queue, VH a, VH b, double max_
   if (l > max_length) queue.push({l, a->info().id, b->info().id});
 }
 
-bool try_split(Mesh& mesh, VH a, VH b, std::priority_queue<Candidate>& queue, double max_len) {
+double smallest_angle(Vec2 a, Vec2 b, Vec2 c) {
+  auto angle = [](Vec2 p, Vec2 q, Vec2 r) {
+    const Vec2 u = q - p, v = r - p;
+    return std::atan2(std::fabs(cross(u, v)), dot(u, v));
+  };
+  return std::min(angle(a, b, c), std::min(angle(b, c, a), angle(c, a, b)));
+}
+
+// Splits edge (a, b); with min_angle > 0, only if no new triangle has an angle below
+// min(min_angle, the smallest angle of the triangles it replaces) (radians).
+bool try_split(Mesh& mesh, VH a, VH b, std::priority_queue<Candidate>& queue, double max_len,
+               double min_angle = 0.0) {
   FH f;
   int i;
   if (!find_edge(mesh.tds, a, b, f, i)) return false;
@@ -60,6 +72,10 @@ bool try_split(Mesh& mesh, VH a, VH b, std::priority_queue<Candidate>& queue, do
     const Vec2 c = Mesh::pos(h->vertex(k));
     const Vec2 u = Mesh::pos(h->vertex(ccw(k))), w = Mesh::pos(h->vertex(cw(k)));
     if (!positive(u, p, c) || !positive(p, w, c)) return false;
+    if (min_angle > 0.0 &&
+        std::min(smallest_angle(u, p, c), smallest_angle(p, w, c)) <
+            std::min(min_angle, smallest_angle(u, w, c)))
+      return false;
   }
   const double wts[2] = {1.0 - t, t};
   const Metric2 logs[2] = {a->info().logm, b->info().logm};
@@ -72,7 +88,7 @@ bool try_split(Mesh& mesh, VH a, VH b, std::priority_queue<Candidate>& queue, do
 }  // namespace
 
 MeshArrays split_edges(const MeshArrays& in, const std::vector<std::array<int64_t, 2>>& edges,
-                       long long& count) {
+                       double min_angle_deg, long long& count) {
   Mesh mesh(in);
   std::priority_queue<Candidate> unused;
   count = 0;
@@ -90,7 +106,8 @@ MeshArrays split_edges(const MeshArrays& in, const std::vector<std::array<int64_
   }
   for (const auto& e : edges) {
     VH a = mesh.by_id[std::min(e[0], e[1])], b = mesh.by_id[std::max(e[0], e[1])];
-    if (try_split(mesh, a, b, unused, 1e300)) ++count;  // false if gone or it would invert
+    // false if gone, if it would invert or if it breaks the angle floor
+    if (try_split(mesh, a, b, unused, 1e300, min_angle_deg * M_PI / 180.0)) ++count;
   }
   return mesh.to_arrays();
 }

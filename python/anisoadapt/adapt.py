@@ -93,20 +93,23 @@ def _error_factor(mesh: Mesh, tri_err: np.ndarray, damping: float = 0.5) -> np.n
 
 def _polish_stage(mesh: Mesh, f, elements: int, po: PolishOptions, order: int):
     """Polish; then split the worst triangles' edges (spikes, and the budget left) and
-    polish around them, kept only if the maximum drops; then a last global polish."""
+    polish around them, kept only if the maximum drops and no angle falls below the
+    floor (min_angle, or the mesh's smallest if already below); then a last global polish."""
     mesh, report = polish(mesh, f, po)
     err, tri_err = interpolation_error(mesh.points, mesh.triangles, f, order=order)
     refined_any = False
     for _ in range(po.spike_rounds):
         budget = int(max(0, elements - mesh.n_triangles) // 2)  # a split adds 2 triangles
-        refined, splits = refine_worst(mesh, tri_err, budget)
+        refined, splits = refine_worst(mesh, tri_err, budget, min_angle=po.min_angle)
         if splits == 0 or refined.n_triangles > (1.0 + 0.02) * elements:
             break
         # Polish only around the new vertices (appended after the old ones).
         near = neighbourhood(refined, np.arange(mesh.n_points, refined.n_points))
         candidate, rep = polish(refined, f, po, active=near)
         cand_err, cand_tri = interpolation_error(candidate.points, candidate.triangles, f, order=order)
-        if cand_err >= err:
+        # Kept only if better and within the quality floor (splits can make small angles).
+        floor = min(po.min_angle, float(mesh.min_angles.min()))
+        if cand_err >= err or candidate.min_angles.min() < floor:
             break
         refined_any = True
         mesh, err, tri_err = candidate, cand_err, cand_tri

@@ -227,14 +227,15 @@ def polish(mesh: Mesh, f, options: PolishOptions | None = None, seed: int = 0, a
 
 
 def refine_worst(mesh: Mesh, tri_err: np.ndarray, budget: int = 0, ratio: float = 1.15,
-                 quantile: float = 0.99):
+                 quantile: float = 0.99, min_angle: float = 0.0):
     """Split the longest edge of the worst triangles: spikes, plus more while under budget.
 
     Triangles whose error exceeds `ratio` times the `quantile` of all errors are spikes,
     which vertex relocation cannot lower; besides them, the `budget` worst triangles are
     refined too (a split adds two triangles, so this spends up to 2 * budget triangles
     where the error is largest). The longest edge of each, measured in the metric the
-    mesh carries, is split at its metric midpoint (C++, boundary-aware).
+    mesh carries, is split at its metric midpoint (C++, boundary-aware), unless a new
+    angle would fall below min(`min_angle`, the replaced triangles' smallest) (degrees).
 
     Returns (mesh, number of splits); the mesh is unchanged when nothing is selected or it
     carries no metric.
@@ -256,7 +257,7 @@ def refine_worst(mesh: Mesh, tri_err: np.ndarray, budget: int = 0, ratio: float 
     lengths = np.einsum("sei,seij,sej->se", v, mm, v)
     longest = pairs[np.arange(len(spikes)), lengths.argmax(axis=1)]
     edges = np.unique(np.sort(longest, axis=1), axis=0)
-    p, t, mt, count = _core.split_edges(mesh.points, mesh.triangles, np.asarray(packed), edges)
+    p, t, mt, count = _core.split_edges(mesh.points, mesh.triangles, np.asarray(packed), edges, min_angle)
     return Mesh(p, t, point_data={"metric": mt}), int(count)
 
 

@@ -61,9 +61,11 @@ struct MeshArrays {
 MeshArrays remesh(const MeshArrays& in, const RemeshOptions& opts, RemeshStats& stats);
 
 // Splits each listed edge (pairs of vertex indices of `in`) at its metric midpoint;
-// `count` is the number actually split (a split that would invert is skipped).
+// `count` is the number actually split. A split is skipped if its edge is already gone,
+// if it would invert a triangle, or if a new angle would fall below
+// min(min_angle_deg, the smallest angle of the triangles it replaces).
 MeshArrays split_edges(const MeshArrays& in, const std::vector<std::array<int64_t, 2>>& edges,
-                       long long& count);
+                       double min_angle_deg, long long& count);
 
 // Bounds the growth of the metric along edges (anisotropic gradation, Alauzet 2010,
 // "Size gradation control of anisotropic meshes"): sizes may grow by at most `beta`
