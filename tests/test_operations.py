@@ -271,3 +271,11 @@ def test_split_edges_respects_the_angle_floor():
     *_, loose = _core.split_edges(mesh.points, mesh.triangles, metric, np.array([[0, 1]]), 0.0)
     *_, strict = _core.split_edges(mesh.points, mesh.triangles, metric, np.array([[0, 1]]), 30.0)
     assert loose == 1 and strict == 0
+
+
+def test_absurd_metrics_are_refused_not_run():
+    mesh = grid(0, 1, 0, 1, 2, 2)
+    with pytest.raises(ValueError, match="too large"):
+        remesh(mesh, np.tile(np.eye(2) * 1e200, (9, 1, 1)))
+    with pytest.raises(ValueError, match="asks for about"):
+        remesh(mesh, iso(9, 1e-6), RemeshOptions(max_vertices=1000))

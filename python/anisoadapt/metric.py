@@ -51,7 +51,11 @@ def validate_metric(m: np.ndarray, n: int) -> np.ndarray:
     if not np.allclose(m[:, 0, 1], m[:, 1, 0], rtol=1e-10, atol=0.0):
         bad = int(np.flatnonzero(~np.isclose(m[:, 0, 1], m[:, 1, 0], rtol=1e-10, atol=0.0))[0])
         raise ValueError(f"metric at point {bad} is not symmetric")
-    det = m[:, 0, 0] * m[:, 1, 1] - m[:, 0, 1] ** 2
+    with np.errstate(over="ignore"):
+        det = m[:, 0, 0] * m[:, 1, 1] - m[:, 0, 1] ** 2
+    huge = np.flatnonzero(~np.isfinite(det))
+    if huge.size:
+        raise ValueError(f"metric at point {int(huge[0])} is too large: {m[huge[0]].tolist()}")
     bad = np.flatnonzero((m[:, 0, 0] <= 0) | (det <= 0))
     if bad.size:
         raise ValueError(

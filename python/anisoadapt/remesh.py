@@ -6,7 +6,7 @@ import numpy as np
 
 from anisoadapt import _core
 from anisoadapt.mesh import Mesh
-from anisoadapt.metric import pack, unpack, validate_metric
+from anisoadapt.metric import pack, predicted_triangles, unpack, validate_metric
 from anisoadapt.options import RemeshOptions
 
 
@@ -19,6 +19,9 @@ def remesh(mesh: Mesh, metric: np.ndarray, options: RemeshOptions | None = None)
     metric : (n, 2, 2) or packed (n, 3) SPD metric at the vertices.
     options : RemeshOptions
 
+    Raises ValueError for an invalid metric, or one that asks for more than
+    4 * options.max_vertices triangles (about twice the vertex cap).
+
     Returns
     -------
     mesh : Mesh
@@ -30,6 +33,14 @@ def remesh(mesh: Mesh, metric: np.ndarray, options: RemeshOptions | None = None)
     """
     options = options or RemeshOptions()
     m = validate_metric(metric, mesh.n_points)
+    t = mesh.triangles
+    in_range = t.size and t.min() >= 0 and t.max() < mesh.n_points  # else C++ says what is wrong
+    expected = predicted_triangles(mesh, m) if in_range else 0.0
+    if not expected <= 4.0 * options.max_vertices:
+        raise ValueError(
+            f"the metric asks for about {expected:.3g} triangles, more than the "
+            f"{options.max_vertices} vertices allowed (RemeshOptions.max_vertices)"
+        )
     p, t, mm, stats = _core.remesh(mesh.points, mesh.triangles, pack(m), options.to_core())
     return Mesh(p, t, point_data={"metric": mm}), stats
 
