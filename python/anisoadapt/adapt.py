@@ -91,6 +91,11 @@ def _error_factor(mesh: Mesh, tri_err: np.ndarray, damping: float = 0.5) -> np.n
     return np.clip((np.maximum(ev, 1e-300) / ref) ** damping, 0.8, 1.4)
 
 
+def _count_off(mesh: Mesh, elements: int) -> float:
+    """Relative distance of the triangle count from the target."""
+    return abs(mesh.n_triangles / elements - 1.0)
+
+
 def _polish_stage(mesh: Mesh, f, elements: int, po: PolishOptions, order: int):
     """Polish; then split the worst triangles' edges (spikes, and the budget left) and
     polish around them, kept only if the maximum drops and no angle falls below the
@@ -113,15 +118,13 @@ def _polish_stage(mesh: Mesh, f, elements: int, po: PolishOptions, order: int):
             break
         refined_any = True
         mesh, err, tri_err = candidate, cand_err, cand_tri
-        report = PolishReport(report.iterations + rep.iterations, report.moves + rep.moves,
-                              report.error_before, rep.error_after, report.spike_splits + splits)
+        report = report.then(rep, splits)
     if refined_any:
         candidate, rep = polish(mesh, f, po)
         cand_err, cand_tri = interpolation_error(candidate.points, candidate.triangles, f, order=order)
         if cand_err < err:
             mesh, err, tri_err = candidate, cand_err, cand_tri
-            report = PolishReport(report.iterations + rep.iterations, report.moves + rep.moves,
-                                  report.error_before, rep.error_after, report.spike_splits)
+            report = report.then(rep)
     return mesh, report, err, tri_err
 
 
@@ -246,18 +249,18 @@ def adapt(
         # Remember the best iterate with the count within 3% (error x count, lower is
         # better): a safety net for functions whose recovered Hessian makes the loop oscillate.
         score = err * mesh.n_triangles
-        if abs(mesh.n_triangles / elements - 1.0) <= 0.03 and (best is None or score < best[0]):
+        if _count_off(mesh, elements) <= 0.03 and (best is None or score < best[0]):
             best = (score, mesh, err, tri_err, stats)
         it += 1
         if callback is not None and callback(row):
             break
         # The requested iterations, then at most 5 more while the count is off by > 2%.
-        on_target = abs(mesh.n_triangles / elements - 1.0) <= 0.02
+        on_target = _count_off(mesh, elements) <= 0.02
         if it >= iterations and (on_target or extra >= 5):
             break
         if it >= iterations:
             extra += 1
-    last_score = err * mesh.n_triangles if abs(mesh.n_triangles / elements - 1.0) <= 0.03 else np.inf
+    last_score = err * mesh.n_triangles if _count_off(mesh, elements) <= 0.03 else np.inf
     if best is not None and best[1] is not mesh and best[0] < 0.8 * last_score:
         _, mesh, err, tri_err, stats = best
         log.info("keeping the best iterate: %d triangles, L-inf %.4g", mesh.n_triangles, err)

@@ -35,6 +35,11 @@ class PolishReport:
     error_after: float
     spike_splits: int = 0
 
+    def then(self, later: PolishReport, splits: int = 0) -> PolishReport:
+        """This report followed by a later polish that started from its result."""
+        return PolishReport(self.iterations + later.iterations, self.moves + later.moves,
+                            self.error_before, later.error_after, self.spike_splits + splits)
+
 
 def metric_of(shape: np.ndarray) -> np.ndarray:
     """M = (S S^T)^-1 for the step shapes S = M^-1/2."""
