@@ -48,9 +48,11 @@ def validate_metric(m: np.ndarray, n: int) -> np.ndarray:
     if not np.all(np.isfinite(m)):
         bad = int(np.flatnonzero(~np.isfinite(m).all(axis=(1, 2)))[0])
         raise ValueError(f"metric at point {bad} is not finite")
-    if not np.allclose(m[:, 0, 1], m[:, 1, 0], rtol=1e-10, atol=0.0):
-        bad = int(np.flatnonzero(~np.isclose(m[:, 0, 1], m[:, 1, 0], rtol=1e-10, atol=0.0))[0])
-        raise ValueError(f"metric at point {bad} is not symmetric")
+    # symmetric up to round-off relative to the matrix's size (R diag R^T is not exact)
+    asym = np.abs(m[:, 0, 1] - m[:, 1, 0]) > 1e-10 * (np.abs(m[:, 0, 0]) + np.abs(m[:, 1, 1]))
+    if asym.any():
+        bad = int(np.flatnonzero(asym)[0])
+        raise ValueError(f"metric at point {bad} is not symmetric: {m[bad].tolist()}")
     with np.errstate(over="ignore"):
         det = m[:, 0, 0] * m[:, 1, 1] - m[:, 0, 1] ** 2
     huge = np.flatnonzero(~np.isfinite(det))
