@@ -86,6 +86,10 @@ py::dict stats_dict(const RemeshStats& s) {
   d["max_length"] = s.max_length;
   d["min_quality"] = s.min_quality;
   d["fraction_lengths_in_range"] = s.fraction_lengths_in_range;
+  d["seconds"] = py::dict(py::arg("split") = s.seconds_split, py::arg("collapse") = s.seconds_collapse,
+                          py::arg("swap") = s.seconds_swap, py::arg("smooth") = s.seconds_smooth);
+  d["interrupted"] = s.interrupted;
+  d["history"] = s.history;  // per iteration: [splits, collapses, swaps, smooths]
   return d;
 }
 
@@ -125,7 +129,14 @@ PYBIND11_MODULE(_core, m) {
         MeshArrays out;
         {
           py::gil_scoped_release release;
-          out = remesh(in, opts, stats);
+          // Ctrl-C: take the GIL briefly to let Python run its signal handlers; a raised
+          // KeyboardInterrupt is cleared here and reported as stats["interrupted"].
+          out = remesh(in, opts, stats, [] {
+            py::gil_scoped_acquire acquire;
+            if (PyErr_CheckSignals() == 0) return false;
+            PyErr_Clear();
+            return true;
+          });
         }
         return py::make_tuple(vec2_rows(out.points), rows(out.triangles, 3),
                               metric_rows(out.metric), stats_dict(stats));

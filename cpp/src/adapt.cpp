@@ -4,12 +4,17 @@
 // then the metric edge-length and quality histograms of the result.
 // Refs: Omega_h adapt()/satisfy_lengths(); CGAL isotropic_remeshing's iteration loop.
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 
 #include "operations.hpp"
 
 namespace anisoadapt {
 namespace {
+
+// Smallest smoothing move (metric length): below it nearly every vertex creeps at every
+// sweep for no gain in the error.
+constexpr double kMinMove = 0.05;
 
 void fill_histograms(const Mesh& mesh, const RemeshOptions& opts, RemeshStats& stats) {
   stats.length_histogram.fill(0);
@@ -38,32 +43,49 @@ void fill_histograms(const Mesh& mesh, const RemeshOptions& opts, RemeshStats& s
   stats.fraction_lengths_in_range = edges ? (double)in_range / edges : 1.0;
 }
 
+template <class F>
+long long timed(double& seconds, F&& f) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const long long n = f();
+  seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return n;
+}
+
 }  // namespace
 
-MeshArrays remesh(const MeshArrays& in, const RemeshOptions& opts, RemeshStats& stats) {
+MeshArrays remesh(const MeshArrays& in, const RemeshOptions& opts, RemeshStats& stats,
+                  const std::function<bool()>& should_stop) {
   if (!(opts.min_length_desired > 0.0 && opts.min_length_desired < opts.max_length_desired))
     throw std::invalid_argument("need 0 < min_length_desired < max_length_desired");
   if (opts.max_iterations < 0 || opts.smoothing_steps < 0)
     throw std::invalid_argument("max_iterations and smoothing_steps must be >= 0");
   Mesh mesh(in);
+  mesh.should_stop = should_stop;
   stats = RemeshStats{};
-  for (int it = 0; it < opts.max_iterations; ++it) {
-    const long long s = opts.should_split ? split_long_edges(mesh, opts) : 0;
-    const long long c = opts.should_collapse ? collapse_short_edges(mesh, opts) : 0;
-    const long long w = opts.should_swap ? swap_edges(mesh, opts) : 0;
-    const long long m = opts.should_smooth ? smooth_vertices(mesh, opts) : 0;
+  // Each iteration looks only at what changed since the start of the previous one
+  // (0: everything).
+  long long since = 0;
+  for (int it = 0; it < opts.max_iterations && !mesh.stopped; ++it) {
+    const long long start = mesh.tick;
+    const long long s = timed(stats.seconds_split, [&] { return opts.should_split ? split_long_edges(mesh, opts, since) : 0; });
+    const long long c = timed(stats.seconds_collapse, [&] { return opts.should_collapse ? collapse_short_edges(mesh, opts, since) : 0; });
+    const long long w = timed(stats.seconds_swap, [&] { return opts.should_swap ? swap_edges(mesh, opts, since) : 0; });
+    const long long m = timed(stats.seconds_smooth, [&] { return opts.should_smooth ? smooth_vertices(mesh, opts, since, kMinMove, opts.smoothing_steps) : 0; });
+    since = start;
     stats.splits += s;
     stats.collapses += c;
     stats.swaps += w;
     stats.smooths += m;
     stats.iterations = it + 1;
+    stats.history.push_back({s, c, w, m});
     // Done when an iteration changes (almost) nothing: a few edges can cycle between
     // split and collapse where the metric varies fast, so a tiny fraction is tolerated.
     if ((double)(s + c + w) <= opts.convergence_fraction * (double)mesh.n_real_vertices) {
-      stats.converged = true;
+      stats.converged = !mesh.stopped;
       break;
     }
   }
+  stats.interrupted = mesh.stopped;
   fill_histograms(mesh, opts, stats);
   return mesh.to_arrays();
 }

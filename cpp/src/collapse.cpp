@@ -64,17 +64,15 @@ void push_short_edges(std::priority_queue<Candidate>& queue, VH v, double min_le
 
 }  // namespace
 
-long long collapse_short_edges(Mesh& mesh, const RemeshOptions& opts) {
+long long collapse_short_edges(Mesh& mesh, const RemeshOptions& opts, long long since) {
   std::priority_queue<Candidate> queue;
-  for (auto e = mesh.tds.edges_begin(); e != mesh.tds.edges_end(); ++e) {
-    VH a = e->first->vertex(ccw(e->second)), b = e->first->vertex(cw(e->second));
-    if (a->info().ghost || b->info().ghost) continue;
-    if (a->info().id > b->info().id) std::swap(a, b);  // independent of face addresses
+  mesh.for_each_edge_changed_since(since, [&](VH a, VH b) {
+    if (a->info().id > b->info().id) std::swap(a, b);  // keyed by ids, not face addresses
     const double l = Mesh::edge_length(a, b);
     if (l < opts.min_length_desired) queue.push({l, a->info().id, b->info().id});
-  }
+  });
   long long count = 0;
-  while (!queue.empty()) {
+  while (!queue.empty() && !mesh.poll()) {
     const Candidate c = queue.top();
     queue.pop();
     if (!mesh.valid(c.a) || !mesh.valid(c.b)) continue;

@@ -155,6 +155,7 @@ Mesh::Mesh(const MeshArrays& in) {
     fi.first->set_neighbor(fi.second, it->second.first);
   }
   alive.assign(by_id.size(), 1);
+  last_change.assign(by_id.size(), tick);
   // Every vertex must have a single fan of faces.
   std::vector<int> count(by_id.size(), 0);
   for (auto f = tds.faces_begin(); f != tds.faces_end(); ++f)
@@ -216,7 +217,10 @@ VH Mesh::split_edge(FH f, int i, Vec2 p, const Metric2& m, int segment) {
   set_metric(v, m);
   by_id.push_back(v);
   alive.push_back(1);
+  last_change.push_back(++tick);
   ++n_real_vertices;
+  TDS::Vertex_circulator vc(v), done = vc;  // the split edge's ends and apexes
+  do touch(vc); while (++vc != done);
   return v;
 }
 
@@ -227,6 +231,10 @@ void Mesh::collapse_edge(VH gone, VH keep) {
   alive[gone->info().id] = 0;
   tds.join_vertices(f, i);  // keeps f->vertex(ccw(i)) == keep
   --n_real_vertices;
+  // keep's ball changed, and so did each neighbour's
+  touch(keep);
+  TDS::Vertex_circulator vc(keep), done = vc;
+  do touch(vc); while (++vc != done);
 }
 
 double Mesh::ball_min_quality(VH v) {

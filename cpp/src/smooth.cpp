@@ -14,6 +14,8 @@
 namespace anisoadapt {
 namespace {
 
+constexpr double kMinGain = 1e-3;  // smallest quality gain / relative energy drop
+
 // Log-Euclidean interpolation of the metric at p inside v's (unmoved) ball.
 Metric2 metric_in_ball(VH v, Vec2 p) {
   TDS::Face_circulator fc(v), done = fc;
@@ -59,7 +61,7 @@ double ball_quality_at(VH v, Vec2 p, const Metric2& m) {
   return q;
 }
 
-bool smooth_vertex(Mesh& mesh, VH v, double floor_q) {
+bool smooth_vertex(Mesh& mesh, VH v, double floor_q, double min_move) {
   const Vec2 p = Mesh::pos(v);
   Vec2 target{0.0, 0.0};
   int n = 0;
@@ -81,12 +83,15 @@ bool smooth_vertex(Mesh& mesh, VH v, double floor_q) {
   for (double omega : {1.0, 0.5, 0.25}) {
     Vec2 c = p + omega * (target - p);
     if (segment >= 0) c = mesh.project(segment, c);
+    // Moves shorter than min_move in the metric, or gaining less than kMinGain, are not
+    // worth it: without these bounds nearly every vertex creeps at every sweep.
+    if (length(v->info().m, c - p) < min_move) break;
     const Metric2 m = metric_in_ball(v, c);
     const double q = ball_quality_at(v, c, m);
     // Accept a better worst quality, or a lower length energy that keeps the worst
     // quality above the floor (so that a change of size alone moves vertices too).
-    const bool better_q = q > old_q + 1e-6;
-    const bool better_e = q >= std::min(old_q, floor_q) && ball_energy_at(v, c, m) < old_e * (1.0 - 1e-3);
+    const bool better_q = q > old_q + kMinGain;
+    const bool better_e = q >= std::min(old_q, floor_q) && ball_energy_at(v, c, m) < old_e * (1.0 - kMinGain);
     if (better_q || better_e) {
       v->set_point(Point(c.x, c.y));
       mesh.set_metric(v, m);
@@ -96,16 +101,36 @@ bool smooth_vertex(Mesh& mesh, VH v, double floor_q) {
   return false;
 }
 
+// True if v or a neighbour changed since v was last visited: otherwise the result of
+// smoothing v would be the same as last time (no move).
+bool ball_changed(const Mesh& mesh, VH v) {
+  const long long seen = mesh.last_smoothed[v->info().id];
+  if (mesh.changed_since(v, seen)) return true;
+  TDS::Vertex_circulator vc(v), done = vc;
+  do {
+    if (mesh.changed_since(vc, seen)) return true;
+  } while (++vc != done);
+  return false;
+}
+
 }  // namespace
 
-long long smooth_vertices(Mesh& mesh, const RemeshOptions& opts) {
+long long smooth_vertices(Mesh& mesh, const RemeshOptions& opts, long long /*since*/,
+                          double min_move, int steps) {
+  // Each vertex keeps its own stamp (last_smoothed): a finer test than `since`.
   long long count = 0;
-  for (int step = 0; step < opts.smoothing_steps; ++step) {
-    for (size_t id = 0; id < mesh.by_id.size(); ++id) {
+  mesh.last_smoothed.resize(mesh.by_id.size(), 0);
+  for (int step = 0; step < steps; ++step) {
+    for (size_t id = 0; id < mesh.by_id.size() && !mesh.poll(); ++id) {
       if (!mesh.alive[id]) continue;
       VH v = mesh.by_id[id];
       if (v->info().ghost || v->info().corner) continue;
-      if (smooth_vertex(mesh, v, opts.min_quality_smoothing)) ++count;
+      if (!ball_changed(mesh, v)) continue;
+      mesh.last_smoothed[id] = mesh.tick;  // before the move: a moved vertex is visited again
+      if (smooth_vertex(mesh, v, opts.min_quality_smoothing, min_move)) {
+        mesh.touch(v);
+        ++count;
+      }
     }
   }
   return count;

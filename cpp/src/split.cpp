@@ -112,17 +112,16 @@ MeshArrays split_edges(const MeshArrays& in, const std::vector<std::array<int64_
   return mesh.to_arrays();
 }
 
-long long split_long_edges(Mesh& mesh, const RemeshOptions& opts) {
+long long split_long_edges(Mesh& mesh, const RemeshOptions& opts, long long since) {
   std::priority_queue<Candidate> queue;
-  for (auto e = mesh.tds.edges_begin(); e != mesh.tds.edges_end(); ++e) {
-    push_if_long(queue, e->first->vertex(ccw(e->second)), e->first->vertex(cw(e->second)),
-                 opts.max_length_desired);
-  }
+  mesh.for_each_edge_changed_since(since, [&](VH a, VH b) {
+    push_if_long(queue, a, b, opts.max_length_desired);
+  });
   long long count = 0;
   while (!queue.empty()) {
     const Candidate c = queue.top();
     queue.pop();
-    if (mesh.n_real_vertices >= opts.max_vertices) break;
+    if (mesh.n_real_vertices >= opts.max_vertices || mesh.poll()) break;
     VH a = mesh.by_id[c.a], b = mesh.by_id[c.b];
     // Re-check: the edge may have been split already.
     if (try_split(mesh, a, b, queue, opts.max_length_desired)) ++count;

@@ -36,20 +36,15 @@ double flip_gain(const Quad& q, const RemeshOptions& opts) {
 
 }  // namespace
 
-long long swap_edges(Mesh& mesh, const RemeshOptions& opts) {
-  // Edges in id order: CGAL's edge iterator visits edges in an order that depends on
-  // face addresses, and a FIFO sweep must not (determinism).
-  std::vector<std::pair<int64_t, int64_t>> edges;
-  for (auto e = mesh.tds.edges_begin(); e != mesh.tds.edges_end(); ++e) {
-    const int64_t a = e->first->vertex(ccw(e->second))->info().id;
-    const int64_t b = e->first->vertex(cw(e->second))->info().id;
-    edges.push_back({std::min(a, b), std::max(a, b)});
-  }
-  std::sort(edges.begin(), edges.end());
-  std::deque<std::pair<int64_t, int64_t>> queue(edges.begin(), edges.end());
+long long swap_edges(Mesh& mesh, const RemeshOptions& opts, long long since) {
+  // Edges in vertex-id order, not CGAL's edge order (face addresses): determinism.
+  std::deque<std::pair<int64_t, int64_t>> queue;
+  mesh.for_each_edge_changed_since(since, [&](VH a, VH b) {
+    queue.push_back({std::min(a->info().id, b->info().id), std::max(a->info().id, b->info().id)});
+  });
   long long count = 0;
   const long long budget = 20 * (long long)queue.size();
-  for (long long step = 0; !queue.empty() && step < budget; ++step) {
+  for (long long step = 0; !queue.empty() && step < budget && !mesh.poll(); ++step) {
     const auto [ia, ib] = queue.front();
     queue.pop_front();
     if (!mesh.valid(ia) || !mesh.valid(ib)) continue;
@@ -66,6 +61,7 @@ long long swap_edges(Mesh& mesh, const RemeshOptions& opts) {
     int id;
     if (mesh.tds.is_edge(q.c, q.d, fd, id)) continue;
     mesh.tds.flip(f, i);
+    for (VH x : {q.c, q.u, q.d, q.w}) mesh.touch(x);
     ++count;
     for (auto [x, y] : {std::pair{q.c, q.u}, {q.u, q.d}, {q.d, q.w}, {q.w, q.c}})
       queue.push_back({std::min(x->info().id, y->info().id), std::max(x->info().id, y->info().id)});

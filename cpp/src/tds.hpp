@@ -13,6 +13,8 @@
 #include <CGAL/Triangulation_face_base_2.h>
 #include <CGAL/Triangulation_vertex_base_with_info_2.h>
 
+#include <chrono>
+#include <functional>
 #include <vector>
 
 #include "anisoadapt/metric.hpp"
@@ -55,6 +57,43 @@ class Mesh {
   std::vector<char> alive;
   long long n_real_vertices = 0;
 
+  // Change tracking, so that a sweep visits only what may have changed: every change of
+  // a vertex's position, metric or ball stamps it with a new tick.
+  std::vector<long long> last_change;  // by id
+  std::vector<long long> last_smoothed;  // by id: tick of the last smoothing visit
+  long long tick = 1;
+  void touch(VH v) { last_change[v->info().id] = ++tick; }
+  bool changed_since(VH v, long long since) const { return last_change[v->info().id] > since; }
+  // Calls f(a, b) once for every real edge with an endpoint changed after `since`,
+  // in vertex-id order (deterministic: independent of face addresses).
+  template <class F>
+  void for_each_edge_changed_since(long long since, F&& f) const {
+    for (size_t id = 0; id < by_id.size(); ++id) {
+      if (!alive[id] || last_change[id] <= since) continue;
+      VH v = by_id[id];
+      if (v->info().ghost) continue;
+      TDS::Vertex_circulator vc(v), done = vc;
+      do {
+        if (vc->info().ghost) continue;
+        if (last_change[vc->info().id] <= since || (int64_t)id < vc->info().id) f(v, VH(vc));
+      } while (++vc != done);
+    }
+  }
+
+  // Cooperative stop (Ctrl-C): `should_stop` is polled at most every 20 ms; once it
+  // returns true, `stopped` stays true and the operations return at the next safe point.
+  std::function<bool()> should_stop;
+  bool stopped = false;
+  bool poll() {
+    if (stopped || !should_stop) return stopped;
+    if (++polls_ % 1024 != 0) return false;
+    const auto now = std::chrono::steady_clock::now();
+    if (now - last_poll_ < std::chrono::milliseconds(20)) return false;
+    last_poll_ = now;
+    stopped = should_stop();
+    return stopped;
+  }
+
   static Vec2 pos(VH v) { return {v->point().x(), v->point().y()}; }
   static bool is_ghost(FH f) {
     return f->vertex(0)->info().ghost || f->vertex(1)->info().ghost || f->vertex(2)->info().ghost;
@@ -90,6 +129,8 @@ class Mesh {
 
  private:
   std::vector<std::pair<int64_t, int64_t>> corner_pairs_;  // segment endpoints (corner ids)
+  long long polls_ = 0;
+  std::chrono::steady_clock::time_point last_poll_ = std::chrono::steady_clock::now();
 };
 
 inline bool positive(Vec2 a, Vec2 b, Vec2 c) {

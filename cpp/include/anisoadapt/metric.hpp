@@ -48,13 +48,15 @@ struct Eigen2 {
 inline Eigen2 eigen(const Metric2& m) {
   const double half_tr = 0.5 * (m.xx + m.yy);
   const double half_diff = 0.5 * (m.xx - m.yy);
-  const double r = std::hypot(half_diff, m.xy);
+  const double r = std::sqrt(half_diff * half_diff + m.xy * m.xy);
   Eigen2 e{half_tr + r, half_tr - r, 1.0, 0.0};
   if (r > 0.0) {
-    // angle of the first eigenvector: tan(2 theta) = 2 xy / (xx - yy)
-    const double theta = 0.5 * std::atan2(m.xy, half_diff);
-    e.c = std::cos(theta);
-    e.s = std::sin(theta);
+    // first eigenvector, from whichever column of M - l2 I is larger (no trigonometry)
+    const double x = half_diff >= 0.0 ? r + half_diff : m.xy;
+    const double y = half_diff >= 0.0 ? m.xy : r - half_diff;
+    const double n = std::sqrt(x * x + y * y);
+    e.c = x / n;
+    e.s = y / n;
   }
   return e;
 }

@@ -3,6 +3,7 @@
 
 #include <array>
 #include <cstdint>
+#include <functional>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -47,6 +48,10 @@ struct RemeshStats {
   std::array<long long, kHistogramBins> quality_histogram{};
   double min_length = 0, max_length = 0, min_quality = 0;
   double fraction_lengths_in_range = 0;
+  double seconds_split = 0, seconds_collapse = 0, seconds_swap = 0, seconds_smooth = 0;
+  bool interrupted = false;
+  // per iteration: splits, collapses, swaps, smooths
+  std::vector<std::array<long long, 4>> history;  // should_stop returned true: the mesh is valid but unfinished
 };
 
 struct MeshArrays {
@@ -57,8 +62,11 @@ struct MeshArrays {
 
 // Adapts the mesh so that every edge has metric length in
 // [min_length_desired, max_length_desired]. Validates the input (throws
-// std::invalid_argument naming the problem).
-MeshArrays remesh(const MeshArrays& in, const RemeshOptions& opts, RemeshStats& stats);
+// std::invalid_argument naming the problem). `should_stop`, if given, is polled every
+// few tens of milliseconds; when it returns true the loop stops at the next operation
+// boundary and returns the (valid) mesh reached, with stats.interrupted set.
+MeshArrays remesh(const MeshArrays& in, const RemeshOptions& opts, RemeshStats& stats,
+                  const std::function<bool()>& should_stop = {});
 
 // Splits each listed edge (pairs of vertex indices of `in`) at its metric midpoint;
 // `count` is the number actually split. A split is skipped if its edge is already gone,
