@@ -155,6 +155,24 @@ class Mesh:
 
         return cls.from_meshio(meshio.read(path))
 
+    # ---------------------------------------------------------------- pictures
+    def to_pyvista(self):
+        """pyvista.UnstructuredGrid at z = 0 with the point and cell data (needs pyvista)."""
+        from anisoadapt.plot import to_pyvista
+
+        return to_pyvista(self)
+
+    def plot(self, scalars=None, show_edges=True, off_screen=None, screenshot=None, **kwargs):
+        """Show the mesh with pyvista (notebooks included); off-screen when `screenshot` is given.
+
+        `scalars` names a point_data/cell_data field or is an array; other keywords go to
+        pyvista's ``plot``. PNG pictures for files: see `anisoadapt.plot`.
+        """
+        from anisoadapt.plot import show
+
+        return show(self, scalars=scalars, show_edges=show_edges, off_screen=off_screen,
+                    screenshot=screenshot, **kwargs)
+
 
 def rectangle(x0: float, x1: float, y0: float, y1: float, elements: int = 1000) -> Mesh:
     """Uniform structured mesh of [x0, x1] x [y0, y1] with about `elements` triangles.
