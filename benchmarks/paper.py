@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """The paper's experiments, reproduced, and the acceptance sweep of the core issue.
 
-Prints tables and writes ``results.json`` in the output folder:
+Prints tables and writes ``results.json``, the adapted meshes (``.vtu``) and the paper's
+figures (PNG, see `figures`) in the output folder:
 
 1. Figure 1: f1 = y cos x + sin y + 1 on [0, 6.5] x [0, 2.5] at 500/1000/2000 elements,
    uniform (aspect-matched structured grid) against the exact-Hessian adapted mesh,
@@ -65,8 +66,9 @@ def domain_ok(mesh: Mesh) -> bool:
 def uniform(name: str, n: int) -> dict:
     f = Expression(FUNCTIONS[name])
     mesh = rectangle(*PAPER_DOMAIN, elements=n)
-    err, _ = interpolation_error(mesh.points, mesh.triangles, f, order=ORDER)
-    return {"triangles": mesh.n_triangles, "error": err, "r": r_of(err, mesh.n_triangles, name)}
+    err, tri_err = interpolation_error(mesh.points, mesh.triangles, f, order=ORDER)
+    return {"triangles": mesh.n_triangles, "error": err, "r": r_of(err, mesh.n_triangles, name),
+            "mesh": mesh.replace(cell_data={"error": tri_err})}
 
 
 def run(name: str, n: int, hessian: str, iterations: int) -> dict:
@@ -110,7 +112,52 @@ def run(name: str, n: int, hessian: str, iterations: int) -> dict:
         ],
         "seconds": seconds,
         "mesh": mesh,
+        "triangle_error": tri_err,
     }
+
+
+# Figure 6: a 4x enlargement at the centre of the domain, where f2's features are.
+ZOOM = (3.25 - 6.5 / 8, 3.25 + 6.5 / 8, 1.25 - 2.5 / 8, 1.25 + 2.5 / 8)
+
+
+def figures(out: Path, uniform_f1: dict, uniform_f2: dict, exact: dict, rec: dict) -> list:
+    """The paper's Figures 2, 4, 5, 6, 7 (and the f2 metric) as PNG; returns the paths.
+
+    Errors are the order-20 per-triangle errors of the tables; the uniform and adapted
+    pictures of one function share one log colour range (3 decades under the larger
+    maximum) so their colours compare.
+    """
+    from anisoadapt import plot
+
+    written = []
+
+    def error_pair(pairs):
+        top = max(float(np.max(e)) for _, _, e in pairs)
+        for fname, mesh, e in pairs:
+            written.append(plot.plot_error(mesh, out / fname, error=e, clim=(top * 1e-3, top)))
+
+    e1, r1, r2 = exact[("f1", 1000)], rec[("f1", 1000)], rec[("f2", 1000)]
+    # Figure 2: f1, uniform and exact-metric grids; Figure 4: f1 with the estimated metric.
+    error_pair([
+        ("fig2_f1_uniform_1000_error.png", uniform_f1["mesh"], uniform_f1["mesh"].cell_data["error"]),
+        ("fig2_f1_exact_1000_error.png", e1["mesh"], e1["triangle_error"]),
+        ("fig4_f1_recovered_1000_error.png", r1["mesh"], r1["triangle_error"]),
+    ])
+    # Figure 5: f2, uniform and adapted (recovered Hessian, 15 iterations).
+    error_pair([
+        ("fig5_f2_uniform_1000_error.png", uniform_f2["mesh"], uniform_f2["mesh"].cell_data["error"]),
+        ("fig5_f2_recovered_1000_error.png", r2["mesh"], r2["triangle_error"]),
+    ])
+    written.append(plot.plot_mesh(r2["mesh"], out / "fig5_f2_recovered_1000_mesh.png"))
+    written.append(plot.plot_mesh(r2["mesh"], out / "fig6_f2_recovered_1000_zoom.png", window=ZOOM))
+    written.append(plot.plot_metric(r2["mesh"], out / "f2_recovered_1000_metric.png"))
+    # Figure 7: convergence history of the two functions (recovered Hessian).
+    # The stars: the returned meshes, after polishing (the tables' errors).
+    written.append(plot.plot_history(
+        {"f1": r1["history"], "f2": r2["history"]}, out / "fig7_history.png",
+        final={"f1": (r1["triangles"], r1["error"]), "f2": (r2["triangles"], r2["error"])},
+    ))
+    return written
 
 
 def table(rows, columns):
@@ -153,10 +200,13 @@ def main(argv=None) -> int:
 
     print("== Figure 1: f1, uniform vs exact-metric adapted (L-inf error)")
     fig1 = []
+    uniform_f1 = None
     for n in (500, 1000, 2000):
         if ("f1", n) not in exact:
             continue
         u = uniform("f1", n)
+        if n == 1000:
+            uniform_f1 = u
         a = exact[("f1", n)]
         fig1.append({
             "elements": n, "uniform_tris": u["triangles"], "uniform": u["error"],
@@ -185,7 +235,20 @@ def main(argv=None) -> int:
     table(list(exact.values()), cols)
     print("\n== Recovered Hessian (15 iterations + polishing)")
     table(list(rec.values()), cols + ["last5_variation"])
+    print("\n== Figures")
+    t_fig = time.perf_counter()
+    try:
+        written = figures(out, uniform_f1, u2, exact, rec)
+    except ImportError as e:  # pyvista/matplotlib are optional
+        written = []
+        print(f"pictures skipped: {e}")
+    for path in written:
+        print(path)
+    if written:
+        print(f"({len(written)} pictures, {time.perf_counter() - t_fig:.1f} s)")
+    results["figures"] = [p.name for p in written]
     for r in [*exact.values(), *rec.values()]:
+        r.pop("triangle_error")
         r.pop("mesh").write(out / f"{r['function']}_{r['target']}_{r['hessian']}.vtu")
     results["exact"] = list(exact.values())
     results["recovered"] = list(rec.values())

@@ -205,6 +205,12 @@ def test_history_picture_from_iterations_and_dicts(tmp_path):
     img = assert_nontrivial(b, (800, 600))
     orange = (img[..., 0] > 220) & (img[..., 1] > 100) & (img[..., 1] < 160) & (img[..., 2] < 60)
     assert orange.sum() > 100  # the second run has its own colour (C1)
+    # the final (polished) point as a star after the last iteration
+    plain = rgb(plot.plot_history(rows, tmp_path / "p.png", size=(800, 600)))
+    star = rgb(plot.plot_history(rows, tmp_path / "s.png", size=(800, 600), final=(1000, 0.005)))
+    assert (np.abs(plain.astype(int) - star) > 40).any(axis=2).sum() > 200
+    with pytest.raises(ValueError, match="final has labels"):
+        plot.plot_history({"f1": rows}, tmp_path / "c.png", final={"f3": (1000, 0.1)})
     with pytest.raises(ValueError, match="empty"):
         plot.plot_history([], tmp_path / "c.png")
     with pytest.raises(ValueError, match="need iteration, triangles and error"):

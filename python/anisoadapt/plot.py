@@ -148,8 +148,13 @@ def _render(mesh, path, *, scalars=None, log_scale=False, clim=None, cmap="virid
         actor = pl.add_mesh(_crop(mesh, grid, box), **args)
         if has_bar:
             _colour_bar(pl, actor, bar_title, (w, h), bar_frac)
-        for poly, style in overlays:
-            pl.add_mesh(poly, lighting=False, **style)
+        for poly, style in overlays:  # cut at the box too, so nothing spills into the margins
+            pl.add_mesh(poly.clip_box((*box, -1.0, 1.0), invert=False), lighting=False, **style)
+        if window is not None:  # frame the zoom
+            x0, x1, y0, y1 = box
+            corners = [[x0, y0, 0], [x1, y0, 0], [x1, y1, 0], [x0, y1, 0], [x0, y0, 0]]
+            frame = pv.MultipleLines(points=corners)
+            pl.add_mesh(frame, color=edge_color, line_width=line_width, lighting=False)
         if title is not None:
             pl.add_text(title, position="upper_edge", font_size=14, color="black")
         pl.enable_parallel_projection()
@@ -364,7 +369,7 @@ def _rows(history):
     return it, tri, err, gam
 
 
-def plot_history(history, path, *, size=(1200, 900), title=None):
+def plot_history(history, path, *, final=None, size=(1200, 900), title=None):
     """Convergence history (the paper's Figure 7): error (log axis) and triangles per iteration.
 
     Parameters
@@ -374,6 +379,9 @@ def plot_history(history, path, *, size=(1200, 900), title=None):
         optionally ``gamma``); a dict draws several runs, one colour each. ``gamma``, the
         continuous optimum of the error for the target count, is drawn dashed.
     path : str or Path
+    final : (triangles, error) or dict of label -> (triangles, error), optional
+        The returned mesh after polishing (``AdaptResult.mesh.n_triangles``,
+        ``AdaptResult.error``), drawn as a star one step after the last iteration.
     size : (width, height)
         Pixels (at 100 dpi).
     title : str, optional
@@ -384,6 +392,10 @@ def plot_history(history, path, *, size=(1200, 900), title=None):
     runs = history if isinstance(history, dict) else {None: history}
     if not runs:
         raise ValueError("history is empty")
+    if final is not None and not isinstance(final, dict):
+        final = {None: final}
+    if final is not None and not set(final) <= set(runs):
+        raise ValueError(f"final has labels {sorted(map(str, final))}, history {sorted(map(str, runs))}")
     width, height = (int(v) for v in size)
     if width < 200 or height < 200:
         raise ValueError(f"size {size} is too small for the picture")
@@ -398,12 +410,20 @@ def plot_history(history, path, *, size=(1200, 900), title=None):
         if gam is not None:
             ax_err.semilogy(it, gam, "--", color=colour, alpha=0.7, label=f"{name}gamma(N) optimum")
         ax_tri.plot(it, tri, "o-", color=colour, label=f"{name}triangles")
+        if final is not None and label in final:
+            n_final, e_final = (float(v) for v in final[label])
+            if not (e_final > 0 and n_final > 0):
+                raise ValueError(f"final needs triangles > 0 and error > 0, got {final[label]}")
+            x = it[-1] + 1
+            ax_err.semilogy([x], [e_final], "*", color=colour, markersize=14,
+                            label=f"{name}after polishing")
+            ax_tri.plot([x], [n_final], "*", color=colour, markersize=14)
     ax_err.set_ylabel("L-inf interpolation error")
     ax_tri.set_ylabel("triangles")
     ax_tri.set_xlabel("iteration")
     for ax in (ax_err, ax_tri):
         ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize="small")
+        ax.legend(fontsize="small", loc="upper left", bbox_to_anchor=(1.01, 1.0))
     if title:
         ax_err.set_title(title)
     fig.tight_layout()
