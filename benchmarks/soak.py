@@ -7,7 +7,9 @@ failures are collected, not raised.
 
 prints a table per metric kind and per starting shape and writes out/soak/soak.json
 (summary, every failure with the parameters that reproduce it, per-case records).
-`--replay out/soak/soak.json --index K` reruns failure K with the error raised.
+`--replay out/soak/soak.json --index K` reruns failure K with the error raised. (The
+hypothesis variant of a long run: ANISOADAPT_HYPOTHESIS_EXAMPLES=2000 pytest
+tests/test_properties.py; hypothesis favours small examples, hence this script.)
 """
 
 from __future__ import annotations
@@ -78,8 +80,7 @@ def table(records: list, key: str) -> list[str]:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--cases", type=int, default=int(os.environ.get("ANISOADAPT_HYPOTHESIS_EXAMPLES", 2000)),
-                    help="remesh cases (default 2000 or $ANISOADAPT_HYPOTHESIS_EXAMPLES)")
+    ap.add_argument("--cases", type=int, default=2000, help="remesh cases on small meshes")
     ap.add_argument("--large", type=int, default=500,
                     help="remesh cases on large meshes (targets of 1000 to 30000 triangles)")
     ap.add_argument("--other", type=int, default=250, help="cases of each of split_edges, gradate, polish")

@@ -8,31 +8,51 @@ exactly and no new corner, the carried metric SPD, the report consistent with th
 (histogram totals, edge-length extremes recomputed in numpy) and termination
 (``iterations <= max_iterations``, vertex cap kept).
 
-Cases are built by plain functions of a dict of drawn parameters (``build_case``), so a
-failing case is reproduced from its parameters and ``benchmarks/soak.py`` runs the same
-generators at a larger budget. The CI budget is a fixed seed (``derandomize=True``) and
-ANISOADAPT_HYPOTHESIS_EXAMPLES examples (default 100) for the remesh property, split over the
-metric kinds; the other properties get a fraction of it, and EXAMPLES / 5 of the soak's
-cases (numpy-drawn, larger than hypothesis' examples) run as well.
+Cases are built by plain functions (``build_domain``, ``metric_field``) of a dict of
+parameters (``draw_case``), so a failing case is reproduced from its parameters, and
+``benchmarks/soak.py`` runs the same generators at a larger budget. The CI budget is a
+fixed seed (``derandomize=True``) and ANISOADAPT_HYPOTHESIS_EXAMPLES examples (default 100)
+for the remesh property, split over the metric kinds; the other properties get a fraction
+of it, and EXAMPLES / 5 of the soak's cases (numpy-drawn, larger than hypothesis'
+examples) run as well.
 """
 
 from __future__ import annotations
 
 import math
 import os
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
 import pytest
 from anisoadapt import MeshTopologyError, _core
 from anisoadapt.mesh import Mesh
-from anisoadapt.metric import gradate, linf_metric, pack, predicted_triangles, unpack, validate_metric
+from anisoadapt.metric import (
+    gradate,
+    linf_metric,
+    pack,
+    predicted_triangles,
+    unpack,
+    validate_metric,
+)
 from anisoadapt.options import PolishOptions, RemeshOptions
 from anisoadapt.polish import polish
 from anisoadapt.recovery import recover_hessian
 from anisoadapt.remesh import remesh
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+
+# hypothesis reports a failure through libcst, whose import raises a DeprecationWarning
+# (mypy_extensions.TypedDict) that filterwarnings = ["error"] turns into a pytest
+# INTERNALERROR hiding the falsifying example; importing it here, warnings off, avoids that
+# (the lasting fix: an ignore for that warning in pyproject's filterwarnings).
+with warnings.catch_warnings():
+    warnings.simplefilter("ignore", DeprecationWarning)
+    try:
+        import hypothesis.extra._patching  # noqa: F401
+    except ImportError:
+        pass
 
 EXAMPLES = int(os.environ.get("ANISOADAPT_HYPOTHESIS_EXAMPLES", "100"))
 
@@ -396,7 +416,8 @@ def draw_polish_options(d) -> dict:
 
 # extra parameters of the other operations' cases
 EXTRA = {
-    "split_edges": lambda d: dict(fraction=d.real(0.0, 1.0), min_angle=d.real(0.0, 40.0) if d.boolean() else 0.0),
+    "split_edges": lambda d: dict(fraction=d.real(0.0, 1.0),
+                                  min_angle=d.real(0.0, 40.0) if d.boolean() else 0.0),
     "gradate": lambda d: dict(beta=d.real(1.05, 4.0)),
     "polish": lambda d: dict(polish=draw_polish_options(d)),
     "remesh": lambda d: {},
@@ -448,14 +469,18 @@ def check_invariants(out: Mesh, dom: Domain, holes: int, what: str = "") -> None
     oq, tq = dist(q)
     e = np.einsum("ki,si->ks", q - p, d)  # same direction as the side
     slack = 1e-12
-    on = (op <= tol) & (oq <= tol) & (tp >= -slack) & (tp <= 1 + slack) & (tq >= -slack) & (tq <= 1 + slack) & (e > 0)
+    inside = (tp >= -slack) & (tp <= 1 + slack) & (tq >= -slack) & (tq <= 1 + slack)
+    on = (op <= tol) & (oq <= tol) & inside & (e > 0)
     bad = np.flatnonzero(~on.any(axis=1))
-    assert bad.size == 0, f"{what}boundary edge {be[bad[0]].tolist()} {p[bad[0]].tolist()}->{q[bad[0]].tolist()} is on no side"
+    assert bad.size == 0, (f"{what}boundary edge {be[bad[0]].tolist()} "
+                           f"{p[bad[0]].tolist()}->{q[bad[0]].tolist()} is on no side")
     perimeter = float(np.linalg.norm(q - p, axis=1).sum())
-    assert abs(perimeter - length.sum()) <= 1e-10 * length.sum(), f"{what}perimeter {perimeter} != {length.sum()}"
+    assert abs(perimeter - length.sum()) <= 1e-10 * length.sum(), (
+        f"{what}perimeter {perimeter} != {length.sum()}")
     corners = np.concatenate(dom.loops)
     for c in corners:
-        assert np.any((out.points[:, 0] == c[0]) & (out.points[:, 1] == c[1])), f"{what}corner {c.tolist()} lost"
+        kept = np.any((out.points[:, 0] == c[0]) & (out.points[:, 1] == c[1]))
+        assert kept, f"{what}corner {c.tolist()} lost"
     kinds = out.boundary_kind
     assert np.count_nonzero(kinds == 2) == len(corners), (
         f"{what}{np.count_nonzero(kinds == 2)} corners, expected {len(corners)}")
@@ -483,9 +508,14 @@ def check_report(out: Mesh, stats: dict, opts: RemeshOptions, n_in: int, what: s
     assert 0 <= stats["iterations"] <= opts.max_iterations, f"{what}iterations {stats['iterations']}"
     if not stats["converged"]:
         assert stats["iterations"] == opts.max_iterations, f"{what}stopped unconverged before max_iterations"
-    assert out.n_points <= max(opts.max_vertices, n_in), f"{what}{out.n_points} points > cap {opts.max_vertices}"
-    for op in ("split", "collapse", "swap", "smooth"):
+    assert out.n_points <= max(opts.max_vertices, n_in), (
+        f"{what}{out.n_points} points > cap {opts.max_vertices}")
+    assert not stats["interrupted"]
+    history = np.array(stats["history"], dtype=np.int64).reshape(-1, 4)
+    assert len(history) == stats["iterations"], f"{what}history has {len(history)} rows"
+    for k, op in enumerate(("split", "collapse", "swap", "smooth")):
         count = stats[op + "s"]
+        assert history[:, k].sum() == count, f"{what}history of {op}s does not add up to {count}"
         if not getattr(opts, f"should_{op}"):
             assert count == 0, f"{what}{op} disabled but counted {count}"
     assert sum(stats["length_histogram"]) == len(out.edges), f"{what}length histogram total"
@@ -494,7 +524,8 @@ def check_report(out: Mesh, stats: dict, opts: RemeshOptions, n_in: int, what: s
     assert packed.shape == (out.n_points, 3)
     validate_metric(packed, out.n_points)
     lengths = _edge_lengths(out, packed)
-    np.testing.assert_allclose([stats["min_length"], stats["max_length"]], [lengths.min(), lengths.max()], rtol=1e-9)
+    np.testing.assert_allclose([stats["min_length"], stats["max_length"]],
+                               [lengths.min(), lengths.max()], rtol=1e-9)
     inside = np.mean((lengths >= opts.min_length_desired) & (lengths <= opts.max_length_desired))
     assert abs(stats["fraction_lengths_in_range"] - inside) <= 2.0 / len(lengths), f"{what}fraction in range"
     assert 0.0 <= stats["min_quality"] <= 1.0 + 1e-9
@@ -515,7 +546,8 @@ def run_remesh_case(p: dict) -> dict:
     summary = {}
     for k in range(p["passes"]):
         metric = metric_field(mesh, dom, p)
-        assert metric.shape == (mesh.n_points, 2, 2) and np.isfinite(metric).all()
+        assert metric.shape == (mesh.n_points, 2, 2)
+        assert np.isfinite(metric).all()
         what = f"pass {k}: "
         expected = predicted_triangles(mesh, metric)
         if expected > 4.0 * opts.max_vertices:  # refused, with the numbers
@@ -525,14 +557,16 @@ def run_remesh_case(p: dict) -> dict:
         out, stats = remesh(mesh, metric, opts)
         check_invariants(out, dom, holes, what)
         check_report(out, stats, opts, mesh.n_points, what)
-        summary = dict(triangles_in=mesh.n_triangles, triangles=out.n_triangles, iterations=stats["iterations"],
+        summary = dict(triangles_in=mesh.n_triangles, triangles=out.n_triangles,
+                       iterations=stats["iterations"],
                        converged=stats["converged"], in_range=stats["fraction_lengths_in_range"])
         mesh = out
     return summary
 
 
 SETTINGS = dict(derandomize=True, deadline=None, database=None,
-                suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large, HealthCheck.filter_too_much])
+                suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
+                                       HealthCheck.filter_too_much])
 
 
 @pytest.mark.parametrize("kind", KINDS)
@@ -611,7 +645,7 @@ def run_split_case(p: dict) -> dict:
     holes = 1 if p["shape"] == "hole" else 0
     mesh = dom.mesh
     rng = np.random.default_rng(p["metric_seed"])
-    metric = pack(metric_field(mesh, dom, {**p, "kind": p["kind"]}))
+    metric = pack(metric_field(mesh, dom, p))
     e = mesh.edges
     pick = e[rng.random(len(e)) < p["fraction"]]
     pick = np.concatenate([pick, pick[: len(pick) // 4, ::-1]])  # repeats, reversed
@@ -673,7 +707,8 @@ def run_gradate_case(p: dict) -> dict:
     refine = _relative_eigenvalues(m, g - m).min(axis=1)
     lam = np.linalg.eigvalsh(m)
     ok = refine >= -(1e-9 + 1e-14 * lam[:, 1] / lam[:, 0])
-    assert ok.all(), f"gradation coarsened the metric at point {np.flatnonzero(~ok)[0]}: {refine[~ok].min():.3g}"
+    assert ok.all(), (f"gradation coarsened the metric at point {np.flatnonzero(~ok)[0]}: "
+                      f"{refine[~ok].min():.3g}")
     # the same sizes, isotropic: sizes grow by at most beta per unit length
     iso = np.sqrt(np.linalg.det(m))[:, None, None] * np.eye(2)
     gi = gradate(mesh, iso, beta)
@@ -711,7 +746,8 @@ def run_polish_case(p: dict) -> dict:
     amp = rng.normal() / dom.diameter**2
 
     def f(x, y):
-        return np.sin(k[0] * (x - c[0]) + k[1] * (y - c[1])) + amp * ((x - c[0]) ** 2 - (y - c[1]) * (x - c[0]))
+        u, v = x - c[0], y - c[1]
+        return np.sin(k[0] * u + k[1] * v) + amp * (u**2 - u * v)
 
     opts = PolishOptions(**p["polish"])
     out, rep = polish(mesh, f, opts, seed=p["seed"] % 1000)

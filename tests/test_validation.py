@@ -11,13 +11,12 @@ import re
 
 import numpy as np
 import pytest
+from anisoadapt import MeshTopologyError
 from anisoadapt.adapt import MetricOptions, adapt
 from anisoadapt.mesh import Mesh, grid, rectangle
 from anisoadapt.metric import gradate, linf_metric
 from anisoadapt.options import PolishOptions, RemeshOptions
 from anisoadapt.remesh import remesh
-
-from anisoadapt import MeshTopologyError
 
 SQUARE_POINTS = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
 SQUARE_TRIS = np.array([[0, 1, 2], [0, 2, 3]])
@@ -87,12 +86,14 @@ TOPOLOGY = [
     (np.vstack([SQUARE_POINTS, [[5.0, 5.0]]]), SQUARE_TRIS, "point 4 is in no triangle"),
     # two triangles sharing an edge in the same direction (overlapping, one is "flipped over")
     (np.array([[0, 0], [1, 0], [0, 1], [1, 1.0]]), np.array([[0, 1, 2], [0, 1, 3]]),
-     "edge (0, 1) is used twice in the same direction: the mesh is non-manifold or not consistently oriented"),
+     ("edge (0, 1) is used twice in the same direction: "
+      "the mesh is non-manifold or not consistently oriented")),
     # three triangles on one edge
     (np.array([[0, 0], [1, 0], [0.5, 1], [0.5, -1], [0.5, 2]]), np.array([[0, 1, 2], [1, 0, 3], [0, 1, 4]]),
      "edge (0, 1) is used twice in the same direction"),
     # the same triangle twice
-    (SQUARE_POINTS, np.array([[0, 1, 2], [0, 1, 2], [0, 2, 3]]), "edge (1, 2) is used twice in the same direction"),
+    (SQUARE_POINTS, np.array([[0, 1, 2], [0, 1, 2], [0, 2, 3]]),
+     "edge (1, 2) is used twice in the same direction"),
     # T-junction: vertex 4 hangs on the diagonal 0-2 of the square
     (np.array([[0, 0], [1, 0], [1, 1], [0, 1], [0.5, 0.5]]), np.array([[0, 1, 2], [0, 4, 3], [4, 2, 3]]),
      "point 2 is a non-manifold boundary vertex (two boundary fans meet)"),
@@ -173,9 +174,11 @@ def test_element_budgets():
 @pytest.mark.parametrize(
     ("kwargs", "message"),
     [
-        (dict(min_length_desired=1.5), "need 0 < min_length_desired < max_length_desired, got 1.5 and 1.4142135623730951"),
+        (dict(min_length_desired=1.5),
+         "need 0 < min_length_desired < max_length_desired, got 1.5 and 1.4142135623730951"),
         (dict(min_length_desired=0.0), "need 0 < min_length_desired < max_length_desired, got 0.0 and"),
-        (dict(max_length_desired=np.nan), "need 0 < min_length_desired < max_length_desired, got 0.7071067811865475 and nan"),
+        (dict(max_length_desired=np.nan),
+         "need 0 < min_length_desired < max_length_desired, got 0.7071067811865475 and nan"),
         (dict(min_quality_allowed=1.0), "min_quality_allowed must be in [0, 1), got 1.0"),
         (dict(min_quality_allowed=-0.1), "min_quality_allowed must be in [0, 1), got -0.1"),
         (dict(min_quality_smoothing=np.nan), "min_quality_smoothing must be in [0, 1), got nan"),
@@ -230,7 +233,8 @@ def test_linf_metric_and_gradation_arguments():
     h = np.zeros((9, 2, 2))
     with pytest.raises(ValueError, match=exact("max_aspect must be >= 1, got 0.5")):
         linf_metric(mesh, h, elements=10, max_aspect=0.5)
-    with pytest.raises(ValueError, match=exact("need 0 < h_min < h_max, got h_min=0.0, h_max=1.4142135623730951")):
+    message = "need 0 < h_min < h_max, got h_min=0.0, h_max=1.4142135623730951"
+    with pytest.raises(ValueError, match=exact(message)):
         linf_metric(mesh, h, elements=10, h_min=0.0)
     with pytest.raises(ValueError, match=exact("scale must be (9,) finite and positive")):
         linf_metric(mesh, h, elements=10, scale=-np.ones(9))
