@@ -67,10 +67,10 @@ MeshArrays remesh(const MeshArrays& in, const RemeshOptions& opts, RemeshStats& 
   long long since = 0;
   for (int it = 0; it < opts.max_iterations && !mesh.stopped; ++it) {
     const long long start = mesh.tick;
-    const long long s = timed(stats.seconds_split, [&] { return opts.should_split ? split_long_edges(mesh, opts, since) : 0; });
-    const long long c = timed(stats.seconds_collapse, [&] { return opts.should_collapse ? collapse_short_edges(mesh, opts, since) : 0; });
-    const long long w = timed(stats.seconds_swap, [&] { return opts.should_swap ? swap_edges(mesh, opts, since) : 0; });
-    const long long m = timed(stats.seconds_smooth, [&] { return opts.should_smooth ? smooth_vertices(mesh, opts, since, kMinMove, opts.smoothing_steps) : 0; });
+    const long long s = timed(stats.seconds_split, [&] { return opts.should_split && !mesh.stopped ? split_long_edges(mesh, opts, since) : 0; });
+    const long long c = timed(stats.seconds_collapse, [&] { return opts.should_collapse && !mesh.stopped ? collapse_short_edges(mesh, opts, since) : 0; });
+    const long long w = timed(stats.seconds_swap, [&] { return opts.should_swap && !mesh.stopped ? swap_edges(mesh, opts, since) : 0; });
+    const long long m = timed(stats.seconds_smooth, [&] { return opts.should_smooth && !mesh.stopped ? smooth_vertices(mesh, opts, since, kMinMove, opts.smoothing_steps) : 0; });
     since = start;
     stats.splits += s;
     stats.collapses += c;

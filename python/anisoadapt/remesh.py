@@ -10,6 +10,16 @@ from anisoadapt.metric import pack, predicted_triangles, unpack, validate_metric
 from anisoadapt.options import RemeshOptions
 
 
+class Interrupted(KeyboardInterrupt):
+    """Ctrl-C during `remesh`: the C++ loop stopped at the next safe point (within
+    about 20 ms). `mesh` is the valid, unfinished mesh reached and `stats` its report."""
+
+    def __init__(self, mesh: Mesh, stats: dict):
+        super().__init__("remesh interrupted")
+        self.mesh = mesh
+        self.stats = stats
+
+
 def remesh(mesh: Mesh, metric: np.ndarray, options: RemeshOptions | None = None):
     """Adapt `mesh` to `metric` (split, collapse, swap, smooth until nothing changes).
 
@@ -20,7 +30,8 @@ def remesh(mesh: Mesh, metric: np.ndarray, options: RemeshOptions | None = None)
     options : RemeshOptions
 
     Raises ValueError for an invalid metric, or one that asks for more than
-    4 * options.max_vertices triangles (about twice the vertex cap).
+    4 * options.max_vertices triangles (about twice the vertex cap); `Interrupted`
+    (a KeyboardInterrupt carrying the valid mesh reached so far) on Ctrl-C.
 
     Returns
     -------
@@ -28,8 +39,10 @@ def remesh(mesh: Mesh, metric: np.ndarray, options: RemeshOptions | None = None)
         The new mesh; ``point_data["metric"]`` holds the packed (n, 3) metric carried
         by its vertices (log-Euclidean interpolation at new vertices).
     stats : dict
-        Operation counts, iterations, metric edge-length histogram (bins of 0.25 over
-        [0, 3)), quality histogram (bins of 0.1), fraction of lengths in range.
+        Operation counts (and "history": per iteration [splits, collapses, swaps,
+        smooths]), seconds per operation, iterations, "converged", metric edge-length
+        histogram (bins of 0.25 over [0, 3)), quality histogram (bins of 0.1), fraction
+        of lengths in range.
     """
     options = options or RemeshOptions()
     m = validate_metric(metric, mesh.n_points)
@@ -42,7 +55,10 @@ def remesh(mesh: Mesh, metric: np.ndarray, options: RemeshOptions | None = None)
             f"{options.max_vertices} vertices allowed (RemeshOptions.max_vertices)"
         )
     p, t, mm, stats = _core.remesh(mesh.points, mesh.triangles, pack(m), options.to_core())
-    return Mesh(p, t, point_data={"metric": mm}), stats
+    out = Mesh(p, t, point_data={"metric": mm})
+    if stats["interrupted"]:
+        raise Interrupted(out, stats)
+    return out, stats
 
 
-__all__ = ["remesh", "unpack"]
+__all__ = ["Interrupted", "remesh", "unpack"]
