@@ -13,6 +13,7 @@
 
 namespace py = pybind11;
 using namespace anisoadapt;
+void bind_locate(py::module_& m);
 
 namespace {
 
@@ -95,6 +96,7 @@ PYBIND11_MODULE(_core, m) {
   m.doc() = "anisoadapt C++ core: metric-based remeshing on CGAL's TDS_2";
   static py::exception<MeshTopologyError> topo(m, "MeshTopologyError", PyExc_RuntimeError);
   static_assert(sizeof(Vec2) == 2 * sizeof(double) && sizeof(Metric2) == 3 * sizeof(double));
+  bind_locate(m);
 
   py::enum_<SwapCriterion>(m, "SwapCriterion")
       .value("quality", SwapCriterion::quality)

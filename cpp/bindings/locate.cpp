@@ -1,0 +1,106 @@
+// pybind11 binding of the point locator: anisoadapt._core.Locator(points, triangles,
+// tolerance).locate(queries, nearest) -> (triangle, bary, distance). Shapes and dtypes are
+// checked here, values (finiteness, indices, orientation) by PointLocator; both raise
+// ValueError. The grid is built and queried with the GIL released.
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+
+#include <cstring>
+#include <memory>
+#include <string>
+
+#include "anisoadapt/locate.hpp"
+
+namespace py = pybind11;
+using namespace anisoadapt;
+
+namespace {
+
+using F64 = py::array_t<double, py::array::c_style | py::array::forcecast>;
+using I64 = py::array_t<int64_t, py::array::c_style | py::array::forcecast>;
+
+std::string shape_of(const py::array& a) {
+  std::string s = "(";
+  for (py::ssize_t d = 0; d < a.ndim(); ++d) s += (d ? ", " : "") + std::to_string(a.shape(d));
+  return s + (a.ndim() == 1 ? ",)" : ")");
+}
+
+void require_rows(const py::array& a, const char* name, py::ssize_t cols) {
+  if (a.ndim() != 2 || a.shape(1) != cols)
+    throw std::invalid_argument(std::string(name) + " has shape " + shape_of(a) + ", expected (N, " +
+                                std::to_string(cols) + ")");
+}
+
+template <class T, class A>
+std::vector<T> copy_rows(const A& a, const char* name, py::ssize_t cols) {
+  require_rows(a, name, cols);
+  static_assert(sizeof(T) % sizeof(typename A::value_type) == 0);
+  std::vector<T> out(a.shape(0));
+  if (!out.empty()) std::memcpy(out.data(), a.data(), a.size() * sizeof(typename A::value_type));
+  return out;
+}
+
+F64 as_float_rows(const py::array& a, const char* name) {
+  if (a.dtype().kind() != 'f' && a.dtype().kind() != 'i' && a.dtype().kind() != 'u')
+    throw std::invalid_argument(std::string(name) + " must be a real array, got dtype " +
+                                std::string(py::str(a.dtype())));
+  return F64::ensure(a);
+}
+
+std::unique_ptr<PointLocator> make_locator(const py::array& points, const py::array& triangles,
+                                           double tolerance) {
+  const F64 p = as_float_rows(points, "points");
+  if (triangles.dtype().kind() != 'i' && triangles.dtype().kind() != 'u')
+    throw std::invalid_argument("triangles must be an integer array, got dtype " +
+                                std::string(py::str(triangles.dtype())));
+  const I64 t = I64::ensure(triangles);
+  auto pv = copy_rows<Vec2>(p, "points", 2);
+  auto tv = copy_rows<std::array<int64_t, 3>>(t, "triangles", 3);
+  py::gil_scoped_release release;
+  return std::make_unique<PointLocator>(std::move(pv), std::move(tv), tolerance);
+}
+
+py::tuple locate(const PointLocator& self, const py::array& queries, bool nearest) {
+  const F64 q = as_float_rows(queries, "queries");
+  require_rows(q, "queries", 2);
+  const py::ssize_t n = q.shape(0);
+  py::array_t<int64_t> tri(n);
+  py::array_t<double> bary({n, (py::ssize_t)3}), dist(n);
+  const Vec2* qv = reinterpret_cast<const Vec2*>(q.data());
+  int64_t* tp = tri.mutable_data();
+  double* bp = bary.mutable_data();
+  double* dp = dist.mutable_data();
+  {
+    py::gil_scoped_release release;
+    self.locate(qv, (size_t)n, nearest, tp, bp, dp);
+  }
+  return py::make_tuple(tri, bary, dist);
+}
+
+}  // namespace
+
+void bind_locate(py::module_& m) {
+  static_assert(sizeof(Vec2) == 2 * sizeof(double));
+  py::class_<PointLocator>(m, "Locator",
+                           "Point location in a triangle mesh by a uniform bucket grid.\n\n"
+                           "Locator(points (n,2), triangles (m,3) counter-clockwise, tolerance=1e-9):\n"
+                           "points outside every triangle by at most tolerance times the bounding-box\n"
+                           "diagonal are snapped to the nearest triangle.")
+      .def(py::init(&make_locator), py::arg("points"), py::arg("triangles"),
+           py::arg("tolerance") = 1e-9)
+      .def("locate", &locate, py::arg("queries"), py::arg("nearest") = false,
+           "locate(queries (k,2), nearest=False) -> (triangle (k,) int64, bary (k,3), distance (k,))\n"
+           "triangle -1 (bary and distance NaN) outside the mesh beyond the tolerance, unless\n"
+           "nearest: then the nearest triangle and the barycentric coordinates of its closest\n"
+           "point; distance is from the query to the returned triangle (0 inside).")
+      .def_property_readonly("tolerance", &PointLocator::tolerance,
+                             "Absolute snapping distance (relative tolerance x bounding-box diagonal).")
+      .def_property_readonly("n_triangles", &PointLocator::n_triangles)
+      .def_property_readonly("grid_shape",
+                             [](const PointLocator& s) {
+                               auto g = s.grid_shape();
+                               return py::make_tuple(g[0], g[1]);
+                             })
+      .def_property_readonly("bucket_entries", &PointLocator::bucket_entries,
+                             "Total number of (cell, triangle) entries of the bucket grid.");
+}
