@@ -78,28 +78,31 @@ PointLocator::PointLocator(const std::vector<Vec2>& points,
   tol_ = relative_tolerance * std::hypot(w, hgt);
   pad_ = tol_ + kRasterSlack * std::hypot(w, hgt);
 
-  // Two passes (count, then fill) give the buckets in compressed-row form.
-  offsets_.assign((size_t)(nx_ * ny_ + 1), 0);
-  for (int32_t t = 0; t < m; ++t) rasterize(corners_[t], [&](int64_t c) { ++offsets_[c + 1]; });
-  for (size_t c = 1; c < offsets_.size(); ++c) offsets_[c] += offsets_[c - 1];
-  entries_.resize((size_t)offsets_.back());
+  // Triangles renumbered by the cell of their centroid (a counting sort), so that those of
+  // neighbouring cells are neighbours in memory; then two passes (count, fill) give the
+  // buckets in compressed-row form.
+  const size_t cells = (size_t)(nx_ * ny_);
   {
-    std::vector<int64_t> cursor(offsets_.begin(), offsets_.end() - 1);
-    for (int32_t t = 0; t < m; ++t)
-      rasterize(corners_[t], [&](int64_t c) { entries_[cursor[c]++] = t; });
+    std::vector<int64_t> home(m), start(cells + 1, 0);
+    for (int32_t t = 0; t < m; ++t) {
+      const auto& p = corners_[t];
+      home[t] = cell_y((p[0].y + p[1].y + p[2].y) / 3.0) * nx_ + cell_x((p[0].x + p[1].x + p[2].x) / 3.0);
+      ++start[home[t] + 1];
+    }
+    for (size_t c = 1; c <= cells; ++c) start[c] += start[c - 1];
+    original_.resize(m);
+    for (int32_t t = 0; t < m; ++t) original_[start[home[t]]++] = t;
+    std::vector<std::array<Vec2, 3>> sorted(m);
+    for (int32_t t = 0; t < m; ++t) sorted[t] = corners_[original_[t]];
+    corners_.swap(sorted);
   }
-  // Renumber the triangles in order of first appearance in the buckets, so that the
-  // triangles of neighbouring cells are neighbours in memory.
-  std::vector<int32_t> renumber(m, -1);
-  original_.resize(m);
-  int32_t next = 0;
-  for (int32_t& e : entries_) {
-    if (renumber[e] < 0) original_[next] = e, renumber[e] = next++;
-    e = renumber[e];
-  }
-  std::vector<std::array<Vec2, 3>> sorted(m);
-  for (int32_t t = 0; t < m; ++t) sorted[t] = corners_[original_[t]];
-  corners_.swap(sorted);
+  offsets_.assign(cells + 1, 0);
+  for (int32_t t = 0; t < m; ++t) rasterize(corners_[t], [&](int64_t c) { ++offsets_[c + 1]; });
+  for (size_t c = 1; c <= cells; ++c) offsets_[c] += offsets_[c - 1];
+  entries_.resize((size_t)offsets_.back());
+  std::vector<int64_t> cursor(offsets_.begin(), offsets_.end() - 1);
+  for (int32_t t = 0; t < m; ++t)
+    rasterize(corners_[t], [&](int64_t c) { entries_[cursor[c]++] = t; });
 }
 
 int64_t PointLocator::cell_x(double x) const {
