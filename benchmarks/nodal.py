@@ -158,7 +158,7 @@ def main(argv=None) -> int:
     grids = QUICK_GRIDS if args.quick else DATA_GRIDS
     jobs = [(0, 0)] + list(reversed(grids))
     with ProcessPoolExecutor(max_workers=max(1, args.jobs)) as pool:
-        rows = list(pool.map(adapt_run, *zip(*jobs), [elements] * len(jobs)))
+        rows = list(pool.map(adapt_run, *zip(*jobs, strict=True), [elements] * len(jobs)))
     formula = rows[0]
     for r in rows:
         r["ratio"] = r["error"] / formula["error"]

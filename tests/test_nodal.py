@@ -9,7 +9,6 @@ from anisoadapt.expression import F1, PAPER_DOMAIN, Expression
 from anisoadapt.mesh import Mesh, grid, rectangle
 from anisoadapt.nodal import NodalFunction
 from anisoadapt.transfer import interpolate, locator, transfer
-
 from helpers import assert_valid_rectangle
 
 
@@ -93,13 +92,15 @@ def test_locate_matches_brute_force(name):
     # Found: a containing triangle, coordinates that rebuild the point.
     k = np.flatnonzero(inside)
     assert (lam_min[k, tri[k]] >= -1e-12).all()
-    assert (bary[k] >= 0).all() and np.allclose(bary[k].sum(axis=1), 1, atol=1e-14)
+    assert (bary[k] >= 0).all()
+    assert np.allclose(bary[k].sum(axis=1), 1, atol=1e-14)
     rebuilt = (bary[k, :, None] * mesh.points[mesh.triangles[tri[k]]]).sum(axis=1)
     assert np.abs(rebuilt - q[k]).max() < 1e-13
     assert (d[k] == 0).all()
     # Outside: -1 and NaN.
     out = np.flatnonzero(~inside)
-    assert np.isnan(bary[out]).all() and np.isnan(d[out]).all()
+    assert np.isnan(bary[out]).all()
+    assert np.isnan(d[out]).all()
     # nearest=True: the nearest triangle, at the brute-force distance, at its closest point.
     tri_n, bary_n, d_n = locator(mesh).locate(q, nearest=True)
     assert np.array_equal(tri_n[k], tri[k])
@@ -107,13 +108,16 @@ def test_locate_matches_brute_force(name):
     assert np.allclose(d_n[out], dist[out, tri_n[out]], rtol=1e-12, atol=1e-15)
     closest = (bary_n[out, :, None] * mesh.points[mesh.triangles[tri_n[out]]]).sum(axis=1)
     assert np.allclose(np.linalg.norm(closest - q[out], axis=1), d_n[out], rtol=1e-9, atol=1e-14)
-    assert (bary_n[out] >= 0).all() and np.allclose(bary_n[out].sum(axis=1), 1)
+    assert (bary_n[out] >= 0).all()
+    assert np.allclose(bary_n[out].sum(axis=1), 1)
 
 
 def test_holes_and_missing_quadrant_are_outside():
     hole = with_hole()
     tri, _, _ = locator(hole).locate(np.array([[1.5, 1.0], [1.2, 0.9], [0.5, 0.5]]))
-    assert tri[0] == -1 and tri[1] == -1 and tri[2] >= 0
+    assert tri[0] == -1
+    assert tri[1] == -1
+    assert tri[2] >= 0
     ell = l_shape()
     tri, _, d = locator(ell).locate(np.array([[1.5, 1.5], [1.9, 1.9]]), nearest=True)
     assert tri.min() >= 0
@@ -125,7 +129,8 @@ def test_vertices_edges_and_boundary_points():
     loc = locator(mesh)
     # Every vertex: found, with a unit coordinate at that vertex.
     tri, bary, d = loc.locate(mesh.points)
-    assert (tri >= 0).all() and (d <= loc.tolerance).all()
+    assert (tri >= 0).all()
+    assert (d <= loc.tolerance).all()
     corner = mesh.triangles[tri]
     hit = np.take_along_axis(bary, np.argmax(corner == np.arange(mesh.n_points)[:, None], axis=1)[:, None], 1)
     assert np.allclose(hit, 1.0, atol=1e-12)
@@ -143,7 +148,9 @@ def test_vertices_edges_and_boundary_points():
         tri, bary, d = loc.locate(q)
         assert ((tri >= 0) == found).all(), eps
         if found:
-            assert (bary >= 0).all() and (d > 0).all() and (d <= loc.tolerance).all()
+            assert (bary >= 0).all()
+            assert (d > 0).all()
+            assert (d <= loc.tolerance).all()
 
 
 def test_far_points_and_nearest():
@@ -182,8 +189,9 @@ def test_locator_validation():
         loc.locate(np.zeros((3, 3)))
     with pytest.raises(ValueError, match="query point 1 is not finite"):
         loc.locate(np.array([[0.5, 0.5], [np.inf, 0.0]]))
-    tri, bary, d = loc.locate(np.zeros((0, 2)))
-    assert tri.shape == (0,) and bary.shape == (0, 3)
+    tri, bary, _d = loc.locate(np.zeros((0, 2)))
+    assert tri.shape == (0,)
+    assert bary.shape == (0, 3)
 
 
 def _linear(x, y):
@@ -200,7 +208,8 @@ def test_nodal_function_reproduces_linear_functions(name):
     val = u(q[..., 0], q[..., 1])
     assert val.shape == (80, 30)
     assert np.abs(val - _linear(q[..., 0], q[..., 1])).max() < 1e-12
-    assert np.isclose(u(0.1, 0.1), _linear(0.1, 0.1)) and np.shape(u(0.1, 0.1)) == ()
+    assert np.isclose(u(0.1, 0.1), _linear(0.1, 0.1))
+    assert np.shape(u(0.1, 0.1)) == ()
     # The values at the data vertices are returned exactly.
     assert np.array_equal(u(mesh.points[:, 0], mesh.points[:, 1]), u.values)
 
@@ -232,7 +241,8 @@ def test_transfer_is_exact_for_linear_fields():
     qx, qy = new.points[:, 0], new.points[:, 1]
     tri = locator(old).locate(new.points)[0]
     inside = tri >= 0
-    assert inside.mean() > 0.7 and (~inside).any()
+    assert inside.mean() > 0.7
+    assert (~inside).any()
     assert np.abs(out[inside, 0] - _linear(qx, qy)[inside]).max() < 1e-12
     assert np.abs(out[inside, 2] - (qx - qy)[inside]).max() < 1e-12
     assert np.allclose(out[:, 1], 1.0)
@@ -257,7 +267,7 @@ def test_adapt_to_nodal_data_close_to_formula():
     f = Expression(F1)
     data = grid(*PAPER_DOMAIN, 150, 58)
     u = NodalFunction(data, f(data.points[:, 0], data.points[:, 1]))
-    kw = dict(domain=PAPER_DOMAIN, elements=500, iterations=6)
+    kw = {"domain": PAPER_DOMAIN, "elements": 500, "iterations": 6}
     by_formula = adapt(f, **kw)
     by_data = adapt(u, **kw)
     assert_valid_rectangle(by_data.mesh, *PAPER_DOMAIN)

@@ -6,12 +6,14 @@ be passed wherever a function is expected, in particular to `anisoadapt.adapt.ad
 
     >>> from anisoadapt.adapt import adapt
     >>> from anisoadapt.nodal import NodalFunction
-    >>> u = NodalFunction(data_mesh, data_values)          # doctest: +SKIP
-    >>> res = adapt(u, mesh=data_mesh, elements=4000)      # doctest: +SKIP
+    >>> u = NodalFunction(data_mesh, data_values)            # doctest: +SKIP
+    >>> res = adapt(u, mesh=start_mesh, elements=4000)       # doctest: +SKIP
 
-Each adaptation iteration then takes as nodal values on the new mesh the P1 interpolant of
-the data at the new vertices, recovers the Hessian from them, and measures the error
-against the data's interpolant.
+`start_mesh` is any mesh of the data's domain: the data mesh itself when it is of the
+size of the target (a PDE solution, as in examples/boundary_layer.py), a coarser one when
+the data mesh is much finer (remeshing starts from it). Each adaptation iteration then
+takes as nodal values on the new mesh the P1 interpolant of the data at the new vertices,
+recovers the Hessian from them, and measures the error against the data's interpolant.
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 from anisoadapt.mesh import Mesh
-from anisoadapt.transfer import TOLERANCE, _OUTSIDE, interpolate, locator
+from anisoadapt.transfer import _OUTSIDE, TOLERANCE, interpolate, locator
 
 __all__ = ["NodalFunction"]
 
@@ -45,12 +47,22 @@ class NodalFunction:
     -----
     Transfer error. The data is known only through its interpolant u_h on the data mesh,
     so everything downstream (the Hessian recovered on each new mesh, the measured error,
-    the polishing) sees u_h, not the underlying u. On a data mesh of size h, u_h - u is of
-    order h^2 |H(u)| (at most |H| h_K^2 / 8 per triangle with h_K its longest edge), and it
-    adds to the adapted mesh's own error against u_h: the error of the adapted mesh
-    against u is at most its error against u_h plus max |u - u_h|. The data mesh must be
-    several times finer than the adapted mesh where u varies most for the result to be
-    as good as adapting to u itself.
+    the polishing) sees u_h, not the underlying u. On a data mesh of size h, u - u_h is of
+    order h^2 |H(u)|: at most max |H| r_K^2 / 2 on a triangle K, r_K the radius of its
+    smallest enclosing circle (|H| h^2 / 4 on a structured grid of right triangles with
+    legs h). It adds to the adapted mesh's own error: the error against u is at most the
+    error against u_h plus max |u - u_h|, and the adaptation also steers by u_h's Hessian.
+
+    Measured (benchmarks/nodal.py): f2 on [0, 6.5] x [0, 2.5] adapted to 4000 triangles
+    (recovered Hessian, 15 iterations, polishing) reaches L-inf 9.0e-3 given f2 itself.
+    Given only f2's values on uniform grids of 325,000 / 770,000 / 1,300,000 triangles,
+    whose interpolants are off by max |u - u_h| = 2.9e-3 / 1.2e-3 / 7.1e-4 (32% / 13% / 8%
+    of that error), it reaches 1.09e-2 / 9.3e-3 / 9.6e-3 against the true f2: 1.22 / 1.03 /
+    1.06 times the formula run's. The ratios are not monotone in h: the loop's outcome
+    moves by up to ~20% under small changes of its input (at 1000 triangles, data on the
+    325x125 grid gave 1.06 and on the 650x250 grid 1.25; `--quick` of the benchmark).
+    Rule of thumb: keep max |u - u_h| below about 15% of the error aimed at, i.e. the data
+    mesh a few times finer than the adapted mesh where u varies most.
     """
 
     def __init__(self, mesh: Mesh, values, outside: str = "raise", tolerance: float = TOLERANCE):

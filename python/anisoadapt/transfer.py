@@ -16,7 +16,7 @@ import numpy as np
 from anisoadapt import _core
 from anisoadapt.mesh import Mesh
 
-__all__ = ["locator", "interpolate", "transfer"]
+__all__ = ["interpolate", "locator", "transfer"]
 
 #: Snapping distance of the locator, relative to the mesh's bounding-box diagonal.
 TOLERANCE = 1e-9
