@@ -6,21 +6,23 @@ Problem: -eps Laplace(u) + b . grad(u) = 1 on the unit square, u = 0 on the boun
 b = (1, 0). The solution is close to u = x away from the boundary, with an exponential
 outflow layer of width ~eps at x = 1 and parabolic layers of width ~sqrt(eps x) along
 y = 0 and y = 1. It is solved with plain (unstabilised) P1 Galerkin, which is only
-accurate where the mesh resolves the layers; the adapted meshes do.
+accurate where the mesh resolves the layers; the adapted meshes do. On the uniform meshes
+of the default sizes the mesh Peclet number h |b| / (2 eps) is 2.2 to 1.1 and their
+solutions oscillate near the outflow layer, which is most of their error.
 
 For each budget N the adaptive run starts from the uniform mesh of about N triangles and
 repeats, `--cycles` times: solve on the current mesh; adapt the mesh to the nodal solution
 (`anisoadapt.nodal.NodalFunction`: P1 interpolation of the solution, Hessian recovered
-from it) for `--iterations` iterations at N triangles. The last mesh is solved on once
-more. The uniform column solves on the uniform mesh of about N triangles.
+from it) for `--iterations` iterations at N triangles, without the final polishing (it
+would fit the mesh to this cycle's solution). The last mesh is solved on once more. The uniform column solves on the uniform mesh of about N triangles.
 
 The error is measured against the exact solution, a Fourier sine series in y whose
 modes solve -eps X'' + X' + eps (k pi)^2 X = 4 / (k pi) exactly (odd k), truncated where
 the tail is below 1e-6, as the maximum of |u_h - u| over the vertices and the order-4
 barycentric lattice of every triangle.
 
-    python examples/boundary_layer.py                 # eps = 1e-2, N = 1000 2000 4000
-    python examples/boundary_layer.py --eps 3e-3 --elements 2000 8000
+    python examples/boundary_layer.py                 # eps = 1e-2, N = 1000 2000 4000 (~40 s)
+    python examples/boundary_layer.py --eps 1e-3 --elements 2000 --cycles 5
 """
 
 from __future__ import annotations

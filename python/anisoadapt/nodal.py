@@ -57,10 +57,10 @@ class NodalFunction:
     (recovered Hessian, 15 iterations, polishing) reaches L-inf 9.0e-3 given f2 itself.
     Given only f2's values on uniform grids of 325,000 / 770,000 / 1,300,000 triangles,
     whose interpolants are off by max |u - u_h| = 2.9e-3 / 1.2e-3 / 7.1e-4 (32% / 13% / 8%
-    of that error), it reaches 1.09e-2 / 9.3e-3 / 9.6e-3 against the true f2: 1.22 / 1.03 /
-    1.06 times the formula run's. The ratios are not monotone in h: the loop's outcome
-    moves by up to ~20% under small changes of its input (at 1000 triangles, data on the
-    325x125 grid gave 1.06 and on the 650x250 grid 1.25; `--quick` of the benchmark).
+    of that error), it reaches 1.02e-2 / 9.5e-3 / 9.5e-3 against the true f2: 1.13 / 1.05 /
+    1.05 times the formula run's. Beyond that bias the outcome is sensitive to rounding:
+    a change of the locator that only changed which of two triangles sharing an edge is
+    returned moved these ratios from 1.22 / 1.03 / 1.06 to the figures above.
     Rule of thumb: keep max |u - u_h| below about 15% of the error aimed at, i.e. the data
     mesh a few times finer than the adapted mesh where u varies most.
     """
