@@ -172,7 +172,7 @@ void PointLocator::closest(int32_t t, Vec2 q, Hit& best) const {
     const double s = std::clamp(dot(q - a, e) / dot(e, e), 0.0, 1.0);
     const Vec2 d = q - (a + s * e);
     const double d2 = dot(d, d);
-    if (d2 < best.d2) {
+    if (d2 < best.d2 || best.triangle < 0) {  // the second: distances that overflow to inf
       best.triangle = t, best.d2 = d2;
       best.b[k] = 1.0 - s, best.b[(k + 1) % 3] = s, best.b[(k + 2) % 3] = 0.0;
     }
