@@ -80,6 +80,7 @@ py::dict stats_dict(const RemeshStats& s) {
   d["smooths"] = s.smooths;
   d["iterations"] = s.iterations;
   d["converged"] = s.converged;
+  d["stalled"] = s.stalled;
   d["length_histogram"] = std::vector<long long>(s.length_histogram.begin(), s.length_histogram.end());
   d["quality_histogram"] =
       std::vector<long long>(s.quality_histogram.begin(), s.quality_histogram.begin() + 10);
@@ -119,6 +120,7 @@ PYBIND11_MODULE(_core, m) {
       .def_readwrite("max_iterations", &RemeshOptions::max_iterations)
       .def_readwrite("convergence_fraction", &RemeshOptions::convergence_fraction)
       .def_readwrite("smoothing_steps", &RemeshOptions::smoothing_steps)
+      .def_readwrite("min_move", &RemeshOptions::min_move)
       .def_readwrite("swap_criterion", &RemeshOptions::swap_criterion)
       .def_readwrite("max_vertices", &RemeshOptions::max_vertices);
 

@@ -12,9 +12,10 @@
 namespace anisoadapt {
 namespace {
 
-// Smallest smoothing move (metric length): below it nearly every vertex creeps at every
-// sweep for no gain in the error.
-constexpr double kMinMove = 0.05;
+// The loop also ends when the changes, below kStallFraction of the vertex count, have
+// not fallen by 10% in kStallIterations iterations.
+constexpr double kStallFraction = 0.01;
+constexpr int kStallIterations = 3;
 
 void fill_histograms(const Mesh& mesh, const RemeshOptions& opts, RemeshStats& stats) {
   stats.length_histogram.fill(0);
@@ -59,6 +60,7 @@ MeshArrays remesh(const MeshArrays& in, const RemeshOptions& opts, RemeshStats& 
     throw std::invalid_argument("need 0 < min_length_desired < max_length_desired");
   if (opts.max_iterations < 0 || opts.smoothing_steps < 0)
     throw std::invalid_argument("max_iterations and smoothing_steps must be >= 0");
+  if (!(opts.min_move >= 0.0)) throw std::invalid_argument("min_move must be >= 0");
   Mesh mesh(in);
   mesh.should_stop = should_stop;
   stats = RemeshStats{};
@@ -70,7 +72,7 @@ MeshArrays remesh(const MeshArrays& in, const RemeshOptions& opts, RemeshStats& 
     const long long s = timed(stats.seconds_split, [&] { return opts.should_split && !mesh.stopped ? split_long_edges(mesh, opts, since) : 0; });
     const long long c = timed(stats.seconds_collapse, [&] { return opts.should_collapse && !mesh.stopped ? collapse_short_edges(mesh, opts, since) : 0; });
     const long long w = timed(stats.seconds_swap, [&] { return opts.should_swap && !mesh.stopped ? swap_edges(mesh, opts, since) : 0; });
-    const long long m = timed(stats.seconds_smooth, [&] { return opts.should_smooth && !mesh.stopped ? smooth_vertices(mesh, opts, since, kMinMove, opts.smoothing_steps) : 0; });
+    const long long m = timed(stats.seconds_smooth, [&] { return opts.should_smooth && !mesh.stopped ? smooth_vertices(mesh, opts, since, opts.min_move, opts.smoothing_steps) : 0; });
     since = start;
     stats.splits += s;
     stats.collapses += c;
@@ -80,9 +82,23 @@ MeshArrays remesh(const MeshArrays& in, const RemeshOptions& opts, RemeshStats& 
     stats.history.push_back({s, c, w, m});
     // Done when an iteration changes (almost) nothing: a few edges can cycle between
     // split and collapse where the metric varies fast, so a tiny fraction is tolerated.
-    if ((double)(s + c + w) <= opts.convergence_fraction * (double)mesh.n_real_vertices) {
+    const double changes = (double)(s + c + w), n = (double)mesh.n_real_vertices;
+    if (changes <= opts.convergence_fraction * n) {
       stats.converged = !mesh.stopped;
       break;
+    }
+    // Stalled: a few hundred edges cycling between split and collapse (where the metric
+    // varies fast) keep the count from falling for kStallIterations iterations.
+    if (changes <= kStallFraction * n && it >= kStallIterations) {
+      bool falling = false;
+      for (int k = 1; k <= kStallIterations; ++k) {
+        const auto& h = stats.history[it - k];
+        falling |= changes < 0.9 * (double)(h[0] + h[1] + h[2]);
+      }
+      if (!falling) {
+        stats.stalled = true;
+        break;
+      }
     }
   }
   stats.interrupted = mesh.stopped;

@@ -1,10 +1,13 @@
 // Gradation: bounds how fast the metric may coarsen along edges, like MMG's hgrad and
 // BAMG's ratio. Vertex a's metric, carried to b along edge e, is scaled by
 // (1 + l_a(e) ln beta)^-2 (sizes grow by at most beta per unit of metric length), and b's
-// metric becomes its intersection with it. Sweeps over the edges repeat until nothing
-// changes by more than 1e-3 or max_sweeps is reached.
+// metric becomes its intersection with it. A worklist of the vertices whose metric
+// changed (by more than 1e-3), finest first, runs until it is empty; each vertex
+// propagates at most max_sweeps times.
 // Ref: Alauzet, "Size gradation control of anisotropic meshes", FEAD 46 (2010).
 #include <cmath>
+#include <queue>
+#include <vector>
 
 #include "anisoadapt/remesh.hpp"
 
@@ -38,14 +41,26 @@ std::vector<Metric2> gradate(const std::vector<Vec2>& points,
   for (const auto& m : metric)
     if (!is_spd(m)) throw std::invalid_argument("metric is not symmetric positive definite");
   const double log_beta = std::log(beta);
-  for (int sweep = 0; sweep < max_sweeps; ++sweep) {
-    bool changed = false;
-    for (const auto& e : edges) {
-      const Vec2 d = points[e[1]] - points[e[0]];
-      changed |= propagate(metric, e[0], e[1], d, log_beta);
-      changed |= propagate(metric, e[1], e[0], d, log_beta);
+  // Vertex adjacency (CSR), then a worklist: a vertex whose metric changed propagates
+  // to its neighbours again, so unchanged regions are not swept over and over.
+  std::vector<int64_t> start(n + 1, 0), adj(2 * edges.size());
+  for (const auto& e : edges) ++start[e[0] + 1], ++start[e[1] + 1];
+  for (int64_t v = 0; v < n; ++v) start[v + 1] += start[v];
+  std::vector<int64_t> fill(start.begin(), start.end() - 1);
+  for (const auto& e : edges) adj[fill[e[0]]++] = e[1], adj[fill[e[1]]++] = e[0];
+  // Finest metrics first (largest determinant, as in a Dijkstra sweep): most vertices
+  // then receive their final metric before they propagate, and propagate once.
+  std::priority_queue<std::pair<double, int64_t>> queue;
+  for (int64_t v = 0; v < n; ++v) queue.push({det(metric[v]), v});
+  std::vector<int> visits(n, 0);  // a vertex propagates at most max_sweeps times
+  while (!queue.empty()) {
+    const auto [d, v] = queue.top();
+    queue.pop();
+    if (d != det(metric[v]) || visits[v]++ >= max_sweeps) continue;  // stale or done
+    for (int64_t k = start[v]; k < start[v + 1]; ++k) {
+      const int64_t u = adj[k];
+      if (propagate(metric, v, u, points[u] - points[v], log_beta)) queue.push({det(metric[u]), u});
     }
-    if (!changed) break;
   }
   return metric;
 }

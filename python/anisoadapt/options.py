@@ -17,8 +17,11 @@ class RemeshOptions:
     `min_quality_allowed` (mean-ratio quality in the metric, 1 = equilateral).
     Smoothing moves a vertex if that improves the worst quality of its ball, or lowers
     the spring energy sum (L - 1)^2 of its edges while keeping the worst quality above
-    `min_quality_smoothing` (or no lower than before). The loop ends when a sweep makes
-    at most `convergence_fraction` topological changes per vertex, or after
+    `min_quality_smoothing` (or no lower than before); moves shorter than `min_move`
+    (metric length) are not made (below it nearly every vertex creeps at every sweep).
+    Each sweep visits only what changed since the previous one. The loop ends when a sweep makes
+    at most `convergence_fraction` topological changes per vertex, when the changes
+    (below 1% of the vertices) have not fallen for 3 sweeps ("stalled"), or after
     `max_iterations` sweeps.
     `swap_criterion` is "quality" (maximise the worse metric quality) or "error"
     (the paper's: minimise the larger interpolation-error constant).
@@ -35,6 +38,7 @@ class RemeshOptions:
     max_iterations: int = 30
     convergence_fraction: float = 1e-3
     smoothing_steps: int = 2
+    min_move: float = 0.02
     swap_criterion: str = "quality"
     max_vertices: int = 50_000_000
 
@@ -52,6 +56,8 @@ class RemeshOptions:
                 f"max_iterations ({self.max_iterations}) and smoothing_steps "
                 f"({self.smoothing_steps}) must be >= 0"
             )
+        if not (self.min_move >= 0.0):
+            raise ValueError(f"min_move must be >= 0, got {self.min_move}")
         if not (0.0 <= self.convergence_fraction < 1.0):
             raise ValueError(f"convergence_fraction must be in [0, 1), got {self.convergence_fraction}")
         if self.swap_criterion not in ("quality", "error"):

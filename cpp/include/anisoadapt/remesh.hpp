@@ -32,6 +32,7 @@ struct RemeshOptions {
   int max_iterations = 30;
   double convergence_fraction = 1e-3;  // topological changes per vertex that count as none
   int smoothing_steps = 2;
+  double min_move = 0.02;  // smallest smoothing move (metric length) worth making
   SwapCriterion swap_criterion = SwapCriterion::quality;
   long long max_vertices = 50000000;
 };
@@ -42,6 +43,7 @@ struct RemeshStats {
   long long splits = 0, collapses = 0, swaps = 0, smooths = 0;
   int iterations = 0;
   bool converged = false;
+  bool stalled = false;  // stopped because the (few) changes no longer fell
   // edge lengths in the metric, bins of width 0.25 over [0, 3) (last bin: >= 2.75)
   std::array<long long, kHistogramBins> length_histogram{};
   // element qualities, bins of width 0.1 over [0, 1] (last two bins unused)
