@@ -130,20 +130,30 @@ PYBIND11_MODULE(_core, m) {
         MeshArrays in{to_vector<Vec2>(points, "points", 2), to_vector<Tri>(triangles, "triangles", 3),
                       to_vector<Metric2>(metric, "metric", 3)};
         RemeshStats stats;
-        MeshArrays out;
+        py::array_t<double> p_out;
+        py::array_t<int64_t> t_out;
+        py::array_t<double> m_out;
         {
           py::gil_scoped_release release;
           // Ctrl-C: take the GIL briefly to let Python run its signal handlers; a raised
           // KeyboardInterrupt is cleared here and reported as stats["interrupted"].
-          out = remesh(in, opts, stats, [] {
+          auto stop = [] {
             py::gil_scoped_acquire acquire;
             if (PyErr_CheckSignals() == 0) return false;
             PyErr_Clear();
             return true;
-          });
+          };
+          // The result is written straight into the numpy arrays returned.
+          auto allocate = [&](size_t n_points, size_t n_triangles) {
+            py::gil_scoped_acquire acquire;
+            p_out = py::array_t<double>({(py::ssize_t)n_points, (py::ssize_t)2});
+            t_out = py::array_t<int64_t>({(py::ssize_t)n_triangles, (py::ssize_t)3});
+            m_out = py::array_t<double>({(py::ssize_t)n_points, (py::ssize_t)3});
+            return OutputBuffers{p_out.mutable_data(), t_out.mutable_data(), m_out.mutable_data()};
+          };
+          remesh_into(in, opts, stats, stop, allocate);
         }
-        return py::make_tuple(vec2_rows(out.points), rows(out.triangles, 3),
-                              metric_rows(out.metric), stats_dict(stats));
+        return py::make_tuple(p_out, t_out, m_out, stats_dict(stats));
       },
       py::arg("points"), py::arg("triangles"), py::arg("metric"), py::arg("options"),
       "remesh(points (n,2), triangles (m,3) CCW, metric (n,3) packed (xx, xy, yy), options)\n"

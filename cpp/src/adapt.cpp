@@ -54,8 +54,8 @@ long long timed(double& seconds, F&& f) {
 
 }  // namespace
 
-MeshArrays remesh(const MeshArrays& in, const RemeshOptions& opts, RemeshStats& stats,
-                  const std::function<bool()>& should_stop) {
+void remesh_into(const MeshArrays& in, const RemeshOptions& opts, RemeshStats& stats,
+                 const std::function<bool()>& should_stop, const OutputAllocator& allocate) {
   if (!(opts.min_length_desired > 0.0 && opts.min_length_desired < opts.max_length_desired))
     throw std::invalid_argument("need 0 < min_length_desired < max_length_desired");
   if (opts.max_iterations < 0 || opts.smoothing_steps < 0)
@@ -103,7 +103,14 @@ MeshArrays remesh(const MeshArrays& in, const RemeshOptions& opts, RemeshStats& 
   }
   stats.interrupted = mesh.stopped;
   fill_histograms(mesh, opts, stats);
-  return mesh.to_arrays();
+  mesh.export_to(allocate);
+}
+
+MeshArrays remesh(const MeshArrays& in, const RemeshOptions& opts, RemeshStats& stats,
+                  const std::function<bool()>& should_stop) {
+  MeshArrays out;
+  remesh_into(in, opts, stats, should_stop, into_arrays(out));
+  return out;
 }
 
 }  // namespace anisoadapt

@@ -12,9 +12,9 @@
 namespace anisoadapt {
 namespace {
 
-struct Candidate {
-  double length;
-  int64_t a, b;
+struct Candidate {  // 12 bytes: queues hold up to about one per edge
+  float length;
+  uint32_t a, b;
   bool operator<(const Candidate& o) const {  // shortest first, ties by ids
     return length > o.length || (length == o.length && (a > o.a || (a == o.a && b > o.b)));
   }
@@ -58,7 +58,7 @@ void push_short_edges(std::priority_queue<Candidate>& queue, VH v, double min_le
     if (vc->info().ghost) continue;
     const double l = Mesh::edge_length(v, vc);
     const int64_t a = std::min(v->info().id, vc->info().id), b = std::max(v->info().id, vc->info().id);
-    if (l < min_length) queue.push({l, a, b});
+    if (l < min_length) queue.push({(float)l, (uint32_t)a, (uint32_t)b});
   } while (++vc != done);
 }
 
@@ -69,7 +69,7 @@ long long collapse_short_edges(Mesh& mesh, const RemeshOptions& opts, long long 
   mesh.for_each_edge_changed_since(since, [&](VH a, VH b) {
     if (a->info().id > b->info().id) std::swap(a, b);  // keyed by ids, not face addresses
     const double l = Mesh::edge_length(a, b);
-    if (l < opts.min_length_desired) queue.push({l, a->info().id, b->info().id});
+    if (l < opts.min_length_desired) queue.push({(float)l, (uint32_t)a->info().id, (uint32_t)b->info().id});
   });
   long long count = 0;
   while (!queue.empty() && !mesh.poll()) {

@@ -172,20 +172,43 @@ Mesh::Mesh(const MeshArrays& in) {
   }
 }
 
-MeshArrays Mesh::to_arrays() const {
-  MeshArrays out;
+void Mesh::export_to(const OutputAllocator& allocate) const {
   std::vector<int64_t> index(by_id.size(), -1);
+  size_t n_points = 0, n_triangles = 0;
+  for (size_t id = 0; id < by_id.size(); ++id)
+    if (alive[id] && !by_id[id]->info().ghost) index[id] = (int64_t)n_points++;
+  for (auto f = tds.faces_begin(); f != tds.faces_end(); ++f) n_triangles += !is_ghost(f);
+  const OutputBuffers out = allocate(n_points, n_triangles);
   for (size_t id = 0; id < by_id.size(); ++id) {
-    if (!alive[id] || by_id[id]->info().ghost) continue;
-    index[id] = (int64_t)out.points.size();
-    out.points.push_back(pos(by_id[id]));
-    out.metric.push_back(by_id[id]->info().m);
+    if (index[id] < 0) continue;
+    const VH v = by_id[id];
+    const Metric2& m = v->info().m;
+    double* p = out.points + 2 * index[id];
+    double* mm = out.metric + 3 * index[id];
+    p[0] = v->point().x(), p[1] = v->point().y();
+    mm[0] = m.xx, mm[1] = m.xy, mm[2] = m.yy;
   }
+  int64_t* t = out.triangles;
   for (auto f = tds.faces_begin(); f != tds.faces_end(); ++f) {
     if (is_ghost(f)) continue;
-    out.triangles.push_back({index[f->vertex(0)->info().id], index[f->vertex(1)->info().id],
-                             index[f->vertex(2)->info().id]});
+    for (int k = 0; k < 3; ++k) *t++ = index[f->vertex(k)->info().id];
   }
+}
+
+OutputAllocator into_arrays(MeshArrays& out) {
+  return [&out](size_t n_points, size_t n_triangles) {
+    out.points.resize(n_points);
+    out.triangles.resize(n_triangles);
+    out.metric.resize(n_points);
+    return OutputBuffers{reinterpret_cast<double*>(out.points.data()),
+                         reinterpret_cast<int64_t*>(out.triangles.data()),
+                         reinterpret_cast<double*>(out.metric.data())};
+  };
+}
+
+MeshArrays Mesh::to_arrays() const {
+  MeshArrays out;
+  export_to(into_arrays(out));
   return out;
 }
 
@@ -210,6 +233,8 @@ Vec2 Mesh::project(int segment, Vec2 p) const {
 }
 
 VH Mesh::split_edge(FH f, int i, Vec2 p, const Metric2& m, int segment) {
+  // ids are never reused; queues store them as 32-bit integers
+  if (by_id.size() >= (size_t)UINT32_MAX) throw MeshTopologyError("more than 2^32 vertices created");
   VH v = tds.insert_in_edge(f, i);
   v->set_point(Point(p.x, p.y));
   v->info().id = (int64_t)by_id.size();

@@ -15,84 +15,107 @@ namespace anisoadapt {
 namespace {
 
 constexpr double kMinGain = 1e-3;  // smallest quality gain / relative energy drop
+constexpr int kMaxValence = 64;    // vertices with more neighbours are left in place
 
-// Log-Euclidean interpolation of the metric at p inside v's (unmoved) ball.
-Metric2 metric_in_ball(VH v, Vec2 p) {
-  TDS::Face_circulator fc(v), done = fc;
+// v's neighbours in CCW order, copied once per visit; face k is (v, x[k], x[k + 1]),
+// real unless one of the two is a ghost.
+struct Ball {
+  int n = 0;
+  Vec2 x[kMaxValence];
+  const VertexInfo* info[kMaxValence];
+  bool real(int k) const { return !info[k]->ghost && !info[(k + 1) % n]->ghost; }
+};
+
+bool gather(VH v, Ball& ball) {
+  TDS::Vertex_circulator vc(v), done = vc;
   do {
-    if (Mesh::is_ghost(fc)) continue;
-    const Vec2 a = Mesh::pos(fc->vertex(0)), b = Mesh::pos(fc->vertex(1)), c = Mesh::pos(fc->vertex(2));
+    if (ball.n == kMaxValence) return false;
+    ball.x[ball.n] = Mesh::pos(vc);
+    ball.info[ball.n++] = &vc->info();
+  } while (++vc != done);
+  return ball.n >= 2;
+}
+
+// Log-Euclidean interpolation of the metric at p inside the (unmoved) ball of v at pv.
+Metric2 metric_in_ball(const Ball& ball, Vec2 pv, const VertexInfo& iv, Vec2 p) {
+  for (int k = 0; k < ball.n; ++k) {
+    if (!ball.real(k)) continue;
+    const int k1 = (k + 1) % ball.n;
+    const Vec2 a = pv, b = ball.x[k], c = ball.x[k1];
     const double area = cross(b - a, c - a);
     double w[3] = {cross(b - p, c - p) / area, cross(c - p, a - p) / area, 0.0};
     w[2] = 1.0 - w[0] - w[1];
     if (w[0] < -1e-12 || w[1] < -1e-12 || w[2] < -1e-12) continue;
-    const Metric2 logs[3] = {fc->vertex(0)->info().logm, fc->vertex(1)->info().logm,
-                             fc->vertex(2)->info().logm};
+    const Metric2 logs[3] = {log(iv.m), log(ball.info[k]->m), log(ball.info[k1]->m)};
     return interpolate_log(logs, w, 3);
-  } while (++fc != done);
-  return v->info().m;
+  }
+  return iv.m;
 }
 
 // Sum over v's edges of (L - 1)^2 with v at p and metric m: the paper's spring energy.
-double ball_energy_at(VH v, Vec2 p, const Metric2& m) {
+double ball_energy_at(const Ball& ball, Vec2 p, const Metric2& m) {
   double e = 0.0;
-  TDS::Vertex_circulator vc(v), done = vc;
-  do {
-    if (vc->info().ghost) continue;
-    const Vec2 d = Mesh::pos(vc) - p;
-    const double l = anisoadapt::edge_length(length(m, d), length(vc->info().m, d));
+  for (int k = 0; k < ball.n; ++k) {
+    if (ball.info[k]->ghost) continue;
+    const Vec2 d = ball.x[k] - p;
+    const double l = anisoadapt::edge_length(length(m, d), length(ball.info[k]->m, d));
     e += (l - 1.0) * (l - 1.0);
-  } while (++vc != done);
+  }
   return e;
 }
 
-// Worst quality of v's ball with v at p and metric m, or -1 if a triangle inverts.
-double ball_quality_at(VH v, Vec2 p, const Metric2& m) {
+// Worst quality of v's ball with v at p and metric m, or -1 if a triangle inverts
+// (with `check`: exact orientation predicate).
+double ball_quality_at(const Ball& ball, Vec2 p, const Metric2& m, bool check) {
   double q = 1e300;
-  TDS::Face_circulator fc(v), done = fc;
-  do {
-    if (Mesh::is_ghost(fc)) continue;
-    const int j = fc->index(v);
-    VH u = fc->vertex(ccw(j)), w = fc->vertex(cw(j));
-    const Vec2 pu = Mesh::pos(u), pw = Mesh::pos(w);
-    if (!positive(p, pu, pw)) return -1.0;
-    q = std::min(q, quality(p, pu, pw, maxdet(m, u->info().m, w->info().m)));
-  } while (++fc != done);
+  for (int k = 0; k < ball.n; ++k) {
+    if (!ball.real(k)) continue;
+    const int k1 = (k + 1) % ball.n;
+    const Vec2 pu = ball.x[k], pw = ball.x[k1];
+    if (check && !positive(p, pu, pw)) return -1.0;
+    q = std::min(q, quality(p, pu, pw, maxdet(m, ball.info[k]->m, ball.info[k1]->m)));
+  }
   return q;
 }
 
 bool smooth_vertex(Mesh& mesh, VH v, double floor_q, double min_move) {
+  Ball ball;
+  if (!gather(v, ball)) return false;
+  const VertexInfo& iv = v->info();
   const Vec2 p = Mesh::pos(v);
   Vec2 target{0.0, 0.0};
   int n = 0;
-  TDS::Vertex_circulator vc(v), done = vc;
-  do {
-    if (vc->info().ghost) continue;
-    const double l = Mesh::edge_length(v, vc);
+  for (int k = 0; k < ball.n; ++k) {
+    if (ball.info[k]->ghost) continue;
+    const Vec2 d = ball.x[k] - p;
+    const double l = anisoadapt::edge_length(length(iv.m, d), length(ball.info[k]->m, d));
     if (!(l > 0.0)) continue;
-    const Vec2 x = Mesh::pos(vc);
-    target = target + (x + (1.0 / l) * (p - x));
+    target = target + (ball.x[k] + (-1.0 / l) * d);
     ++n;
-  } while (++vc != done);
+  }
   if (n == 0) return false;
   target = (1.0 / n) * target;
-  const int segment = v->info().segment;
+  const int segment = iv.segment;
   if (segment >= 0) target = mesh.project(segment, target);
-  const double old_q = Mesh::ball_min_quality(v);
-  const double old_e = ball_energy_at(v, p, v->info().m);
+  double old_q = -2.0, old_e = -1.0;  // computed when first needed
   for (double omega : {1.0, 0.5, 0.25}) {
     Vec2 c = p + omega * (target - p);
     if (segment >= 0) c = mesh.project(segment, c);
     // Moves shorter than min_move in the metric, or gaining less than kMinGain, are not
     // worth it: without these bounds nearly every vertex creeps at every sweep.
-    if (length(v->info().m, c - p) < min_move) break;
-    const Metric2 m = metric_in_ball(v, c);
-    const double q = ball_quality_at(v, c, m);
+    if (length(iv.m, c - p) < min_move) break;
+    const Metric2 m = metric_in_ball(ball, p, iv, c);
+    const double q = ball_quality_at(ball, c, m, true);
+    if (q < 0.0) continue;
+    if (old_q < -1.0) old_q = ball_quality_at(ball, p, iv.m, false);
     // Accept a better worst quality, or a lower length energy that keeps the worst
     // quality above the floor (so that a change of size alone moves vertices too).
-    const bool better_q = q > old_q + kMinGain;
-    const bool better_e = q >= std::min(old_q, floor_q) && ball_energy_at(v, c, m) < old_e * (1.0 - kMinGain);
-    if (better_q || better_e) {
+    bool accept = q > old_q + kMinGain;
+    if (!accept && q >= std::min(old_q, floor_q)) {
+      if (old_e < 0.0) old_e = ball_energy_at(ball, p, iv.m);
+      accept = ball_energy_at(ball, c, m) < old_e * (1.0 - kMinGain);
+    }
+    if (accept) {
       v->set_point(Point(c.x, c.y));
       mesh.set_metric(v, m);
       return true;

@@ -13,9 +13,9 @@
 namespace anisoadapt {
 namespace {
 
-struct Candidate {
-  double length;
-  int64_t a, b;
+struct Candidate {  // 12 bytes: queues hold up to about one per edge
+  float length;
+  uint32_t a, b;
   bool operator<(const Candidate& o) const {
     return length < o.length || (length == o.length && (a > o.a || (a == o.a && b > o.b)));
   }
@@ -36,7 +36,7 @@ void push_if_long(std::priority_queue<Candidate>& queue, VH a, VH b, double max_
   if (a->info().ghost || b->info().ghost) return;
   if (a->info().id > b->info().id) std::swap(a, b);
   const double l = Mesh::edge_length(a, b);
-  if (l > max_length) queue.push({l, a->info().id, b->info().id});
+  if (l > max_length) queue.push({(float)l, (uint32_t)a->info().id, (uint32_t)b->info().id});
 }
 
 double smallest_angle(Vec2 a, Vec2 b, Vec2 c) {
@@ -78,7 +78,7 @@ bool try_split(Mesh& mesh, VH a, VH b, std::priority_queue<Candidate>& queue, do
       return false;
   }
   const double wts[2] = {1.0 - t, t};
-  const Metric2 logs[2] = {a->info().logm, b->info().logm};
+  const Metric2 logs[2] = {log(a->info().m), log(b->info().m)};
   const VH apex_f = f->vertex(i), apex_g = g->vertex(mesh.tds.mirror_index(f, i));
   VH v = mesh.split_edge(f, i, p, interpolate_log(logs, wts, 2), segment);
   for (VH x : {a, b, apex_f, apex_g}) push_if_long(queue, v, x, max_len);

@@ -25,7 +25,7 @@ namespace anisoadapt {
 
 struct VertexInfo {
   int64_t id = -1;
-  Metric2 m, logm;
+  Metric2 m;  // its logarithm is computed where needed (memory: 24 bytes a vertex)
   int segment = -1;  // boundary segment of a sliding boundary vertex, else -1
   bool corner = false;
   bool ghost = false;
@@ -50,6 +50,7 @@ class Mesh {
  public:
   explicit Mesh(const MeshArrays& in);  // validates, throws std::invalid_argument
   MeshArrays to_arrays() const;
+  void export_to(const OutputAllocator& allocate) const;  // real vertices and faces
 
   TDS tds;
   std::vector<Segment> segments;
@@ -103,7 +104,6 @@ class Mesh {
 
   void set_metric(VH v, const Metric2& m) const {
     v->info().m = m;
-    v->info().logm = log(m);
   }
   // Metric length of the edge between a and b.
   static double edge_length(VH a, VH b) {

@@ -70,6 +70,21 @@ struct MeshArrays {
 MeshArrays remesh(const MeshArrays& in, const RemeshOptions& opts, RemeshStats& stats,
                   const std::function<bool()>& should_stop = {});
 
+// Where remesh_into writes its result: `allocate(n_points, n_triangles)` returns buffers
+// of n_points * 2 doubles, n_triangles * 3 int64 and n_points * 3 doubles (packed
+// metric), so that a caller (the Python binding) can hand out its own arrays and the
+// result is written once, with no intermediate copy.
+struct OutputBuffers {
+  double* points;
+  int64_t* triangles;
+  double* metric;
+};
+using OutputAllocator = std::function<OutputBuffers(size_t n_points, size_t n_triangles)>;
+// An allocator that resizes the vectors of `out`.
+OutputAllocator into_arrays(MeshArrays& out);
+void remesh_into(const MeshArrays& in, const RemeshOptions& opts, RemeshStats& stats,
+                 const std::function<bool()>& should_stop, const OutputAllocator& allocate);
+
 // Splits each listed edge (pairs of vertex indices of `in`) at its metric midpoint;
 // `count` is the number actually split. A split is skipped if its edge is already gone,
 // if it would invert a triangle, or if a new angle would fall below
