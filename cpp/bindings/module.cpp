@@ -13,6 +13,7 @@
 
 namespace py = pybind11;
 using namespace anisoadapt;
+void bind_locate(py::module_& m);
 
 namespace {
 
@@ -79,6 +80,7 @@ py::dict stats_dict(const RemeshStats& s) {
   d["smooths"] = s.smooths;
   d["iterations"] = s.iterations;
   d["converged"] = s.converged;
+  d["stalled"] = s.stalled;
   d["length_histogram"] = std::vector<long long>(s.length_histogram.begin(), s.length_histogram.end());
   d["quality_histogram"] =
       std::vector<long long>(s.quality_histogram.begin(), s.quality_histogram.begin() + 10);
@@ -99,6 +101,7 @@ PYBIND11_MODULE(_core, m) {
   m.doc() = "anisoadapt C++ core: metric-based remeshing on CGAL's TDS_2";
   static py::exception<MeshTopologyError> topo(m, "MeshTopologyError", PyExc_RuntimeError);
   static_assert(sizeof(Vec2) == 2 * sizeof(double) && sizeof(Metric2) == 3 * sizeof(double));
+  bind_locate(m);
 
   py::enum_<SwapCriterion>(m, "SwapCriterion")
       .value("quality", SwapCriterion::quality)
@@ -117,6 +120,7 @@ PYBIND11_MODULE(_core, m) {
       .def_readwrite("max_iterations", &RemeshOptions::max_iterations)
       .def_readwrite("convergence_fraction", &RemeshOptions::convergence_fraction)
       .def_readwrite("smoothing_steps", &RemeshOptions::smoothing_steps)
+      .def_readwrite("min_move", &RemeshOptions::min_move)
       .def_readwrite("swap_criterion", &RemeshOptions::swap_criterion)
       .def_readwrite("max_vertices", &RemeshOptions::max_vertices);
 
@@ -126,20 +130,30 @@ PYBIND11_MODULE(_core, m) {
         MeshArrays in{to_vector<Vec2>(points, "points", 2), to_vector<Tri>(triangles, "triangles", 3),
                       to_vector<Metric2>(metric, "metric", 3)};
         RemeshStats stats;
-        MeshArrays out;
+        py::array_t<double> p_out;
+        py::array_t<int64_t> t_out;
+        py::array_t<double> m_out;
         {
           py::gil_scoped_release release;
           // Ctrl-C: take the GIL briefly to let Python run its signal handlers; a raised
           // KeyboardInterrupt is cleared here and reported as stats["interrupted"].
-          out = remesh(in, opts, stats, [] {
+          auto stop = [] {
             py::gil_scoped_acquire acquire;
             if (PyErr_CheckSignals() == 0) return false;
             PyErr_Clear();
             return true;
-          });
+          };
+          // The result is written straight into the numpy arrays returned.
+          auto allocate = [&](size_t n_points, size_t n_triangles) {
+            py::gil_scoped_acquire acquire;
+            p_out = py::array_t<double>({(py::ssize_t)n_points, (py::ssize_t)2});
+            t_out = py::array_t<int64_t>({(py::ssize_t)n_triangles, (py::ssize_t)3});
+            m_out = py::array_t<double>({(py::ssize_t)n_points, (py::ssize_t)3});
+            return OutputBuffers{p_out.mutable_data(), t_out.mutable_data(), m_out.mutable_data()};
+          };
+          remesh_into(in, opts, stats, stop, allocate);
         }
-        return py::make_tuple(vec2_rows(out.points), rows(out.triangles, 3),
-                              metric_rows(out.metric), stats_dict(stats));
+        return py::make_tuple(p_out, t_out, m_out, stats_dict(stats));
       },
       py::arg("points"), py::arg("triangles"), py::arg("metric"), py::arg("options"),
       "remesh(points (n,2), triangles (m,3) CCW, metric (n,3) packed (xx, xy, yy), options)\n"

@@ -32,6 +32,7 @@ struct RemeshOptions {
   int max_iterations = 30;
   double convergence_fraction = 1e-3;  // topological changes per vertex that count as none
   int smoothing_steps = 2;
+  double min_move = 0.02;  // smallest smoothing move (metric length) worth making
   SwapCriterion swap_criterion = SwapCriterion::quality;
   long long max_vertices = 50000000;
 };
@@ -42,6 +43,7 @@ struct RemeshStats {
   long long splits = 0, collapses = 0, swaps = 0, smooths = 0;
   int iterations = 0;
   bool converged = false;
+  bool stalled = false;  // stopped because the (few) changes no longer fell
   // edge lengths in the metric, bins of width 0.25 over [0, 3) (last bin: >= 2.75)
   std::array<long long, kHistogramBins> length_histogram{};
   // element qualities, bins of width 0.1 over [0, 1] (last two bins unused)
@@ -67,6 +69,21 @@ struct MeshArrays {
 // boundary and returns the (valid) mesh reached, with stats.interrupted set.
 MeshArrays remesh(const MeshArrays& in, const RemeshOptions& opts, RemeshStats& stats,
                   const std::function<bool()>& should_stop = {});
+
+// Where remesh_into writes its result: `allocate(n_points, n_triangles)` returns buffers
+// of n_points * 2 doubles, n_triangles * 3 int64 and n_points * 3 doubles (packed
+// metric), so that a caller (the Python binding) can hand out its own arrays and the
+// result is written once, with no intermediate copy.
+struct OutputBuffers {
+  double* points;
+  int64_t* triangles;
+  double* metric;
+};
+using OutputAllocator = std::function<OutputBuffers(size_t n_points, size_t n_triangles)>;
+// An allocator that resizes the vectors of `out`.
+OutputAllocator into_arrays(MeshArrays& out);
+void remesh_into(const MeshArrays& in, const RemeshOptions& opts, RemeshStats& stats,
+                 const std::function<bool()>& should_stop, const OutputAllocator& allocate);
 
 // Splits each listed edge (pairs of vertex indices of `in`) at its metric midpoint;
 // `count` is the number actually split. A split is skipped if its edge is already gone,
