@@ -506,7 +506,11 @@ def _edge_lengths(mesh: Mesh, packed: np.ndarray) -> np.ndarray:
 def check_report(out: Mesh, stats: dict, opts: RemeshOptions, n_in: int, what: str = "") -> None:
     """Termination and the report's consistency with the mesh it describes."""
     assert 0 <= stats["iterations"] <= opts.max_iterations, f"{what}iterations {stats['iterations']}"
-    if not stats["converged"]:
+    if stats["stalled"]:  # the few remaining changes stopped falling (adapt.cpp: 3 iterations)
+        assert not stats["converged"] and stats["iterations"] >= 4, f"{what}stalled after {stats['iterations']}"
+        changes = sum(stats["history"][-1][:3])  # splits + collapses + swaps of the last one
+        assert changes <= 0.01 * out.n_points, f"{what}stalled with {changes} changes"
+    elif not stats["converged"]:
         assert stats["iterations"] == opts.max_iterations, f"{what}stopped unconverged before max_iterations"
     assert out.n_points <= max(opts.max_vertices, n_in), (
         f"{what}{out.n_points} points > cap {opts.max_vertices}")
