@@ -11,7 +11,7 @@ exactly and no new corner, the carried metric SPD, the report consistent with th
 Cases are built by plain functions (``build_domain``, ``metric_field``) of a dict of
 parameters (``draw_case``), so a failing case is reproduced from its parameters, and
 ``benchmarks/soak.py`` runs the same generators at a larger budget. The CI budget is a
-fixed seed (``derandomize=True``) and ANISOADAPT_HYPOTHESIS_EXAMPLES examples (default 100)
+fixed seed (``derandomize=True``) and ANISOADAPT_HYPOTHESIS_EXAMPLES examples (default 1000, about 30 s)
 for the remesh property, split over the metric kinds; the other properties get a fraction
 of it, and EXAMPLES / 5 of the soak's cases (numpy-drawn, larger than hypothesis'
 examples) run as well.
@@ -54,7 +54,7 @@ with warnings.catch_warnings():
     except ImportError:
         pass
 
-EXAMPLES = int(os.environ.get("ANISOADAPT_HYPOTHESIS_EXAMPLES", "100"))
+EXAMPLES = int(os.environ.get("ANISOADAPT_HYPOTHESIS_EXAMPLES", "1000"))
 
 SHAPES = ("rectangle", "jittered", "lshape", "hole", "quad")
 KINDS = ("smooth", "discontinuous", "anisotropic", "degenerate", "noisy")
