@@ -1,20 +1,28 @@
 """Bad input at the API boundary: each class gets a ValueError (or MeshTopologyError from
 the checker) whose message names the problem and the offending index or value.
 
-Classes already covered elsewhere are not repeated here: clockwise / repeated / out-of-range
-triangles through remesh, a NaN point, coinciding points and a bow tie through remesh,
-absurd metrics (test_operations.py); validate_metric's four errors and linf_metric's
-argument errors (test_metric.py); adapt's argument errors (test_adapt.py).
+``BAD_INPUTS`` is the table of the closing note: one or more rows per bad-input class of
+the robustness issue (wrong shapes or dtypes, NaN/inf coordinates or values, duplicate
+vertices, out-of-range or repeated indices, clockwise or zero-area triangles, non-manifold
+or non-conforming input, non-SPD metrics, element budgets < 2 or absurdly large), each
+with the exception and the exact message it must raise. ``python tests/test_validation.py``
+runs every row and prints the markdown table of what was actually raised. Rows marked
+``GAP`` are known holes (the fix is in a file outside this test's reach); they are
+strict xfails, so the fix turns them into failures that ask for the marker to go.
+
+The other tests go through each validator's cases in more detail (options, topology,
+metrics).
 """
 
 import re
 
 import numpy as np
 import pytest
-from anisoadapt import MeshTopologyError
+from anisoadapt import MeshTopologyError, _core
 from anisoadapt.adapt import MetricOptions, adapt
 from anisoadapt.mesh import Mesh, grid, rectangle
 from anisoadapt.metric import gradate, linf_metric
+from anisoadapt.nodal import NodalFunction
 from anisoadapt.options import PolishOptions, RemeshOptions
 from anisoadapt.remesh import remesh
 
@@ -242,3 +250,244 @@ def test_linf_metric_and_gradation_arguments():
         gradate(mesh, iso(9), np.nan)
     with pytest.raises(ValueError, match=exact("metric is not symmetric positive definite")):
         gradate(mesh, -iso(9), 1.5)
+
+
+# ------------------------------------------------------------------ the table
+def _fan(k, step_deg, closed):
+    """Vertex 0 at the origin and k ring points at angles 0, step, 2 step, ... (radii
+    growing, so they are distinct); triangles (0, i, i+1), the ring closed or not."""
+    th = np.radians(np.arange(k) * step_deg)
+    r = 1.0 + 0.1 * np.arange(k)
+    points = np.vstack([[0.0, 0.0], np.column_stack([r * np.cos(th), r * np.sin(th)])])
+    tris = [[0, 1 + i, 1 + (i + 1) % k] for i in range(k if closed else k - 1)]
+    return Mesh(points, np.array(tris))
+
+
+def _stacked():
+    """A 3 x 3 grid of the unit square and a 2 x 2 grid of [0.25, 0.75]^2 on top of it:
+    each valid, counter-clockwise and manifold, but they overlap."""
+    a, b = grid(0, 1, 0, 1, 3, 3), grid(0.25, 0.75, 0.25, 0.75, 2, 2)
+    return Mesh(np.vstack([a.points, b.points]), np.vstack([a.triangles, b.triangles + a.n_points]))
+
+
+def _remesh(points, triangles, metric=None):
+    mesh = Mesh(np.asarray(points, dtype=float), np.asarray(triangles))
+    return remesh(mesh, iso(mesh.n_points) if metric is None else metric)
+
+
+def _core_remesh(points, triangles, metric=None):
+    """The C++ entry point itself (no Python-side checks before it)."""
+    metric = np.tile([1.0, 0.0, 1.0], (len(points), 1)) if metric is None else metric
+    return _core.remesh(points, triangles, metric, RemeshOptions().to_core())
+
+
+def _square_metric(row):
+    m = np.tile([1.0, 0.0, 1.0], (4, 1))
+    m[2] = row
+    return m
+
+
+FLAT = grid(0, 1, 0, 1, 4, 4)  # 25 points
+
+
+def _nan_hessian(n, bad):
+    h = np.zeros((n, 2, 2))
+    h[bad, 1, 0] = np.nan
+    return h
+
+
+def _adapt(f, **kw):
+    return adapt(f, **{"mesh": FLAT, "elements": 50, "iterations": 1, "polish_options": None, **kw})
+
+
+GAP = "GAP"
+# (class, input, call, exception, message: exact text, or a regex when it starts with ^)
+BAD_INPUTS = [
+    ("wrong shape", "points (4, 3)", lambda: Mesh(np.zeros((4, 3)), SQUARE_TRIS),
+     ValueError, "points has shape (4, 3), expected (N, 2)"),
+    ("wrong shape", "triangles (2, 2)", lambda: Mesh(SQUARE_POINTS, SQUARE_TRIS[:, :2]),
+     ValueError, "triangles has shape (2, 2), expected (M, 3)"),
+    ("wrong shape", "points (4, 1) straight into _core.remesh",
+     lambda: _core_remesh(SQUARE_POINTS[:, :1], SQUARE_TRIS), ValueError, "points has shape (4, 1), expected (N, 2)"),
+    ("wrong shape", "metric (5, 2, 2) for 4 points", lambda: remesh(Mesh(SQUARE_POINTS, SQUARE_TRIS), iso(5)),
+     ValueError, "metric has shape (5, 2, 2), expected (4, 2, 2) or (4, 3)"),
+    ("wrong shape", "f returns a scalar", lambda: _adapt(lambda x, y: 1.0),
+     ValueError, "values has shape (), expected (25,)"),
+    ("wrong shape", "hessian(x, y) returns (25, 3)",
+     lambda: _adapt(lambda x, y: x * y, hessian=lambda x, y: np.zeros((25, 3))),
+     ValueError, "hessian(x, y) returned shape (25, 3), expected (25, 2, 2)"),
+    ("wrong shape", "nodal values (3,) on 25 points", lambda: NodalFunction(FLAT, np.ones(3)),
+     ValueError, "values has shape (3,), expected (25,): one per mesh point"),
+    ("wrong dtype", "triangles 0.5 + integers", lambda: Mesh(SQUARE_POINTS, SQUARE_TRIS + 0.5),
+     ValueError, "triangles must hold integer vertex indices"),
+    ("wrong dtype", "points of strings", lambda: Mesh(np.array([["a", "b"]] * 4), SQUARE_TRIS),
+     ValueError, "^could not convert string to float: .*'a'"),
+    ("wrong dtype", "f returns strings", lambda: _adapt(lambda x, y: np.full(x.shape, "a")),
+     ValueError, "^could not convert string to float: .*'a'"),
+    ("wrong dtype", "triangles of bools", lambda: Mesh(SQUARE_POINTS, SQUARE_TRIS.astype(bool)),
+     ValueError, GAP + ": triangles must hold integer vertex indices, got dtype bool"),
+    ("wrong dtype", "complex points", lambda: Mesh(SQUARE_POINTS + 1j, SQUARE_TRIS),
+     ValueError, GAP + ": points must be real, got dtype complex128"),
+    ("NaN/inf coordinates", "point 2 = (inf, 1)",
+     lambda: Mesh(np.array([[0, 0], [1, 0], [np.inf, 1], [0, 1]]), SQUARE_TRIS),
+     ValueError, "point 2 is not finite: [inf, 1.0]"),
+    ("NaN/inf coordinates", "point 1 = (NaN, 0) straight into _core.remesh",
+     lambda: _core_remesh(np.array([[0, 0], [np.nan, 0], [1, 1], [0, 1.0]]), SQUARE_TRIS),
+     ValueError, "point 1 is not finite"),
+    ("NaN/inf values", "metric NaN at point 2", lambda: remesh(SQUARE, _square_metric([np.nan, 0, 1])),
+     ValueError, "metric at point 2 is not finite"),
+    ("NaN/inf values", "Hessian NaN at point 4",
+     lambda: linf_metric(grid(0, 1, 0, 1, 2, 2), _nan_hessian(9, 4), elements=100),
+     ValueError, "hessian is not finite at point 4 (0.5, 0.5)"),
+    ("NaN/inf values", "nodal value NaN at point 3",
+     lambda: NodalFunction(FLAT, np.where(np.arange(25) == 3, np.nan, 1.0)),
+     ValueError, "values[3] is not finite: nan"),
+    ("NaN/inf values", "f is NaN for x > 0.5 (adapt)", lambda: _adapt(lambda x, y: np.where(x > 0.5, np.nan, x * y)),
+     ValueError, GAP + ": values[3] is not finite: nan"),
+    ("duplicate vertices", "points 1 and 4 equal (remesh)",
+     lambda: _remesh([[0.0, 0], [1, 0], [0, 1], [1, 1], [1, 0]], [[0, 1, 2], [4, 3, 2]]),
+     ValueError, "points 1 and 4 coincide"),
+    ("duplicate vertices", "points 1 and 4 equal (Mesh.check)",
+     lambda: Mesh(np.array([[0.0, 0], [1, 0], [0, 1], [1, 1], [1, 0]]), np.array([[0, 1, 2], [4, 3, 2]])).check(),
+     MeshTopologyError, "points 1 and 4 coincide"),
+    ("out-of-range indices", "triangles + 2 on 4 points", lambda: Mesh(SQUARE_POINTS, SQUARE_TRIS + 2),
+     ValueError, "triangles index points in [2, 5], expected [0, 3]"),
+    ("out-of-range indices", "index -1", lambda: Mesh(SQUARE_POINTS, SQUARE_TRIS - 1),
+     ValueError, "triangles index points in [-1, 2], expected [0, 3]"),
+    ("out-of-range indices", "index 7 straight into _core.remesh",
+     lambda: _core_remesh(SQUARE_POINTS, np.array([[0, 1, 7], [0, 2, 3]])),
+     ValueError, "triangle 0 has vertex index 7 out of range [0, 4)"),
+    ("repeated indices", "triangle [0, 1, 1] (remesh)", lambda: _remesh(SQUARE_POINTS, [[0, 1, 1], [0, 2, 3]]),
+     ValueError, "triangle 0 repeats a vertex"),
+    ("repeated indices", "triangle [0, 1, 1] (Mesh.check)",
+     lambda: Mesh(SQUARE_POINTS, np.array([[0, 1, 1], [0, 2, 3]])).check(),
+     MeshTopologyError, "triangle 0 repeats a vertex"),
+    ("clockwise triangle", "both triangles reversed (remesh)", lambda: _remesh(SQUARE_POINTS, SQUARE_TRIS[:, ::-1]),
+     ValueError, "triangle 0 is clockwise or has zero area"),
+    ("clockwise triangle", "both triangles reversed (Mesh.check)",
+     lambda: Mesh(SQUARE_POINTS, SQUARE_TRIS[:, ::-1]).check(),
+     MeshTopologyError, "triangle 0 is not counter-clockwise; triangle 1 is not counter-clockwise"),
+    ("zero-area triangle", "three collinear points",
+     lambda: _remesh([[0, 0], [1, 0], [2, 0], [0, 1.0]], [[0, 1, 2], [0, 1, 3]]),
+     ValueError, "triangle 0 is clockwise or has zero area"),
+    ("non-manifold", "three triangles on edge (0, 1)",
+     lambda: _remesh([[0, 0], [1, 0], [0.5, 1], [0.5, -1], [0.5, 2]], [[0, 1, 2], [1, 0, 3], [0, 1, 4]]),
+     ValueError, "edge (0, 1) is used twice in the same direction: the mesh is non-manifold or not "
+     "consistently oriented"),
+    ("non-manifold", "bow tie: two triangles sharing only vertex 0",
+     lambda: _remesh([[0.0, 0], [1, 0], [0, 1], [-1, 0], [0, -1]], [[0, 1, 2], [0, 3, 4]]),
+     ValueError, "point 0 is a non-manifold boundary vertex (two boundary fans meet)"),
+    ("non-manifold", "vertex 0 centre of two closed fans", lambda: _remesh(*_two_fans()),
+     ValueError, "point 0 is a non-manifold vertex (its triangles form several fans)"),
+    ("non-manifold", "a point in no triangle", lambda: _remesh(np.vstack([SQUARE_POINTS, [[5.0, 5.0]]]), SQUARE_TRIS),
+     ValueError, "point 4 is in no triangle"),
+    ("non-conforming", "T-junction: vertex 4 on the diagonal 0-2",
+     lambda: _remesh([[0, 0], [1, 0], [1, 1], [0, 1], [0.5, 0.5]], [[0, 1, 2], [0, 4, 3], [4, 2, 3]]),
+     ValueError, "point 2 is a non-manifold boundary vertex (two boundary fans meet)"),
+    ("non-conforming", "overlap: a closed fan winding twice around vertex 0",
+     lambda: remesh(_fan(7, 720 / 7, True), iso(8)),
+     ValueError, "point 0: its triangles wind 2 times around it: the mesh overlaps itself there"),
+    ("non-conforming", "overlap: an open fan turning 500 degrees around boundary vertex 0",
+     lambda: remesh(_fan(6, 100, False), iso(7)),
+     ValueError, "point 0 is a boundary vertex whose triangles turn around it by 360 degrees or more: "
+     "the mesh overlaps itself there"),
+    ("non-conforming", "overlap: two valid meshes on top of each other", lambda: remesh(_stacked(), iso(25)),
+     ValueError, "the boundary loop through point 16 lies inside another part of the mesh: the mesh "
+     "overlaps itself"),
+    ("non-conforming", "overlap: two triangles crossing, no shared vertex",
+     lambda: _remesh([[0, 0], [2, 0], [1, 2], [0, 1], [2, 1], [1, -1.0]], [[0, 1, 2], [3, 5, 4]]),
+     ValueError, "boundary edges (0, 1) and (3, 5) meet: the mesh overlaps itself"),
+    ("non-conforming", "overlap, not detected by Mesh.check (exact, but local)", lambda: _stacked().check(),
+     MeshTopologyError, GAP + ": the mesh overlaps itself"),
+    ("non-SPD metric", "indefinite [[1, 2], [2, 1]] at point 1",
+     lambda: remesh(SQUARE, np.array([[1, 0, 1], [1, 2, 1], [1, 0, 1], [1, 0, 1.0]])),
+     ValueError, "metric at point 1 is not positive definite: [[1.0, 2.0], [2.0, 1.0]]"),
+    ("non-SPD metric", "zero matrix at point 2", lambda: remesh(SQUARE, _square_metric([0, 0, 0])),
+     ValueError, "metric at point 2 is not positive definite: [[0.0, 0.0], [0.0, 0.0]]"),
+    ("non-SPD metric", "not symmetric at point 2",
+     lambda: remesh(SQUARE, np.stack([np.eye(2), np.eye(2), [[1.0, 0.5], [0.0, 1.0]], np.eye(2)])),
+     ValueError, "metric at point 2 is not symmetric: [[1.0, 0.5], [0.0, 1.0]]"),
+    ("non-SPD metric", "1e-300 I (underflows in the determinant)",
+     lambda: remesh(SQUARE, np.tile([1e-300, 0.0, 1e-300], (4, 1))),
+     ValueError, "metric at point 0 is not positive definite: [[1e-300, 0.0], [0.0, 1e-300]]"),
+    ("non-SPD metric", "1e300 I (edge lengths overflow)", lambda: remesh(SQUARE, np.tile([1e300, 0.0, 1e300], (4, 1))),
+     ValueError, "metric at point 0 is too large: [[1e+300, 0.0], [0.0, 1e+300]]"),
+    ("non-SPD metric", "indefinite, straight into _core.remesh",
+     lambda: _core_remesh(SQUARE_POINTS, SQUARE_TRIS, _square_metric([1, 0, -1])),
+     ValueError, "metric at point 2 is not symmetric positive definite: (xx, xy, yy) = (1, 0, -1)"),
+    ("element budget < 2", "adapt(elements=1)", lambda: _adapt(lambda x, y: x * y, elements=1),
+     ValueError, "elements must be an integer >= 2, got 1"),
+    ("element budget < 2", "adapt(elements=-5)", lambda: _adapt(lambda x, y: x * y, elements=-5),
+     ValueError, "elements must be an integer >= 2, got -5"),
+    ("element budget < 2", "adapt(elements=nan)", lambda: _adapt(lambda x, y: x * y, elements=np.nan),
+     ValueError, "elements must be an integer >= 2, got nan"),
+    ("element budget < 2", "adapt(elements=1.5)", lambda: _adapt(lambda x, y: x * y, elements=1.5),
+     ValueError, "elements must be an integer >= 2, got 1.5"),
+    ("element budget < 2", "rectangle(elements=1)", lambda: rectangle(0, 1, 0, 1, elements=1),
+     ValueError, "elements must be >= 2, got 1"),
+    ("element budget < 2", "linf_metric(elements=nan)",
+     lambda: linf_metric(FLAT, np.zeros((25, 2, 2)), elements=np.nan), ValueError, "elements must be >= 2, got nan"),
+    ("element budget < 2", "RemeshOptions(max_vertices=2)", lambda: RemeshOptions(max_vertices=2),
+     ValueError, "max_vertices must be >= 3, got 2"),
+    ("element budget absurdly large", "adapt(elements=10**12) on a mesh",
+     lambda: _adapt(lambda x, y: x * x, elements=10**12),
+     ValueError, "^the metric asks for about 2\\.\\d+e\\+11 triangles, more than the 50000000 vertices "
+     "allowed \\(RemeshOptions\\.max_vertices\\)$"),
+    ("element budget absurdly large", "remesh to a metric for 2e8 triangles, max_vertices=1000",
+     lambda: remesh(FLAT, iso(25, 1e-4), RemeshOptions(max_vertices=1000)),
+     ValueError, "^the metric asks for about 2\\.\\d+e\\+08 triangles, more than the 1000 vertices allowed"),
+    ("element budget absurdly large", "rectangle(elements=10**12) (and adapt(domain=..., elements=10**12))",
+     lambda: rectangle(0, 1, 0, 1, elements=10**12),
+     ValueError, GAP + ": elements must be <= 100000000 (memory), got 1000000000000"),
+]
+
+
+def _row_id(row):
+    return f"{row[0]}: {row[1]}"
+
+
+@pytest.mark.parametrize("row", BAD_INPUTS, ids=_row_id)
+def test_bad_input_table(row):
+    _, _, call, exc, message = row
+    if message.startswith(GAP):
+        pytest.xfail(f"known gap, fix proposed outside the tests: {message}")
+    pattern = message if message.startswith("^") else "^" + exact(message) + "$"
+    with pytest.raises(exc, match=pattern):
+        call()
+
+
+def test_gaps_are_still_gaps():
+    # each GAP row does not raise its intended error yet (a fixed gap fails here: drop
+    # its GAP prefix then); MemoryError from numpy for the absurd rectangle
+    for _, what, call, exc, message in BAD_INPUTS:
+        if not message.startswith(GAP):
+            continue
+        try:
+            call()
+        except exc as e:
+            assert str(e) != message[len(GAP) + 2:], f"{what}: fixed, drop GAP"
+        except (MemoryError, Warning):
+            pass
+
+
+def table() -> str:
+    """Markdown table of what each BAD_INPUTS row actually raises."""
+    import warnings
+
+    lines = ["| bad input class | input | exception | message |", "|---|---|---|---|"]
+    for cls, what, call, _, message in BAD_INPUTS:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            try:
+                call()
+                got, text = "(none)", "accepted"
+            except BaseException as e:  # noqa: BLE001 - reported, not handled
+                got, text = type(e).__name__, str(e)
+        if message.startswith(GAP):
+            text += f" — **gap**, wanted ValueError: {message[len(GAP) + 2:]}"
+        lines.append(f"| {cls} | {what} | {got} | {text.replace('|', '/')} |")
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    print(table())
