@@ -65,15 +65,16 @@ def table(records: list, key: str) -> list[str]:
     rows = collections.defaultdict(list)
     for r in records:
         rows[(r["op"], r[key])].append(r)
-    out = [f"| op | {key} | cases | failures | refused | unconverged | mean s | max s | max triangles |",
-           "|---|---|---|---|---|---|---|---|---|"]
+    out = [f"| op | {key} | cases | failures | refused | stalled | at max_iterations | mean s | max s "
+           "| max triangles |", "|---|---|---|---|---|---|---|---|---|---|"]
     for (op, k), rs in sorted(rows.items()):
         secs = [r["seconds"] for r in rs]
         fails = sum(not r["ok"] for r in rs)
         refused = sum(bool(r.get("refused")) for r in rs)
-        uncon = sum(r.get("converged") is False for r in rs)
+        stalled = sum(bool(r.get("stalled")) for r in rs)
+        uncon = sum(r.get("converged") is False and not r.get("stalled") for r in rs)
         tri = max((r.get("triangles", 0) for r in rs), default=0)
-        out.append(f"| {op} | {k} | {len(rs)} | {fails} | {refused} | {uncon} | {np.mean(secs):.3f} | "
+        out.append(f"| {op} | {k} | {len(rs)} | {fails} | {refused} | {stalled} | {uncon} | {np.mean(secs):.3f} | "
                    f"{max(secs):.2f} | {tri} |")
     return out
 

@@ -563,7 +563,8 @@ def run_remesh_case(p: dict) -> dict:
         check_report(out, stats, opts, mesh.n_points, what)
         summary = dict(triangles_in=mesh.n_triangles, triangles=out.n_triangles,
                        iterations=stats["iterations"],
-                       converged=stats["converged"], in_range=stats["fraction_lengths_in_range"])
+                       converged=stats["converged"], stalled=stats["stalled"],
+                       in_range=stats["fraction_lengths_in_range"])
         mesh = out
     return summary
 

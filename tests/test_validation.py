@@ -7,8 +7,8 @@ vertices, out-of-range or repeated indices, clockwise or zero-area triangles, no
 or non-conforming input, non-SPD metrics, element budgets < 2 or absurdly large), each
 with the exception and the exact message it must raise. ``python tests/test_validation.py``
 runs every row and prints the markdown table of what was actually raised. Rows marked
-``GAP`` are known holes (the fix is in a file outside this test's reach); they are
-strict xfails, so the fix turns them into failures that ask for the marker to go.
+``GAP`` are known holes (the fix is in a file outside this test's reach): they xfail,
+and ``test_gaps_are_still_gaps`` fails once one is fixed, to ask for the marker to go.
 
 The other tests go through each validator's cases in more detail (options, topology,
 metrics).
