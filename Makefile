@@ -46,29 +46,39 @@ clean:
 
 # Sanitizer build: the core with -fsanitize=address,undefined (ANISOADAPT_SANITIZE) in its
 # own build dir, run from its own package folder (the python sources plus that .so, so
-# python/anisoadapt/ keeps the release core), libasan and libubsan preloaded into python.
-# Runs SAN_TESTS (default: the whole suite; CI passes a short subset) with leak detection
-# off (python itself leaks at exit), then LeakSanitizer on SAN_LEAK_CALLS remesh calls
-# (benchmarks/leak.py --lsan: the leaks at exit after 10 and after SAN_LEAK_CALLS calls
-# must be the same, and none may come from the core). Any ASan/UBSan report fails.
+# python/anisoadapt/ keeps the release core), libasan and libubsan preloaded into python
+# (a sanitized extension needs the runtime loaded first). Checks that the sanitized core
+# is the one imported, runs SAN_TESTS (default: the whole suite; CI passes a short
+# subset) with leak detection off (python itself leaks at exit), then, unless
+# SAN_LEAK_CALLS=0, LeakSanitizer on SAN_LEAK_CALLS remesh calls (benchmarks/leak.py
+# --lsan: the leaks at exit after 10 and after SAN_LEAK_CALLS calls must be the same, and
+# none may come from the core). Any ASan/UBSan report fails the target.
 SAN_BUILD ?= build/asan
 SAN_PKG := $(SAN_BUILD)/pkg
 SAN_TESTS ?= tests
 SAN_PYTEST_ARGS ?= -q -p no:cacheprovider -x
 SAN_LEAK_CALLS ?= 100
+SAN_LEAK_ELEMENTS ?= 5000
 SAN_PRELOAD = $$($(CXX) -print-file-name=libasan.so):$$($(CXX) -print-file-name=libubsan.so)
 SAN_ENV = PYTHONPATH=$(SAN_PKG) PYTHONMALLOC=malloc OPENBLAS_NUM_THREADS=1 \
           UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1
+SAN_RUN = $(SAN_ENV) LD_PRELOAD=$(SAN_PRELOAD) ASAN_OPTIONS=detect_leaks=0:halt_on_error=1
 .PHONY: sanitize
 sanitize: deps
 	cmake -S . -B $(SAN_BUILD) -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DANISOADAPT_SANITIZE=ON \
-	  -DCMAKE_INTERPROCEDURAL_OPTIMIZATION=OFF -DCMAKE_CXX_COMPILER_LAUNCHER=ccache \
+	  -DCMAKE_INTERPROCEDURAL_OPTIMIZATION=OFF \
+	  $$(command -v ccache >/dev/null && echo -DCMAKE_CXX_COMPILER_LAUNCHER=ccache) \
 	  -DSKBUILD_PROJECT_NAME=anisoadapt -DSKBUILD_PROJECT_VERSION=0.1.0 \
 	  -Dpybind11_DIR=$$($(PYTHON) -m pybind11 --cmakedir) >/dev/null
 	cmake --build $(SAN_BUILD)
 	rm -rf $(SAN_PKG) && mkdir -p $(SAN_PKG)/anisoadapt
 	cp python/anisoadapt/*.py python/anisoadapt/*.pyi $(SAN_BUILD)/_core*.so $(SAN_PKG)/anisoadapt/
-	$(SAN_ENV) LD_PRELOAD=$(SAN_PRELOAD) ASAN_OPTIONS=detect_leaks=0:halt_on_error=1 \
-	  $(PYTHON) -m pytest $(SAN_PYTEST_ARGS) $(SAN_TESTS)
-	$(SAN_ENV) $(PYTHON) benchmarks/leak.py --lsan $(SAN_PRELOAD) --calls $(SAN_LEAK_CALLS) \
-	  --output $(OUT)/leak-asan
+	$(SAN_RUN) $(PYTHON) -c "import os, anisoadapt._core as c; \
+	  maps = open('/proc/self/maps').read(); \
+	  assert os.path.realpath(c.__file__).startswith(os.path.realpath('$(SAN_PKG)')), c.__file__; \
+	  assert 'libasan' in maps and 'libubsan' in maps, 'sanitizer runtimes not loaded'; \
+	  print('sanitized core:', c.__file__)"
+	$(SAN_RUN) $(PYTHON) -m pytest $(SAN_PYTEST_ARGS) $(SAN_TESTS)
+	if [ "$(SAN_LEAK_CALLS)" -gt 0 ]; then \
+	  $(SAN_ENV) $(PYTHON) benchmarks/leak.py --lsan $(SAN_PRELOAD) --calls $(SAN_LEAK_CALLS) \
+	    --elements $(SAN_LEAK_ELEMENTS) --output $(OUT)/leak-asan; fi

@@ -50,7 +50,7 @@ def lsan_report(stderr: str) -> tuple[int, list[str]]:
     return (int(m.group(1)) if m else 0), core
 
 
-def lsan(preload: str, calls: int, reference: int, output: Path) -> int:
+def lsan(preload: str, calls: int, reference: int, elements: int, output: Path) -> int:
     """Run this script under LeakSanitizer for `reference` and for `calls` remesh calls
     (children with `preload` in LD_PRELOAD, PYTHONMALLOC=malloc): python's own leaks at
     exit are the same in both, so any growth, or any leak from the core, is the core's."""
@@ -62,30 +62,41 @@ def lsan(preload: str, calls: int, reference: int, output: Path) -> int:
         with tempfile.TemporaryDirectory() as tmp:
             t0 = time.perf_counter()
             cmd = [sys.executable, __file__, "--calls", str(n), "--reference", str(max(1, n // 10)),
-                   "--output", tmp]
+                   "--elements", str(elements), "--output", tmp]
             run = subprocess.run(cmd, env=env, capture_output=True, text=True, check=False)
             seconds = time.perf_counter() - t0
         leaked, core = lsan_report(run.stderr)
         other = [line for line in run.stderr.splitlines()
                  if "runtime error" in line or "ERROR: AddressSanitizer" in line]
+        core_file = re.search(r"^core: (.*)$", run.stdout, re.M)
         result[n] = dict(returncode=run.returncode, leaked_bytes=leaked, core_leaks=core, other_reports=other,
-                         seconds=seconds)
+                         seconds=seconds, core=core_file.group(1) if core_file else None,
+                         finished="wrote " in run.stdout)
         print(f"{n} remesh calls under ASan: exit {run.returncode}, {leaked} bytes leaked at exit, "
-              f"{len(core)} leak records from the core, {len(other)} other reports, {seconds:.0f} s")
+              f"{len(core)} leak records from the core, {len(other)} other reports, {seconds:.0f} s "
+              f"(core {result[n]['core']})")
         for block in core[:3] + other[:3]:
             print(block)
         if run.returncode not in (0, 1) or (run.returncode == 1 and not leaked):  # 1: leaks found
             print(run.stdout[-2000:], run.stderr[-5000:])
+    # the set-up can see a leak: 1234567 bytes malloc'ed through ctypes and dropped
+    probe = subprocess.run([sys.executable, "-c", "import ctypes; ctypes.CDLL(None).malloc(1234567)"],
+                           env=env, capture_output=True, text=True, check=False)
+    seen = "1234567 byte(s) in 1 object(s)" in probe.stderr
+    print(f"self-test: a dropped 1234567-byte malloc is {'reported' if seen else 'NOT reported'} by LeakSanitizer")
     a, b = result[reference], result[calls]
     growth = b["leaked_bytes"] - a["leaked_bytes"]
     clean = not any(r["core_leaks"] or r["other_reports"] for r in result.values())
-    exits = all(r["returncode"] == 0 or (r["returncode"] == 1 and r["leaked_bytes"]) for r in result.values())
-    ok = clean and exits and abs(growth) <= 64 * 1024
+    exits = all(r["finished"] and (r["returncode"] == 0 or (r["returncode"] == 1 and r["leaked_bytes"]))
+                for r in result.values())
+    # the core that ran is the sanitized one (it needs libasan)
+    sanitized = all(r["core"] and b"libasan" in Path(r["core"]).read_bytes() for r in result.values())
+    ok = clean and exits and sanitized and seen and abs(growth) <= 64 * 1024
     print(f"leaked at exit after {reference} calls: {a['leaked_bytes']} bytes, after {calls}: "
           f"{b['leaked_bytes']} bytes ({growth:+d}); "
           f"{'OK, no leak from the core' if ok else 'LEAK OR SANITIZER REPORT'}")
     output.mkdir(parents=True, exist_ok=True)
-    report = dict(runs=result, growth_bytes=growth, ok=ok)
+    report = dict(runs=result, growth_bytes=growth, sanitized_core=sanitized, self_test_leak_seen=seen, ok=ok)
     (output / "leak-lsan.json").write_text(json.dumps(report, indent=1))
     print(f"wrote {output / 'leak-lsan.json'}")
     return 0 if ok else 1
@@ -106,14 +117,16 @@ def main(argv=None) -> int:
     if not 1 <= args.reference <= args.calls // 2:
         ap.error("need 1 <= --reference <= --calls / 2")
     if args.lsan:
-        return lsan(args.lsan, args.calls, args.reference, Path(args.output))
+        return lsan(args.lsan, args.calls, args.reference, args.elements, Path(args.output))
     sanitized = "LD_PRELOAD" in os.environ
     # imported here: with --lsan this process must not load a sanitized core itself
+    from anisoadapt import _core
     from anisoadapt.expression import F1, PAPER_DOMAIN, Expression
     from anisoadapt.mesh import rectangle
     from anisoadapt.metric import linf_metric
     from anisoadapt.remesh import remesh
 
+    print(f"core: {os.path.realpath(_core.__file__)}")
     f = Expression(F1)
     mesh = rectangle(*PAPER_DOMAIN, elements=args.elements // 4)
     metric = linf_metric(mesh, f.hessian(*mesh.points.T), args.elements)
@@ -146,7 +159,7 @@ def main(argv=None) -> int:
           f"({trend / 1024:+.2f} MiB over calls {k}-{args.calls}); allowed {args.tolerance:g} MiB: "
           f"{'OK, no growth' if ok else 'GROWS'}"
           + (" (not judged under ASan: its quarantine holds freed memory)" if sanitized else ""))
-    report = dict(calls=args.calls, reference=args.reference, triangles_in=mesh.n_triangles,
+    report = dict(core=os.path.realpath(_core.__file__), calls=args.calls, reference=args.reference, triangles_in=mesh.n_triangles,
                   triangles_out=out.n_triangles, median_seconds=float(np.median(seconds)),
                   rss_kib=rss, growth_kib=last - base, peak_growth_kib=peak_growth, slope_kib_per_call=slope,
                   tolerance_mib=args.tolerance, ok=bool(ok), sanitizer=sanitized)

@@ -64,6 +64,8 @@ void validate_input(const MeshArrays& in) {
                                   std::to_string(order[i]) + " coincide");
 }
 
+}  // namespace
+
 // Local injectivity: the triangles around each vertex v cover each direction from v at
 // most once (all are counter-clockwise already, so an overlap shows as a fan that winds
 // twice or more around an inner vertex, or by 2 pi or more around a boundary vertex,
@@ -71,26 +73,27 @@ void validate_input(const MeshArrays& in) {
 // angular sector [a, b) holds a reference direction r(v) from v: the first boundary
 // edge v -> next[v] at a boundary vertex, any neighbour at an inner one; exactly one
 // must. Exact: orientation predicates and coordinate comparisons only.
-void check_fan_windings(const MeshArrays& in, const std::unordered_map<int64_t, int64_t>& next) {
-  const int64_t n = (int64_t)in.points.size();
+void check_fan_windings(const std::vector<Vec2>& points, const std::vector<std::array<int64_t, 3>>& triangles,
+                        const std::unordered_map<int64_t, int64_t>& next) {
+  const int64_t n = (int64_t)points.size();
   std::vector<int64_t> ref(n, -1);
-  for (const auto& tri : in.triangles)
+  for (const auto& tri : triangles)
     for (int k = 0; k < 3; ++k)
       if (ref[tri[k]] < 0) ref[tri[k]] = tri[(k + 1) % 3];
   for (const auto& [a, b] : next) ref[a] = b;
   auto orient = [&](int64_t a, int64_t b, int64_t c) {
-    const Vec2 p = in.points[a], q = in.points[b], r = in.points[c];
+    const Vec2 p = points[a], q = points[b], r = points[c];
     return CGAL::orientation(Point(p.x, p.y), Point(q.x, q.y), Point(r.x, r.y));
   };
   auto sign = [](double d) { return (d > 0.0) - (d < 0.0); };
   std::vector<int> count(n, 0);
-  for (const auto& tri : in.triangles)
+  for (const auto& tri : triangles)
     for (int k = 0; k < 3; ++k) {
       const int64_t v = tri[k], a = tri[(k + 1) % 3], b = tri[(k + 2) % 3], w = ref[v];
       const auto s1 = orient(v, a, w);
       bool holds = s1 == CGAL::LEFT_TURN && orient(v, w, b) == CGAL::LEFT_TURN;
       if (s1 == CGAL::COLLINEAR) {  // along a: counted if on the same side of v as a
-        const Vec2 pv = in.points[v], pa = in.points[a], pw = in.points[w];
+        const Vec2 pv = points[v], pa = points[a], pw = points[w];
         holds = sign(pa.x - pv.x) == sign(pw.x - pv.x) && sign(pa.y - pv.y) == sign(pw.y - pv.y);
       }
       count[v] += holds;
@@ -114,8 +117,7 @@ void check_fan_windings(const MeshArrays& in, const std::unordered_map<int64_t, 
 // counter-clockwise) or once (holes, clockwise). Stacked meshes and strips that curl
 // over themselves fail one of them. Exact predicates; a bucket grid of about one
 // boundary edge a cell keeps both tests local.
-void check_boundary_embedding(const MeshArrays& in, const std::unordered_map<int64_t, int64_t>& next) {
-  const auto& P = in.points;
+void check_boundary_embedding(const std::vector<Vec2>& P, const std::unordered_map<int64_t, int64_t>& next) {
   std::vector<std::pair<int64_t, int64_t>> edges(next.begin(), next.end());
   std::sort(edges.begin(), edges.end());
   const size_t ne = edges.size();
@@ -196,7 +198,13 @@ void check_boundary_embedding(const MeshArrays& in, const std::unordered_map<int
   }
 }
 
-}  // namespace
+// Both overlap checks (for a mesh that passed the topology checks; `next` maps each
+// boundary half-edge's tail to its head). Throws std::invalid_argument.
+void check_no_overlap(const std::vector<Vec2>& points, const std::vector<std::array<int64_t, 3>>& triangles,
+                      const std::unordered_map<int64_t, int64_t>& next) {
+  check_fan_windings(points, triangles, next);
+  check_boundary_embedding(points, next);
+}
 
 Mesh::Mesh(const MeshArrays& in) {
   validate_input(in);
@@ -302,8 +310,7 @@ Mesh::Mesh(const MeshArrays& in) {
       throw std::invalid_argument("point " + std::to_string(i) +
                                   " is a non-manifold vertex (its triangles form several fans)");
   }
-  check_fan_windings(in, next);
-  check_boundary_embedding(in, next);
+  check_no_overlap(in.points, in.triangles, next);
 }
 
 void Mesh::export_to(const OutputAllocator& allocate) const {
