@@ -462,16 +462,15 @@ def test_bad_input_table(row):
 
 def test_gaps_are_still_gaps():
     # each GAP row does not raise its intended error yet (a fixed gap fails here: drop
-    # its GAP prefix then); MemoryError from numpy for the absurd rectangle
+    # its GAP prefix then); now: no error, a warning, TypeError, MemoryError, ...
     for _, what, call, exc, message in BAD_INPUTS:
         if not message.startswith(GAP):
             continue
         try:
             call()
-        except exc as e:
-            assert str(e) != message[len(GAP) + 2:], f"{what}: fixed, drop GAP"
-        except (MemoryError, Warning):
-            pass
+        except Exception as e:  # noqa: BLE001 - whatever it raises now, it is not the fix
+            fixed = isinstance(e, exc) and str(e) == message[len(GAP) + 2:]
+            assert not fixed, f"{what}: fixed, drop GAP"
 
 
 def table() -> str:
