@@ -15,8 +15,11 @@ lands in one of its Python phases (then a plain KeyboardInterrupt): the table sa
 
 remesh input: f2 of the paper on its domain, a uniform start of --start triangles and
 the exact-Hessian L-infinity metric for --elements triangles (so every operation is busy
-from the first sweep). Prints a table and writes sigint.json. The acceptance: latency
-under 1 s, mesh valid.
+from the first sweep). With --start 1000000 the input itself has 1M triangles: its
+validation and the building of the TDS (seconds at that size) are not interruptible
+yet, so the signal is seen at the first sweep. Prints a table and writes sigint.json.
+The acceptance: latency under 1 s, mesh valid. ("child exit" includes the child's own
+checks of the mesh, after control came back.)
 """
 
 from __future__ import annotations
@@ -144,12 +147,14 @@ def main(argv=None) -> int:
         return child(args)
     runs = [run_one("remesh", args.elements, args.start, args.delay) for _ in range(args.repeat)]
     runs += [run_one("adapt", args.elements, args.start, d) for d in args.adapt_delays]
-    print(f"| run | SIGINT after (s) | outcome | control back after (s) | process exit after (s) "
-          f"| triangles | Mesh.check | area error | valid |\n|---|---|---|---|---|---|---|---|---|")
+    print(f"| run | SIGINT after (s) | outcome | remesh sweeps done | control back after (s) "
+          f"| child exit after (s) | triangles | Mesh.check | area error | valid |\n"
+          f"|---|---|---|---|---|---|---|---|---|---|")
     for r in runs:
         m = r.get("mesh", {})
         where = f" at {r['where']}" if "where" in r else ""
-        print(f"| {r['what']} {r['elements']} | {r['ran_for']:.2f} | {r['outcome']}{where} | {r['latency']:.3f} "
+        print(f"| {r['what']} {r['elements']} | {r['ran_for']:.2f} | {r['outcome']}{where} "
+              f"| {r.get('iterations', '-')} | {r['latency']:.3f} "
               f"| {r['exit_after_signal']:.2f} | {m.get('triangles', '-')} | {m.get('check', '-')} "
               f"| {m.get('area_error', float('nan')):.1e} | {m.get('valid', '-')} |")
     interrupted = [r for r in runs if r["outcome"] != "finished before the signal"]

@@ -402,7 +402,8 @@ BAD_INPUTS = [
      lambda: _remesh([[0, 0], [2, 0], [1, 2], [0, 1], [2, 1], [1, -1.0]], [[0, 1, 2], [3, 5, 4]]),
      ValueError, "boundary edges (0, 1) and (3, 5) meet: the mesh overlaps itself"),
     ("non-conforming", "overlap, not detected by Mesh.check (exact, but local)", lambda: _stacked().check(),
-     MeshTopologyError, GAP + ": the mesh overlaps itself"),
+     MeshTopologyError, GAP + ": the boundary loop through point 16 lies inside another part of the mesh: "
+     "the mesh overlaps itself"),
     ("non-SPD metric", "indefinite [[1, 2], [2, 1]] at point 1",
      lambda: remesh(SQUARE, np.array([[1, 0, 1], [1, 2, 1], [1, 0, 1], [1, 0, 1.0]])),
      ValueError, "metric at point 1 is not positive definite: [[1.0, 2.0], [2.0, 1.0]]"),
