@@ -60,9 +60,13 @@ SAN_PYTEST_ARGS ?= -q -p no:cacheprovider -x
 SAN_LEAK_CALLS ?= 100
 SAN_LEAK_ELEMENTS ?= 5000
 SAN_PRELOAD = $$($(CXX) -print-file-name=libasan.so):$$($(CXX) -print-file-name=libubsan.so)
-SAN_ENV = PYTHONPATH=$(SAN_PKG) PYTHONMALLOC=malloc OPENBLAS_NUM_THREADS=1 \
-          UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1
-SAN_RUN = $(SAN_ENV) LD_PRELOAD=$(SAN_PRELOAD) ASAN_OPTIONS=detect_leaks=0:halt_on_error=1
+SAN_ENV = PYTHONPATH=$(SAN_PKG) PYTHONMALLOC=malloc OPENBLAS_NUM_THREADS=1
+# Reports go to files (pytest's capture would swallow an aborting process's stderr);
+# allocator_may_return_null: an absurd allocation is numpy's MemoryError, as without ASan.
+SAN_LOG := $(abspath $(OUT))/sanitize
+SAN_RUN = $(SAN_ENV) LD_PRELOAD=$(SAN_PRELOAD) \
+          ASAN_OPTIONS=detect_leaks=0:halt_on_error=1:allocator_may_return_null=1:log_path=$(SAN_LOG)/asan \
+          UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1:log_path=$(SAN_LOG)/ubsan
 .PHONY: sanitize
 sanitize: deps
 	cmake -S . -B $(SAN_BUILD) -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DANISOADAPT_SANITIZE=ON \
@@ -78,7 +82,10 @@ sanitize: deps
 	  assert os.path.realpath(c.__file__).startswith(os.path.realpath('$(SAN_PKG)')), c.__file__; \
 	  assert 'libasan' in maps and 'libubsan' in maps, 'sanitizer runtimes not loaded'; \
 	  print('sanitized core:', c.__file__)"
-	$(SAN_RUN) $(PYTHON) -m pytest $(SAN_PYTEST_ARGS) $(SAN_TESTS)
+	rm -rf $(SAN_LOG) && mkdir -p $(SAN_LOG)
+	$(SAN_RUN) $(PYTHON) -m pytest $(SAN_PYTEST_ARGS) $(SAN_TESTS) || { cat $(SAN_LOG)/* 2>/dev/null; exit 1; }
+	@if ls $(SAN_LOG)/* >/dev/null 2>&1; then cat $(SAN_LOG)/*; echo "sanitizer reports above"; exit 1; fi
+	@echo "no ASan/UBSan report from $(SAN_TESTS)"
 	if [ "$(SAN_LEAK_CALLS)" -gt 0 ]; then \
 	  $(SAN_ENV) $(PYTHON) benchmarks/leak.py --lsan $(SAN_PRELOAD) --calls $(SAN_LEAK_CALLS) \
 	    --elements $(SAN_LEAK_ELEMENTS) --output $(OUT)/leak-asan; fi
