@@ -486,9 +486,12 @@ def check_invariants(out: Mesh, dom: Domain, holes: int, what: str = "") -> None
         f"{what}{np.count_nonzero(kinds == 2)} corners, expected {len(corners)}")
 
 
-def _edge_lengths(mesh: Mesh, packed: np.ndarray) -> np.ndarray:
+def _edge_lengths(mesh: Mesh, packed: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Metric edge lengths with the core's formula and order of operations (with aspect
-    ratios of 1e6, v^T M v loses half its digits to cancellation, so the order matters)."""
+    ratios of 1e6, v^T M v loses half its digits to cancellation, so the order matters),
+    taken a -> b and b -> a: the core's formula is not symmetric (its |la / lb - 1| < 1e-3
+    switch to the mean flips with the direction, up to 1e-7 relative) and the direction its
+    report takes an edge in follows the TDS's face addresses, so either may be reported."""
     e = mesh.edges
     v = mesh.points[e[:, 1]] - mesh.points[e[:, 0]]
 
@@ -496,11 +499,14 @@ def _edge_lengths(mesh: Mesh, packed: np.ndarray) -> np.ndarray:
         q = m[:, 0] * v[:, 0] * v[:, 0] + 2.0 * m[:, 1] * v[:, 0] * v[:, 1] + m[:, 2] * v[:, 1] * v[:, 1]
         return np.sqrt(np.maximum(0.0, q))
 
+    def combine(la, lb):
+        r = la / lb
+        with np.errstate(divide="ignore", invalid="ignore"):
+            geo = (la - lb) / np.log(r)
+        return np.where(np.abs(r - 1.0) < 1e-3, 0.5 * (la + lb), geo)
+
     la, lb = length(packed[e[:, 0]]), length(packed[e[:, 1]])
-    r = la / lb
-    with np.errstate(divide="ignore", invalid="ignore"):
-        geo = (la - lb) / np.log(r)
-    return np.where(np.abs(r - 1.0) < 1e-3, 0.5 * (la + lb), geo)
+    return combine(la, lb), combine(lb, la)
 
 
 def check_report(out: Mesh, stats: dict, opts: RemeshOptions, n_in: int, what: str = "") -> None:
@@ -527,11 +533,19 @@ def check_report(out: Mesh, stats: dict, opts: RemeshOptions, n_in: int, what: s
     packed = out.point_data["metric"]
     assert packed.shape == (out.n_points, 3)
     validate_metric(packed, out.n_points)
-    lengths = _edge_lengths(out, packed)
-    np.testing.assert_allclose([stats["min_length"], stats["max_length"]],
-                               [lengths.min(), lengths.max()], rtol=1e-9)
-    inside = np.mean((lengths >= opts.min_length_desired) & (lengths <= opts.max_length_desired))
-    assert abs(stats["fraction_lengths_in_range"] - inside) <= 2.0 / len(lengths), f"{what}fraction in range"
+    ab, ba = _edge_lengths(out, packed)
+    lo, hi = np.minimum(ab, ba), np.maximum(ab, ba)  # each edge's reported length is one of them
+    slack = 1e-9
+    assert lo.min() * (1 - slack) <= stats["min_length"] <= hi.min() * (1 + slack), (
+        f"{what}min_length {stats['min_length']!r} not in [{lo.min()!r}, {hi.min()!r}]")
+    assert lo.max() * (1 - slack) <= stats["max_length"] <= hi.max() * (1 + slack), (
+        f"{what}max_length {stats['max_length']!r} not in [{lo.max()!r}, {hi.max()!r}]")
+    a, b = opts.min_length_desired, opts.max_length_desired
+    both = np.mean((lo >= a) & (hi <= b))  # in range whichever way it is taken
+    either = np.mean(((ab >= a) & (ab <= b)) | ((ba >= a) & (ba <= b)))
+    fraction = stats["fraction_lengths_in_range"]
+    one = 1.0 / len(ab)  # an edge at a threshold, rounded otherwise than in numpy
+    assert both - one <= fraction <= either + one, f"{what}fraction in range {fraction} not in [{both}, {either}]"
     assert 0.0 <= stats["min_quality"] <= 1.0 + 1e-9
 
 
