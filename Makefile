@@ -84,7 +84,10 @@ sanitize: deps
 	  print('sanitized core:', c.__file__)"
 	rm -rf $(SAN_LOG) && mkdir -p $(SAN_LOG)
 	$(SAN_RUN) $(PYTHON) -m pytest $(SAN_PYTEST_ARGS) $(SAN_TESTS) || { cat $(SAN_LOG)/* 2>/dev/null; exit 1; }
-	@if ls $(SAN_LOG)/* >/dev/null 2>&1; then cat $(SAN_LOG)/*; echo "sanitizer reports above"; exit 1; fi
+	@# warnings (a refused absurd allocation) are shown; an error or a runtime-error report fails
+	@cat $(SAN_LOG)/* 2>/dev/null || true
+	@if grep -lE "ERROR: (Address|Leak)Sanitizer|runtime error:" $(SAN_LOG)/* 2>/dev/null; then \
+	  echo "sanitizer reports above"; exit 1; fi
 	@echo "no ASan/UBSan report from $(SAN_TESTS)"
 	if [ "$(SAN_LEAK_CALLS)" -gt 0 ]; then \
 	  $(SAN_ENV) $(PYTHON) benchmarks/leak.py --lsan $(SAN_PRELOAD) --calls $(SAN_LEAK_CALLS) \
