@@ -1,5 +1,5 @@
-"""Memory across repeated remesh calls: resident memory (VmRSS of /proc/self/status) after
-call 10 and after call 100 must be the same, up to allocator noise.
+"""Memory across repeated remesh calls: resident memory (VmRSS of /proc/self/status) of
+the last 10 of 100 calls must be that of the first 10, up to allocator noise.
 
     OPENBLAS_NUM_THREADS=1 PYTHONPATH=python python benchmarks/leak.py --output out/leak
 
@@ -141,27 +141,37 @@ def main(argv=None) -> int:
         rss.append(rss_kib())
     out, _ = remesh(mesh, metric)
     base, last = rss[args.reference], rss[-1]
-    # RSS after a call swings by +-1.5 MiB with what malloc keeps of the freed arenas, so
-    # the verdict compares the peaks of the first and the last `reference` calls and the
-    # trend (least-squares slope) from the reference call on, not two single samples
+    # RSS after a call swings with what malloc keeps of the freed blocks (at 200k
+    # triangles it jumps between levels up to 15 MiB apart), so the verdict is on floors
+    # and peaks, which a leak lifts call after call: those of the second half of the calls
+    # against those of the first (after call 0), and the trend (least-squares slope) of the
+    # floors of windows of `reference` calls, not single samples.
     k = args.reference
-    peak_growth = max(rss[-k:]) - max(rss[1 : k + 1])
-    slope = float(np.polyfit(np.arange(k, args.calls + 1), rss[k:], 1)[0])  # KiB per call
+    half = args.calls // 2
+    peak_growth = max(rss[half + 1 :]) - max(rss[1 : half + 1])
+    floor_growth = min(rss[half + 1 :]) - min(rss[1 : half + 1])
+    starts = np.arange(1, args.calls - k + 2, k)
+    floors = [min(rss[i : i + k]) for i in starts]
+    slope = float(np.polyfit(starts, floors, 1)[0]) if len(starts) > 1 else 0.0  # KiB per call
     trend = slope * (args.calls - k)
-    ok = peak_growth <= args.tolerance * 1024 and trend <= args.tolerance * 1024
+    tol = args.tolerance * 1024
+    ok = peak_growth <= tol and floor_growth <= tol and trend <= tol
     print(f"remesh of {mesh.n_triangles} triangles -> {out.n_triangles}, {args.calls} calls, "
           f"{np.median(seconds):.2f} s per call (median)")
     print("| after call | VmRSS (MiB) |\n|---|---|")
     for call in sorted({0, 1, args.reference, args.calls // 2, args.calls}):
         print(f"| {call} | {rss[call] / 1024:.1f} |")
-    print(f"call {k} -> call {args.calls}: {(last - base) / 1024:+.2f} MiB; peak of the last {k} calls "
-          f"minus peak of calls 1-{k}: {peak_growth / 1024:+.2f} MiB; trend {slope:+.2f} KiB per call "
-          f"({trend / 1024:+.2f} MiB over calls {k}-{args.calls}); allowed {args.tolerance:g} MiB: "
+    print(f"call {k} -> call {args.calls}: {(last - base) / 1024:+.2f} MiB; calls {half + 1}-{args.calls} "
+          f"against 1-{half}: peak {peak_growth / 1024:+.2f} MiB, floor {floor_growth / 1024:+.2f} MiB; "
+          f"trend of the floors of {k} calls {slope:+.2f} KiB per call ({trend / 1024:+.2f} MiB over "
+          f"{args.calls - k} calls); allowed {args.tolerance:g} MiB: "
           f"{'OK, no growth' if ok else 'GROWS'}"
           + (" (not judged under ASan: its quarantine holds freed memory)" if sanitized else ""))
-    report = dict(core=os.path.realpath(_core.__file__), calls=args.calls, reference=args.reference, triangles_in=mesh.n_triangles,
+    report = dict(core=os.path.realpath(_core.__file__), calls=args.calls, reference=args.reference,
+                  triangles_in=mesh.n_triangles,
                   triangles_out=out.n_triangles, median_seconds=float(np.median(seconds)),
-                  rss_kib=rss, growth_kib=last - base, peak_growth_kib=peak_growth, slope_kib_per_call=slope,
+                  rss_kib=rss, growth_kib=last - base, peak_growth_kib=peak_growth,
+                  floor_growth_kib=floor_growth, floor_slope_kib_per_call=slope,
                   tolerance_mib=args.tolerance, ok=bool(ok), sanitizer=sanitized)
     path = Path(args.output)
     path.mkdir(parents=True, exist_ok=True)
