@@ -30,7 +30,7 @@ from pathlib import Path
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-import numpy as np  # noqa: E402
+import numpy as np
 
 
 def rss_kib() -> int:
@@ -68,7 +68,7 @@ def lsan(preload: str, calls: int, reference: int, elements: int, output: Path) 
         leaked, core = lsan_report(run.stderr)
         other = [line for line in run.stderr.splitlines()
                  if "runtime error" in line or "ERROR: AddressSanitizer" in line]
-        core_file = re.search(r"^core: (.*)$", run.stdout, re.M)
+        core_file = re.search(r"^core: (.*)$", run.stdout, re.MULTILINE)
         result[n] = dict(returncode=run.returncode, leaked_bytes=leaked, core_leaks=core, other_reports=other,
                          seconds=seconds, core=core_file.group(1) if core_file else None,
                          finished="wrote " in run.stdout)

@@ -147,9 +147,9 @@ def main(argv=None) -> int:
         return child(args)
     runs = [run_one("remesh", args.elements, args.start, args.delay) for _ in range(args.repeat)]
     runs += [run_one("adapt", args.elements, args.start, d) for d in args.adapt_delays]
-    print(f"| run | SIGINT after (s) | outcome | remesh sweeps done | control back after (s) "
-          f"| child exit after (s) | triangles | Mesh.check | area error | valid |\n"
-          f"|---|---|---|---|---|---|---|---|---|---|")
+    print("| run | SIGINT after (s) | outcome | remesh sweeps done | control back after (s) "
+          "| child exit after (s) | triangles | Mesh.check | area error | valid |\n"
+          "|---|---|---|---|---|---|---|---|---|---|")
     for r in runs:
         m = r.get("mesh", {})
         where = f" at {r['where']}" if "where" in r else ""

@@ -26,8 +26,8 @@ from pathlib import Path
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 
-import numpy as np  # noqa: E402
-import test_properties as props  # noqa: E402
+import numpy as np
+import test_properties as props
 
 RUNNERS = {
     "remesh": props.run_remesh_case,
@@ -50,7 +50,7 @@ def soak(op: str, kind: str, cases: int, records: list, large=False, progress_ev
         rec = dict(op=name, kind=kind, shape=p["shape"], seed=offset + i, params=p)
         try:
             rec.update(ok=True, **run(p))
-        except Exception as e:  # noqa: BLE001 - every failure is a result here
+        except Exception as e:
             text = str(e).strip().splitlines()
             rec.update(ok=False, error=type(e).__name__, message=text[0][:300] if text else "")
         rec["seconds"] = time.perf_counter() - t0
@@ -65,8 +65,8 @@ def table(records: list, key: str) -> list[str]:
     rows = collections.defaultdict(list)
     for r in records:
         rows[(r["op"], r[key])].append(r)
-    out = [f"| op | {key} | cases | failures | refused | stalled | at max_iterations | mean s | max s "
-           "| max triangles |", "|---|---|---|---|---|---|---|---|---|---|"]
+    out = [(f"| op | {key} | cases | failures | refused | stalled | at max_iterations | mean s | max s "
+           "| max triangles |"), "|---|---|---|---|---|---|---|---|---|---|"]
     for (op, k), rs in sorted(rows.items()):
         secs = [r["seconds"] for r in rs]
         fails = sum(not r["ok"] for r in rs)

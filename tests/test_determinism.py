@@ -1,6 +1,7 @@
 """Determinism: the same input and options give the same mesh, bit for bit (sha256 of
-points.tobytes() and triangles.tobytes()), call after call, thread against thread and
-process against process (with different hash seeds), for remesh and a short adapt run."""
+points.tobytes(), triangles.tobytes() and the carried metric), call after call, thread
+against thread and process against process (with different hash seeds), for remesh and a
+short adapt run."""
 
 import hashlib
 import json
@@ -38,6 +39,8 @@ def digest(mesh) -> str:
     h = hashlib.sha256()
     h.update(mesh.points.tobytes())
     h.update(mesh.triangles.tobytes())
+    if "metric" in mesh.point_data:  # the metric remesh carries to the new vertices
+        h.update(np.ascontiguousarray(mesh.point_data["metric"]).tobytes())
     return h.hexdigest()
 
 

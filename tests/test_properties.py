@@ -50,7 +50,7 @@ from hypothesis import strategies as st
 with warnings.catch_warnings():
     warnings.simplefilter("ignore", DeprecationWarning)
     try:
-        import hypothesis.extra._patching  # noqa: F401
+        import hypothesis.extra._patching
     except ImportError:
         pass
 
@@ -88,7 +88,7 @@ def _domain(shape, nx, ny, rng):
     """Mesh of the unit square (or an L / a square with a hole in it) and its boundary
     loops as point indices (outer counter-clockwise, holes clockwise)."""
     keep = np.ones((ny, nx), dtype=bool)
-    g = lambda i, j: _grid_index(nx, i, j)  # noqa: E731
+    g = lambda i, j: _grid_index(nx, i, j)
     outer = [g(0, 0), g(nx, 0), g(nx, ny), g(0, ny)]
     loops = [outer]
     if shape == "lshape":  # the top-right quarter removed
@@ -513,7 +513,8 @@ def check_report(out: Mesh, stats: dict, opts: RemeshOptions, n_in: int, what: s
     """Termination and the report's consistency with the mesh it describes."""
     assert 0 <= stats["iterations"] <= opts.max_iterations, f"{what}iterations {stats['iterations']}"
     if stats["stalled"]:  # the few remaining changes stopped falling (adapt.cpp: 3 iterations)
-        assert not stats["converged"] and stats["iterations"] >= 4, f"{what}stalled after {stats['iterations']}"
+        assert not stats["converged"], f"{what}stalled and converged"
+        assert stats["iterations"] >= 4, f"{what}stalled after {stats['iterations']}"
         changes = sum(stats["history"][-1][:3])  # splits + collapses + swaps of the last one
         assert changes <= 0.01 * out.n_points, f"{what}stalled with {changes} changes"
     elif not stats["converged"]:

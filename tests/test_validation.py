@@ -376,8 +376,8 @@ BAD_INPUTS = [
      ValueError, "triangle 0 is clockwise or has zero area"),
     ("non-manifold", "three triangles on edge (0, 1)",
      lambda: _remesh([[0, 0], [1, 0], [0.5, 1], [0.5, -1], [0.5, 2]], [[0, 1, 2], [1, 0, 3], [0, 1, 4]]),
-     ValueError, "edge (0, 1) is used twice in the same direction: the mesh is non-manifold or not "
-     "consistently oriented"),
+     ValueError, ("edge (0, 1) is used twice in the same direction: the mesh is non-manifold or not "
+     "consistently oriented")),
     ("non-manifold", "bow tie: two triangles sharing only vertex 0",
      lambda: _remesh([[0.0, 0], [1, 0], [0, 1], [-1, 0], [0, -1]], [[0, 1, 2], [0, 3, 4]]),
      ValueError, "point 0 is a non-manifold boundary vertex (two boundary fans meet)"),
@@ -393,11 +393,11 @@ BAD_INPUTS = [
      ValueError, "point 0: its triangles wind 2 times around it: the mesh overlaps itself there"),
     ("non-conforming", "overlap: an open fan turning 500 degrees around boundary vertex 0",
      lambda: remesh(_fan(6, 100, False), iso(7)),
-     ValueError, "point 0 is a boundary vertex whose triangles turn around it by 360 degrees or more: "
-     "the mesh overlaps itself there"),
+     ValueError, ("point 0 is a boundary vertex whose triangles turn around it by 360 degrees or more: "
+     "the mesh overlaps itself there")),
     ("non-conforming", "overlap: two valid meshes on top of each other", lambda: remesh(_stacked(), iso(25)),
-     ValueError, "the boundary loop through point 16 lies inside another part of the mesh: the mesh "
-     "overlaps itself"),
+     ValueError, ("the boundary loop through point 16 lies inside another part of the mesh: the mesh "
+     "overlaps itself")),
     ("non-conforming", "overlap: two triangles crossing, no shared vertex",
      lambda: _remesh([[0, 0], [2, 0], [1, 2], [0, 1], [2, 1], [1, -1.0]], [[0, 1, 2], [3, 5, 4]]),
      ValueError, "boundary edges (0, 1) and (3, 5) meet: the mesh overlaps itself"),
@@ -436,8 +436,8 @@ BAD_INPUTS = [
      ValueError, "max_vertices must be >= 3, got 2"),
     ("element budget absurdly large", "adapt(elements=10**12) on a mesh",
      lambda: _adapt(lambda x, y: x * x, elements=10**12),
-     ValueError, "^the metric asks for about 2\\.\\d+e\\+11 triangles, more than the 50000000 vertices "
-     "allowed \\(RemeshOptions\\.max_vertices\\)$"),
+     ValueError, ("^the metric asks for about 2\\.\\d+e\\+11 triangles, more than the 50000000 vertices "
+     "allowed \\(RemeshOptions\\.max_vertices\\)$")),
     ("element budget absurdly large", "remesh to a metric for 2e8 triangles, max_vertices=1000",
      lambda: remesh(FLAT, iso(25, 1e-4), RemeshOptions(max_vertices=1000)),
      ValueError, "^the metric asks for about 2\\.\\d+e\\+08 triangles, more than the 1000 vertices allowed"),
@@ -469,7 +469,7 @@ def test_gaps_are_still_gaps():
             continue
         try:
             call()
-        except Exception as e:  # noqa: BLE001 - whatever it raises now, it is not the fix
+        except Exception as e:
             fixed = isinstance(e, exc) and str(e) == message[len(GAP) + 2:]
             assert not fixed, f"{what}: fixed, drop GAP"
 
@@ -485,7 +485,7 @@ def table() -> str:
             try:
                 call()
                 got, text = "(none)", "accepted"
-            except BaseException as e:  # noqa: BLE001 - reported, not handled
+            except BaseException as e:
                 got, text = type(e).__name__, str(e)
         if message.startswith(GAP):
             text += f" — **gap**, wanted ValueError: {message[len(GAP) + 2:]}"
