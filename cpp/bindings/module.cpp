@@ -106,6 +106,9 @@ PYBIND11_MODULE(_core, m) {
   py::enum_<SwapCriterion>(m, "SwapCriterion")
       .value("quality", SwapCriterion::quality)
       .value("error", SwapCriterion::error);
+  py::enum_<MetricInterpolation>(m, "MetricInterpolation")
+      .value("linear", MetricInterpolation::linear)
+      .value("log", MetricInterpolation::log);
 
   py::class_<RemeshOptions>(m, "RemeshOptions")
       .def(py::init<>())
@@ -122,6 +125,7 @@ PYBIND11_MODULE(_core, m) {
       .def_readwrite("smoothing_steps", &RemeshOptions::smoothing_steps)
       .def_readwrite("min_move", &RemeshOptions::min_move)
       .def_readwrite("swap_criterion", &RemeshOptions::swap_criterion)
+      .def_readwrite("metric_interpolation", &RemeshOptions::metric_interpolation)
       .def_readwrite("max_vertices", &RemeshOptions::max_vertices);
 
   m.def(

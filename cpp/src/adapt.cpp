@@ -63,6 +63,7 @@ void remesh_into(const MeshArrays& in, const RemeshOptions& opts, RemeshStats& s
   if (!(opts.min_move >= 0.0)) throw std::invalid_argument("min_move must be >= 0");
   Mesh mesh(in);
   mesh.should_stop = should_stop;
+  mesh.metric_interpolation = opts.metric_interpolation;
   stats = RemeshStats{};
   // Each iteration looks only at what changed since the start of the previous one
   // (0: everything).

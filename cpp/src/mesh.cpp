@@ -283,14 +283,20 @@ bool find_edge(const TDS& tds, VH a, VH b, FH& f, int& i) {
 }
 
 bool link_condition(VH a, VH b) {
-  std::vector<VH> na;
+  // a's neighbours on the stack (a valence above kMax fails the test: no collapse)
+  constexpr int kMax = 128;
+  VH na[kMax];
+  int n = 0;
   TDS::Vertex_circulator vc(a), done = vc;
-  do na.push_back(vc); while (++vc != done);
+  do {
+    if (n == kMax) return false;
+    na[n++] = vc;
+  } while (++vc != done);
   int common = 0;
   vc = TDS::Vertex_circulator(b);
   done = vc;
   do {
-    if (std::find(na.begin(), na.end(), VH(vc)) != na.end()) ++common;
+    if (std::find(na, na + n, VH(vc)) != na + n) ++common;
   } while (++vc != done);
   return common == 2;
 }

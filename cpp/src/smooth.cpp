@@ -5,7 +5,7 @@
 // either the worst quality of the ball improves or the spring energy sum (L - 1)^2 of its
 // edges (the paper's objective) decreases with the worst quality kept above
 // min_quality_smoothing. Boundary vertices slide along their segment. The
-// moved vertex's metric is the log-Euclidean interpolation in the old ball.
+// moved vertex's metric is interpolated (RemeshOptions::metric_interpolation) in the old ball.
 // Refs: Bossen & Heckbert (1996) spring smoothing; Omega_h/CGAL tangential relaxation.
 #include <vector>
 
@@ -36,8 +36,9 @@ bool gather(VH v, Ball& ball) {
   return ball.n >= 2;
 }
 
-// Log-Euclidean interpolation of the metric at p inside the (unmoved) ball of v at pv.
-Metric2 metric_in_ball(const Ball& ball, Vec2 pv, const VertexInfo& iv, Vec2 p) {
+// Interpolation (linear or log-Euclidean) of the metric at p inside the (unmoved) ball of v at pv.
+Metric2 metric_in_ball(const Ball& ball, Vec2 pv, const VertexInfo& iv, Vec2 p,
+                       MetricInterpolation how) {
   for (int k = 0; k < ball.n; ++k) {
     if (!ball.real(k)) continue;
     const int k1 = (k + 1) % ball.n;
@@ -46,8 +47,8 @@ Metric2 metric_in_ball(const Ball& ball, Vec2 pv, const VertexInfo& iv, Vec2 p) 
     double w[3] = {cross(b - p, c - p) / area, cross(c - p, a - p) / area, 0.0};
     w[2] = 1.0 - w[0] - w[1];
     if (w[0] < -1e-12 || w[1] < -1e-12 || w[2] < -1e-12) continue;
-    const Metric2 logs[3] = {log(iv.m), log(ball.info[k]->m), log(ball.info[k1]->m)};
-    return interpolate_log(logs, w, 3);
+    const Metric2 m[3] = {iv.m, ball.info[k]->m, ball.info[k1]->m};
+    return interpolate_metric(how, m, w, 3);
   }
   return iv.m;
 }
@@ -104,7 +105,7 @@ bool smooth_vertex(Mesh& mesh, VH v, double floor_q, double min_move) {
     // Moves shorter than min_move in the metric, or gaining less than kMinGain, are not
     // worth it: without these bounds nearly every vertex creeps at every sweep.
     if (length(iv.m, c - p) < min_move) break;
-    const Metric2 m = metric_in_ball(ball, p, iv, c);
+    const Metric2 m = metric_in_ball(ball, p, iv, c, mesh.metric_interpolation);
     const double q = ball_quality_at(ball, c, m, true);
     if (q < 0.0) continue;
     if (old_q < -1.0) old_q = ball_quality_at(ball, p, iv.m, false);
@@ -140,11 +141,27 @@ bool ball_changed(const Mesh& mesh, VH v) {
 
 long long smooth_vertices(Mesh& mesh, const RemeshOptions& opts, long long /*since*/,
                           double min_move, int steps) {
-  // Each vertex keeps its own stamp (last_smoothed): a finer test than `since`.
+  // Each vertex keeps its own stamp (last_smoothed) and is visited only if its ball
+  // changed after it (ball_changed). Scanning every ball for that is a random walk over
+  // the whole mesh, so candidates are first marked from the vertices changed since the
+  // previous pass began (a superset: any change the exact test sees is that recent),
+  // then filtered by the exact test; a move marks its own ball for the rest of the pass.
   long long count = 0;
-  mesh.last_smoothed.resize(mesh.by_id.size(), 0);
+  const size_t n = mesh.by_id.size();
+  mesh.last_smoothed.resize(n, 0);
+  std::vector<char> mark(n, 0);
   for (int step = 0; step < steps; ++step) {
-    for (size_t id = 0; id < mesh.by_id.size() && !mesh.poll(); ++id) {
+    const long long since = mesh.smooth_pass_start;
+    mesh.smooth_pass_start = mesh.tick;
+    for (size_t id = 0; id < n; ++id) {
+      if (!mesh.alive[id] || mesh.last_change[id] <= since) continue;
+      mark[id] = 1;
+      TDS::Vertex_circulator vc(mesh.by_id[id]), done = vc;
+      do mark[vc->info().id] = 1; while (++vc != done);
+    }
+    for (size_t id = 0; id < n && !mesh.poll(); ++id) {
+      if (!mark[id]) continue;
+      mark[id] = 0;
       if (!mesh.alive[id]) continue;
       VH v = mesh.by_id[id];
       if (v->info().ghost || v->info().corner) continue;
@@ -153,6 +170,9 @@ long long smooth_vertices(Mesh& mesh, const RemeshOptions& opts, long long /*sin
       if (smooth_vertex(mesh, v, opts.min_quality_smoothing, min_move)) {
         mesh.touch(v);
         ++count;
+        mark[id] = 1;  // for the next pass (it was just moved)
+        TDS::Vertex_circulator vc(v), done = vc;
+        do mark[vc->info().id] = 1; while (++vc != done);
       }
     }
   }

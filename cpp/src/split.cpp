@@ -1,12 +1,12 @@
 // Split: every edge longer than max_length_desired (sqrt 2) in the metric is cut at its
-// metric midpoint, longest first, from a priority queue whose items are re-checked when
-// popped (the edge may be gone or shorter by then). The new vertex gets the log-Euclidean
-// interpolation of the end metrics; a boundary edge's midpoint is put on its segment.
+// metric midpoint, in waves (all long edges in vertex-id order, then the long edges those
+// splits made), each re-checked when its turn comes (it may be gone by then). The new
+// vertex gets the interpolation (RemeshOptions::metric_interpolation) of the end metrics;
+// a boundary edge's midpoint is put on its segment.
 // A split is skipped if a new triangle would not be positively oriented (exact predicate).
 // Refs: CGAL PMP split_long_edges; Alauzet & Loseille (2016) for the metric midpoint.
 #include <algorithm>
 #include <cmath>
-#include <queue>
 
 #include "operations.hpp"
 
@@ -32,11 +32,11 @@ double metric_midpoint(double la, double lb) {
 
 // Candidates are keyed by (smaller id, larger id): CGAL's edge iterator picks an edge's
 // face by address, and the split point must not depend on that (determinism).
-void push_if_long(std::priority_queue<Candidate>& queue, VH a, VH b, double max_length) {
+void push_if_long(std::vector<Candidate>& queue, VH a, VH b, double max_length) {
   if (a->info().ghost || b->info().ghost) return;
   if (a->info().id > b->info().id) std::swap(a, b);
   const double l = Mesh::edge_length(a, b);
-  if (l > max_length) queue.push({(float)l, (uint32_t)a->info().id, (uint32_t)b->info().id});
+  if (l > max_length) queue.push_back({(float)l, (uint32_t)a->info().id, (uint32_t)b->info().id});
 }
 
 double smallest_angle(Vec2 a, Vec2 b, Vec2 c) {
@@ -49,7 +49,7 @@ double smallest_angle(Vec2 a, Vec2 b, Vec2 c) {
 
 // Splits edge (a, b); with min_angle > 0, only if no new triangle has an angle below
 // min(min_angle, the smallest angle of the triangles it replaces) (radians).
-bool try_split(Mesh& mesh, VH a, VH b, std::priority_queue<Candidate>& queue, double max_len,
+bool try_split(Mesh& mesh, VH a, VH b, std::vector<Candidate>& queue, double max_len,
                double min_angle = 0.0) {
   FH f;
   int i;
@@ -78,9 +78,9 @@ bool try_split(Mesh& mesh, VH a, VH b, std::priority_queue<Candidate>& queue, do
       return false;
   }
   const double wts[2] = {1.0 - t, t};
-  const Metric2 logs[2] = {log(a->info().m), log(b->info().m)};
+  const Metric2 ends[2] = {a->info().m, b->info().m};
   const VH apex_f = f->vertex(i), apex_g = g->vertex(mesh.tds.mirror_index(f, i));
-  VH v = mesh.split_edge(f, i, p, interpolate_log(logs, wts, 2), segment);
+  VH v = mesh.split_edge(f, i, p, interpolate_metric(mesh.metric_interpolation, ends, wts, 2), segment);
   for (VH x : {a, b, apex_f, apex_g}) push_if_long(queue, v, x, max_len);
   return true;
 }
@@ -90,7 +90,7 @@ bool try_split(Mesh& mesh, VH a, VH b, std::priority_queue<Candidate>& queue, do
 MeshArrays split_edges(const MeshArrays& in, const std::vector<std::array<int64_t, 2>>& edges,
                        double min_angle_deg, long long& count) {
   Mesh mesh(in);
-  std::priority_queue<Candidate> unused;
+  std::vector<Candidate> unused;
   count = 0;
   // Every listed pair must be an edge of the input; one that an earlier split in this
   // call already cut (or a duplicate) is skipped.
@@ -113,18 +113,23 @@ MeshArrays split_edges(const MeshArrays& in, const std::vector<std::array<int64_
 }
 
 long long split_long_edges(Mesh& mesh, const RemeshOptions& opts, long long since) {
-  std::priority_queue<Candidate> queue;
+  // In waves: every long edge in vertex-id order, then the long edges those splits made,
+  // in the order they were made. New vertices so get ids (and memory) next to their
+  // parent edge's, which keeps the later sweeps' memory access local.
+  std::vector<Candidate> wave, next;
   mesh.for_each_edge_changed_since(since, [&](VH a, VH b) {
-    push_if_long(queue, a, b, opts.max_length_desired);
+    push_if_long(wave, a, b, opts.max_length_desired);
   });
   long long count = 0;
-  while (!queue.empty()) {
-    const Candidate c = queue.top();
-    queue.pop();
-    if (mesh.n_real_vertices >= opts.max_vertices || mesh.poll()) break;
-    VH a = mesh.by_id[c.a], b = mesh.by_id[c.b];
-    // Re-check: the edge may have been split already.
-    if (try_split(mesh, a, b, queue, opts.max_length_desired)) ++count;
+  while (!wave.empty()) {
+    for (const Candidate& c : wave) {
+      if (mesh.n_real_vertices >= opts.max_vertices || mesh.poll()) return count;
+      VH a = mesh.by_id[c.a], b = mesh.by_id[c.b];
+      // Re-check: the edge may have been split already.
+      if (try_split(mesh, a, b, next, opts.max_length_desired)) ++count;
+    }
+    wave.swap(next);
+    next.clear();
   }
   return count;
 }

@@ -37,13 +37,20 @@ double flip_gain(const Quad& q, const RemeshOptions& opts) {
 }  // namespace
 
 long long swap_edges(Mesh& mesh, const RemeshOptions& opts, long long since) {
-  // Edges in vertex-id order, not CGAL's edge order (face addresses): determinism.
+  // Edges in vertex-id order, not CGAL's edge order (face addresses): determinism. Only
+  // edges worth flipping now are queued: a flip changes the gain of its quadrilateral's
+  // four sides only, and those are re-queued.
   std::deque<std::pair<int64_t, int64_t>> queue;
-  mesh.for_each_edge_changed_since(since, [&](VH a, VH b) {
-    queue.push_back({std::min(a->info().id, b->info().id), std::max(a->info().id, b->info().id)});
+  mesh.for_each_face_edge_changed_since(since, [&](FH f, int i) {
+    FH g = f->neighbor(i);
+    if (Mesh::is_ghost(f) || Mesh::is_ghost(g)) return;
+    VH u = f->vertex(ccw(i)), w = f->vertex(cw(i));
+    const Quad q{f->vertex(i), u, g->vertex(mesh.tds.mirror_index(f, i)), w};
+    if (flip_gain(q, opts) <= 0.0) return;
+    queue.push_back({std::min(u->info().id, w->info().id), std::max(u->info().id, w->info().id)});
   });
   long long count = 0;
-  const long long budget = 20 * (long long)queue.size();
+  const long long budget = 20 * (long long)queue.size() + 1000;
   for (long long step = 0; !queue.empty() && step < budget && !mesh.poll(); ++step) {
     const auto [ia, ib] = queue.front();
     queue.pop_front();

@@ -63,6 +63,8 @@ class Mesh {
   std::vector<long long> last_change;  // by id
   std::vector<long long> last_smoothed;  // by id: tick of the last smoothing visit
   long long tick = 1;
+  long long smooth_pass_start = 0;
+  MetricInterpolation metric_interpolation = MetricInterpolation::linear;  // tick at which the last smoothing pass began
   void touch(VH v) { last_change[v->info().id] = ++tick; }
   bool changed_since(VH v, long long since) const { return last_change[v->info().id] > since; }
   // Calls f(a, b) once for every real edge with an endpoint changed after `since`,
@@ -78,6 +80,24 @@ class Mesh {
         if (vc->info().ghost) continue;
         if (last_change[vc->info().id] <= since || (int64_t)id < vc->info().id) f(v, VH(vc));
       } while (++vc != done);
+    }
+  }
+
+  // The same edges as (f, i) with the edge opposite to i in f, a real face when there
+  // is one.
+  template <class F>
+  void for_each_face_edge_changed_since(long long since, F&& f) const {
+    for (size_t id = 0; id < by_id.size(); ++id) {
+      if (!alive[id] || last_change[id] <= since) continue;
+      VH v = by_id[id];
+      if (v->info().ghost) continue;
+      TDS::Face_circulator fc(v), done = fc;
+      do {
+        const int j = fc->index(v);
+        VH w = fc->vertex(ccw(j));  // edge (v, w) is opposite to cw(j) in fc
+        if (w->info().ghost) continue;
+        if (last_change[w->info().id] <= since || (int64_t)id < w->info().id) f(FH(fc), cw(j));
+      } while (++fc != done);
     }
   }
 

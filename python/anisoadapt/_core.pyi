@@ -12,6 +12,10 @@ class SwapCriterion:
     quality: SwapCriterion
     error: SwapCriterion
 
+class MetricInterpolation:
+    linear: MetricInterpolation
+    log: MetricInterpolation
+
 class RemeshOptions:
     min_length_desired: float
     max_length_desired: float
@@ -24,7 +28,9 @@ class RemeshOptions:
     max_iterations: int
     convergence_fraction: float
     smoothing_steps: int
+    min_move: float
     swap_criterion: SwapCriterion
+    metric_interpolation: MetricInterpolation
     max_vertices: int
     def __init__(self) -> None: ...
 

@@ -25,6 +25,11 @@ class RemeshOptions:
     `max_iterations` sweeps.
     `swap_criterion` is "quality" (maximise the worse metric quality) or "error"
     (the paper's: minimise the larger interpolation-error constant).
+    `metric_interpolation` gives a new or moved vertex the "linear" (default: the P1
+    interpolant of the tensors, that of the Hessian for M = k|H|) or the "log"
+    (log-Euclidean) mean of the metrics around it. The log mean underestimates a
+    Hessian that grows across an element (a geometric mean of its eigenvalues): at 1M
+    triangles from a 320x128 start, by up to 1.8 for f2.
     """
 
     min_length_desired: float = 1.0 / math.sqrt(2.0)
@@ -40,6 +45,7 @@ class RemeshOptions:
     smoothing_steps: int = 2
     min_move: float = 0.02
     swap_criterion: str = "quality"
+    metric_interpolation: str = "linear"
     max_vertices: int = 50_000_000
 
     def __post_init__(self):
@@ -62,6 +68,10 @@ class RemeshOptions:
             raise ValueError(f"convergence_fraction must be in [0, 1), got {self.convergence_fraction}")
         if self.swap_criterion not in ("quality", "error"):
             raise ValueError(f"swap_criterion must be 'quality' or 'error', got {self.swap_criterion!r}")
+        if self.metric_interpolation not in ("linear", "log"):
+            raise ValueError(
+                f"metric_interpolation must be 'linear' or 'log', got {self.metric_interpolation!r}"
+            )
         if self.max_vertices < 3:
             raise ValueError(f"max_vertices must be >= 3, got {self.max_vertices}")
 
@@ -70,6 +80,8 @@ class RemeshOptions:
         for name, value in asdict(self).items():
             if name == "swap_criterion":
                 value = getattr(_core.SwapCriterion, value)
+            elif name == "metric_interpolation":
+                value = getattr(_core.MetricInterpolation, value)
             setattr(core, name, value)
         return core
 

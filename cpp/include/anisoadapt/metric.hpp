@@ -85,6 +85,23 @@ inline Metric2 interpolate_log(const Metric2* logs, const double* w, int n) {
   return exp(acc);
 }
 
+// Weighted mean of metrics (weights >= 0 summing to 1): SPD, and on a mesh the P1
+// interpolant of the tensor field, which for M = k |H| is that of the Hessian.
+inline Metric2 interpolate_linear(const Metric2* m, const double* w, int n) {
+  Metric2 acc{0.0, 0.0, 0.0};
+  for (int i = 0; i < n; ++i) acc = acc + w[i] * m[i];
+  return acc;
+}
+
+// The weighted mean chosen by `how`: linear, or log-Euclidean exp(sum w_i log m_i).
+template <class How>
+inline Metric2 interpolate_metric(How how, const Metric2* m, const double* w, int n) {
+  if (how == How::linear) return interpolate_linear(m, w, n);
+  Metric2 logs[3];
+  for (int i = 0; i < n; ++i) logs[i] = log(m[i]);
+  return interpolate_log(logs, w, n);
+}
+
 // Largest metric contained in both (the intersection of their unit balls' dual):
 // with S = A^{-1/2}, B = S M2 S = R diag(mu) R^T, A cap M2 = A^{1/2} R diag(max(1, mu)) R^T A^{1/2}.
 inline Metric2 intersect(const Metric2& a, const Metric2& b) {

@@ -18,6 +18,8 @@ struct MeshTopologyError : std::runtime_error {
 };
 
 enum class SwapCriterion { quality = 0, error = 1 };
+// How a new or moved vertex gets its metric from the vertices around it.
+enum class MetricInterpolation { linear = 0, log = 1 };
 
 // Mirrors anisoadapt.options.RemeshOptions; defaults are Omega_h's 2D ones.
 struct RemeshOptions {
@@ -34,6 +36,7 @@ struct RemeshOptions {
   int smoothing_steps = 2;
   double min_move = 0.02;  // smallest smoothing move (metric length) worth making
   SwapCriterion swap_criterion = SwapCriterion::quality;
+  MetricInterpolation metric_interpolation = MetricInterpolation::linear;
   long long max_vertices = 50000000;
 };
 
