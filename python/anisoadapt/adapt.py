@@ -5,21 +5,36 @@ from __future__ import annotations
 import logging
 import time
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from anisoadapt import _core
 from anisoadapt.error import interpolation_error
 from anisoadapt.mesh import Mesh, rectangle
-from anisoadapt.metric import gamma_of_n, hessian_integral, linf_metric, pack, unpack
+from anisoadapt.metric import (
+    abs_eigen,
+    gamma_of_n,
+    hessian_integral,
+    integral_sqrt_det,
+    linf_metric,
+    pack,
+    unpack,
+)
 from anisoadapt.options import PolishOptions, RemeshOptions
-from anisoadapt.polish import PolishReport, neighbourhood, polish, refine_worst
-from anisoadapt.recovery import recover_hessian
-from anisoadapt.remesh import remesh
-from anisoadapt.transfer import transfer
+from anisoadapt.remesh import Interrupted, remesh
+
+if TYPE_CHECKING:
+    from anisoadapt.polish import PolishReport
+
+# polish, recovery and transfer (scipy) are imported where used, so that importing this
+# module (and `anisoadapt`, which exports `adapt`) loads numpy and the C++ core only.
 
 log = logging.getLogger("anisoadapt")
 DEFAULT_POLISH = PolishOptions()
+DEFAULT_ELEMENTS = 1000
+# In error= mode without a start mesh, the count is first estimated on a grid this size.
+START_ELEMENTS = 1000
 # In the last 5 iterations each new metric enters with this weight (log-Euclidean).
 SETTLE_WEIGHT = 0.3
 
@@ -44,9 +59,22 @@ class MetricOptions:
                 raise ValueError(f"{name} must be > 0, got {v}")
 
 
+#: Phases of an iteration timed in `Iteration.phases` (seconds).
+PHASES = ("hessian", "metric", "remesh", "error", "transfer", "other")
+
+
 @dataclass
 class Iteration:
-    """One row of the adaptation history."""
+    """One row of the adaptation history.
+
+    `target` is the triangle count the iteration's metric was built for, `gamma` the
+    continuous optimum gamma(target) = 2 I / (3 sqrt(3) target) with I the Hessian
+    integral on the new mesh, `seconds` the iteration's wall time and `phases` its split
+    (seconds, keys `PHASES`): "hessian" (the Hessian on the new mesh, and in iteration 0
+    also on the start mesh), "metric" (the metric, relaxation included), "remesh",
+    "error" (the L-infinity evaluation), "transfer" (the error-correction factor carried
+    to the new vertices) and "other" (the rest).
+    """
 
     iteration: int
     triangles: int
@@ -55,6 +83,8 @@ class Iteration:
     gamma: float
     seconds: float
     stats: dict = field(default_factory=dict, repr=False)
+    phases: dict = field(default_factory=dict, repr=False)
+    target: int = 0
 
 
 @dataclass
@@ -63,6 +93,12 @@ class AdaptResult:
 
     `stats` are the last remesh call's (operation counts, metric edge-length and quality
     histograms); `unpolished` is the mesh before polishing, with its per-triangle error.
+    `elements` is the final target count (computed from the error in ``error=`` mode).
+    `phases` sums `Iteration.phases` over the history and adds "polish" and "total"
+    (the wall time of the whole call).
+    `interrupted` is True when Ctrl-C stopped the run: then `mesh` is the last iterate
+    whose error was measured, unpolished (or, interrupted before the first, the valid
+    mesh the remesher had reached, with NaN errors).
     """
 
     mesh: Mesh
@@ -72,9 +108,19 @@ class AdaptResult:
     polish: PolishReport | None = None
     stats: dict = field(default_factory=dict)
     unpolished: Mesh | None = None
+    elements: int | None = None
+    phases: dict = field(default_factory=dict)
+    interrupted: bool = False
 
     def to_meshio(self):
+        """The mesh as a meshio.Mesh (point data "metric", cell data "error")."""
         return self.mesh.to_meshio()
+
+    def to_pyvista(self):
+        """The mesh as a pyvista.UnstructuredGrid at z = 0 (needs pyvista)."""
+        from anisoadapt.plot import to_pyvista
+
+        return to_pyvista(self.mesh)
 
 
 def _error_factor(mesh: Mesh, tri_err: np.ndarray, damping: float = 0.5) -> np.ndarray:
@@ -100,6 +146,8 @@ def _polish_stage(mesh: Mesh, f, elements: int, po: PolishOptions, order: int):
     """Polish; then split the worst triangles' edges (spikes, and the budget left) and
     polish around them, kept only if the maximum drops and no angle falls below the
     floor (min_angle, or the mesh's smallest if already below); then a last global polish."""
+    from anisoadapt.polish import neighbourhood, polish, refine_worst
+
     mesh, report = polish(mesh, f, po)
     err, tri_err = interpolation_error(mesh.points, mesh.triangles, f, order=order)
     refined_any = False
@@ -129,24 +177,125 @@ def _polish_stage(mesh: Mesh, f, elements: int, po: PolishOptions, order: int):
 
 
 def _hessian(f, hessian, mesh: Mesh, recovery: str) -> np.ndarray:
+    from anisoadapt.recovery import recover_hessian
+
     x, y = mesh.points[:, 0], mesh.points[:, 1]
     if callable(hessian):
         h = np.asarray(hessian(x, y), dtype=np.float64)
         if h.shape != (mesh.n_points, 2, 2):
             raise ValueError(f"hessian(x, y) returned shape {h.shape}, expected ({mesh.n_points}, 2, 2)")
         return h
-    if hessian != "recovered":
-        raise ValueError(f"hessian must be 'recovered' or a callable, got {hessian!r}")
     return recover_hessian(mesh.points, mesh.triangles, np.asarray(f(x, y), dtype=np.float64), method=recovery)
+
+
+def _check_function(f, hessian):
+    """(f, hessian) with an expression string parsed and hessian="exact" resolved."""
+    if isinstance(f, str):
+        from anisoadapt.expression import Expression
+
+        f = Expression(f)
+    if not callable(f):
+        raise ValueError(f"f must be a callable f(x, y) or an expression string, got {type(f).__name__}")
+    if isinstance(hessian, str) and hessian == "exact":
+        exact = getattr(f, "hessian", None)
+        if not callable(exact):
+            raise ValueError(
+                "hessian='exact' needs f with a hessian(x, y) method (an Expression); "
+                f"{type(f).__name__} has none"
+            )
+        hessian = exact
+    if not callable(hessian) and not (isinstance(hessian, str) and hessian == "recovered"):
+        raise ValueError(f"hessian must be 'recovered', 'exact' or a callable, got {hessian!r}")
+    return f, hessian
+
+
+def _check_arguments(elements, error, iterations, mesh, domain, recovery, order, callback,
+                     metric_options, remesh_options, polish_options) -> int | None:
+    """Raise ValueError for a bad argument of `adapt`; return elements as an int (None
+    when the budget is `error`)."""
+    if error is not None:
+        if elements is not None:
+            raise ValueError("give elements or error, not both")
+        if isinstance(error, bool) or not isinstance(error, (int, float, np.number)) \
+                or not (np.isfinite(error) and error > 0):
+            raise ValueError(f"error must be a finite number > 0, got {error!r}")
+    else:
+        elements = DEFAULT_ELEMENTS if elements is None else elements
+        if isinstance(elements, bool) or not isinstance(elements, (int, float, np.number)) \
+                or not float(elements).is_integer() or elements < 2:
+            raise ValueError(f"elements must be an integer >= 2, got {elements}")
+        elements = int(elements)
+    if isinstance(iterations, bool) or not isinstance(iterations, (int, np.integer)):
+        raise ValueError(f"iterations must be an integer >= 1, got {iterations!r}")
+    if iterations < 1:
+        raise ValueError(f"iterations must be >= 1, got {iterations}")
+    if mesh is not None:
+        if not isinstance(mesh, Mesh):
+            raise ValueError(f"mesh must be an anisoadapt Mesh, got {type(mesh).__name__}")
+        if domain is not None:
+            raise ValueError("give a starting mesh or a domain, not both")
+    elif domain is None:
+        raise ValueError("give a starting mesh or a domain (x0, x1, y0, y1)")
+    elif np.ndim(domain) != 1 or len(domain) != 4:
+        raise ValueError(f"domain must be (x0, x1, y0, y1), got {domain!r}")
+    from anisoadapt.recovery import METHODS
+
+    if recovery not in METHODS:
+        raise ValueError(f"recovery must be one of {', '.join(map(repr, METHODS))}, got {recovery!r}")
+    if isinstance(order, bool) or not isinstance(order, (int, np.integer)) or order < 1:
+        raise ValueError(f"order must be an integer >= 1, got {order!r}")
+    if callback is not None and not callable(callback):
+        raise ValueError(f"callback must be callable or None, got {type(callback).__name__}")
+    for name, value, kind in (("metric_options", metric_options, MetricOptions),
+                              ("remesh_options", remesh_options, RemeshOptions),
+                              ("polish_options", polish_options, PolishOptions)):
+        if value is not None and not isinstance(value, kind):
+            raise ValueError(f"{name} must be a {kind.__name__} or None, got {type(value).__name__}")
+    return elements
+
+
+def count_for_error(mesh: Mesh, hessian: np.ndarray, error: float, max_aspect: float = 1.0e3) -> float:
+    """Triangle count N whose equidistributed error gamma(N) = 2 I / (3 sqrt(3) N) is `error`.
+
+    I is the integral of sqrt(lambda_1 lambda_2) of |H| on `mesh` with the smaller
+    eigenvalue raised to lambda_2 / max_aspect^2, as `linf_metric` caps it (so that a
+    rank-one Hessian, a 1D feature, does not give I = 0).
+    """
+    lam, _ = abs_eigen(hessian)
+    capped = np.maximum(lam[:, 0], lam[:, 1] / max_aspect**2)
+    integral = integral_sqrt_det(mesh, np.sqrt(capped * lam[:, 1]))
+    return 2.0 * integral / (3.0 * np.sqrt(3.0) * error)
+
+
+def _target_for_error(mesh, h, error, mo: MetricOptions, ro: RemeshOptions) -> int:
+    n = count_for_error(mesh, h, error, mo.max_aspect)
+    if not n <= 2.0 * ro.max_vertices:
+        raise ValueError(
+            f"error={error:g} asks for about {n:.3g} triangles, more than the "
+            f"{ro.max_vertices} vertices allowed (RemeshOptions.max_vertices)"
+        )
+    return max(2, int(round(n)))
+
+
+def _lap(phases: dict, name: str, tic: float) -> float:
+    """Add the time since `tic` to phases[name]; return the new tic."""
+    now = time.perf_counter()
+    phases[name] += now - tic
+    return now
+
+
+def _new_phases() -> dict:
+    return dict.fromkeys(PHASES[:-1], 0.0)
 
 
 def adapt(
     f,
     mesh: Mesh | None = None,
-    elements: int = 1000,
+    elements: int | None = None,
     iterations: int = 15,
     hessian="recovered",
     *,
+    error: float | None = None,
     domain=None,
     recovery: str = "quadratic",
     metric_options: MetricOptions | None = None,
@@ -160,18 +309,33 @@ def adapt(
 
     Parameters
     ----------
-    f : callable
-        f(x, y) on numpy arrays of any shape.
+    f : callable or str
+        f(x, y) on numpy arrays of any shape (e.g. an `Expression`, or a
+        `NodalFunction` for nodal data); a string is parsed as an `Expression`.
     mesh : Mesh, optional
-        Starting mesh; default: ``rectangle(*domain, elements)``.
-    elements : int
-        Target number of triangles; the metric constant k is rescaled each iteration so
-        the final count lands on it.
+        Starting mesh; default: ``rectangle(*domain, elements)``. Give `mesh` or
+        `domain`, not both.
+    elements : int, optional
+        Target number of triangles (default 1000); the metric constant k is rescaled
+        each iteration so the final count lands on it.
     iterations : int
         Hessian -> metric -> remesh cycles.
-    hessian : "recovered" or callable
+    hessian : "recovered", "exact" or callable
         "recovered": from the nodal values of f (`recovery` method: "quadratic" or the
-        paper's "lsq"); a callable hessian(x, y) -> (n, 2, 2) gives the exact Hessian.
+        paper's "lsq"); "exact": ``f.hessian`` (f an `Expression`); a callable
+        hessian(x, y) -> (n, 2, 2) gives the exact Hessian.
+    error : float, optional
+        Target L-infinity error instead of a count (give `elements` or `error`): each
+        iteration's target count is N = 2 I / (3 sqrt(3) error), the count whose
+        equidistributed error gamma(N) is `error` (`count_for_error`, I re-estimated
+        from the Hessian on the current mesh). The measured error of the result lands
+        near, not on, the target: gamma(N) is the continuous optimum, and a mesh's
+        error is r * gamma(N) with r about 1 to 1.4 (see the README's r column).
+        Without `mesh`, the start is ``rectangle(*domain, N)`` with N estimated on
+        ``rectangle(*domain, 1000)``.
+    domain : (x0, x1, y0, y1), optional
+        The rectangle meshed for the start when `mesh` is not given.
+    metric_options, remesh_options : MetricOptions, RemeshOptions, optional
     polish_options : PolishOptions or None
         Final measured-error polishing at fixed count; None skips it.
     order : int
@@ -190,6 +354,15 @@ def adapt(
     Returns
     -------
     AdaptResult
+        With ``interrupted=True`` after Ctrl-C (KeyboardInterrupt) anywhere in the loop
+        or the polishing: then the last iterate whose error was measured is returned
+        at once, unpolished.
+
+    Raises
+    ------
+    ValueError
+        For a bad argument (named in the message), or an `error` that asks for more
+        triangles than ``2 * remesh_options.max_vertices``.
 
     Notes
     -----
@@ -199,14 +372,12 @@ def adapt(
     net for runs that oscillate). After the requested iterations, up to 5 more run
     while the count is more than 2% off the target.
     """
-    if not (isinstance(elements, (int, np.integer)) or float(elements).is_integer()) or elements < 2:
-        raise ValueError(f"elements must be an integer >= 2, got {elements}")
-    if iterations < 1:
-        raise ValueError(f"iterations must be >= 1, got {iterations}")
-    if mesh is None:
-        if domain is None:
-            raise ValueError("give a starting mesh or a domain (x0, x1, y0, y1)")
-        mesh = rectangle(*domain, elements=elements)
+    from anisoadapt.transfer import transfer
+
+    t_start = time.perf_counter()
+    f, hessian = _check_function(f, hessian)
+    elements = _check_arguments(elements, error, iterations, mesh, domain, recovery, order, callback,
+                                metric_options, remesh_options, polish_options)
     mo = metric_options or MetricOptions()
     ro = remesh_options or RemeshOptions()
     correction = 1.0
@@ -215,58 +386,106 @@ def adapt(
     it = 0
     extra = 0
     scale = None
-    old = mesh
     best = None
-    h = _hessian(f, hessian, mesh, recovery)
-    while True:
-        t0 = time.perf_counter()
-        m = linf_metric(
-            mesh, h, elements * correction, mo.h_min, mo.h_max, mo.max_aspect, mo.gradation, scale=scale
-        )
-        settling = it >= iterations - 5
-        carried = mesh.point_data.get("metric")  # the previous metric, carried by remesh
-        if settling and it > 0 and carried is not None:
-            # Relaxation: weighted log-Euclidean mean with the previous metric, so that the
-            # noise of a recovered Hessian does not keep reshaping the mesh at the end.
-            mean_log = SETTLE_WEIGHT * _core.metric_map(pack(m), "log") + (1.0 - SETTLE_WEIGHT) * _core.metric_map(
-                carried, "log"
+    done = None  # (mesh, error, per-triangle error, stats) of the last row of the history
+    interrupted = False
+    phases = _new_phases()
+    t_iter = tic = time.perf_counter()
+    try:
+        if mesh is None:
+            mesh = rectangle(*domain, elements=elements or START_ELEMENTS)
+        h = _hessian(f, hessian, mesh, recovery)
+        if error is not None:
+            elements = _target_for_error(mesh, h, error, mo, ro)
+            if domain is not None:  # start as a count budget would: from a grid of that size
+                mesh = rectangle(*domain, elements=elements)
+                h = _hessian(f, hessian, mesh, recovery)
+                elements = _target_for_error(mesh, h, error, mo, ro)
+        tic = _lap(phases, "hessian", tic)
+        while True:
+            target = elements
+            m = linf_metric(
+                mesh, h, target * correction, mo.h_min, mo.h_max, mo.max_aspect, mo.gradation, scale=scale
             )
-            m = unpack(_core.metric_map(mean_log, "exp"))
-        old = mesh
-        mesh, stats = remesh(mesh, m, ro)
-        correction *= elements / mesh.n_triangles
-        err, tri_err = interpolation_error(mesh.points, mesh.triangles, f, order=order)
-        if error_correction and it >= 1 and not settling:
-            carried = np.ones(mesh.n_points) if scale is None else transfer(old, scale, mesh.points)
-            scale = np.clip(carried * _error_factor(mesh, tri_err), 0.5, 4.0)
-        elif scale is not None:
-            scale = transfer(old, scale, mesh.points)
-        h = _hessian(f, hessian, mesh, recovery)  # on the new mesh: for gamma and the next metric
-        gamma = gamma_of_n(hessian_integral(mesh, h), elements)
-        row = Iteration(it, mesh.n_triangles, mesh.n_points, err, gamma, time.perf_counter() - t0, stats)
-        history.append(row)
-        log.info("iteration %d: %d triangles, L-inf %.4g", it, row.triangles, err)
-        # Remember the best iterate with the count within 3% (error x count, lower is
-        # better): a safety net for functions whose recovered Hessian makes the loop oscillate.
-        score = err * mesh.n_triangles
-        if _count_off(mesh, elements) <= 0.03 and (best is None or score < best[0]):
-            best = (score, mesh, err, tri_err, stats)
-        it += 1
-        if callback is not None and callback(row):
-            break
-        # The requested iterations, then at most 5 more while the count is off by > 2%.
-        on_target = _count_off(mesh, elements) <= 0.02
-        if it >= iterations and (on_target or extra >= 5):
-            break
-        if it >= iterations:
-            extra += 1
-    last_score = err * mesh.n_triangles if _count_off(mesh, elements) <= 0.03 else np.inf
-    if best is not None and best[1] is not mesh and best[0] < 0.8 * last_score:
-        _, mesh, err, tri_err, stats = best
-        log.info("keeping the best iterate: %d triangles, L-inf %.4g", mesh.n_triangles, err)
+            settling = it >= iterations - 5
+            carried = mesh.point_data.get("metric")  # the previous metric, carried by remesh
+            if settling and it > 0 and carried is not None:
+                # Relaxation: weighted log-Euclidean mean with the previous metric, so that the
+                # noise of a recovered Hessian does not keep reshaping the mesh at the end.
+                mean_log = SETTLE_WEIGHT * _core.metric_map(pack(m), "log") + (
+                    1.0 - SETTLE_WEIGHT) * _core.metric_map(carried, "log")
+                m = unpack(_core.metric_map(mean_log, "exp"))
+            tic = _lap(phases, "metric", tic)
+            old = mesh
+            mesh, stats = remesh(mesh, m, ro)
+            tic = _lap(phases, "remesh", tic)
+            correction *= target / mesh.n_triangles
+            err, tri_err = interpolation_error(mesh.points, mesh.triangles, f, order=order)
+            tic = _lap(phases, "error", tic)
+            if error_correction and it >= 1 and not settling:
+                carried = np.ones(mesh.n_points) if scale is None else transfer(old, scale, mesh.points)
+                scale = np.clip(carried * _error_factor(mesh, tri_err), 0.5, 4.0)
+            elif scale is not None:
+                scale = transfer(old, scale, mesh.points)
+            tic = _lap(phases, "transfer", tic)
+            h = _hessian(f, hessian, mesh, recovery)  # on the new mesh: for gamma and the next metric
+            tic = _lap(phases, "hessian", tic)
+            gamma = gamma_of_n(hessian_integral(mesh, h), target)
+            next_elements = target if error is None else _target_for_error(mesh, h, error, mo, ro)
+            seconds = time.perf_counter() - t_iter
+            row_phases = {**phases, "other": max(0.0, seconds - sum(phases.values()))}
+            row = Iteration(it, mesh.n_triangles, mesh.n_points, err, gamma, seconds, stats, row_phases, target)
+            history.append(row)
+            done = (mesh, err, tri_err, stats)
+            log.info("iteration %d: %d triangles (target %d), L-inf %.4g, %.3g s", it, row.triangles,
+                     target, err, seconds)
+            log.debug("iteration %d phases: %s", it, ", ".join(f"{k} {v:.3g} s" for k, v in row_phases.items()))
+            # Remember the best iterate with the count within 3% (error x count, lower is
+            # better): a safety net for functions whose recovered Hessian makes the loop oscillate.
+            score = err * mesh.n_triangles
+            if _count_off(mesh, target) <= 0.03 and (best is None or score < best[0]):
+                best = (score, mesh, err, tri_err, stats)
+            it += 1
+            if callback is not None and callback(row):
+                break
+            # The requested iterations, then at most 5 more while the count is off by > 2%.
+            on_target = _count_off(mesh, target) <= 0.02
+            if it >= iterations and (on_target or extra >= 5):
+                break
+            if it >= iterations:
+                extra += 1
+            elements = next_elements
+            phases = _new_phases()
+            t_iter = tic = time.perf_counter()
+    except KeyboardInterrupt as exc:
+        interrupted = True
+        if done is not None:
+            mesh, err, tri_err, stats = done
+        else:  # nothing measured yet: the valid mesh reached, errors unknown
+            if isinstance(exc, Interrupted):
+                mesh, stats = exc.mesh, exc.stats
+            if mesh is None:
+                raise
+            err, tri_err = float("nan"), np.full(mesh.n_triangles, np.nan)
+        log.warning("interrupted: returning the mesh of %d triangles reached", mesh.n_triangles)
+    if not interrupted:
+        last_score = err * mesh.n_triangles if _count_off(mesh, elements) <= 0.03 else np.inf
+        if best is not None and best[1] is not mesh and best[0] < 0.8 * last_score:
+            _, mesh, err, tri_err, stats = best
+            log.info("keeping the best iterate: %d triangles, L-inf %.4g", mesh.n_triangles, err)
     report = None
     unpolished = mesh.replace(cell_data={**mesh.cell_data, "error": tri_err})
-    if polish_options is not None:
-        mesh, report, err, tri_err = _polish_stage(mesh, f, elements, polish_options, order)
+    t_polish = time.perf_counter()
+    if polish_options is not None and not interrupted:
+        log.info("polishing %d triangles", mesh.n_triangles)
+        try:
+            mesh, report, err, tri_err = _polish_stage(mesh, f, elements, polish_options, order)
+        except KeyboardInterrupt:
+            interrupted = True  # keep the unpolished iterate
+            log.warning("interrupted while polishing: returning the unpolished mesh")
+    summary = {k: float(sum(row.phases[k] for row in history)) for k in PHASES}
+    summary["polish"] = time.perf_counter() - t_polish
+    summary["total"] = time.perf_counter() - t_start
     mesh = mesh.replace(cell_data={**mesh.cell_data, "error": tri_err})
-    return AdaptResult(mesh, history, float(err), tri_err, report, stats, unpolished)
+    return AdaptResult(mesh, history, float(err), tri_err, report, stats, unpolished, elements, summary,
+                       interrupted)

@@ -1,0 +1,332 @@
+"""Mesh and metric files.
+
+Meshes go through meshio (``.vtu``, Gmsh ``.msh``, Medit ``.mesh``/``.meshb`` and the
+other formats meshio knows), with two exceptions measured to matter:
+
+* Medit ASCII ``.mesh`` is written here: meshio 5.3 formats it one row at a time in
+  Python (9.9 s for a million triangles on the development machine, against 1.7 s here;
+  same exact round-trip of the coordinates). Reading stays meshio's (1.5 s for a million
+  triangles; a hand-written ``np.fromfile`` reader measured no faster).
+* Gmsh ``.msh`` is written as Gmsh 4.1 *binary*: meshio 5.3.5's ASCII Gmsh writers
+  format point and cell data with ``repr`` and write ``np.float64(1.0)`` under numpy 2,
+  which no reader can parse back.
+
+Metrics are (n, 2, 2) symmetric positive definite arrays in the API; in files they are
+packed (n, 3) in the order (xx, xy, yy), Medit's symmetric-tensor order (m11, m12, m22).
+A metric file is one of
+
+* Medit ``.sol`` (``SolAtVertices``, one solution per vertex: a symmetric tensor, type 3,
+  or, as MMG accepts, a scalar size h, type 1, read as the isotropic metric I / h^2);
+* ``.npy``: an (n, 3) packed or (n, 2, 2) array;
+* any mesh file whose point data has a field ``"metric"`` of shape (n, 3).
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+import numpy as np
+
+from anisoadapt.mesh import Mesh
+from anisoadapt.metric import pack, validate_metric
+
+log = logging.getLogger("anisoadapt")
+
+__all__ = ["read_mesh", "write_mesh", "read_metric", "write_metric", "read_sol", "write_sol"]
+
+#: Rows formatted per ``%`` call by the Medit writers (bounds the temporary string size).
+_ROWS_PER_BLOCK = 100_000
+
+
+def _suffix(path) -> str:
+    return Path(path).suffix.lower()
+
+
+def _existing(path) -> Path:
+    p = Path(path)
+    if not p.is_file():
+        raise FileNotFoundError(f"{p}: no such file")
+    return p
+
+
+def _meshio_read(path):
+    """meshio.read, with what meshio prints (warnings, and its reasons before it calls
+    sys.exit on an unreadable file) captured: logged, or made the ValueError's message."""
+    import contextlib
+    import io as _io
+
+    import meshio
+
+    p = _existing(path)
+    printed = _io.StringIO()
+    try:
+        with contextlib.redirect_stdout(printed), contextlib.redirect_stderr(printed):
+            m = meshio.read(p)
+    except (Exception, SystemExit) as exc:  # noqa: BLE001 - ReadError, ValueError, KeyError, exit(1)...
+        said = " ".join(printed.getvalue().split())
+        detail = " ".join(str(exc).split()) if not isinstance(exc, SystemExit) else ""
+        detail = "; ".join(d for d in (detail, said) if d) or type(exc).__name__
+        raise ValueError(f"cannot read {p}: {detail}") from None
+    said = " ".join(printed.getvalue().split())
+    if said:
+        log.warning("meshio, reading %s: %s", p, said)
+    return m
+
+
+# ------------------------------------------------------------------ meshes
+def read_mesh(path) -> Mesh:
+    """Read the triangles of a mesh file (any meshio format) as a `Mesh`.
+
+    Points with a third coordinate must all lie in one plane z = constant (VTK files
+    store z = 0). Clockwise triangles are turned counter-clockwise (formats do not agree
+    on orientation); point and cell data of the triangles are kept (``medit:ref``,
+    ``gmsh:physical``, fields such as ``"metric"`` or ``"error"``).
+
+    Raises FileNotFoundError for a missing file and ValueError for a file meshio cannot
+    read, one without triangles, or a non-planar mesh.
+    """
+    m = _meshio_read(path)
+    if m.points.ndim != 2 or m.points.shape[1] not in (2, 3):
+        raise ValueError(f"{path}: points have shape {m.points.shape}, expected (N, 2) or (N, 3)")
+    if m.points.shape[1] == 3 and len(m.points):
+        z = m.points[:, 2]
+        if not np.all(z == z[0]):
+            raise ValueError(
+                f"{path}: the mesh is not planar (z in [{z.min():.6g}, {z.max():.6g}]); "
+                "only 2D meshes in a plane z = constant are supported"
+            )
+    try:
+        mesh = Mesh.from_meshio(m)
+    except ValueError as exc:
+        raise ValueError(f"{path}: {exc}") from None
+    clockwise = mesh.areas < 0.0
+    if clockwise.any():
+        t = mesh.triangles.copy()
+        t[clockwise, 1], t[clockwise, 2] = mesh.triangles[clockwise, 2], mesh.triangles[clockwise, 1]
+        mesh = mesh.replace(triangles=t)
+    return mesh
+
+
+def write_mesh(mesh: Mesh, path) -> None:
+    """Write `mesh` with its point and cell data; the format follows the suffix.
+
+    ``.mesh``: Medit ASCII (vertex and triangle references from the ``"medit:ref"``
+    point/cell data, 1 where absent; other fields cannot be stored in Medit, write the
+    metric with `write_metric`). ``.msh``: Gmsh 4.1 binary. Anything else: meshio's
+    writer for the suffix (``.vtu`` and other VTK formats with z = 0).
+    """
+    suffix = _suffix(path)
+    if suffix == ".mesh":
+        _write_medit(Path(path), mesh)
+        return
+    kwargs = {"file_format": "gmsh", "binary": True} if suffix == ".msh" else {}
+    try:
+        mesh.write(path, **kwargs)
+    except OSError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - meshio: ReadError for an unknown suffix, KeyError, ValueError
+        detail = " ".join(str(exc).split())
+        raise ValueError(f"cannot write {path}: {detail}") from None
+
+
+def _write_rows(fh, fmt: str, rows: np.ndarray) -> None:
+    """Rows of `rows` through the %-format `fmt` (one row), a block at a time."""
+    for start in range(0, len(rows), _ROWS_PER_BLOCK):
+        block = rows[start:start + _ROWS_PER_BLOCK]
+        fh.write((fmt * len(block)) % tuple(block.ravel().tolist()))
+
+
+def _refs(data: dict, name: str, n: int) -> np.ndarray:
+    ref = data.get(name)
+    if ref is not None:
+        ref = np.asarray(ref)
+        if ref.shape == (n,) and np.issubdtype(ref.dtype, np.integer):
+            return ref.astype(np.int64)
+    return np.ones(n, dtype=np.int64)
+
+
+def _write_medit(path: Path, mesh: Mesh) -> None:
+    """Medit ASCII: coordinates as Python reprs (shortest exact round trip), 1-based indices."""
+    n, m = mesh.n_points, mesh.n_triangles
+    vertices = np.column_stack([mesh.points, _refs(mesh.point_data, "medit:ref", n)])  # "%d" takes floats
+    tris = np.column_stack([mesh.triangles + 1, _refs(mesh.cell_data, "medit:ref", m)])
+    with open(path, "w") as fh:
+        fh.write(f"MeshVersionFormatted 2\n\nDimension 2\n\nVertices\n{n}\n")
+        _write_rows(fh, "%r %r %d\n", vertices)
+        fh.write(f"\nTriangles\n{m}\n")
+        _write_rows(fh, "%d %d %d %d\n", tris)
+        fh.write("\nEnd\n")
+
+
+# ------------------------------------------------------------------ Medit .sol
+def write_sol(path, packed: np.ndarray) -> None:
+    """Medit .sol with one symmetric 2x2 tensor per vertex (type 3), order m11 m12 m22.
+
+    `packed` is the (n, 3) metric (xx, xy, yy), written as is (see `write_metric` for
+    a validated write).
+    """
+    packed = np.asarray(packed, dtype=np.float64)
+    if packed.ndim != 2 or packed.shape[1] != 3:
+        raise ValueError(f"packed metric has shape {packed.shape}, expected (N, 3)")
+    with open(path, "w") as fh:
+        fh.write(f"MeshVersionFormatted 2\n\nDimension 2\n\nSolAtVertices\n{len(packed)}\n1 3\n\n")
+        _write_rows(fh, "%r %r %r\n", packed)
+        fh.write("\nEnd\n")
+
+
+def _tokens(fh):
+    """Whitespace-separated header tokens, line by line ('#' starts a comment)."""
+    while True:
+        line = fh.readline()
+        if not line:
+            return
+        yield from line.split(b"#", 1)[0].split()
+
+
+def _read_numbers(fh, count: int) -> np.ndarray:
+    """Up to `count` whitespace-separated floats from the binary file's position (fewer
+    if the file or its numbers end first)."""
+    start = fh.tell()
+    try:
+        return np.fromfile(fh, dtype=np.float64, count=count, sep=" ")  # stops short at EOF
+    except ValueError:  # a word before `count` numbers: count the numbers there are
+        fh.seek(start)
+        numbers = []
+        for tok in fh.read().split():
+            try:
+                numbers.append(float(tok))
+            except ValueError:
+                break
+        return np.asarray(numbers[:count])
+
+
+_SOL_SIZE = {1: 1, 2: 2, 3: 3}  # scalar, vector, symmetric tensor (2D)
+
+
+def read_sol(path) -> np.ndarray:
+    """Read a Medit .sol file of one solution per vertex as a packed (n, 3) metric.
+
+    A symmetric tensor (type 3) is returned as is, (m11, m12, m22) = (xx, xy, yy); a
+    scalar (type 1) is a size h, returned as the isotropic metric I / h^2 (MMG's
+    reading). Not validated for SPD-ness (see `read_metric`).
+
+    Raises ValueError for a file that is not a 2D ``SolAtVertices`` file with one
+    tensor or scalar per vertex, for a data count different from the announced one,
+    and for scalar sizes that are not positive.
+    """
+    p = _existing(path)
+    dim = None
+    with open(p, "rb") as fh:
+        tokens = _tokens(fh)
+
+        def integer(what: str) -> int:
+            tok = next(tokens, None)
+            try:
+                return int(tok)
+            except (TypeError, ValueError):
+                raise ValueError(f"{p}: expected {what}, got {tok!r}") from None
+
+        for tok in tokens:
+            key = tok.decode(errors="replace")
+            if key == "MeshVersionFormatted":
+                integer("the format version")
+            elif key == "Dimension":
+                dim = integer("the dimension")
+                if dim != 2:
+                    raise ValueError(f"{p}: dimension {dim}, only 2D solutions are supported")
+            elif key == "SolAtVertices":
+                n = integer("the number of vertices")
+                kinds = [integer("a solution type") for _ in range(integer("the number of solutions"))]
+                if len(kinds) != 1 or kinds[0] not in (1, 3):
+                    raise ValueError(
+                        f"{p}: solution types {kinds}; expected one symmetric tensor (type 3) "
+                        "or one scalar size (type 1) per vertex"
+                    )
+                size = _SOL_SIZE[kinds[0]]
+                data = _read_numbers(fh, n * size)
+                if data.size != n * size:
+                    raise ValueError(
+                        f"{p}: SolAtVertices announces {n} vertices x {size} values, "
+                        f"found {data.size} numbers"
+                    )
+                break
+            elif key == "End":
+                break
+            else:
+                raise ValueError(f"{p}: unexpected keyword {key!r} (expected SolAtVertices)")
+        else:
+            key = None
+    if key != "SolAtVertices":
+        raise ValueError(f"{p}: no SolAtVertices section")
+    if dim is None:
+        raise ValueError(f"{p}: no Dimension before SolAtVertices")
+    if size == 3:
+        return data.reshape(n, 3)
+    h = data
+    bad = np.flatnonzero(~(np.isfinite(h) & (h > 0.0)))
+    if bad.size:
+        raise ValueError(f"{p}: size at vertex {int(bad[0])} is {h[bad[0]]}, sizes must be > 0")
+    inv = 1.0 / (h * h)
+    return np.column_stack([inv, np.zeros(n), inv])
+
+
+# ------------------------------------------------------------------ metrics
+def read_metric(path, n_points: int | None = None) -> np.ndarray:
+    """Read a metric file (``.sol``, ``.npy`` or a mesh file with point data ``"metric"``).
+
+    Parameters
+    ----------
+    path : str or Path
+    n_points : int, optional
+        Number of vertices of the mesh the metric belongs to; a file with another count
+        is refused.
+
+    Returns
+    -------
+    metric : (n, 2, 2) float64, validated symmetric positive definite.
+
+    Raises
+    ------
+    FileNotFoundError, or ValueError naming the file and the problem (count, shape, the
+    first vertex whose tensor is not finite, symmetric or positive definite).
+    """
+    suffix = _suffix(path)
+    if suffix == ".sol":
+        m = read_sol(path)
+    elif suffix == ".npy":
+        try:
+            m = np.load(_existing(path), allow_pickle=False)
+        except ValueError as exc:
+            raise ValueError(f"cannot read {path}: {exc}") from None
+    else:
+        data = _meshio_read(path).point_data
+        if "metric" not in data:
+            fields = ", ".join(data) or "none"
+            raise ValueError(f"{path} has no point data 'metric' (point data: {fields})")
+        m = data["metric"]
+    m = np.asarray(m, dtype=np.float64)
+    if n_points is not None and len(m) != n_points:
+        raise ValueError(f"{path} has a metric for {len(m)} vertices, the mesh has {n_points}")
+    try:
+        return validate_metric(m, len(m))
+    except ValueError as exc:
+        raise ValueError(f"{path}: {exc}") from None
+
+
+def write_metric(path, metric: np.ndarray, mesh: Mesh | None = None) -> None:
+    """Write a metric (validated first): ``.sol`` (Medit, type 3), ``.npy`` (packed (n, 3)),
+    or a mesh file carrying it as point data ``"metric"`` (needs `mesh`)."""
+    n = len(metric) if mesh is None else mesh.n_points
+    packed = pack(validate_metric(metric, n))
+    suffix = _suffix(path)
+    if suffix == ".sol":
+        write_sol(path, packed)
+    elif suffix == ".npy":
+        np.save(path, packed)
+    else:
+        if mesh is None:
+            raise ValueError(f"writing a metric to {path} needs the mesh (.sol or .npy do not)")
+        if suffix == ".mesh":
+            raise ValueError(f"{path}: a Medit .mesh cannot hold a metric; use a .sol file")
+        write_mesh(mesh.replace(point_data={**mesh.point_data, "metric": packed}), path)
