@@ -13,6 +13,7 @@
 
 namespace py = pybind11;
 using namespace anisoadapt;
+void bind_locate(py::module_& m);
 
 namespace {
 
@@ -79,6 +80,7 @@ py::dict stats_dict(const RemeshStats& s) {
   d["smooths"] = s.smooths;
   d["iterations"] = s.iterations;
   d["converged"] = s.converged;
+  d["stalled"] = s.stalled;
   d["length_histogram"] = std::vector<long long>(s.length_histogram.begin(), s.length_histogram.end());
   d["quality_histogram"] =
       std::vector<long long>(s.quality_histogram.begin(), s.quality_histogram.begin() + 10);
@@ -99,6 +101,7 @@ PYBIND11_MODULE(_core, m) {
   m.doc() = "anisoadapt C++ core: metric-based remeshing on CGAL's TDS_2";
   static py::exception<MeshTopologyError> topo(m, "MeshTopologyError", PyExc_RuntimeError);
   static_assert(sizeof(Vec2) == 2 * sizeof(double) && sizeof(Metric2) == 3 * sizeof(double));
+  bind_locate(m);
 
   py::enum_<SwapCriterion>(m, "SwapCriterion")
       .value("quality", SwapCriterion::quality)
@@ -117,6 +120,7 @@ PYBIND11_MODULE(_core, m) {
       .def_readwrite("max_iterations", &RemeshOptions::max_iterations)
       .def_readwrite("convergence_fraction", &RemeshOptions::convergence_fraction)
       .def_readwrite("smoothing_steps", &RemeshOptions::smoothing_steps)
+      .def_readwrite("min_move", &RemeshOptions::min_move)
       .def_readwrite("swap_criterion", &RemeshOptions::swap_criterion)
       .def_readwrite("max_vertices", &RemeshOptions::max_vertices);
 
