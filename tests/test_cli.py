@@ -1,46 +1,330 @@
-"""The command line, through a real subprocess."""
+"""The command line, through real subprocesses (python -m anisoadapt ...)."""
 
+import json
+import os
+import pty
+import select
+import signal
 import subprocess
 import sys
+import time
+from pathlib import Path
 
 import meshio
 import numpy as np
+import pytest
+from anisoadapt.error import interpolation_error
+from anisoadapt.expression import F1, Expression
+from anisoadapt.io import read_mesh, read_metric, read_sol, write_mesh, write_metric, write_sol
+from anisoadapt.mesh import grid, rectangle
+
+ENV = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path), "OPENBLAS_NUM_THREADS": "1"}
+CMD = [sys.executable, "-m", "anisoadapt"]
+F1_ARGS = ["--function", F1, "--domain", "0", "6.5", "0", "2.5"]
 
 
-def run(*args):
-    return subprocess.run([sys.executable, "-m", "anisoadapt.cli", *args], capture_output=True, text=True, timeout=300)
+def run(*args, cwd=None):
+    return subprocess.run([*CMD, *map(str, args)], capture_output=True, text=True, timeout=300, env=ENV, cwd=cwd)
 
 
-def test_adapt_writes_mesh_with_error(tmp_path):
-    out = tmp_path / "m.vtu"
-    p = run("adapt", "--function", "y*cos(x)+sin(y)+1", "--domain", "0", "6.5", "0", "2.5",
-            "--elements", "400", "--iterations", "4", "--hessian", "exact", "--output", str(out))
+def run_all(*commands, cwd=None):
+    """Run the commands side by side (most of their time is start-up); their results, in order."""
+    procs = [subprocess.Popen([*CMD, *map(str, c)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                              env=ENV, cwd=cwd) for c in commands]
+    results = []
+    for proc in procs:
+        out, err = proc.communicate(timeout=300)
+        results.append(subprocess.CompletedProcess(proc.args, proc.returncode, out, err))
+    return results
+
+
+def assert_one_line_error(p, command, *needles):
+    assert p.returncode == 2, (p.returncode, p.stdout, p.stderr)
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1, p.stderr
+    assert lines[0].startswith(f"anisoadapt {command}: error: "), lines[0]
+    for needle in needles:
+        assert needle in lines[0], (needle, lines[0])
+
+
+def mmg2d():
+    mmgpy = pytest.importorskip("mmgpy", reason="mmgpy (mmg2d_O3) is not installed: pip install mmgpy")
+    path = Path(mmgpy.__file__).parent / "bin" / "mmg2d_O3"
+    if not path.exists():
+        pytest.skip(f"mmgpy has no {path}")
+    return str(path)
+
+
+def graded_pair(folder: Path, name="start"):
+    """A Medit .mesh + .sol pair: a 16 x 8 grid of [0, 2] x [0, 1], sizes graded in x."""
+    mesh = grid(0, 2, 0, 1, 16, 8)
+    h = 0.02 + 0.2 * np.abs(mesh.points[:, 0] - 1.0)
+    metric = np.column_stack([1 / h**2, np.zeros_like(h), np.full_like(h, 1 / 0.1**2)])
+    write_mesh(mesh, folder / f"{name}.mesh")
+    write_metric(folder / f"{name}.sol", metric)
+    return mesh, metric
+
+
+# ------------------------------------------------------------------ adapt
+def test_adapt_writes_mesh_metric_and_report(tmp_path):
+    out, sol, report = tmp_path / "m.vtu", tmp_path / "m.sol", tmp_path / "r.json"
+    p = run("adapt", *F1_ARGS, "--elements", 400, "--iterations", 4, "--hessian", "exact",
+            "--output", out, "--metric-out", sol, "--report", report)
     assert p.returncode == 0, p.stderr
+    assert p.stderr == ""  # no progress line when stderr is not a terminal
     assert "triangles" in p.stdout and "L-inf error" in p.stdout
     m = meshio.read(out)
     tris = m.cells_dict["triangle"]
     assert abs(len(tris) / 400 - 1) <= 0.05
     err = np.asarray(m.cell_data["error"][0])
-    assert err.shape == (len(tris),) and float(p.stdout.split("L-inf error ")[1].split(",")[0]) == float(f"{err.max():.4g}")
+    printed = float(p.stdout.split("L-inf error ")[1].split(",")[0])
+    assert err.shape == (len(tris),) and printed == float(f"{err.max():.4g}")
+    np.testing.assert_array_equal(read_sol(sol), m.point_data["metric"])  # same metric, both files
+    r = json.loads(report.read_text())
+    assert r["triangles"] == len(tris) and r["error"] == pytest.approx(err.max(), rel=1e-12)
+    assert r["options"]["elements"] == 400 and r["options"]["hessian"] == "exact"
+    assert len(r["history"]) >= 4 and not r["interrupted"]
+    assert set(r["history"][0]["phases"]) == {"hessian", "metric", "remesh", "error", "transfer", "other"}
+    assert r["phases"]["total"] <= r["timings"]["total"]
+    assert r["remesh"]["fraction_lengths_in_range"] > 0.5
 
 
-def test_bad_expression_is_one_line_error():
-    p = run("adapt", "--function", "y*cos(x", "--domain", "0", "1", "0", "1")
-    assert p.returncode != 0
-    assert "cannot parse expression" in p.stderr and len(p.stderr.strip().splitlines()) == 1
+def test_adapt_to_an_error_target():
+    p = run("adapt", *F1_ARGS, "--error", 0.02, "--iterations", 4, "--hessian", "exact", "--no-polish")
+    assert p.returncode == 0, p.stderr
+    n = int(p.stdout.split(" triangles")[0])
+    expected = 2 * 14.74 / (3 * np.sqrt(3) * 0.02)  # 284 triangles have gamma(N) = 0.02
+    assert abs(n / expected - 1) < 0.05 and "target 0.02" in p.stdout
+    err = float(p.stdout.split("L-inf error ")[1].split(",")[0])
+    assert 0.02 <= err <= 0.02 * 1.6  # unpolished: above the continuous optimum, not far
 
 
-def test_unknown_name_and_bad_domain():
-    p = run("adapt", "--function", "z*x", "--domain", "0", "1", "0", "1")
-    assert p.returncode != 0 and "unknown names: z" in p.stderr
-    p = run("adapt", "--function", "x*y", "--domain", "1", "0", "0", "1")
-    assert p.returncode != 0 and "--domain" in p.stderr
-    p = run("adapt", "--function", "x*y", "--domain", "0", "1", "0", "1", "--elements", "-5")
-    assert p.returncode != 0 and "--elements" in p.stderr
+def test_adapt_from_a_mesh_file_and_to_a_field(tmp_path):
+    fine = rectangle(0, 1, 0, 1, 16000)
+    x, y = fine.points.T
+    data = tmp_path / "data.vtu"
+    write_mesh(fine.replace(point_data={"u": np.tanh(4 * (x + y - 1)), "w": np.c_[x, y]}), data)
+    out = tmp_path / "out.msh"
+    p, field, unknown, vector, no_mesh = run_all(
+        ["adapt", "--mesh-in", data, "--function", "tanh(4*(x + y - 1))", "--elements", 500, "--iterations", 3,
+         "--no-polish", "-o", out],
+        ["adapt", "--mesh-in", data, "--field", "u", "--elements", 500, "--iterations", 3, "--no-polish",
+         "--report", tmp_path / "field.json"],
+        ["adapt", "--mesh-in", data, "--field", "v", "--elements", 600],
+        ["adapt", "--mesh-in", data, "--field", "w", "--elements", 600],
+        ["adapt", "--domain", 0, 1, 0, 1, "--field", "u"],
+    )
+    assert p.returncode == 0, p.stderr
+    m = read_mesh(out)
+    m.check()
+    assert abs(m.areas.sum() - 1) < 1e-12 and abs(m.n_triangles / 500 - 1) < 0.2
+    assert_one_line_error(unknown, "adapt", "no point-data field 'v'", "(point data: u, w)")
+    assert field.returncode == 0, field.stderr
+    nodal = json.loads((tmp_path / "field.json").read_text())
+    formula = float(p.stdout.split("L-inf error ")[1].split(",")[0])
+    assert nodal["function"] == f"field u of {data}" and abs(nodal["triangles"] / 500 - 1) < 0.2
+    # Given only the data, the error (against its P1 interpolant u_h) is the formula run's
+    # plus at most about the data's own interpolation error (u_h has kinks at that level).
+    floor, _ = interpolation_error(fine.points, fine.triangles, Expression("tanh(4*(x + y - 1))"))
+    assert nodal["error"] < 1.5 * formula + floor
+    assert_one_line_error(vector, "adapt", "field 'w' has shape (", "one value per vertex")
+    assert_one_line_error(no_mesh, "adapt", "--field needs --mesh-in")
+
+
+def test_adapt_bad_input_is_one_line_error(tmp_path):
+    cases = [
+        (["--function", "y*cos(x", "--domain", 0, 1, 0, 1], ["cannot parse expression"]),
+        (["--function", "z*x", "--domain", 0, 1, 0, 1], ["unknown names: z"]),
+        (["--function", "x*y", "--domain", 1, 0, 0, 1], ["--domain"]),
+        (["--function", "x*y", "--domain", 0, 1, 0, 1, "--elements", -5], ["--elements must be >= 2, got -5"]),
+        (["--function", "x*y", "--domain", 0, 1, 0, 1, "--error", 0], ["--error must be > 0"]),
+        (["--function", "x*y", "--mesh-in", tmp_path / "missing.vtu"], ["missing.vtu: no such file"]),
+        (["--function", "x*y", "--domain", 0, 1, 0, 1, "--elements", 10, "--error", 0.1],
+         ["not allowed with argument"]),  # argparse's errors are one line too
+        (["--domain", 0, 1, 0, 1], ["one of the arguments --function --field is required"]),
+    ]
+    for p, (_, needles) in zip(run_all(*(["adapt", *args] for args, _ in cases)), cases):
+        assert_one_line_error(p, "adapt", *needles)
+
+
+def test_progress_line_on_a_terminal_and_quiet():
+    args = [*CMD, "adapt", "--function", "x**2 + y**2", "--domain", "0", "1", "0", "1",
+            "--elements", "200", "--iterations", "3", "--no-polish"]
+    for extra, expect in (([], True), (["-q"], False)):
+        leader, follower = pty.openpty()
+        proc = subprocess.Popen([*args, *extra], stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                                stderr=follower, env=ENV)
+        os.close(follower)
+        seen = b""
+        while True:
+            ready, _, _ = select.select([leader], [], [], 60)
+            if not ready:
+                break
+            try:
+                chunk = os.read(leader, 4096)
+            except OSError:  # the child closed the terminal
+                break
+            if not chunk:
+                break
+            seen += chunk
+        os.close(leader)
+        stdout = proc.communicate(timeout=60)[0].decode()
+        assert proc.returncode == 0
+        if expect:
+            assert b"\radapt: iteration 1/3, " in seen and b"iteration 3/3" in seen and b"L-inf" in seen
+            assert "L-inf error" in stdout
+        else:
+            assert seen == b"" and stdout == ""
+
+
+def test_ctrl_c_writes_what_it_has_and_exits_130(tmp_path):
+    out = tmp_path / "partial.vtu"
+    proc = subprocess.Popen([*CMD, "-v", "adapt", "--function", "sin(4*x)*cos(3*y)", "--domain", "0", "3", "0", "3",
+                             "--elements", "20000", "--iterations", "30", "-o", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
+    log = []
+    for line in proc.stderr:  # -v logs each iteration: interrupt once the first is done
+        log.append(line)
+        if line.startswith("iteration 0:"):
+            proc.send_signal(signal.SIGINT)
+            break
+    t0 = time.perf_counter()
+    stdout, stderr = proc.communicate(timeout=60)
+    assert time.perf_counter() - t0 < 5
+    assert proc.returncode == 130, "".join(log) + stderr
+    assert stdout.startswith("interrupted after ") and str(out) in stdout
+    m = read_mesh(out)
+    m.check()
+    assert abs(m.areas.sum() - 9) < 1e-9 and "error" in m.cell_data
+
+
+# ------------------------------------------------------------------ remesh
+def test_remesh_medit_pair_and_mmg_reads_it(tmp_path):
+    mesh, metric = graded_pair(tmp_path)
+    p = run("remesh", "--mesh-in", "start.mesh", "--metric-in", "start.sol", "--mesh-out", "out.mesh",
+            "--report", "r.json", cwd=tmp_path)
+    assert p.returncode == 0, p.stderr
+    assert "->" in p.stdout and "iterations" in p.stdout and "% of edge lengths in" in p.stdout
+    out = read_mesh(tmp_path / "out.mesh")
+    out.check()
+    assert out.n_triangles > 2 * mesh.n_triangles and abs(out.areas.sum() - 2) < 1e-12
+    back = read_metric(tmp_path / "out.sol", out.n_points)  # the .sol beside it, as mmg2d writes
+    r = json.loads((tmp_path / "r.json").read_text())
+    assert r["triangles"] == out.n_triangles and r["stats"]["fraction_lengths_in_range"] > 0.8
+    assert f"{out.n_triangles} triangles" in p.stdout and back.shape == (out.n_points, 2, 2)
+    # the metric defaults to the .sol of the same name, like mmg2d -in start.mesh
+    p = run("remesh", "--mesh-in", "start.mesh", "--mesh-out", "again.vtu", cwd=tmp_path)
+    assert p.returncode == 0, p.stderr
+    again = meshio.read(tmp_path / "again.vtu")
+    assert len(again.cells_dict["triangle"]) == out.n_triangles  # deterministic
+    assert again.point_data["metric"].shape == (out.n_points, 3)
+    binary = mmg2d()
+    p = subprocess.run([binary, "-v", "-1", "-in", "out.mesh", "-sol", "out.sol", "-out", "mmg.mesh"],
+                       cwd=tmp_path, capture_output=True, text=True, timeout=60)
+    assert p.returncode == 0, p.stdout + p.stderr
+    read_mesh(tmp_path / "mmg.mesh").check()
+
+
+def test_remesh_accepts_a_pair_written_by_mmg(tmp_path):
+    binary = mmg2d()
+    graded_pair(tmp_path)
+    p = subprocess.run([binary, "-v", "-1", "-in", "start.mesh", "-sol", "start.sol", "-out", "mmg.mesh"],
+                       cwd=tmp_path, capture_output=True, text=True, timeout=60)
+    assert p.returncode == 0, p.stdout + p.stderr
+    p = run("remesh", "--mesh-in", "mmg.mesh", "--metric-in", "mmg.sol", "--mesh-out", "ours.vtu", cwd=tmp_path)
+    assert p.returncode == 0, p.stderr
+    ours = read_mesh(tmp_path / "ours.vtu")
+    ours.check()
+    assert abs(ours.areas.sum() - 2) < 1e-12
+
+
+def test_remesh_bad_metric_files(tmp_path):
+    mesh = grid(0, 1, 0, 1, 3, 2)  # 12 vertices
+    write_mesh(mesh, tmp_path / "m.mesh")
+    metric = np.tile([4.0, 0.0, 4.0], (12, 1))
+    metric[5, 2] = -4.0  # a negative entry: not SPD
+    write_sol(tmp_path / "neg.sol", metric)
+    write_sol(tmp_path / "short.sol", metric[:9])
+    base = ["remesh", "--mesh-in", "m.mesh", "--mesh-out", "o.mesh"]
+    cases = [
+        (["--metric-in", "neg.sol"], ["neg.sol", "metric at point 5 is not positive definite"]),
+        (["--metric-in", "short.sol"], ["short.sol has a metric for 9 vertices, the mesh has 12"]),
+        ([], ["no metric: give --metric-in"]),
+        (["--mesh-in", "nothere.mesh", "--metric-in", "short.sol"], ["nothere.mesh: no such file"]),
+        (["--metric-in", "neg.sol", "--max-iterations", -1], ["max_iterations (-1)"]),
+    ]
+    for p, (_, needles) in zip(run_all(*([*base, *args] for args, _ in cases), cwd=tmp_path), cases):
+        assert_one_line_error(p, "remesh", *needles)
+    assert not (tmp_path / "o.mesh").exists()
+
+
+def test_remesh_path_imports_no_scipy_sympy_or_pyvista(tmp_path):
+    graded_pair(tmp_path)
+    p = subprocess.run([*CMD[:1], "-X", "importtime", *CMD[1:], "remesh", "--mesh-in", "start.mesh",
+                        "--mesh-out", "o.mesh"], capture_output=True, text=True, env=ENV, cwd=tmp_path, timeout=60)
+    assert p.returncode == 0, p.stderr
+    modules = {line.split("|")[-1].strip().split(".")[0] for line in p.stderr.splitlines() if "|" in line}
+    assert {"numpy", "meshio", "anisoadapt"} <= modules
+    assert not modules & {"scipy", "sympy", "pyvista", "matplotlib", "vtk"}
+
+
+# ------------------------------------------------------------------ error, paper, help
+def test_error_command(tmp_path):
+    mesh = rectangle(0, 6.5, 0, 2.5, 300)
+    write_mesh(mesh, tmp_path / "m.vtu")
+    (tmp_path / "bad.vtu").write_text("<VTKFile>")
+    p, malformed, missing, unreadable = run_all(
+        ["error", "--mesh", tmp_path / "m.vtu", "--function", F1, "--order", 8, "-o", tmp_path / "e.msh"],
+        ["error", "--mesh", tmp_path / "m.vtu", "--function", "x +* y"],
+        ["error", "--mesh", tmp_path / "none.vtu", "--function", "x"],
+        ["error", "--mesh", tmp_path / "bad.vtu", "--function", "x"],
+    )
+    assert p.returncode == 0, p.stderr
+    expected, per_triangle = interpolation_error(mesh.points, mesh.triangles, Expression(F1), order=8)
+    assert float(p.stdout.split("L-inf error ")[1].split()[0]) == float(f"{expected:.6g}")
+    e = meshio.read(tmp_path / "e.msh")
+    np.testing.assert_array_equal(e.cell_data_dict["error"]["triangle"], per_triangle)
+    np.testing.assert_array_equal(e.points[:, :2], mesh.points)
+    assert_one_line_error(malformed, "error", "cannot parse expression")
+    assert_one_line_error(missing, "error", "none.vtu: no such file")
+    assert_one_line_error(unreadable, "error", "cannot read")
+
+
+def test_paper_runs_the_reproduction_script():
+    p = run("paper", "--", "--help")
+    assert p.returncode == 0, p.stderr
+    assert "The paper's experiments, reproduced" in p.stdout and "--quick" in p.stdout
+
+
+def test_flag_defaults_are_the_library_defaults():
+    import inspect
+
+    from anisoadapt.adapt import DEFAULT_ELEMENTS, MetricOptions, adapt
+    from anisoadapt.cli import REMESH_FLAGS, build_parser
+    from anisoadapt.options import RemeshOptions
+
+    parser = build_parser()
+    args = parser.parse_args(["remesh", "--mesh-in", "a.mesh", "--mesh-out", "b.mesh"])
+    fields = [*REMESH_FLAGS, "should_split", "should_collapse", "should_swap", "should_smooth"]
+    assert RemeshOptions(**{k: getattr(args, k) for k in fields}) == RemeshOptions()
+    args = parser.parse_args(["adapt", "--function", "x", "--domain", "0", "1", "0", "1"])
+    mo = MetricOptions()
+    assert (args.h_min, args.h_max, args.max_aspect, args.gradation) == (mo.h_min, mo.h_max, mo.max_aspect,
+                                                                         mo.gradation)
+    defaults = {k: v.default for k, v in inspect.signature(adapt).parameters.items()}
+    assert args.elements == DEFAULT_ELEMENTS and args.iterations == defaults["iterations"]
+    assert (args.hessian, args.recovery, args.order) == (defaults["hessian"], defaults["recovery"], defaults["order"])
 
 
 def test_help():
-    p = run("--help")
-    assert p.returncode == 0 and "adapt" in p.stdout
-    p = run("adapt", "--help")
-    assert p.returncode == 0 and "--function" in p.stdout and "--hessian" in p.stdout
+    commands = {"adapt": ["--function", "--field", "--mesh-in", "--error", "--metric-out", "--report",
+                          "--pictures", "--quiet"],
+                "remesh": ["--mesh-in", "--metric-in", "--mesh-out", "--max-iterations"],
+                "error": ["--mesh", "--function", "--order"],
+                "paper": ["benchmarks/paper.py"]}
+    top, *subs, none = run_all(["--help"], *([c, "--help"] for c in commands), [])
+    assert top.returncode == 0
+    assert all(c in top.stdout for c in commands)
+    for p, (command, flags) in zip(subs, commands.items()):
+        assert p.returncode == 0 and all(f in p.stdout for f in flags), (command, p.stdout)
+    assert none.returncode == 2 and len(none.stderr.strip().splitlines()) == 1

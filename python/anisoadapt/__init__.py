@@ -16,7 +16,7 @@ The main API, importable from here::
 
 ``import anisoadapt`` loads numpy and the C++ core only: sympy (for `Expression`),
 scipy (Hessian recovery, polishing), meshio (files) and pyvista/matplotlib (`plot`) are
-imported when first used. `NodalFunction` and the `plot` module load on first access.
+imported when first used; the `plot` module loads on first access.
 
 The functions `adapt` and `remesh` share their names with the modules that define them;
 ``anisoadapt.adapt`` is the function (``from anisoadapt.adapt import ...`` still reaches
@@ -35,10 +35,10 @@ from anisoadapt.expression import Expression
 from anisoadapt.io import read_mesh, read_metric, write_mesh, write_metric
 from anisoadapt.mesh import Mesh, grid, rectangle
 from anisoadapt.metric import linf_metric
+from anisoadapt.nodal import NodalFunction
 from anisoadapt.options import PolishOptions, RemeshOptions
 from anisoadapt.remesh import Interrupted, remesh
 
-_LAZY = {"NodalFunction": ("anisoadapt.nodal", "NodalFunction"), "plot": ("anisoadapt.plot", None)}
 
 __all__ = [
     "AdaptResult", "Expression", "Interrupted", "Iteration", "Mesh", "MeshTopologyError",
@@ -49,11 +49,9 @@ __all__ = [
 
 
 def __getattr__(name: str):
-    if name not in _LAZY:
-        raise AttributeError(f"module 'anisoadapt' has no attribute {name!r}")
-    module, attr = _LAZY[name]
-    value = importlib.import_module(module)
-    return value if attr is None else getattr(value, attr)
+    if name == "plot":  # pyvista and matplotlib are imported by its functions, not by it
+        return importlib.import_module("anisoadapt.plot")
+    raise AttributeError(f"module 'anisoadapt' has no attribute {name!r}")
 
 
 def __dir__():

@@ -277,20 +277,33 @@ def _adapt(args) -> int:
 
 
 # ------------------------------------------------------------------ remesh
+# RemeshOptions fields set by `remesh` flags: flag, type, metavar, default, help. The
+# defaults are RemeshOptions' (written out so that --help imports nothing; a test checks them).
+SWAP_CRITERIA = ("quality", "error")
+REMESH_FLAGS = {
+    "max_iterations": ("--max-iterations", int, "K", 30, "sweeps at most"),
+    "min_length_desired": ("--min-length", float, "L", 0.7071067811865475,
+                           "collapse edges shorter than this metric length"),
+    "max_length_desired": ("--max-length", float, "L", 1.4142135623730951,
+                           "split edges longer than this metric length"),
+    "min_quality_allowed": ("--min-quality", float, "Q", 0.30,
+                            "no collapse may leave a triangle below this quality"),
+    "smoothing_steps": ("--smoothing-steps", int, "S", 2, "smoothing passes per sweep"),
+    "min_move": ("--min-move", float, "D", 0.02, "smoothing makes no move shorter than this metric length"),
+    "swap_criterion": ("--swap-criterion", str, None, "quality",
+                       "swap to raise the worse metric quality, or to lower the error constant"),
+    "max_vertices": ("--max-vertices", int, "N", 50_000_000, "refuse metrics that ask for more vertices"),
+}
+
+
 def _remesh(args) -> int:
     t_start = time.perf_counter()
     from anisoadapt.io import read_mesh, read_metric, write_mesh, write_metric
     from anisoadapt.options import RemeshOptions
     from anisoadapt.remesh import Interrupted, remesh
 
-    options = RemeshOptions(
-        min_length_desired=args.min_length, max_length_desired=args.max_length,
-        min_quality_allowed=args.min_quality, should_split=not args.no_split,
-        should_collapse=not args.no_collapse, should_swap=not args.no_swap,
-        should_smooth=not args.no_smooth, max_iterations=args.max_iterations,
-        smoothing_steps=args.smoothing_steps, swap_criterion=args.swap_criterion,
-        max_vertices=args.max_vertices,
-    )
+    fields = [*REMESH_FLAGS, "should_split", "should_collapse", "should_swap", "should_smooth"]
+    options = RemeshOptions(**{name: getattr(args, name) for name in fields})
     mesh = read_mesh(args.mesh_in)
     metric_in = args.metric_in
     if metric_in is None and Path(args.mesh_in).suffix.lower() == ".mesh":
@@ -456,8 +469,6 @@ def _add_adapt(sub) -> None:
 
 
 def _add_remesh(sub) -> None:
-    from math import sqrt
-
     r = sub.add_parser(
         "remesh", parents=[_common("log the operation counts of each sweep")],
         help="remesh a mesh to a given metric (like mmg2d -in -sol -out)",
@@ -477,20 +488,11 @@ def _add_remesh(sub) -> None:
                         "the same name; other formats carry it as point data 'metric')")
     r.add_argument("--report", metavar="FILE.json", help="JSON report: counts, remesher stats, timings")
     o = r.add_argument_group("remesher options (RemeshOptions)")
-    o.add_argument("--max-iterations", type=int, default=30, metavar="K", help="sweeps at most (default 30)")
-    o.add_argument("--min-length", type=float, default=1 / sqrt(2), metavar="L",
-                   help="collapse edges shorter than this in the metric (default 1/sqrt 2)")
-    o.add_argument("--max-length", type=float, default=sqrt(2), metavar="L",
-                   help="split edges longer than this in the metric (default sqrt 2)")
-    o.add_argument("--min-quality", type=float, default=0.30, metavar="Q",
-                   help="no collapse may leave a triangle below this quality (default 0.3)")
-    o.add_argument("--smoothing-steps", type=int, default=2, metavar="S", help="smoothing passes per sweep (default 2)")
-    o.add_argument("--swap-criterion", choices=["quality", "error"], default="quality",
-                   help="swap to raise the worse metric quality (default) or lower the error constant")
-    o.add_argument("--max-vertices", type=int, default=50_000_000, metavar="N",
-                   help="refuse metrics asking for more (default 50 million)")
+    for field, (flag, kind, metavar, default, text) in REMESH_FLAGS.items():
+        extra = {"choices": SWAP_CRITERIA} if field == "swap_criterion" else {"metavar": metavar}
+        o.add_argument(flag, dest=field, type=kind, default=default, help=f"{text} (default %(default)s)", **extra)
     for op in ("split", "collapse", "swap", "smooth"):
-        o.add_argument(f"--no-{op}", action="store_true", help=f"do not {op}")
+        o.add_argument(f"--no-{op}", dest=f"should_{op}", action="store_false", help=f"do not {op}")
     r.set_defaults(run=_remesh)
 
 
