@@ -34,6 +34,7 @@ import numpy as np
 from anisoadapt.adapt import adapt
 from anisoadapt.error import figure_of_merit, interpolation_error
 from anisoadapt.expression import F1, F2, PAPER_DOMAIN, Expression
+from anisoadapt.io import read_mesh, write_mesh, write_sol
 from anisoadapt.mesh import Mesh, rectangle
 from anisoadapt.metric import linf_metric, pack
 
@@ -51,16 +52,8 @@ def mmg_binary() -> str | None:
     return str(path) if path.exists() else shutil.which("mmg2d_O3")
 
 
-def write_sol(path: Path, packed: np.ndarray) -> None:
-    """Medit .sol with one symmetric 2x2 tensor per vertex, order m11 m12 m22."""
-    with open(path, "w") as out:
-        out.write(f"MeshVersionFormatted 2\n\nDimension 2\n\nSolAtVertices\n{len(packed)}\n1 3\n\n")
-        np.savetxt(out, packed, fmt="%.17g")
-        out.write("\nEnd\n")
-
-
 def run_mmg(binary: str, start: Mesh, packed: np.ndarray, workdir: Path) -> tuple[Mesh, float]:
-    start.write(workdir / "start.mesh")
+    write_mesh(start, workdir / "start.mesh")
     write_sol(workdir / "start.sol", packed)
     t0 = time.perf_counter()
     p = subprocess.run(
@@ -70,7 +63,7 @@ def run_mmg(binary: str, start: Mesh, packed: np.ndarray, workdir: Path) -> tupl
     seconds = time.perf_counter() - t0
     if p.returncode != 0:
         raise RuntimeError(f"mmg2d failed: {p.stderr.strip()[:200]}")
-    return Mesh.read(workdir / "out.mesh"), seconds
+    return read_mesh(workdir / "out.mesh"), seconds
 
 
 def r_of(err: float, n: int, name: str) -> float:

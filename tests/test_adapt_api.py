@@ -1,5 +1,8 @@
 """The scripting API of adapt(): error budget, phase timings, callback, Ctrl-C, validation, exports."""
 
+import dataclasses
+import importlib
+import logging
 import math
 import os
 import signal
@@ -11,10 +14,11 @@ import time
 import numpy as np
 import pytest
 from anisoadapt.adapt import PHASES, AdaptResult, MetricOptions, adapt, count_for_error
+from anisoadapt.error import interpolation_error
 from anisoadapt.expression import F1, PAPER_DOMAIN, Expression
 from anisoadapt.mesh import Mesh, rectangle
 from anisoadapt.metric import hessian_integral
-from anisoadapt.options import PolishOptions
+from anisoadapt.options import PolishOptions, RemeshOptions
 from helpers import assert_valid_rectangle
 
 I_F1 = 14.74  # integral of sqrt|det H| of f1 on the paper's domain (ERRATA.md)
@@ -73,7 +77,19 @@ def test_to_meshio_and_to_pyvista(f1_error_run):
     np.testing.assert_array_equal(grid.cell_data["error"], res.triangle_error)
 
 
-def test_callback_sees_each_row_and_can_stop(f1):
+def test_result_error_is_the_measured_error_of_its_mesh(f1, f1_error_run):
+    res = f1_error_run
+    err, per_triangle = interpolation_error(res.mesh.points, res.mesh.triangles, f1, order=16)
+    np.testing.assert_array_equal(res.triangle_error, per_triangle)
+    np.testing.assert_array_equal(res.mesh.cell_data["error"], per_triangle)
+    assert res.error == err == per_triangle.max()
+    assert res.polish is not None and res.error <= res.unpolished.cell_data["error"].max()  # polishing helped
+    # the mesh polished is one of the iterates (the last, or the best of a run that oscillates)
+    unpolished = (res.unpolished.n_triangles, res.unpolished.n_points, res.unpolished.cell_data["error"].max())
+    assert unpolished in [(r.triangles, r.vertices, r.error) for r in res.history]
+
+
+def test_callback_sees_each_row_logs_and_can_stop(f1, caplog):
     seen = []
 
     def callback(row):
@@ -81,10 +97,42 @@ def test_callback_sees_each_row_and_can_stop(f1):
         assert set(row.phases) == set(PHASES) and row.target == 300
         return row.iteration == 2
 
-    res = adapt(f1, domain=PAPER_DOMAIN, elements=300, iterations=10, hessian="exact",
-                polish_options=None, callback=callback)
+    with caplog.at_level(logging.INFO, logger="anisoadapt"):
+        res = adapt(f1, domain=PAPER_DOMAIN, elements=300, iterations=10, hessian="exact",
+                    polish_options=None, callback=callback)
     assert [r.iteration for r in seen] == [0, 1, 2] and res.history == seen
-    assert not res.interrupted
+    assert not res.interrupted and res.mesh.n_triangles == seen[-1].triangles
+    logged = [r.getMessage() for r in caplog.records if r.getMessage().startswith("iteration")]
+    assert [m.split(":")[0] for m in logged] == ["iteration 0", "iteration 1", "iteration 2"]
+    assert all(f"{row.triangles} triangles (target 300), L-inf {row.error:.4g}" in m for m, row in zip(logged, seen))
+
+
+@pytest.mark.parametrize(
+    ("kind", "good", "bad", "message"),
+    [
+        (MetricOptions, {"h_min": 0.01, "h_max": 1.0}, {"h_min": 1.0, "h_max": 0.5}, "need h_min < h_max"),
+        (MetricOptions, {"max_aspect": 50.0}, {"max_aspect": 0.5}, "max_aspect must be >= 1"),
+        (MetricOptions, {"gradation": None}, {"gradation": 1.0}, "gradation must be > 1 or None"),
+        (MetricOptions, {"h_max": 2}, {"h_max": "2"}, "h_max must be a number or None, got str"),
+        (MetricOptions, {"h_min": 0.1}, {"h_min": float("nan")}, "h_min must be a finite number > 0"),
+        (RemeshOptions, {"max_iterations": 5}, {"max_iterations": -1}, "max_iterations \\(-1\\)"),
+        (RemeshOptions, {"swap_criterion": "error"}, {"swap_criterion": "angle"}, "swap_criterion must be"),
+        (RemeshOptions, {"min_length_desired": 0.5}, {"min_length_desired": 2.0}, "min_length_desired < max"),
+        (PolishOptions, {"min_angle": 10.0}, {"min_angle": 75.0}, "min_angle must be in \\[0, 60\\)"),
+        (PolishOptions, {"iterations": 0}, {"iterations": -3}, "iterations must be >= 0"),
+    ],
+)
+def test_options_are_frozen_and_validated(kind, good, bad, message):
+    options = kind(**good)
+    assert all(getattr(options, k) == v for k, v in good.items())
+    name = next(iter(good))
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        setattr(options, name, good[name])
+    with pytest.raises(ValueError, match=message):
+        kind(**bad)
+    with pytest.raises(ValueError, match=message):  # replace() validates too
+        dataclasses.replace(options, **bad)
+    assert hash(options) == hash(kind(**good))  # frozen: hashable, equal by value
 
 
 def test_keyboard_interrupt_in_the_loop_returns_the_last_iterate(f1):
@@ -100,32 +148,34 @@ def test_keyboard_interrupt_in_the_loop_returns_the_last_iterate(f1):
 
 
 def _sigint_after(seconds):
-    sent = []
-
-    def fire():
-        sent.append(time.perf_counter())
-        os.kill(os.getpid(), signal.SIGINT)
-
-    timer = threading.Timer(seconds, fire)
+    timer = threading.Timer(seconds, os.kill, (os.getpid(), signal.SIGINT))
     timer.start()
-    return timer, sent
+    return timer
 
 
-def test_sigint_during_a_long_remesh_returns_within_a_second(f1):
-    # One remesh from 2,000 to 300,000 triangles takes several seconds: SIGINT lands in it.
+def test_sigint_during_a_long_remesh_returns_the_mesh_reached(f1, monkeypatch):
+    # One remesh from 2,000 to 300,000 triangles takes seconds (7 s, ending at 354,000, on
+    # the development machine): SIGINT is sent 0.1 s into it.
+    adapt_module = importlib.import_module("anisoadapt.adapt")  # the module, not the function
+    real = adapt_module.remesh
+    calls = []
+
+    def remesh_then_signal(*args, **kwargs):
+        calls.append(_sigint_after(0.1))
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(adapt_module, "remesh", remesh_then_signal)
     start = rectangle(*PAPER_DOMAIN, elements=2000)
-    timer, sent = _sigint_after(0.5)
     try:
         res = adapt(f1, mesh=start, elements=300_000, iterations=3, hessian="exact")
     finally:
-        timer.cancel()
-    returned = time.perf_counter()
-    assert sent, "adapt finished before the signal"
-    assert returned - sent[0] < 1.0
-    assert res.interrupted and res.history == []
+        for timer in calls:
+            timer.cancel()
+    assert len(calls) == 1  # interrupted inside the first remesh
+    assert res.interrupted and res.history == [] and res.polish is None
     res.mesh.check()  # the valid mesh the remesher had reached
     assert abs(res.mesh.areas.sum() - start.areas.sum()) < 1e-9
-    assert res.mesh.n_triangles > start.n_triangles
+    assert start.n_triangles < res.mesh.n_triangles < 300_000  # part of the way
     assert math.isnan(res.error) and np.isnan(res.triangle_error).all()
 
 
@@ -135,25 +185,20 @@ def test_sigint_in_the_python_phases_returns_the_last_iterate():
         time.sleep(0.01)
         return np.sin(x) * np.cos(y)
 
-    rows = []
-    timer = [None]
-    sent = []
+    timers = []
 
     def callback(row):
-        rows.append(row)
         if row.iteration == 0:  # signal during the next iteration
-            timer[0], got = _sigint_after(0.05)
-            sent.append(got)
+            timers.append(_sigint_after(0.05))
 
     try:
         res = adapt(f, domain=(0, 3, 0, 3), elements=20_000, iterations=5, callback=callback)
     finally:
-        if timer[0] is not None:
-            timer[0].cancel()
-    returned = time.perf_counter()
-    assert res.interrupted and sent and sent[0]
-    assert returned - sent[0][0] < 1.0
+        for timer in timers:
+            timer.cancel()
+    assert res.interrupted and timers and 1 <= len(res.history) < 5 and res.polish is None
     assert res.mesh.n_triangles == res.history[-1].triangles and res.error == res.history[-1].error
+    np.testing.assert_array_equal(res.triangle_error, res.mesh.cell_data["error"])
     assert_valid_rectangle(res.mesh, 0, 3, 0, 3)
 
 

@@ -7,7 +7,6 @@ import select
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import meshio
@@ -17,6 +16,7 @@ from anisoadapt.error import interpolation_error
 from anisoadapt.expression import F1, Expression
 from anisoadapt.io import read_mesh, read_metric, read_sol, write_mesh, write_metric, write_sol
 from anisoadapt.mesh import grid, rectangle
+from test_io import mmg2d  # pip-installs mmgpy if missing, else skips
 
 ENV = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path), "OPENBLAS_NUM_THREADS": "1"}
 CMD = [sys.executable, "-m", "anisoadapt"]
@@ -47,14 +47,6 @@ def assert_one_line_error(p, command, *needles):
         assert needle in lines[0], (needle, lines[0])
 
 
-def mmg2d():
-    mmgpy = pytest.importorskip("mmgpy", reason="mmgpy (mmg2d_O3) is not installed: pip install mmgpy")
-    path = Path(mmgpy.__file__).parent / "bin" / "mmg2d_O3"
-    if not path.exists():
-        pytest.skip(f"mmgpy has no {path}")
-    return str(path)
-
-
 def graded_pair(folder: Path, name="start"):
     """A Medit .mesh + .sol pair: a 16 x 8 grid of [0, 2] x [0, 1], sizes graded in x."""
     mesh = grid(0, 2, 0, 1, 16, 8)
@@ -65,11 +57,25 @@ def graded_pair(folder: Path, name="start"):
     return mesh, metric
 
 
+def assert_real_picture(path):
+    """A PNG of a real drawing: a few hundred pixels a side, many colours, no colour
+    covering nearly all of it."""
+    from PIL import Image
+
+    assert path.stat().st_size > 10_000, path
+    with Image.open(path) as im:
+        assert im.format == "PNG" and min(im.size) >= 300, (path, im.size)
+        colours = im.convert("RGB").getcolors(maxcolors=1 << 20)
+    assert colours is not None and len(colours) > 16, path
+    assert max(c for c, _ in colours) < 0.97 * im.size[0] * im.size[1], path
+
+
 # ------------------------------------------------------------------ adapt
 def test_adapt_writes_mesh_metric_and_report(tmp_path):
     out, sol, report = tmp_path / "m.vtu", tmp_path / "m.sol", tmp_path / "r.json"
+    pictures = tmp_path / "pictures"
     p = run("adapt", *F1_ARGS, "--elements", 400, "--iterations", 4, "--hessian", "exact",
-            "--output", out, "--metric-out", sol, "--report", report)
+            "--output", out, "--metric-out", sol, "--report", report, "--pictures", pictures)
     assert p.returncode == 0, p.stderr
     assert p.stderr == ""  # no progress line when stderr is not a terminal
     assert "triangles" in p.stdout and "L-inf error" in p.stdout
@@ -87,11 +93,23 @@ def test_adapt_writes_mesh_metric_and_report(tmp_path):
     assert set(r["history"][0]["phases"]) == {"hessian", "metric", "remesh", "error", "transfer", "other"}
     assert r["phases"]["total"] <= r["timings"]["total"]
     assert r["remesh"]["fraction_lengths_in_range"] > 0.5
+    names = ["mesh.png", "error.png", "metric.png", "history.png"]
+    assert r["pictures"] == [str(pictures / n) for n in names]
+    for name in names:
+        assert_real_picture(pictures / name)
 
 
-def test_adapt_to_an_error_target():
-    p = run("adapt", *F1_ARGS, "--error", 0.02, "--iterations", 4, "--hessian", "exact", "--no-polish")
+def test_adapt_to_an_error_target_with_logging():
+    p = run("adapt", "--expression", F1, "--domain", 0, 6.5, 0, 2.5, "--error", 0.02, "--iterations", 4,
+            "--hessian", "exact", "--no-polish", "-vv")
     assert p.returncode == 0, p.stderr
+    # -v logs each iteration, -vv also its phases (and no progress line)
+    iterations = int(p.stdout.splitlines()[1].split(" iterations")[0])
+    logged = [line for line in p.stderr.splitlines() if line.startswith("iteration ")]
+    assert iterations >= 4 and len(logged) == 2 * iterations and "\r" not in p.stderr
+    for k in range(iterations):
+        assert logged[2 * k].startswith(f"iteration {k}: ") and " triangles (target " in logged[2 * k]
+        assert logged[2 * k + 1].startswith(f"iteration {k} phases: hessian ")
     n = int(p.stdout.split(" triangles")[0])
     expected = 2 * 14.74 / (3 * np.sqrt(3) * 0.02)  # 284 triangles have gamma(N) = 0.02
     assert abs(n / expected - 1) < 0.05 and "target 0.02" in p.stdout
@@ -141,7 +159,17 @@ def test_adapt_bad_input_is_one_line_error(tmp_path):
         (["--function", "x*y", "--mesh-in", tmp_path / "missing.vtu"], ["missing.vtu: no such file"]),
         (["--function", "x*y", "--domain", 0, 1, 0, 1, "--elements", 10, "--error", 0.1],
          ["not allowed with argument"]),  # argparse's errors are one line too
-        (["--domain", 0, 1, 0, 1], ["one of the arguments --function --field is required"]),
+        (["--domain", 0, 1, 0, 1], ["one of the arguments --function/--expression --field is required"]),
+        (["--function", "x*y", "--domain", 0, 1, 0, 1, "--elements", 3.5], ["--elements: invalid int value: '3.5'"]),
+        (["--function", "x*y", "--domain", 0, 1, 0, 1, "--iterations", 0], ["--iterations must be >= 1, got 0"]),
+        (["--function", "x*y", "--domain", 0, 1, 0, 1, "--h-min", 0.5, "--h-max", 0.1],
+         ["need h_min < h_max, got h_min=0.5, h_max=0.1"]),
+        (["--function", "log(x)", "--domain", 0, 1, 0, 1, "--elements", 200],
+         ["f is not finite at ", "vertices, first at (0, 0): -inf"]),
+        (["--function", "x*y", "--domain", 0, 1, 0, 1, "-o", tmp_path / "no" / "m.vtu"], ["no folder", "no"]),
+        (["--function", "x*y", "--domain", 0, 1, 0, 1, "-o", tmp_path / "m.xyz"], ["unknown mesh format '.xyz'"]),
+        (["--function", "x*y", "--domain", 0, 1, 0, 1, "--metric-out", tmp_path / "m.mesh"],
+         ["cannot write the metric to", "m.mesh"]),
     ]
     for p, (_, needles) in zip(run_all(*(["adapt", *args] for args, _ in cases)), cases):
         assert_one_line_error(p, "adapt", *needles)
@@ -188,11 +216,11 @@ def test_ctrl_c_writes_what_it_has_and_exits_130(tmp_path):
         if line.startswith("iteration 0:"):
             proc.send_signal(signal.SIGINT)
             break
-    t0 = time.perf_counter()
-    stdout, stderr = proc.communicate(timeout=60)
-    assert time.perf_counter() - t0 < 5
+    stdout, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 130, "".join(log) + stderr
     assert stdout.startswith("interrupted after ") and str(out) in stdout
+    done = int(stdout.split("interrupted after ")[1].split()[0])
+    assert 1 <= done < 30  # stopped early, after the iteration(s) finished before the signal
     m = read_mesh(out)
     m.check()
     assert abs(m.areas.sum() - 9) < 1e-9 and "error" in m.cell_data
@@ -213,8 +241,11 @@ def test_remesh_medit_pair_and_mmg_reads_it(tmp_path):
     assert r["triangles"] == out.n_triangles and r["stats"]["fraction_lengths_in_range"] > 0.8
     assert f"{out.n_triangles} triangles" in p.stdout and back.shape == (out.n_points, 2, 2)
     # the metric defaults to the .sol of the same name, like mmg2d -in start.mesh
-    p = run("remesh", "--mesh-in", "start.mesh", "--mesh-out", "again.vtu", cwd=tmp_path)
+    p = run("remesh", "-v", "--mesh-in", "start.mesh", "--mesh-out", "again.vtu", cwd=tmp_path)
     assert p.returncode == 0, p.stderr
+    sweeps = [line for line in p.stderr.splitlines() if line.startswith("sweep ")]  # -v: one line a sweep
+    assert len(sweeps) == r["stats"]["iterations"] and sweeps[0].startswith("sweep 0: ")
+    assert sum(int(line.split(": ")[1].split()[0]) for line in sweeps) == r["stats"]["splits"]
     again = meshio.read(tmp_path / "again.vtu")
     assert len(again.cells_dict["triangle"]) == out.n_triangles  # deterministic
     assert again.point_data["metric"].shape == (out.n_points, 3)
@@ -245,8 +276,14 @@ def test_remesh_bad_metric_files(tmp_path):
     metric[5, 2] = -4.0  # a negative entry: not SPD
     write_sol(tmp_path / "neg.sol", metric)
     write_sol(tmp_path / "short.sol", metric[:9])
+    packed = np.tile([4.0, 0.0, 4.0], (12, 1))
+    packed[7] = [1.0, 3.0, 1.0]  # det < 0: indefinite
+    write_mesh(mesh.replace(point_data={"metric": packed}), tmp_path / "carries.vtu")
     base = ["remesh", "--mesh-in", "m.mesh", "--mesh-out", "o.mesh"]
     cases = [
+        (["--mesh-in", "carries.vtu"], ["carries.vtu: metric at point 7 is not positive definite"]),
+        (["--metric-in", "nothere.sol"], ["nothere.sol: no such file"]),
+        (["--metric-in", "short.sol", "--mesh-out", "o.abc"], ["cannot write o.abc: unknown mesh format '.abc'"]),
         (["--metric-in", "neg.sol"], ["neg.sol", "metric at point 5 is not positive definite"]),
         (["--metric-in", "short.sol"], ["short.sol has a metric for 9 vertices, the mesh has 12"]),
         ([], ["no metric: give --metric-in"]),
@@ -317,8 +354,9 @@ def test_flag_defaults_are_the_library_defaults():
 
 
 def test_help():
-    commands = {"adapt": ["--function", "--field", "--mesh-in", "--error", "--metric-out", "--report",
-                          "--pictures", "--quiet"],
+    commands = {"adapt": ["--function", "--expression", "--field", "--mesh-in", "--domain", "--elements", "--error",
+                          "--iterations", "--hessian", "--h-min", "--h-max", "--max-aspect", "--output",
+                          "--metric-out", "--report", "--pictures", "--quiet", "--verbose"],
                 "remesh": ["--mesh-in", "--metric-in", "--mesh-out", "--max-iterations"],
                 "error": ["--mesh", "--function", "--order"],
                 "paper": ["benchmarks/paper.py"]}

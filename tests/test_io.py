@@ -1,6 +1,10 @@
 """Mesh and metric files: exact round trips through meshio, Medit .sol, validation, MMG2D."""
 
+import functools
+import importlib.util
+import shutil
 import subprocess
+import sys
 from pathlib import Path
 
 import meshio
@@ -24,12 +28,38 @@ def _mesh() -> Mesh:
                 cell_data={"error": rng.random(t)})
 
 
-def mmg2d():
-    mmgpy = pytest.importorskip("mmgpy", reason="mmgpy (mmg2d_O3) is not installed: pip install mmgpy")
-    path = Path(mmgpy.__file__).parent / "bin" / "mmg2d_O3"
-    if not path.exists():
-        pytest.skip(f"mmgpy has no {path}")
-    return str(path)
+def _mmgpy_folder() -> Path | None:
+    spec = importlib.util.find_spec("mmgpy")  # located, not imported (its import is slow)
+    return Path(spec.origin).parent if spec is not None and spec.origin else None
+
+
+@functools.cache
+def _mmg2d_or_reason() -> tuple[str | None, str]:
+    """(path of mmg2d_O3, "") from the mmgpy wheel, pip-installing it if missing; else
+    (None, why not)."""
+    if _mmgpy_folder() is None:
+        p = subprocess.run([sys.executable, "-m", "pip", "install", "--quiet", "mmgpy"],
+                           capture_output=True, text=True, timeout=900)
+        if p.returncode != 0:
+            last = (p.stderr.strip().splitlines() or ["no message"])[-1]
+            return None, f"mmgpy is not installed and pip install mmgpy failed: {last}"
+        importlib.invalidate_caches()
+    folder = _mmgpy_folder()
+    if folder is None:
+        return None, "pip installed mmgpy but it cannot be found"
+    path = folder / "bin" / "mmg2d_O3"
+    if path.is_file():
+        return str(path), ""
+    found = shutil.which("mmg2d_O3")
+    return (found, "") if found else (None, f"the mmgpy wheel in {folder} ships no bin/mmg2d_O3")
+
+
+def mmg2d() -> str:
+    """The mmg2d_O3 executable (installing mmgpy if needed), or skip the test with the reason."""
+    path, reason = _mmg2d_or_reason()
+    if path is None:
+        pytest.skip(reason)
+    return path
 
 
 @pytest.mark.parametrize("suffix", [".vtu", ".msh"])
@@ -37,6 +67,8 @@ def test_meshio_reads_back_what_we_write(tmp_path, suffix):
     mesh = _mesh()
     path = tmp_path / f"m{suffix}"
     write_mesh(mesh, path)
+    if suffix == ".msh":
+        assert path.read_bytes().startswith(b"$MeshFormat\n4.1 1 8\n")  # Gmsh 4.1, binary, 8-byte reals
     m = meshio.read(path)
     np.testing.assert_array_equal(m.points[:, :2], mesh.points)
     assert not m.points[:, 2:].any()

@@ -49,14 +49,23 @@ class MetricOptions:
     gradation: float | None = 1.6
 
     def __post_init__(self):
+        for name in ("h_min", "h_max", "max_aspect", "gradation"):
+            v = getattr(self, name)
+            optional = name != "max_aspect"
+            if (v is None and not optional) or (v is not None and (
+                    isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)))):
+                raise ValueError(f"{name} must be a number{' or None' if optional else ''}, "
+                                 f"got {type(v).__name__}")
         if not self.max_aspect >= 1.0:
             raise ValueError(f"max_aspect must be >= 1, got {self.max_aspect}")
         if self.gradation is not None and not self.gradation > 1.0:
             raise ValueError(f"gradation must be > 1 or None, got {self.gradation}")
         for name in ("h_min", "h_max"):
             v = getattr(self, name)
-            if v is not None and not v > 0.0:
-                raise ValueError(f"{name} must be > 0, got {v}")
+            if v is not None and not (v > 0.0 and np.isfinite(v)):
+                raise ValueError(f"{name} must be a finite number > 0, got {v}")
+        if self.h_min is not None and self.h_max is not None and not self.h_min < self.h_max:
+            raise ValueError(f"need h_min < h_max, got h_min={self.h_min}, h_max={self.h_max}")
 
 
 #: Phases of an iteration timed in `Iteration.phases` (seconds).
@@ -185,7 +194,17 @@ def _hessian(f, hessian, mesh: Mesh, recovery: str) -> np.ndarray:
         if h.shape != (mesh.n_points, 2, 2):
             raise ValueError(f"hessian(x, y) returned shape {h.shape}, expected ({mesh.n_points}, 2, 2)")
         return h
-    return recover_hessian(mesh.points, mesh.triangles, np.asarray(f(x, y), dtype=np.float64), method=recovery)
+    values = np.asarray(f(x, y), dtype=np.float64)
+    if values.shape != x.shape:
+        if values.size != 1:
+            raise ValueError(f"f(x, y) returned shape {values.shape} for {x.shape[0]} points")
+        values = np.full(x.shape, values.item())  # a constant
+    bad = np.flatnonzero(~np.isfinite(values))
+    if bad.size:
+        i = int(bad[0])
+        raise ValueError(f"f is not finite at {bad.size} of the {len(values)} vertices, first at "
+                         f"({x[i]:.6g}, {y[i]:.6g}): {values[i]}")
+    return recover_hessian(mesh.points, mesh.triangles, values, method=recovery)
 
 
 def _check_function(f, hessian):

@@ -74,6 +74,34 @@ def _write_json(path, data) -> None:
     Path(path).write_text(json.dumps(_jsonable(data), indent=1) + "\n")
 
 
+def _mesh_suffix_known(path) -> bool:
+    """Whether `write_mesh` can deduce a format from the file name (as meshio does, with
+    multi-part suffixes such as .vol.gz)."""
+    import meshio
+
+    suffixes = Path(path).suffixes
+    return any("".join(suffixes[k:]).lower() in meshio.extension_to_filetypes for k in range(len(suffixes)))
+
+
+def _check_output(path, what: str) -> None:
+    """Refuse, before any work, an output path that cannot be written: a missing folder, a
+    folder in its place, or (what = "mesh", "metric") a file name with no known format."""
+    if path is None:
+        return
+    p = Path(path)
+    parent = p.parent if str(p.parent) else Path(".")
+    _check(parent.is_dir(), f"cannot write {p}: no folder {parent}")
+    _check(not p.is_dir(), f"cannot write {p}: it is a folder")
+    suffix = p.suffix.lower()
+    if what == "metric":
+        _check(suffix in (".sol", ".npy") or (suffix != ".mesh" and _mesh_suffix_known(p)),
+               f"cannot write the metric to {p}: use .sol (Medit), .npy, or a mesh format "
+               "that holds point data (.vtu, .msh, ...)")
+    elif what == "mesh":
+        _check(_mesh_suffix_known(p), f"cannot write {p}: unknown mesh format {suffix or '(no suffix)'!r} "
+                                      "(use .vtu, .msh, .mesh or another meshio format)")
+
+
 def _options(args) -> dict:
     return {k: v for k, v in vars(args).items() if k not in ("run", "parser")}
 
@@ -171,8 +199,14 @@ def _adapt(args) -> int:
     if args.domain is not None:
         x0, x1, y0, y1 = args.domain
         _check(x1 > x0 and y1 > y0, f"--domain needs X0 < X1 and Y0 < Y1, got {x0:g} {x1:g} {y0:g} {y1:g}")
+    _check_output(args.output, "mesh")
+    _check_output(args.metric_out, "metric")
+    _check_output(args.report, "report")
     if args.pictures is not None:
         import importlib.util
+
+        pictures = Path(args.pictures)
+        _check(not pictures.exists() or pictures.is_dir(), f"--pictures {pictures}: not a folder")
 
         missing = [m for m in ("pyvista", "matplotlib") if importlib.util.find_spec(m) is None]
         _check(not missing, f"--pictures needs {' and '.join(missing)} (pip install 'anisoadapt[plot]')")
@@ -304,6 +338,9 @@ def _remesh(args) -> int:
 
     fields = [*REMESH_FLAGS, "should_split", "should_collapse", "should_swap", "should_smooth"]
     options = RemeshOptions(**{name: getattr(args, name) for name in fields})
+    _check_output(args.mesh_out, "mesh")
+    _check_output(args.metric_out, "metric")
+    _check_output(args.report, "report")
     mesh = read_mesh(args.mesh_in)
     metric_in = args.metric_in
     if metric_in is None and Path(args.mesh_in).suffix.lower() == ".mesh":
@@ -363,6 +400,7 @@ def _remesh(args) -> int:
 # ------------------------------------------------------------------ error
 def _error(args) -> int:
     _check(args.order >= 1, f"--order must be >= 1, got {args.order}")
+    _check_output(args.output, "mesh")
     from anisoadapt.error import interpolation_error
     from anisoadapt.expression import Expression
     from anisoadapt.io import read_mesh, write_mesh
@@ -404,13 +442,13 @@ def _paper(args) -> int:
 
 
 # ------------------------------------------------------------------ parser
-def _common(verbose: str = "more messages on stderr") -> argparse.ArgumentParser:
+def _common(verbose: str = "more messages on stderr",
+            quiet: str = "print nothing but errors (no progress line, no summary)") -> argparse.ArgumentParser:
     """-v/-q, accepted before and after the command (SUPPRESS: a later parser does not
     reset what an earlier one set)."""
     common = argparse.ArgumentParser(add_help=False)
     common.add_argument("-v", "--verbose", action="count", default=argparse.SUPPRESS, help=verbose)
-    common.add_argument("-q", "--quiet", action="store_true", default=argparse.SUPPRESS,
-                        help="print nothing but errors (no progress line, no summary)")
+    common.add_argument("-q", "--quiet", action="store_true", default=argparse.SUPPRESS, help=quiet)
     return common
 
 
@@ -425,7 +463,8 @@ def _add_adapt(sub) -> None:
                     "(--field); the start is a uniform mesh of --domain or the --mesh-in mesh.",
     )
     what = a.add_mutually_exclusive_group(required=True)
-    what.add_argument("--function", metavar="EXPR", help='expression in x, y (sympy syntax), e.g. "y*cos(x)+sin(y)+1"')
+    what.add_argument("--function", "--expression", dest="function", metavar="EXPR",
+                      help='f as an expression in x, y (sympy syntax), e.g. "y*cos(x)+sin(y)+1"')
     what.add_argument("--field", metavar="NAME",
                       help="adapt to the point-data field NAME of --mesh-in (nodal values, no formula; "
                            "evaluated as their P1 interpolant)")
@@ -470,7 +509,7 @@ def _add_adapt(sub) -> None:
 
 def _add_remesh(sub) -> None:
     r = sub.add_parser(
-        "remesh", parents=[_common("log the operation counts of each sweep")],
+        "remesh", parents=[_common("log the operation counts of each sweep", "print nothing but errors")],
         help="remesh a mesh to a given metric (like mmg2d -in -sol -out)",
         description="Remesh --mesh-in until its edges have unit length in the metric (split, collapse, "
                     "swap, smooth), and write --mesh-out. Prints the counts, the time and the remesher's "
@@ -498,7 +537,7 @@ def _add_remesh(sub) -> None:
 
 def _add_error(sub) -> None:
     e = sub.add_parser(
-        "error", parents=[_common("no effect (accepted for uniformity)")],
+        "error", parents=[_common("no effect (accepted for uniformity)", "print nothing but errors")],
         help="L-infinity interpolation error of a function on a mesh",
         description="Print the L-infinity error of the P1 interpolant of f on a mesh, sampled on an "
                     "order-ORDER barycentric lattice of every triangle.",
@@ -514,7 +553,8 @@ def _add_paper(sub) -> None:
     script = _paper_script()
     where = str(script) if script else "not found: it is in the source repository, not in the installed package"
     p = sub.add_parser(
-        "paper", parents=[_common("no effect (give the script's own options after --)")],
+        "paper", parents=[_common("no effect (give the script's own options after --)",
+                                  "no effect (give the script's own options after --)")],
         help="run the paper's experiments (benchmarks/paper.py of a source checkout)",
         description=f"Run benchmarks/paper.py ({where}) with the arguments after --, e.g. "
                     "'anisoadapt paper -- --quick --output out/paper'; 'anisoadapt paper -- --help' "
