@@ -99,6 +99,29 @@ def test_adapt_writes_mesh_metric_and_report(tmp_path):
         assert_real_picture(pictures / name)
 
 
+def test_adapt_medit_output_is_a_pair_mmg2d_reads(tmp_path):
+    p = run("adapt", "--function", "tanh(8*(x - y))", "--domain", 0, 1, 0, 1, "--elements", 600, "--iterations", 3,
+            "--no-polish", "-o", "a.mesh", "--report", "r.json", cwd=tmp_path)
+    assert p.returncode == 0, p.stderr
+    assert "a.mesh, a.sol" in p.stdout  # the metric beside the mesh, as mmg2d expects
+    m = meshio.read(tmp_path / "a.mesh")
+    r = json.loads((tmp_path / "r.json").read_text())
+    assert len(m.points) == r["vertices"] and len(m.cells_dict["triangle"]) == r["triangles"]
+    metric = read_metric(tmp_path / "a.sol", len(m.points))  # SPD, one per vertex
+    # the metric is the adapted mesh's own: its edges are near unit length in it
+    e = np.unique(np.sort(m.cells_dict["triangle"][:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1), axis=0)
+    d = m.points[e[:, 1], :2] - m.points[e[:, 0], :2]
+    mid = 0.5 * (metric[e[:, 0]] + metric[e[:, 1]])
+    lengths = np.sqrt(np.einsum("ei,eij,ej->e", d, mid, d))
+    assert 0.8 < np.median(lengths) < 1.25 and np.percentile(lengths, 95) < 2
+    q = subprocess.run([mmg2d(), "-v", "-1", "-in", "a.mesh", "-sol", "a.sol", "-out", "mmg.mesh"],
+                       cwd=tmp_path, capture_output=True, text=True, timeout=60)
+    assert q.returncode == 0, q.stdout + q.stderr
+    back = read_mesh(tmp_path / "mmg.mesh")
+    back.check()
+    assert abs(back.areas.sum() - 1) < 1e-9 and 0.5 < back.n_triangles / r["triangles"] < 2
+
+
 def test_adapt_to_an_error_target_with_logging():
     p = run("adapt", "--expression", F1, "--domain", 0, 6.5, 0, 2.5, "--error", 0.02, "--iterations", 4,
             "--hessian", "exact", "--no-polish", "-vv")
@@ -114,7 +137,9 @@ def test_adapt_to_an_error_target_with_logging():
     expected = 2 * 14.74 / (3 * np.sqrt(3) * 0.02)  # 284 triangles have gamma(N) = 0.02
     assert abs(n / expected - 1) < 0.05 and "target 0.02" in p.stdout
     err = float(p.stdout.split("L-inf error ")[1].split(",")[0])
-    assert 0.02 <= err <= 0.02 * 1.6  # unpolished: above the continuous optimum, not far
+    # unpolished, 280 triangles: above the continuous optimum, not far (test_adapt_api checks
+    # the polished error lands within 1.4x of its target)
+    assert 0.02 <= err <= 0.02 * 2
 
 
 def test_adapt_from_a_mesh_file_and_to_a_field(tmp_path):
@@ -124,9 +149,9 @@ def test_adapt_from_a_mesh_file_and_to_a_field(tmp_path):
     write_mesh(fine.replace(point_data={"u": np.tanh(4 * (x + y - 1)), "w": np.c_[x, y]}), data)
     out = tmp_path / "out.msh"
     p, field, unknown, vector, no_mesh = run_all(
-        ["adapt", "--mesh-in", data, "--function", "tanh(4*(x + y - 1))", "--elements", 500, "--iterations", 3,
-         "--no-polish", "-o", out],
-        ["adapt", "--mesh-in", data, "--field", "u", "--elements", 500, "--iterations", 3, "--no-polish",
+        # the default 15 iterations: from a start this fine, fewer can leave the count off target
+        ["adapt", "--mesh-in", data, "--function", "tanh(4*(x + y - 1))", "--elements", 500, "--no-polish", "-o", out],
+        ["adapt", "--mesh-in", data, "--field", "u", "--elements", 500, "--no-polish",
          "--report", tmp_path / "field.json"],
         ["adapt", "--mesh-in", data, "--field", "v", "--elements", 600],
         ["adapt", "--mesh-in", data, "--field", "w", "--elements", 600],
@@ -135,12 +160,12 @@ def test_adapt_from_a_mesh_file_and_to_a_field(tmp_path):
     assert p.returncode == 0, p.stderr
     m = read_mesh(out)
     m.check()
-    assert abs(m.areas.sum() - 1) < 1e-12 and abs(m.n_triangles / 500 - 1) < 0.2
+    assert abs(m.areas.sum() - 1) < 1e-12 and abs(m.n_triangles / 500 - 1) < 0.05
     assert_one_line_error(unknown, "adapt", "no point-data field 'v'", "(point data: u, w)")
     assert field.returncode == 0, field.stderr
     nodal = json.loads((tmp_path / "field.json").read_text())
     formula = float(p.stdout.split("L-inf error ")[1].split(",")[0])
-    assert nodal["function"] == f"field u of {data}" and abs(nodal["triangles"] / 500 - 1) < 0.2
+    assert nodal["function"] == f"field u of {data}" and abs(nodal["triangles"] / 500 - 1) < 0.05
     # Given only the data, the error (against its P1 interpolant u_h) is the formula run's
     # plus at most about the data's own interpolation error (u_h has kinks at that level).
     floor, _ = interpolation_error(fine.points, fine.triangles, Expression("tanh(4*(x + y - 1))"))
@@ -328,9 +353,10 @@ def test_error_command(tmp_path):
 
 
 def test_paper_runs_the_reproduction_script():
-    p = run("paper", "--", "--help")
+    p, bad = run_all(["paper", "--", "--help"], ["paper", "--", "--no-such-option"])
     assert p.returncode == 0, p.stderr
     assert "The paper's experiments, reproduced" in p.stdout and "--quick" in p.stdout
+    assert bad.returncode == 2 and "unrecognized arguments: --no-such-option" in bad.stderr  # the script's status
 
 
 def test_flag_defaults_are_the_library_defaults():

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import math
 import sys
 import time
 from pathlib import Path
@@ -61,7 +62,7 @@ def _jsonable(obj):
         return _jsonable(obj.tolist())
     if isinstance(obj, np.generic):
         return obj.item()
-    if isinstance(obj, float) and obj != obj:  # NaN is not JSON
+    if isinstance(obj, float) and not math.isfinite(obj):  # NaN and inf are not JSON
         return None
     if isinstance(obj, Path):
         return str(obj)
@@ -131,8 +132,9 @@ class _Progress(logging.Handler):
 
     def __call__(self, row) -> bool:
         self.last = row
-        self.show(f"adapt: iteration {row.iteration + 1}/{self.total}, {row.triangles} triangles, "
-                  f"L-inf {row.error:.4g}")
+        k = row.iteration + 1
+        step = f"{k}/{self.total}" if k <= self.total else f"{k} (past {self.total}: the count settles)"
+        self.show(f"adapt: iteration {step}, {row.triangles} triangles, L-inf {row.error:.4g}")
         return False  # never stops the run
 
     def emit(self, record) -> None:
@@ -200,6 +202,8 @@ def _adapt(args) -> int:
         x0, x1, y0, y1 = args.domain
         _check(x1 > x0 and y1 > y0, f"--domain needs X0 < X1 and Y0 < Y1, got {x0:g} {x1:g} {y0:g} {y1:g}")
     _check_output(args.output, "mesh")
+    if args.metric_out is None and args.output and Path(args.output).suffix.lower() == ".mesh":
+        args.metric_out = str(Path(args.output).with_suffix(".sol"))  # the pair mmg2d reads
     _check_output(args.metric_out, "metric")
     _check_output(args.report, "report")
     if args.pictures is not None:
@@ -487,8 +491,10 @@ def _add_adapt(sub) -> None:
     a.add_argument("--recovery", choices=["quadratic", "lsq"], default="quadratic",
                    help="Hessian recovery: 2-ring quadratic fit (default) or the paper's two-step "
                         "least squares")
-    a.add_argument("--h-min", type=float, default=None, metavar="H", help="smallest edge size asked for")
-    a.add_argument("--h-max", type=float, default=None, metavar="H", help="largest edge size asked for")
+    a.add_argument("--h-min", type=float, default=None, metavar="H",
+                   help="smallest edge size the metric asks for (default: no bound)")
+    a.add_argument("--h-max", type=float, default=None, metavar="H",
+                   help="largest edge size the metric asks for (default: no bound)")
     a.add_argument("--max-aspect", type=float, default=1.0e3, metavar="A", help="largest anisotropy ratio (default 1000)")
     a.add_argument("--gradation", type=_gradation, default=1.6, metavar="G",
                    help="metric gradation, > 1 (default 1.6), or 'none'")
@@ -497,7 +503,8 @@ def _add_adapt(sub) -> None:
                    help="sampling order of the L-infinity error evaluation (default 16)")
     a.add_argument("--output", "-o", metavar="FILE",
                    help="mesh file to write, with point data 'metric' and cell data 'error' "
-                        "(.vtu, .msh = Gmsh 4.1 binary, .mesh = Medit without the data, ...)")
+                        "(.vtu, .msh = Gmsh 4.1 binary, ...); a .mesh is Medit, which holds no data: "
+                        "the metric goes to the .sol of the same name unless --metric-out is given")
     a.add_argument("--metric-out", metavar="FILE",
                    help="the final mesh's metric: .sol (Medit), .npy, or a mesh file with point data 'metric'")
     a.add_argument("--report", metavar="FILE.json",
@@ -540,10 +547,12 @@ def _add_error(sub) -> None:
         "error", parents=[_common("no effect (accepted for uniformity)", "print nothing but errors")],
         help="L-infinity interpolation error of a function on a mesh",
         description="Print the L-infinity error of the P1 interpolant of f on a mesh, sampled on an "
-                    "order-ORDER barycentric lattice of every triangle.",
+                    "order-P barycentric lattice of every triangle, and where it is largest.",
     )
-    e.add_argument("--mesh", "--mesh-in", dest="mesh", required=True, metavar="FILE", help="mesh file")
-    e.add_argument("--function", required=True, metavar="EXPR", help="expression in x, y")
+    e.add_argument("--mesh", "--mesh-in", dest="mesh", required=True, metavar="FILE",
+                   help="mesh file (.vtu, .msh, .mesh, ... any meshio format)")
+    e.add_argument("--function", "--expression", dest="function", required=True, metavar="EXPR",
+                   help="f as an expression in x, y (sympy syntax)")
     e.add_argument("--order", type=int, default=16, metavar="P", help="sampling order (default 16)")
     e.add_argument("--output", "-o", metavar="FILE", help="write the mesh with cell data 'error' (per triangle)")
     e.set_defaults(run=_error)
