@@ -154,8 +154,7 @@ def _sigint_after(seconds):
 
 
 def test_sigint_during_a_long_remesh_returns_the_mesh_reached(f1, monkeypatch):
-    # One remesh from 2,000 to 300,000 triangles takes seconds (7 s, ending at 354,000, on
-    # the development machine): SIGINT is sent 0.1 s into it.
+    # One remesh from 2,000 to 300,000 triangles takes seconds: SIGINT is sent 0.1 s into it.
     adapt_module = importlib.import_module("anisoadapt.adapt")  # the module, not the function
     real = adapt_module.remesh
     calls = []
@@ -175,7 +174,8 @@ def test_sigint_during_a_long_remesh_returns_the_mesh_reached(f1, monkeypatch):
     assert res.interrupted and res.history == [] and res.polish is None
     res.mesh.check()  # the valid mesh the remesher had reached
     assert abs(res.mesh.areas.sum() - start.areas.sum()) < 1e-9
-    assert start.n_triangles < res.mesh.n_triangles < 300_000  # part of the way
+    assert res.mesh.n_triangles > start.n_triangles  # part of the way ...
+    assert res.stats["interrupted"] is True  # ... where the C++ loop saw the signal and stopped
     assert math.isnan(res.error) and np.isnan(res.triangle_error).all()
 
 
