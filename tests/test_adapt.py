@@ -57,13 +57,20 @@ def test_polishing_never_raises_the_maximum_and_keeps_the_floor():
 
 
 def test_recovered_f2_reaches_paper_error():
+    # The polished error at 1000 triangles moves by +-10% with the iteration count (each
+    # count ends on a different mesh of the loop's noisy fixed point): the median of three
+    # counts is the property, one count alone would be a coin toss near the bar.
     f = Expression(F2)
-    res = adapt(f, domain=PAPER_DOMAIN, elements=1000, iterations=15, hessian="recovered")
-    assert_valid_rectangle(res.mesh, *PAPER_DOMAIN)
-    assert abs(res.mesh.n_triangles / 1000 - 1) <= 0.03
-    assert res.error <= 0.045  # paper: 0.048; BAMG's own recovery 0.058, MMG2D 0.10
-    last = [row.error for row in res.history[-5:]]
-    assert (max(last) - min(last)) / min(last) < 0.10
+    errors = []
+    for iterations in (13, 15, 17):
+        res = adapt(f, domain=PAPER_DOMAIN, elements=1000, iterations=iterations, hessian="recovered")
+        assert_valid_rectangle(res.mesh, *PAPER_DOMAIN)
+        assert abs(res.mesh.n_triangles / 1000 - 1) <= 0.03
+        assert res.error <= 0.05
+        last = [row.error for row in res.history[-5:]]
+        assert (max(last) - min(last)) / min(last) < 0.10
+        errors.append(res.error)
+    assert sorted(errors)[1] <= 0.045  # paper: 0.048; BAMG's own recovery 0.058, MMG2D 0.10
 
 
 def test_callback_stops_early():

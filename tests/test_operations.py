@@ -24,7 +24,9 @@ SQUARE = Mesh(np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]), np.arr
 
 
 def test_split_long_edges_until_short():
-    out, st = remesh(SQUARE, iso(4, 0.3), only("split", max_iterations=1))
+    # one wave of splits per iteration: the edges it makes are split in the next ones
+    out, st = remesh(SQUARE, iso(4, 0.3), only("split", max_iterations=10))
+    assert st["converged"] and st["iterations"] > 1
     assert_valid_rectangle(out, 0, 1, 0, 1)
     assert st["splits"] > 0 and st["collapses"] == st["swaps"] == st["smooths"] == 0
     assert st["max_length"] <= np.sqrt(2) + 1e-12

@@ -1,6 +1,6 @@
 // Split: every edge longer than max_length_desired (sqrt 2) in the metric is cut at its
-// metric midpoint, in waves (all long edges in vertex-id order, then the long edges those
-// splits made), each re-checked when its turn comes (it may be gone by then). The new
+// metric midpoint, in one wave per iteration (all long edges in vertex-id order), each
+// re-checked when its turn comes (it may be gone by then). The new
 // vertex gets the interpolation (RemeshOptions::metric_interpolation) of the end metrics;
 // a boundary edge's midpoint is put on its segment.
 // A split is skipped if a new triangle would not be positively oriented (exact predicate).
@@ -49,8 +49,7 @@ double smallest_angle(Vec2 a, Vec2 b, Vec2 c) {
 
 // Splits edge (a, b); with min_angle > 0, only if no new triangle has an angle below
 // min(min_angle, the smallest angle of the triangles it replaces) (radians).
-bool try_split(Mesh& mesh, VH a, VH b, std::vector<Candidate>& queue, double max_len,
-               double min_angle = 0.0) {
+bool try_split(Mesh& mesh, VH a, VH b, double min_angle = 0.0) {
   FH f;
   int i;
   if (!find_edge(mesh.tds, a, b, f, i)) return false;
@@ -79,9 +78,7 @@ bool try_split(Mesh& mesh, VH a, VH b, std::vector<Candidate>& queue, double max
   }
   const double wts[2] = {1.0 - t, t};
   const Metric2 ends[2] = {a->info().m, b->info().m};
-  const VH apex_f = f->vertex(i), apex_g = g->vertex(mesh.tds.mirror_index(f, i));
-  VH v = mesh.split_edge(f, i, p, interpolate_metric(mesh.metric_interpolation, ends, wts, 2), segment);
-  for (VH x : {a, b, apex_f, apex_g}) push_if_long(queue, v, x, max_len);
+  mesh.split_edge(f, i, p, interpolate_metric(mesh.metric_interpolation, ends, wts, 2), segment);
   return true;
 }
 
@@ -90,7 +87,6 @@ bool try_split(Mesh& mesh, VH a, VH b, std::vector<Candidate>& queue, double max
 MeshArrays split_edges(const MeshArrays& in, const std::vector<std::array<int64_t, 2>>& edges,
                        double min_angle_deg, long long& count) {
   Mesh mesh(in);
-  std::vector<Candidate> unused;
   count = 0;
   // Every listed pair must be an edge of the input; one that an earlier split in this
   // call already cut (or a duplicate) is skipped.
@@ -107,29 +103,27 @@ MeshArrays split_edges(const MeshArrays& in, const std::vector<std::array<int64_
   for (const auto& e : edges) {
     VH a = mesh.by_id[std::min(e[0], e[1])], b = mesh.by_id[std::max(e[0], e[1])];
     // false if gone, if it would invert or if it breaks the angle floor
-    if (try_split(mesh, a, b, unused, 1e300, min_angle_deg * M_PI / 180.0)) ++count;
+    if (try_split(mesh, a, b, min_angle_deg * M_PI / 180.0)) ++count;
   }
   return mesh.to_arrays();
 }
 
 long long split_long_edges(Mesh& mesh, const RemeshOptions& opts, long long since) {
-  // In waves: every long edge in vertex-id order, then the long edges those splits made,
-  // in the order they were made. New vertices so get ids (and memory) next to their
-  // parent edge's, which keeps the later sweeps' memory access local.
-  std::vector<Candidate> wave, next;
+  // One wave per iteration: every long edge in vertex-id order. The long edges the
+  // splits make wait for the next iteration, after collapse, swap and smoothing: the
+  // count overshoots (and memory peaks) far less than when splitting to the end first
+  // (1M triangles of f2: 111k collapses instead of 270k, peak 170 MB instead of 209),
+  // and new vertices still sit in memory next to their parent edge's.
+  std::vector<Candidate> wave;
   mesh.for_each_edge_changed_since(since, [&](VH a, VH b) {
     push_if_long(wave, a, b, opts.max_length_desired);
   });
   long long count = 0;
-  while (!wave.empty()) {
-    for (const Candidate& c : wave) {
-      if (mesh.n_real_vertices >= opts.max_vertices || mesh.poll()) return count;
-      VH a = mesh.by_id[c.a], b = mesh.by_id[c.b];
-      // Re-check: the edge may have been split already.
-      if (try_split(mesh, a, b, next, opts.max_length_desired)) ++count;
-    }
-    wave.swap(next);
-    next.clear();
+  for (const Candidate& c : wave) {
+    if (mesh.n_real_vertices >= opts.max_vertices || mesh.poll()) break;
+    VH a = mesh.by_id[c.a], b = mesh.by_id[c.b];
+    // Re-check: the edge may have been split already.
+    if (try_split(mesh, a, b)) ++count;
   }
   return count;
 }

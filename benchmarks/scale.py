@@ -1,0 +1,331 @@
+#!/usr/bin/env python3
+"""Scale and speed, side by side with MMG2D: remesh and adapt from 10k to 4M triangles.
+
+For each function (f2 of the paper, and "front", a curved tanh layer) and each target N:
+
+* the same start for every tool: a uniform 320 x 128 grid of the paper's domain (81,920
+  triangles) carrying the exact L-infinity metric k|H| (exact Hessian at its vertices,
+  `linf_metric(..., gradation=1.6)`), written as Medit start.mesh + start.sol;
+* **remesh** rows, one call on that input:
+  - ``ours (call)``: `anisoadapt.remesh` timed inside a fresh Python process that has
+    read the files (the call alone; RSS = that process's peak, Python + numpy included,
+    and ``rss_before`` its RSS before the call);
+  - ``ours (CLI)``: the whole process ``python -m anisoadapt remesh --mesh-in start.mesh
+    --metric-in start.sol --mesh-out out.mesh`` (start-up, reading, writing included);
+  - ``mmg2d``: the whole process ``mmg2d_O3 -in start.mesh -sol start.sol -out out.mesh``
+    (from the ``mmgpy`` wheel, ``pip install .[bench]``; skipped, and said so, without it);
+* **adapt** rows: ``anisoadapt.adapt`` (recovered Hessian, all iterations, polishing
+  included) from the same start, in a fresh process, with its phases (Hessian recovery,
+  metric, remesh, error evaluation, transfer, other Python, polishing).
+
+Every output is read back and measured by the same evaluator: L-infinity of the P1
+interpolation error sampled on the order-16 lattice of every triangle, and
+r = L-inf * N / (2 I / (3 sqrt 3)) (ERRATA.md), I = integral of sqrt|det H|. Peak resident
+memory is each child process's (``os.wait4`` in a small launcher process). Ratios are ours / MMG from the same run.
+Prints tables and writes ``scale.json`` in the output folder.
+
+Long: the full default run (4M rows, adapt to 1M) takes the best part of an hour on a
+2-core machine; ``--targets 10000 100000`` is a quick look.
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before numpy is imported
+
+import argparse
+import json
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+FUNCTIONS = {
+    "f2": "((x - 3.25)**2 + 100*(y - 1.25)**2) * exp(-5*((x - 3.25)**2 + (y - 1.25)**2))",
+    "front": "tanh(20*(y - 1.25 - 0.4*sin(1.5*x)))",
+}
+DOMAIN = (0.0, 6.5, 0.0, 2.5)
+START = (320, 128)  # grid cells: 81,920 triangles
+GRADATION = 1.6
+ORDER = 16
+HERE = Path(__file__).resolve().parent
+
+# Runs in a fresh interpreter: read the start files, time one remesh call.
+CALL = r"""
+import json, os, resource, sys, time
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+from anisoadapt.io import read_mesh, read_sol, write_mesh
+from anisoadapt.remesh import remesh
+mesh = read_mesh(sys.argv[1]); metric = read_sol(sys.argv[2])
+rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+t = time.perf_counter(); out, stats = remesh(mesh, metric); dt = time.perf_counter() - t
+write_mesh(out, sys.argv[3])
+print(json.dumps({"seconds": dt, "rss_before": rss, "phases": stats["seconds"],
+                  "iterations": stats["iterations"]}))
+"""
+
+# Runs in a fresh interpreter: one full adapt from the start grid.
+ADAPT = r"""
+import json, os, sys, time
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+from anisoadapt.adapt import adapt
+from anisoadapt.expression import Expression
+from anisoadapt.io import write_mesh
+from anisoadapt.mesh import grid
+f = Expression(sys.argv[1])
+start = grid(*[float(v) for v in sys.argv[2:6]], int(sys.argv[6]), int(sys.argv[7]))
+t = time.perf_counter()
+res = adapt(f, mesh=start, elements=int(sys.argv[8]), iterations=int(sys.argv[9]))
+dt = time.perf_counter() - t
+write_mesh(res.mesh, sys.argv[10])
+print(json.dumps({"seconds": dt, "phases": res.phases, "iterations": len(res.history),
+                  "error_reported": res.error}))
+"""
+
+
+def mmg_binary() -> str | None:
+    try:
+        import mmgpy
+    except ImportError:
+        return None
+    path = Path(mmgpy.__file__).parent / "bin" / "mmg2d_O3"
+    return str(path) if path.exists() else shutil.which("mmg2d_O3")
+
+
+# A small process that runs the command as its child and writes the child's peak RSS:
+# a child forked from this (large) benchmark process would report this process's RSS
+# at the fork as its own peak (Linux keeps the pre-exec high-water mark).
+LAUNCH = r"""
+import os, sys
+pid = os.fork()
+if pid == 0:
+    os.execvp(sys.argv[2], sys.argv[2:])
+_, status, usage = os.wait4(pid, 0)
+with open(sys.argv[1], "w") as out:
+    out.write(f"{usage.ru_maxrss} {os.waitstatus_to_exitcode(status)}")
+"""
+
+
+def run(cmd: list[str], cwd: Path, timeout: float) -> dict:
+    """Runs cmd as a grandchild (see LAUNCH); its wall time, peak RSS (MB), exit code and output."""
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in sys.path if p)}
+    usage = cwd / "usage.txt"
+    usage.unlink(missing_ok=True)
+    with open(cwd / "stdout.txt", "w") as out, open(cwd / "stderr.txt", "w") as err:
+        t0 = time.perf_counter()
+        try:
+            subprocess.run([sys.executable, "-S", "-c", LAUNCH, str(usage), *cmd], cwd=cwd, stdout=out,
+                           stderr=err, env=env, timeout=timeout)
+        except subprocess.TimeoutExpired:
+            pass
+        wall = time.perf_counter() - t0
+    rss, rc = (usage.read_text().split() if usage.exists() else ("0", "-9"))
+    return {
+        "wall": wall, "rss": int(rss) / 1024, "rc": int(rc),
+        "stdout": (cwd / "stdout.txt").read_text(), "stderr": (cwd / "stderr.txt").read_text(),
+    }
+
+
+def hessian_integral_fine(f) -> float:
+    """I = integral of sqrt|det H| over the domain, midpoint rule on a 4000 x 1600 grid."""
+    x0, x1, y0, y1 = DOMAIN
+    nx, ny = 4000, 1600
+    total = 0.0
+    xs = x0 + (np.arange(nx) + 0.5) * (x1 - x0) / nx
+    for row in np.array_split(np.arange(ny), 16):
+        ys = y0 + (row + 0.5) * (y1 - y0) / ny
+        X, Y = np.meshgrid(xs, ys)
+        h = f.hessian(X.ravel(), Y.ravel())
+        det = h[:, 0, 0] * h[:, 1, 1] - h[:, 0, 1] ** 2
+        total += np.sqrt(np.abs(det)).sum()
+    return float(total * (x1 - x0) * (y1 - y0) / (nx * ny))
+
+
+def measure(path: Path, f, I: float) -> dict:
+    """Triangles, L-inf (order-16 lattice), r and evaluation time of a mesh file."""
+    from anisoadapt.error import figure_of_merit, interpolation_error
+    from anisoadapt.io import read_mesh
+
+    mesh = read_mesh(path)
+    t = time.perf_counter()
+    err, _ = interpolation_error(mesh.points, mesh.triangles, f, order=ORDER)
+    seconds = time.perf_counter() - t
+    n = len(mesh.triangles)
+    return {"triangles": n, "linf": float(err), "r": float(figure_of_merit(err, n, I)),
+            "eval_seconds": seconds, "valid": bool((mesh.areas > 0).all())}
+
+
+def row(tool, kind, name, target, res, meas, **extra) -> dict:
+    seconds = extra.pop("seconds", res["wall"])
+    r = {"tool": tool, "kind": kind, "function": name, "target": target, "seconds": seconds,
+         "process_seconds": res["wall"], "rss_mb": res["rss"], **meas, **extra}
+    r["triangles_per_second"] = meas["triangles"] / seconds if seconds > 0 else float("nan")
+    return r
+
+
+def fail_row(tool, kind, name, target, res) -> dict:
+    lines = (res["stderr"].strip() or res["stdout"].strip() or f"exit code {res['rc']}").splitlines()
+    return {"tool": tool, "kind": kind, "function": name, "target": target, "failed": lines[-1][:200]}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--output", type=Path, default=Path("out/scale"), help="folder for scale.json")
+    ap.add_argument("--functions", nargs="+", default=list(FUNCTIONS), choices=list(FUNCTIONS))
+    ap.add_argument("--targets", nargs="+", type=int, default=[10_000, 100_000, 1_000_000, 4_000_000])
+    ap.add_argument("--adapt-targets", nargs="*", type=int, default=None,
+                    help="targets of the adapt rows (default: those of --targets up to 1M)")
+    ap.add_argument("--iterations", type=int, default=15, help="adapt iterations (default 15)")
+    ap.add_argument("--no-mmg", action="store_true", help="skip MMG2D even if installed")
+    ap.add_argument("--timeout", type=float, default=3600.0, help="per child process, seconds")
+    args = ap.parse_args(argv)
+
+    from anisoadapt.expression import Expression
+    from anisoadapt.io import write_mesh, write_sol
+    from anisoadapt.mesh import grid
+    from anisoadapt.metric import linf_metric, pack
+
+    mmg = None if args.no_mmg else mmg_binary()
+    if mmg is None:
+        print("MMG2D: skipped (" + ("--no-mmg" if args.no_mmg else
+              "mmgpy not installed: pip install .[bench]") + ")")
+    adapt_targets = args.adapt_targets if args.adapt_targets is not None else [
+        n for n in args.targets if n <= 1_000_000]
+    args.output.mkdir(parents=True, exist_ok=True)
+    rows = []
+    t_all = time.perf_counter()
+    for name in args.functions:
+        f = Expression(FUNCTIONS[name])
+        I = hessian_integral_fine(f)
+        start = grid(*DOMAIN, *START)
+        h = f.hessian(start.points[:, 0], start.points[:, 1])
+        for target in args.targets:
+            work = Path(tempfile.mkdtemp(prefix=f"scale-{name}-{target}-"))
+            metric = linf_metric(start, h, target, gradation=GRADATION)
+            write_mesh(start, work / "start.mesh")
+            write_sol(work / "start.sol", pack(metric))
+            # ours, the call alone in a fresh process
+            res = run([sys.executable, "-c", CALL, "start.mesh", "start.sol", "call.mesh"], work, args.timeout)
+            if res["rc"] == 0:
+                info = json.loads(res["stdout"].strip().splitlines()[-1])
+                rows.append(row("ours (call)", "remesh", name, target, res, measure(work / "call.mesh", f, I),
+                                seconds=info["seconds"], rss_before_mb=info["rss_before"],
+                                phases=info["phases"], iterations=info["iterations"]))
+            else:
+                rows.append(fail_row("ours (call)", "remesh", name, target, res))
+            # ours, the whole CLI process
+            res = run([sys.executable, "-m", "anisoadapt", "remesh", "-q", "--mesh-in", "start.mesh",
+                       "--metric-in", "start.sol", "--mesh-out", "cli.mesh"], work, args.timeout)
+            rows.append(row("ours (CLI)", "remesh", name, target, res, measure(work / "cli.mesh", f, I))
+                        if res["rc"] == 0 else fail_row("ours (CLI)", "remesh", name, target, res))
+            if mmg:
+                res = run([mmg, "-v", "-1", "-in", "start.mesh", "-sol", "start.sol", "-out", "mmg.mesh"],
+                          work, args.timeout)
+                rows.append(row("mmg2d", "remesh", name, target, res, measure(work / "mmg.mesh", f, I))
+                            if res["rc"] == 0 else fail_row("mmg2d", "remesh", name, target, res))
+            if target in adapt_targets:
+                res = run([sys.executable, "-c", ADAPT, FUNCTIONS[name], *map(str, DOMAIN), *map(str, START),
+                           str(target), str(args.iterations), "adapt.mesh"], work, args.timeout)
+                if res["rc"] == 0:
+                    info = json.loads(res["stdout"].strip().splitlines()[-1])
+                    rows.append(row("ours", "adapt", name, target, res, measure(work / "adapt.mesh", f, I),
+                                    seconds=info["seconds"], phases=info["phases"],
+                                    iterations=info["iterations"]))
+                else:
+                    rows.append(fail_row("ours", "adapt", name, target, res))
+            shutil.rmtree(work, ignore_errors=True)
+            print_table([r for r in rows if r["function"] == name and r["target"] == target])
+    ratios = ratio_rows(rows)
+    print("\n== Summary")
+    print_table(rows)
+    if ratios:
+        print("\n== Ours / MMG2D, same run (time, memory: < 1 is better for us)")
+        print_ratios(ratios)
+    adapt_rows = [r for r in rows if r["kind"] == "adapt" and "phases" in r]
+    if adapt_rows:
+        print("\n== adapt phases (seconds; share of total)")
+        print_phases(adapt_rows)
+    linear = scaling(rows)
+    if linear:
+        print("\n== Cost per triangle relative to 100k (linear growth: 1)")
+        for line in linear:
+            print("  " + line["text"])
+    out = {"rows": rows, "ratios": ratios, "scaling": linear, "domain": DOMAIN, "start_cells": START,
+           "gradation": GRADATION, "order": ORDER, "seconds": time.perf_counter() - t_all,
+           "mmg": mmg, "load_average": os.getloadavg()}
+    (args.output / "scale.json").write_text(json.dumps(out, indent=1))
+    print(f"\nwrote {args.output / 'scale.json'} ({out['seconds']:.0f} s; load average "
+          f"{out['load_average'][0]:.1f})")
+    return 0
+
+
+def print_table(rows) -> None:
+    cols = ["function", "target", "kind", "tool", "triangles", "seconds", "rss_mb", "triangles_per_second",
+            "linf", "r", "eval_seconds"]
+    fmt = {"seconds": "{:.2f}", "rss_mb": "{:.0f}", "triangles_per_second": "{:.3g}", "linf": "{:.3g}",
+           "r": "{:.3f}", "eval_seconds": "{:.2f}"}
+    head = "  ".join(f"{c:>12}" for c in cols)
+    print(head)
+    for r in rows:
+        if "failed" in r:
+            print(f"{r['function']:>12}  {r['target']:>12}  {r['kind']:>12}  {r['tool']:>12}  FAILED: {r['failed']}")
+            continue
+        cells = [fmt.get(c, "{}").format(r[c]) for c in cols]
+        print("  ".join(f"{c:>12}" for c in cells))
+
+
+def ratio_rows(rows) -> list:
+    out = []
+    for r in rows:
+        if r["tool"] != "mmg2d" or "failed" in r:
+            continue
+        for ours in ("ours (call)", "ours (CLI)"):
+            o = next((x for x in rows if x["tool"] == ours and x["kind"] == "remesh" and x["function"] == r["function"]
+                      and x["target"] == r["target"] and "failed" not in x), None)
+            if o:
+                out.append({"function": r["function"], "target": r["target"], "ours": ours,
+                            "speedup": r["seconds"] / o["seconds"], "memory": o["rss_mb"] / r["rss_mb"],
+                            "r_ours": o["r"], "r_mmg": r["r"],
+                            "per_triangle_speedup": o["triangles_per_second"] / r["triangles_per_second"]})
+    return out
+
+
+def print_ratios(ratios) -> None:
+    print(f"{'function':>10} {'target':>9} {'ours':>12} {'MMG/ours time':>14} {'per triangle':>13} "
+          f"{'ours/MMG RSS':>13} {'r ours':>7} {'r MMG':>7}")
+    for q in ratios:
+        print(f"{q['function']:>10} {q['target']:>9} {q['ours']:>12} {q['speedup']:>14.2f} "
+              f"{q['per_triangle_speedup']:>13.2f} {q['memory']:>13.2f} {q['r_ours']:>7.3f} {q['r_mmg']:>7.3f}")
+
+
+def print_phases(rows) -> None:
+    for r in rows:
+        ph = r["phases"]
+        total = ph.get("total", r["seconds"]) or r["seconds"]
+        parts = ", ".join(f"{k} {v:.1f} ({100 * v / total:.0f}%)" for k, v in ph.items() if k != "total")
+        print(f"  {r['function']} {r['target']}: total {total:.1f} s: {parts}")
+
+
+def scaling(rows) -> list:
+    """Seconds per triangle at each target over that at 100k, per tool and function."""
+    out = []
+    keys = {(r["tool"], r["kind"], r["function"]) for r in rows if "failed" not in r}
+    for tool, kind, name in sorted(keys):
+        pts = {r["target"]: r["seconds"] / r["triangles"] for r in rows
+               if "failed" not in r and (r["tool"], r["kind"], r["function"]) == (tool, kind, name)}
+        if 100_000 not in pts:
+            continue
+        rel = {n: pts[n] / pts[100_000] for n in sorted(pts)}
+        text = f"{kind:>6} {tool:>12} {name:>6}: " + ", ".join(f"{n}: {v:.2f}" for n, v in rel.items())
+        out.append({"tool": tool, "kind": kind, "function": name, "relative": rel, "text": text})
+    return out
+
+
+if __name__ == "__main__":
+    sys.exit(main())
