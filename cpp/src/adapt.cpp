@@ -103,6 +103,10 @@ void remesh_into(const MeshArrays& in, const RemeshOptions& opts, RemeshStats& s
     }
   }
   stats.interrupted = mesh.stopped;
+  // The change stamps are done with: freed before the output arrays are allocated (the
+  // peak memory of a large call).
+  std::vector<long long>().swap(mesh.last_change);
+  std::vector<long long>().swap(mesh.last_smoothed);
   fill_histograms(mesh, opts, stats);
   mesh.export_to(allocate);
 }

@@ -1,6 +1,7 @@
 // Split: every edge longer than max_length_desired (sqrt 2) in the metric is cut at its
-// metric midpoint, in one wave per iteration (all long edges in vertex-id order), each
-// re-checked when its turn comes (it may be gone by then). The new
+// metric midpoint, in waves (all long edges in vertex-id order, then the long edges those
+// splits made) until the iteration has grown the vertex count by half, each re-checked when its
+// turn comes (it may be gone by then). The new
 // vertex gets the interpolation (RemeshOptions::metric_interpolation) of the end metrics;
 // a boundary edge's midpoint is put on its segment.
 // A split is skipped if a new triangle would not be positively oriented (exact predicate).
@@ -49,7 +50,8 @@ double smallest_angle(Vec2 a, Vec2 b, Vec2 c) {
 
 // Splits edge (a, b); with min_angle > 0, only if no new triangle has an angle below
 // min(min_angle, the smallest angle of the triangles it replaces) (radians).
-bool try_split(Mesh& mesh, VH a, VH b, double min_angle = 0.0) {
+bool try_split(Mesh& mesh, VH a, VH b, std::vector<Candidate>* next, double max_len = 0.0,
+               double min_angle = 0.0) {
   FH f;
   int i;
   if (!find_edge(mesh.tds, a, b, f, i)) return false;
@@ -78,7 +80,10 @@ bool try_split(Mesh& mesh, VH a, VH b, double min_angle = 0.0) {
   }
   const double wts[2] = {1.0 - t, t};
   const Metric2 ends[2] = {a->info().m, b->info().m};
-  mesh.split_edge(f, i, p, interpolate_metric(mesh.metric_interpolation, ends, wts, 2), segment);
+  const VH apex_f = f->vertex(i), apex_g = g->vertex(mesh.tds.mirror_index(f, i));
+  VH v = mesh.split_edge(f, i, p, interpolate_metric(mesh.metric_interpolation, ends, wts, 2), segment);
+  if (next)  // the new edges that are still long, for the next wave
+    for (VH x : {a, b, apex_f, apex_g}) push_if_long(*next, v, x, max_len);
   return true;
 }
 
@@ -103,27 +108,33 @@ MeshArrays split_edges(const MeshArrays& in, const std::vector<std::array<int64_
   for (const auto& e : edges) {
     VH a = mesh.by_id[std::min(e[0], e[1])], b = mesh.by_id[std::max(e[0], e[1])];
     // false if gone, if it would invert or if it breaks the angle floor
-    if (try_split(mesh, a, b, min_angle_deg * M_PI / 180.0)) ++count;
+    if (try_split(mesh, a, b, nullptr, 0.0, min_angle_deg * M_PI / 180.0)) ++count;
   }
   return mesh.to_arrays();
 }
 
 long long split_long_edges(Mesh& mesh, const RemeshOptions& opts, long long since) {
-  // One wave per iteration: every long edge in vertex-id order. The long edges the
-  // splits make wait for the next iteration, after collapse, swap and smoothing: the
-  // count overshoots (and memory peaks) far less than when splitting to the end first
-  // (1M triangles of f2: 111k collapses instead of 270k, peak 170 MB instead of 209),
-  // and new vertices still sit in memory next to their parent edge's.
-  std::vector<Candidate> wave;
+  // In waves: every long edge in vertex-id order, then the long edges those splits made,
+  // in the order they were made, so new vertices sit in memory next to their parent
+  // edge's. Once the iteration has grown the vertex count by half, the rest waits for the next
+  // iteration, after collapse, swap and smoothing: refining far in one go overshoots
+  // the count (1M triangles of f2 from an 82k start: 270k collapses undoing splits,
+  // peak memory +209 MB; with this bound 140k and +175 MB).
+  std::vector<Candidate> wave, next;
   mesh.for_each_edge_changed_since(since, [&](VH a, VH b) {
     push_if_long(wave, a, b, opts.max_length_desired);
   });
+  const long long bound = mesh.n_real_vertices + mesh.n_real_vertices / 2;
   long long count = 0;
-  for (const Candidate& c : wave) {
-    if (mesh.n_real_vertices >= opts.max_vertices || mesh.poll()) break;
-    VH a = mesh.by_id[c.a], b = mesh.by_id[c.b];
-    // Re-check: the edge may have been split already.
-    if (try_split(mesh, a, b)) ++count;
+  while (!wave.empty() && mesh.n_real_vertices < bound) {
+    for (const Candidate& c : wave) {
+      if (mesh.n_real_vertices >= opts.max_vertices || mesh.poll()) return count;
+      VH a = mesh.by_id[c.a], b = mesh.by_id[c.b];
+      // Re-check: the edge may have been split already.
+      if (try_split(mesh, a, b, &next, opts.max_length_desired)) ++count;
+    }
+    wave.swap(next);
+    next.clear();
   }
   return count;
 }
