@@ -44,6 +44,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from peers import mmg_binary  # benchmarks/peers.py, beside this script
 
 FUNCTIONS = {
     "f2": "((x - 3.25)**2 + 100*(y - 1.25)**2) * exp(-5*((x - 3.25)**2 + (y - 1.25)**2))",
@@ -86,15 +87,6 @@ write_mesh(res.mesh, sys.argv[10])
 print(json.dumps({"seconds": dt, "phases": res.phases, "iterations": len(res.history),
                   "error_reported": res.error}))
 """
-
-
-def mmg_binary() -> str | None:
-    try:
-        import mmgpy
-    except ImportError:
-        return None
-    path = Path(mmgpy.__file__).parent / "bin" / "mmg2d_O3"
-    return str(path) if path.exists() else shutil.which("mmg2d_O3")
 
 
 # A small process that runs the command as its child and writes the child's peak RSS:

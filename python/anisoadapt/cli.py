@@ -318,6 +318,7 @@ def _adapt(args) -> int:
 # RemeshOptions fields set by `remesh` flags: flag, type, metavar, default, help. The
 # defaults are RemeshOptions' (written out so that --help imports nothing; a test checks them).
 SWAP_CRITERIA = ("quality", "error")
+CHOICES = {"swap_criterion": SWAP_CRITERIA, "metric_interpolation": ("linear", "log")}
 REMESH_FLAGS = {
     "max_iterations": ("--max-iterations", int, "K", 30, "sweeps at most"),
     "min_length_desired": ("--min-length", float, "L", 0.7071067811865475,
@@ -330,6 +331,8 @@ REMESH_FLAGS = {
     "min_move": ("--min-move", float, "D", 0.02, "smoothing makes no move shorter than this metric length"),
     "swap_criterion": ("--swap-criterion", str, None, "quality",
                        "swap to raise the worse metric quality, or to lower the error constant"),
+    "metric_interpolation": ("--metric-interpolation", str, None, "linear",
+                             "a new or moved vertex's metric: the linear or the log-Euclidean mean around it"),
     "max_vertices": ("--max-vertices", int, "N", 50_000_000, "refuse metrics that ask for more vertices"),
 }
 
@@ -535,7 +538,7 @@ def _add_remesh(sub) -> None:
     r.add_argument("--report", metavar="FILE.json", help="JSON report: counts, remesher stats, timings")
     o = r.add_argument_group("remesher options (RemeshOptions)")
     for field, (flag, kind, metavar, default, text) in REMESH_FLAGS.items():
-        extra = {"choices": SWAP_CRITERIA} if field == "swap_criterion" else {"metavar": metavar}
+        extra = {"choices": CHOICES[field]} if field in CHOICES else {"metavar": metavar}
         o.add_argument(flag, dest=field, type=kind, default=default, help=f"{text} (default %(default)s)", **extra)
     for op in ("split", "collapse", "swap", "smooth"):
         o.add_argument(f"--no-{op}", dest=f"should_{op}", action="store_false", help=f"do not {op}")
