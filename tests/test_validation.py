@@ -227,8 +227,8 @@ def test_polish_options(kwargs, message):
     [
         (dict(max_aspect=0.5), "max_aspect must be >= 1, got 0.5"),
         (dict(max_aspect=np.nan), "max_aspect must be >= 1, got nan"),
-        (dict(h_min=0.0), "h_min must be > 0, got 0.0"),
-        (dict(h_max=-1.0), "h_max must be > 0, got -1.0"),
+        (dict(h_min=0.0), "h_min must be a finite number > 0, got 0.0"),
+        (dict(h_max=-1.0), "h_max must be a finite number > 0, got -1.0"),
     ],
 )
 def test_metric_options(kwargs, message):
@@ -312,7 +312,8 @@ BAD_INPUTS = [
     ("wrong shape", "metric (5, 2, 2) for 4 points", lambda: remesh(Mesh(SQUARE_POINTS, SQUARE_TRIS), iso(5)),
      ValueError, "metric has shape (5, 2, 2), expected (4, 2, 2) or (4, 3)"),
     ("wrong shape", "f returns a scalar", lambda: _adapt(lambda x, y: 1.0),
-     ValueError, "values has shape (), expected (25,)"),
+     ValueError, ("f returned an array of shape () when evaluated at the mesh vertices of shape (41,); "
+     "f(x, y) must return an array of the same shape as x")),
     ("wrong shape", "hessian(x, y) returns (25, 3)",
      lambda: _adapt(lambda x, y: x * y, hessian=lambda x, y: np.zeros((25, 3))),
      ValueError, "hessian(x, y) returned shape (25, 3), expected (25, 2, 2)"),
@@ -327,7 +328,7 @@ BAD_INPUTS = [
     ("wrong dtype", "f returns complex values", lambda: _adapt(lambda x, y: x + 1j * y),
      ValueError, GAP + ": f returned complex values at the mesh points; real values are required"),
     ("wrong dtype", "elements='100'", lambda: _adapt(lambda x, y: x * y, elements="100"),
-     ValueError, GAP + ": elements must be an integer >= 2, got 100"),
+     ValueError, "elements must be an integer >= 2, got 100"),
     ("wrong dtype", "triangles of bools", lambda: Mesh(SQUARE_POINTS, SQUARE_TRIS.astype(bool)),
      ValueError, GAP + ": triangles must hold integer vertex indices, got dtype bool"),
     ("wrong dtype", "complex points", lambda: Mesh(SQUARE_POINTS + 1j, SQUARE_TRIS),
@@ -347,7 +348,7 @@ BAD_INPUTS = [
      lambda: NodalFunction(FLAT, np.where(np.arange(25) == 3, np.nan, 1.0)),
      ValueError, "values[3] is not finite: nan"),
     ("NaN/inf values", "f is NaN for x > 0.5 (adapt)", lambda: _adapt(lambda x, y: np.where(x > 0.5, np.nan, x * y)),
-     ValueError, GAP + ": f is not finite at point 3 (0.75, 0): nan"),
+     ValueError, "f is not finite at 10 of the 25 vertices, first at (0.75, 0): nan"),
     ("duplicate vertices", "points 1 and 4 equal (remesh)",
      lambda: _remesh([[0.0, 0], [1, 0], [0, 1], [1, 1], [1, 0]], [[0, 1, 2], [4, 3, 2]]),
      ValueError, "points 1 and 4 coincide"),
