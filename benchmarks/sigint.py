@@ -12,6 +12,8 @@ child runs the exact checker on it (`Mesh.check()`), compares its area and bound
 the input's (area conserved to 1e-12, boundary edges on the rectangle's sides, the four
 corners kept) and writes the result. `adapt` has no mesh to give back when the signal
 lands in one of its Python phases (then a plain KeyboardInterrupt): the table says which.
+(Newer adapt catches the interrupt and returns its last measured iterate with
+`interrupted=True`; the table's "sweeps" column then counts adapt iterations.)
 
 remesh input: f2 of the paper on its domain, a uniform start of --start triangles and
 the exact-Hessian L-infinity metric for --elements triangles (so every operation is busy
@@ -87,7 +89,12 @@ def child(args) -> int:
     t_start = time.monotonic()
     try:
         out = call()
-        rec.update(outcome="finished before the signal", t_caught=time.monotonic())
+        t = time.monotonic()
+        if getattr(out, "interrupted", False):  # adapt catches Ctrl-C and returns its best mesh
+            rec.update(outcome="returned, interrupted=True (mesh returned)", t_caught=t,
+                       iterations=len(out.history))
+        else:
+            rec.update(outcome="finished before the signal", t_caught=t)
         mesh_out = out[0] if isinstance(out, tuple) else out.mesh
     except Interrupted as e:
         rec.update(outcome="Interrupted (mesh returned)", t_caught=time.monotonic(),
@@ -147,7 +154,7 @@ def main(argv=None) -> int:
         return child(args)
     runs = [run_one("remesh", args.elements, args.start, args.delay) for _ in range(args.repeat)]
     runs += [run_one("adapt", args.elements, args.start, d) for d in args.adapt_delays]
-    print("| run | SIGINT after (s) | outcome | remesh sweeps done | control back after (s) "
+    print("| run | SIGINT after (s) | outcome | sweeps (remesh) / iterations (adapt) done | control back after (s) "
           "| child exit after (s) | triangles | Mesh.check | area error | valid |\n"
           "|---|---|---|---|---|---|---|---|---|---|")
     for r in runs:
@@ -157,14 +164,21 @@ def main(argv=None) -> int:
               f"| {r.get('iterations', '-')} | {r['latency']:.3f} "
               f"| {r['exit_after_signal']:.2f} | {m.get('triangles', '-')} | {m.get('check', '-')} "
               f"| {m.get('area_error', float('nan')):.1e} | {m.get('valid', '-')} |")
-    interrupted = [r for r in runs if r["outcome"] != "finished before the signal"]
-    worst = max((r["latency"] for r in interrupted), default=float("nan"))
-    ok = bool(interrupted) and worst < 1.0 and all(r.get("mesh", {}).get("valid", True) for r in runs)
-    print(f"worst latency {worst:.3f} s over {len(interrupted)} interrupted runs; "
-          f"{'OK' if ok else 'NOT OK'} (acceptance: < 1 s, every mesh returned valid)")
+    verdicts = {}
+    for what in ("remesh", "adapt"):
+        mine = [r for r in runs if r["what"] == what]
+        if not mine:
+            continue
+        interrupted = [r for r in mine if r["outcome"] != "finished before the signal"]
+        worst = max((r["latency"] for r in interrupted), default=float("nan"))
+        ok = bool(interrupted) and worst < 1.0 and all(r.get("mesh", {}).get("valid", True) for r in mine)
+        verdicts[what] = dict(worst_latency=worst, interrupted_runs=len(interrupted), ok=ok)
+        print(f"{what}: worst latency {worst:.3f} s over {len(interrupted)} interrupted runs; "
+              f"{'OK' if ok else 'NOT OK'} (acceptance: < 1 s, every mesh returned valid)")
+    ok = all(v["ok"] for v in verdicts.values())
     out = Path(args.output)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "sigint.json").write_text(json.dumps(dict(runs=runs, worst_latency=worst, ok=ok), indent=1))
+    (out / "sigint.json").write_text(json.dumps(dict(runs=runs, verdicts=verdicts, ok=ok), indent=1))
     print(f"wrote {out / 'sigint.json'}")
     return 0 if ok else 1
 
