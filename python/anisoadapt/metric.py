@@ -18,6 +18,7 @@ import numpy as np
 from anisoadapt import _core
 from anisoadapt.error import gamma_continuous as gamma_of_n  # noqa: F401 (re-export)
 from anisoadapt.mesh import Mesh
+from anisoadapt.saddle import saddle_factors
 
 SQRT3 = np.sqrt(3.0)
 
@@ -111,8 +112,18 @@ def linf_metric(
     gradation: float | None = 1.6,
     normalization_steps: int = 10,
     scale: np.ndarray | None = None,
+    sign_aware: bool = False,
+    saddle_shape: float = 1.0,
+    saddle_base: str = "dominant",
+    saddle_transition: float = 0.1,
 ) -> np.ndarray:
     """The L-infinity metric M = k|H| scaled for `elements` triangles.
+
+    With `sign_aware`, where H is indefinite the eigenvalues of |H| are multiplied by the
+    factors of `anisoadapt.saddle.saddle_factors` (3/4 and 9/20 for the optimal saddle
+    triangle), so that the unit triangle there is the optimal saddle triangle, whose error
+    per area is 0.581 times the definite one's; the count normalisation (ERRATA item 3)
+    then uses I_+ + 0.581 I_- in place of I.
 
     Parameters
     ----------
@@ -137,6 +148,12 @@ def linf_metric(
     scale : (n,) positive, optional
         Per-vertex factor multiplying the metric after clamping and gradation (the
         measured-error correction of `adapt`); the count normalisation includes it.
+    sign_aware : bool
+        Size and shape the unit triangle from the optimal saddle triangle where
+        det H < 0 (see `anisoadapt.saddle`).
+    saddle_shape, saddle_base, saddle_transition
+        `shape`, `base` and `transition` of `anisoadapt.saddle.saddle_factors` (used
+        only with `sign_aware`).
 
     Returns
     -------
@@ -162,7 +179,10 @@ def linf_metric(
     if not (0.0 < h_min < h_max):
         raise ValueError(f"need 0 < h_min < h_max, got h_min={h_min}, h_max={h_max}")
 
-    lam, vec = abs_eigen(hessian)
+    signed, vec = np.linalg.eigh(0.5 * (hessian + np.swapaxes(hessian, 1, 2)))
+    lam = np.abs(signed)  # |H|'s eigenvalues, as abs_eigen
+    if sign_aware:
+        lam = lam * saddle_factors(signed, saddle_shape, saddle_base, saddle_transition)
     if scale is not None:
         scale = np.asarray(scale, dtype=np.float64)
         if scale.shape != (n,) or not np.all(np.isfinite(scale) & (scale > 0)):
