@@ -49,6 +49,8 @@ BASE_FACTOR = 0.75
 OTHER_FACTOR = 0.45
 #: Factor on both |H| eigenvalues for the rotation-robust saddle shape (equilateral in |H|).
 ROBUST_FACTOR = 0.75
+#: Relative margin by which the negative eigenvalue must dominate to carry the base.
+TIE = 1e-6
 
 
 def optimal_triangle() -> np.ndarray:
@@ -108,8 +110,9 @@ def saddle_factors(
     with np.errstate(invalid="ignore", divide="ignore"):
         rho = np.where(big > 0.0, np.minimum(a[:, 0], a[:, 1]) / big, 0.0)
     if base == "dominant":
-        # ties (|lambda_1| = |lambda_2|, e.g. x^2 - y^2) go to the positive eigenvalue
-        base_col = np.where(a[:, 0] > a[:, 1], 0, 1)
+        # near-ties (|lambda_1| = |lambda_2| up to TIE, e.g. x^2 - y^2) go to the
+        # positive eigenvalue, so that round-off does not pick the orientation
+        base_col = np.where(a[:, 0] > (1.0 + TIE) * a[:, 1], 0, 1)
     else:
         base_col = np.ones(len(lam), dtype=int)  # eigh: the positive one is second
     other = ROBUST_FACTOR ** (1.0 - shape) * OTHER_FACTOR**shape
