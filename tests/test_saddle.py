@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from anisoadapt.error import interpolation_error, lattice
 from anisoadapt.mesh import grid
-from anisoadapt.metric import linf_metric, predicted_triangles
+from anisoadapt.metric import hessian_integral, linf_metric, predicted_triangles
 from anisoadapt.saddle import (
     DEFINITE_CONSTANT,
     SADDLE_CONSTANT,
@@ -143,6 +143,11 @@ def test_equidistribution_between_saddle_and_definite_vertices():
     h = np.where(left[:, None, None], hd, hs)
     m = linf_metric(mesh, h, 2000, gradation=None, sign_aware=True, saddle_transition=0.0)
     assert predicted_triangles(mesh, m) == pytest.approx(2000, rel=2e-3)
+    # I_+ + 0.581 I_- by P1 quadrature: sqrt|det H| = 3 at every vertex, times 0.581 at
+    # the saddle ones (columns x >= 0.5); the P1 integral is the trapezoidal rule in x.
+    plain, aware = hessian_integral(mesh, h), hessian_integral(mesh, h, sign_aware=True)
+    assert plain == pytest.approx(3.0, rel=1e-12)
+    assert aware == pytest.approx(3.0 * (3.5 + 4.5 * SADDLE_DENSITY) / 8.0, rel=1e-12)
     i, j = np.flatnonzero(left)[0], np.flatnonzero(~left)[0]
     tri_d = _unit_triangle(m[i], [1.0, 0.0])
     lam, vec = np.linalg.eigh(hs)

@@ -18,7 +18,7 @@ import numpy as np
 from anisoadapt import _core
 from anisoadapt.error import gamma_continuous as gamma_of_n  # noqa: F401 (re-export)
 from anisoadapt.mesh import Mesh
-from anisoadapt.saddle import saddle_factors
+from anisoadapt.saddle import SADDLE_DENSITY, saddle_factors
 
 SQRT3 = np.sqrt(3.0)
 
@@ -84,10 +84,20 @@ def integral_sqrt_det(mesh: Mesh, m_det_sqrt: np.ndarray) -> float:
     return float(np.sum(mesh.areas * m_det_sqrt[mesh.triangles].mean(axis=1)))
 
 
-def hessian_integral(mesh: Mesh, hessian: np.ndarray) -> float:
-    """I = integral of sqrt(lambda_1 lambda_2) of |H| (P1 quadrature on the mesh)."""
-    lam, _ = abs_eigen(hessian)
-    return integral_sqrt_det(mesh, np.sqrt(lam[:, 0] * lam[:, 1]))
+def hessian_integral(mesh: Mesh, hessian: np.ndarray, sign_aware: bool = False) -> float:
+    """I = integral of sqrt(lambda_1 lambda_2) of |H| (P1 quadrature on the mesh).
+
+    With `sign_aware`, the integrand is multiplied by `anisoadapt.saddle.SADDLE_DENSITY`
+    (0.581) where det H < 0: I_+ + 0.581 I_-, the integral that gives the equidistributed
+    error gamma(N) = 2 I / (3 sqrt(3) N) of the sign-aware optimum.
+    """
+    h = np.asarray(hessian, dtype=np.float64)
+    lam, _ = abs_eigen(h)
+    root = np.sqrt(lam[:, 0] * lam[:, 1])
+    if sign_aware:
+        det = h[:, 0, 0] * h[:, 1, 1] - h[:, 0, 1] * h[:, 1, 0]
+        root = np.where(det < 0.0, SADDLE_DENSITY * root, root)
+    return integral_sqrt_det(mesh, root)
 
 
 def predicted_triangles(mesh: Mesh, metric: np.ndarray) -> float:
