@@ -1,6 +1,8 @@
 """The sign-aware L-infinity metric: saddle constants checked numerically, the unit
 triangle of the metric, the count normalisation, the transition, bad input."""
 
+import functools
+
 import numpy as np
 import pytest
 from anisoadapt.error import interpolation_error, lattice
@@ -10,10 +12,12 @@ from anisoadapt.saddle import (
     DEFINITE_CONSTANT,
     SADDLE_CONSTANT,
     SADDLE_DENSITY,
+    boost_to_mesh,
+    implied_metric,
     optimal_triangle,
     saddle_factors,
 )
-from scipy.optimize import minimize
+from scipy.optimize import minimize, minimize_scalar
 
 
 def _rotation(t):
@@ -212,3 +216,90 @@ def test_bad_options_raise():
         linf_metric(mesh, h, 100, sign_aware=True, saddle_transition=1.0)
     with pytest.raises(ValueError, match="eigenvalues"):
         saddle_factors(np.ones(3))
+
+
+def test_implied_metric_makes_the_mesh_unit():
+    # grid of hx x hy cells cut by the (0,0)-(1,1) diagonal: every triangle has edges
+    # (hx, 0), (0, hy), (hx, hy), all of unit length in [[1/hx^2, -1/(2 hx hy)], ., 1/hy^2]
+    mesh = grid(0.0, 2.0, 0.0, 1.0, 8, 5)
+    hx, hy = 0.25, 0.2
+    m = implied_metric(mesh.points, mesh.triangles)
+    expected = np.array([[1 / hx**2, -1 / (2 * hx * hy)], [-1 / (2 * hx * hy), 1 / hy**2]])
+    np.testing.assert_allclose(m, np.broadcast_to(expected, m.shape), rtol=1e-10)
+    e = mesh.points[mesh.edges[:, 1]] - mesh.points[mesh.edges[:, 0]]
+    mid = 0.5 * (m[mesh.edges[:, 0]] + m[mesh.edges[:, 1]])
+    np.testing.assert_allclose(np.einsum("ni,nij,nj->n", e, mid, e), 1.0, rtol=1e-10)
+
+
+def _boosted(h, implied, cap=3.0, weight=1.0, shape=0.0):
+    lam, vec = np.linalg.eigh(h[None])
+    fac = saddle_factors(lam, shape=shape, transition=0.0)
+    return boost_to_mesh(lam, vec, fac, implied[None], np.array([weight]), cap)[0]
+
+
+def test_boost_keeps_determinant_and_error_profile():
+    # A boost preserves q, so the unit triangles of the boosted metric have the same
+    # errors, over all rotations inside the metric, as the unboosted one's.
+    h = _rotation(0.4) @ np.diag([3.0, -1.2]) @ _rotation(0.4).T
+    implied = _rotation(-0.3) @ np.diag([5.0, 0.8]) @ _rotation(-0.3).T
+    plain = _boosted(h, implied, weight=0.0)
+    boosted = _boosted(h, implied)
+    assert not np.allclose(plain / plain[0, 0], boosted / boosted[0, 0], rtol=1e-2)  # it moved
+    assert np.linalg.det(boosted) == pytest.approx(np.linalg.det(plain), rel=1e-10)
+    def extremes(m):
+        # min and max over the rotation inside the metric (a 60-degree period)
+        err = lambda t: _error_per_area(_unit_triangle(m, [1.0, 0.0], t), h, order=80)
+        grid_t = np.linspace(0.0, np.pi / 3, 61)
+        vals = np.array([err(t) for t in grid_t])
+        lo = minimize_scalar(err, bounds=(grid_t[max(vals.argmin() - 1, 0)], grid_t[min(vals.argmin() + 1, 60)]),
+                             method="bounded").fun
+        hi = -minimize_scalar(lambda t: -err(t), bounds=(grid_t[max(vals.argmax() - 1, 0)],
+                              grid_t[min(vals.argmax() + 1, 60)]), method="bounded").fun
+        return lo, hi
+
+    prof, prof_b = extremes(plain), extremes(boosted)
+    # same range of errors: the rotation at which each is reached differs
+    assert prof_b[0] == pytest.approx(prof[0], rel=2e-3)
+    assert prof_b[1] == pytest.approx(prof[1], rel=2e-3)
+    # and the robust shape's range: 1/4 (a null edge) to 1/(2 sqrt 3)
+    assert prof[0] == pytest.approx(0.25, rel=2e-3)
+    assert prof[1] == pytest.approx(1 / (2 * np.sqrt(3)), rel=2e-3)
+
+
+def test_boost_matches_a_reachable_mesh_metric_and_respects_the_cap():
+    h = np.diag([2.0, -2.0])
+    grid_metric = np.array([[1.0, -0.5], [-0.5, 1.0]])  # the grid above, hx = hy = 1: a boost of I
+    m = _boosted(h, 40.0 * grid_metric)
+    np.testing.assert_allclose(m / m[0, 0], grid_metric, rtol=1e-10)
+    # far-stretched mesh metric: kappa^2 capped (eigenvalue ratio kappa^4 = cap^2)
+    stretched = np.array([[10.0, -9.9], [-9.9, 10.0]])
+    for cap in (1.0, 2.0, 3.0):
+        ev = np.linalg.eigvalsh(_boosted(h, stretched, cap=cap))
+        assert ev[1] / ev[0] == pytest.approx(cap**2, rel=1e-9)
+    # definite H: untouched whatever the mesh
+    hd = np.diag([2.0, 0.5])
+    np.testing.assert_allclose(_boosted(hd, stretched, weight=0.0), hd, rtol=1e-12)
+
+
+def test_boost_keeps_a_good_saddle_mesh_in_adapt():
+    # x^2 - y^2 from the structured start: its right triangles have a null diagonal
+    # (error per area 1/4 sqrt|det H|, r = 0.65, below the robust shape's 0.72); the
+    # boosted metric lets the remesher keep them, the plain one does not.
+    import anisoadapt.adapt as mod
+    from anisoadapt.error import figure_of_merit
+    from anisoadapt.expression import Expression
+
+    f = Expression("x**2 - y**2")
+    rs = {}
+    saved = mod.linf_metric
+    for boost in (False, True):
+        try:
+            mod.linf_metric = functools.partial(linf_metric, sign_aware=True, saddle_shape=0.0, saddle_boost=boost)
+            res = mod.adapt(f, domain=(-1, 1, -1, 1), elements=1000, iterations=4, hessian=f.hessian,
+                            polish_options=None)
+        finally:
+            mod.linf_metric = saved
+        err, _ = interpolation_error(res.mesh.points, res.mesh.triangles, f, order=20)
+        rs[boost] = figure_of_merit(err, res.mesh.n_triangles, 8.0)
+    assert rs[True] < 0.70
+    assert rs[False] > 0.75

@@ -18,7 +18,13 @@ import numpy as np
 from anisoadapt import _core
 from anisoadapt.error import gamma_continuous as gamma_of_n  # noqa: F401 (re-export)
 from anisoadapt.mesh import Mesh
-from anisoadapt.saddle import SADDLE_DENSITY, saddle_factors
+from anisoadapt.saddle import (
+    SADDLE_DENSITY,
+    boost_to_mesh,
+    implied_metric,
+    saddle_factors,
+    transition_weight,
+)
 
 SQRT3 = np.sqrt(3.0)
 
@@ -126,6 +132,8 @@ def linf_metric(
     saddle_shape: float = 1.0,
     saddle_base: str = "dominant",
     saddle_transition: float = 0.1,
+    saddle_boost: bool = False,
+    saddle_boost_cap: float = 3.0,
 ) -> np.ndarray:
     """The L-infinity metric M = k|H| scaled for `elements` triangles.
 
@@ -164,6 +172,11 @@ def linf_metric(
     saddle_shape, saddle_base, saddle_transition
         `shape`, `base` and `transition` of `anisoadapt.saddle.saddle_factors` (used
         only with `sign_aware`).
+    saddle_boost : bool
+        With `sign_aware`, pick in saddle regions, among the hyperbolic rotations of the
+        metric (all give the same error), the one closest to the metric in which `mesh`
+        is already unit (`anisoadapt.saddle.boost_to_mesh`), with the boost's stretch
+        capped at `saddle_boost_cap`: the remesher then keeps the mesh's structure.
 
     Returns
     -------
@@ -192,7 +205,13 @@ def linf_metric(
     signed, vec = np.linalg.eigh(0.5 * (hessian + np.swapaxes(hessian, 1, 2)))
     lam = np.abs(signed)  # |H|'s eigenvalues, as abs_eigen
     if sign_aware:
-        lam = lam * saddle_factors(signed, saddle_shape, saddle_base, saddle_transition)
+        factors = saddle_factors(signed, saddle_shape, saddle_base, saddle_transition)
+        if saddle_boost:
+            weight = transition_weight(signed, saddle_transition)
+            implied = implied_metric(mesh.points, mesh.triangles)
+            lam, vec = np.linalg.eigh(boost_to_mesh(signed, vec, factors, implied, weight, saddle_boost_cap))
+        else:
+            lam = lam * factors
     if scale is not None:
         scale = np.asarray(scale, dtype=np.float64)
         if scale.shape != (n,) or not np.all(np.isfinite(scale) & (scale > 0)):
