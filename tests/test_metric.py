@@ -130,3 +130,36 @@ def test_linf_metric_errors():
 def test_abs_eigen_of_saddle():
     lam, vec = abs_eigen(np.array([[[2.0, 0.0], [0.0, -3.0]]]))
     assert sorted(lam[0]) == [2.0, 3.0]
+
+
+def test_error_correction_equalises_a_quadratic_error():
+    # Two halves of a uniform grid for f = a x^2 with a = 1 (left) and 4 (right): one
+    # full step of the correction (damping 1, no clipping) times the |H|-free uniform
+    # metric gives sizes whose predicted errors (size^2 * a) are equal, and the count
+    # normalisation keeps the target.
+    from anisoadapt.metric import error_correction, predicted_triangles
+
+    mesh = grid(0.0, 2.0, 0.0, 1.0, 40, 20)
+    f = lambda x, y: np.where(x < 1.0, 1.0, 4.0) * x**2  # noqa: E731
+    _, te = interpolation_error(mesh.points, mesh.triangles, f, order=8)
+    fac = error_correction(mesh, te, damping=1.0, bounds=(1e-3, 1e3))
+    x = mesh.points[:, 0]
+    left, right = np.median(fac[x < 0.8]), np.median(fac[x > 1.2])
+    # error 4x on the right: metric 4x there, sizes halved, errors equal
+    assert right / left == pytest.approx(4.0, rel=0.05)
+    half = error_correction(mesh, te, damping=0.5, bounds=(1e-3, 1e3))
+    assert np.median(half[x > 1.2]) / np.median(half[x < 0.8]) == pytest.approx(2.0, rel=0.05)
+    clipped = error_correction(mesh, te)
+    from anisoadapt.adapt import _error_factor
+
+    np.testing.assert_allclose(clipped, _error_factor(mesh, te), rtol=1e-12)  # what adapt applies
+    assert clipped.min() >= 0.8 and clipped.max() <= 1.4
+    h = np.tile(np.eye(2), (mesh.n_points, 1, 1))
+    m = linf_metric(mesh, h, 3000, gradation=None, scale=fac)
+    assert predicted_triangles(mesh, m) == pytest.approx(3000, rel=2e-3)
+    with pytest.raises(ValueError, match="triangle_error"):
+        error_correction(mesh, te[:-1])
+    with pytest.raises(ValueError, match="statistic"):
+        error_correction(mesh, te, statistic="median")
+    with pytest.raises(ValueError, match="damping"):
+        error_correction(mesh, te, damping=0.0)

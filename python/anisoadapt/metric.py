@@ -243,3 +243,60 @@ def linf_metric(
         k *= elements / count
         metric = build(k)
     return metric
+
+
+def error_correction(
+    mesh: Mesh,
+    triangle_error: np.ndarray,
+    damping: float = 0.5,
+    statistic: str = "max",
+    bounds: tuple[float, float] = (0.8, 1.4),
+) -> np.ndarray:
+    """Per-vertex metric factor that moves the size budget to where the measured error is.
+
+    The error of a triangle scales like the square of its size, i.e. like the inverse of
+    the metric, so multiplying the metric at a vertex by e_v / e_ref would bring its error
+    e_v to the level e_ref. With `damping` d the factor is (e_v / e_ref)^d (d = 1: the full
+    step; 0.5: half of it in log, as `adapt` uses between iterations, where the factors
+    accumulate), clipped to `bounds`. e_v is the `statistic` ("max" or "mean") of the
+    errors of the vertex's triangles, averaged with its neighbours'; e_ref is the
+    geometric mean of e_v. The reference level does not matter for the count: pass the
+    factor as `linf_metric(..., scale=factor)`, whose normalisation puts the count back on
+    target (that is what fixes the equidistributed level).
+
+    Parameters
+    ----------
+    mesh : Mesh
+    triangle_error : (m,) non-negative measured error per triangle
+    damping : float in (0, 1]
+    statistic : "max" or "mean"
+    bounds : (lo, hi) with 0 < lo <= 1 <= hi
+
+    Returns
+    -------
+    factor : (n,)
+    """
+    e = np.asarray(triangle_error, dtype=np.float64)
+    if e.shape != (mesh.n_triangles,) or not np.all(np.isfinite(e) & (e >= 0.0)):
+        raise ValueError(f"triangle_error must be ({mesh.n_triangles},) finite and >= 0")
+    if not 0.0 < damping <= 1.0:
+        raise ValueError(f"damping must be in (0, 1], got {damping}")
+    if statistic not in ("max", "mean"):
+        raise ValueError(f"statistic must be 'max' or 'mean', got {statistic!r}")
+    lo, hi = bounds
+    if not 0.0 < lo <= 1.0 <= hi:
+        raise ValueError(f"bounds must satisfy 0 < lo <= 1 <= hi, got {bounds}")
+    n = mesh.n_points
+    corners = mesh.triangles.ravel()
+    per_corner = np.repeat(e, 3)
+    if statistic == "max":
+        ev = np.zeros(n)
+        np.maximum.at(ev, corners, per_corner)
+    else:
+        ev = np.bincount(corners, per_corner, n) / np.maximum(np.bincount(corners, minlength=n), 1)
+    edges = mesh.edges
+    deg = np.bincount(edges.ravel(), minlength=n) + 1.0
+    ev = (ev + np.bincount(edges[:, 0], ev[edges[:, 1]], n) + np.bincount(edges[:, 1], ev[edges[:, 0]], n)) / deg
+    ev = np.maximum(ev, 1e-300)
+    ref = np.exp(np.mean(np.log(ev)))
+    return np.clip((ev / ref) ** damping, lo, hi)
