@@ -1,22 +1,30 @@
 #!/usr/bin/env python3
 """The sign-aware L-infinity metric (issue 6) against the |H| metric, side by side.
 
-For each case: 15 iterations of `anisoadapt.adapt.adapt` with the exact Hessian
-(``Expression(...).hessian``) and the default polishing, once with the |H| metric and
-once with ``linf_metric(..., sign_aware=True)`` (wired in by replacing the
-``linf_metric`` that `adapt` calls). Prints a table and writes ``saddle.json``.
+Every run is `anisoadapt.adapt.adapt` (15 iterations, its measured-error correction and
+polishing), once with the |H| metric (``linf_metric(..., sign_aware=False)``, wired in by
+replacing the ``linf_metric`` that `adapt` calls) and once with the defaults (the
+sign-aware metric: robust saddle shape, boosted towards the current mesh). Prints a table
+and writes ``saddle.json``.
 
-    r = L-inf * N / ((2 / (3 sqrt 3)) I),  I = integral of sqrt|det H|
+    r = L-inf * N / ((2 / (3 sqrt 3)) I),  I = integral of sqrt|det H|     (ERRATA)
 
 (1 = continuous optimum of the |H| metric where H is definite); r* = (I_+ + 0.581 I_-) / I
-is the continuous optimum once saddles are known (0.581 for a pure saddle). Errors are
-measured by order-20 lattice sampling. First, the constants: a numerical optimisation over
-triangle shapes of the lattice-sampled error per area (``--constants``).
+is the continuous optimum once saddles are known. Errors: order-20 lattice sampling.
+
+The direct measurement: for every triangle of the final mesh, e = its measured error /
+(area sqrt|det H| at its centroid) / (2 / (3 sqrt 3)) — 1 for the optimal definite
+triangle, 0.581 for the optimal saddle triangle, 0.65 for a right triangle with a null
+edge, 0.72 on average for an |H|-equilateral one at a random rotation — and q = its error
+over the mesh's maximum (1 = equidistributed). The table gives their medians in
+det H < 0 and det H > 0 (triangles with e > 1.5, where sqrt|det H| -> 0 across a sign
+change, are counted apart as "flat"). Then r is about 1 / mean(q / e).
 
 Examples::
 
-    OPENBLAS_NUM_THREADS=1 PYTHONPATH=python python benchmarks/saddle.py --out /tmp/saddle
-    PYTHONPATH=python python benchmarks/saddle.py --cases saddle bowl --sizes 2000
+    PYTHONPATH=python python benchmarks/saddle.py --out /tmp/saddle
+    PYTHONPATH=python python benchmarks/saddle.py --quick          # 1000/2000 only
+    PYTHONPATH=python python benchmarks/saddle.py --constants      # shape optimisation
 """
 
 from __future__ import annotations
@@ -42,15 +50,22 @@ from anisoadapt.saddle import DEFINITE_CONSTANT, SADDLE_CONSTANT, SADDLE_DENSITY
 
 ORDER = 20
 SQUARE = (-1.0, 1.0, -1.0, 1.0)
-# name: (expression, domain, sizes, I from ERRATA or None for our quadrature)
-CASES = {
-    "saddle": ("x**2 - y**2", SQUARE, (2000,), None),
-    "bowl": ("x**2 + y**2", SQUARE, (2000,), None),
-    "quartic": ("(x**2 + y**2)**2 + x", SQUARE, (2000, 8000), None),
-    "f1": (F1, PAPER_DOMAIN, (1000, 2000, 4000), 14.74),
-    "f2": (F2, PAPER_DOMAIN, (1000, 2000, 4000), 95.29),
+# name: (expression, domain, I from ERRATA or None for our quadrature)
+FUNCTIONS = {
+    "f1": (F1, PAPER_DOMAIN, 14.74),
+    "f2": (F2, PAPER_DOMAIN, 95.29),
+    "saddle": ("x**2 - y**2", SQUARE, None),
+    "bowl": ("x**2 + y**2", SQUARE, None),
+    "quartic": ("(x**2 + y**2)**2 + x", SQUARE, None),
 }
-ACCEPT = {"saddle": 0.68, "bowl": 1.1, "f1": 0.95, "f2": 0.95}
+# (function, N, hessian, acceptance item, bar on r or None)
+SWEEP = (
+    [(f, n, "exact", 1, 0.95) for f in ("f1", "f2") for n in (1000, 2000, 4000, 16000)]
+    + [(f, n, "recovered", 2, 1.0) for f in ("f1", "f2") for n in (1000, 4000)]
+    + [("saddle", 2000, "exact", 3, 0.68), ("bowl", 2000, "exact", 3, 1.1)]
+    + [(f, n, "exact", 4, None) for f in ("bowl", "quartic") for n in (2000, 8000)]
+)
+METRICS = ("|H|", "new")
 
 
 def integrals(text: str, domain, n: int = 1200) -> tuple[float, float]:
@@ -93,85 +108,115 @@ def constants(order: int = 40, starts: int = 40, seed: int = 0) -> dict:
     return out
 
 
-def run(case: str, n: int, sign_aware: bool, options: dict, iterations: int, adapt_options: dict | None = None) -> dict:
-    text, domain, _, _ = CASES[case]
+def triangle_efficiency(mesh, f, triangle_error: np.ndarray, err: float) -> dict:
+    """Medians of e (error per area over sqrt|det H|, in units of the definite constant)
+    and q (error over the maximum), per region: saddle, definite, flat (e > 1.5)."""
+    c = mesh.points[mesh.triangles].mean(axis=1)
+    h = f.hessian(c[:, 0], c[:, 1])
+    det = h[:, 0, 0] * h[:, 1, 1] - h[:, 0, 1] * h[:, 1, 0]
+    ia = mesh.areas * np.sqrt(np.abs(det))
+    e = triangle_error / np.maximum(ia, 1e-300) / DEFINITE_CONSTANT
+    out = {}
+    for name, sel in (("saddle", (det < 0) & (e <= 1.5)), ("definite", (det > 0) & (e <= 1.5)), ("flat", e > 1.5)):
+        if sel.any():
+            out[name] = {"triangles": int(sel.sum()), "I_share": float(ia[sel].sum() / ia.sum()),
+                         "e_median": float(np.median(e[sel])), "e_p90": float(np.percentile(e[sel], 90)),
+                         "q_median": float(np.median(triangle_error[sel] / err))}
+    return out
+
+
+def run(name: str, n: int, hessian: str, metric: str, iterations: int) -> dict:
+    text, domain, _ = FUNCTIONS[name]
     f = Expression(text)
-    if sign_aware:
-        adapt_module.linf_metric = functools.partial(linf_metric, sign_aware=True, **options)
-    else:
-        adapt_module.linf_metric = linf_metric
+    adapt_module.linf_metric = functools.partial(linf_metric, sign_aware=False) if metric == "|H|" else linf_metric
     t0 = time.perf_counter()
-    res = adapt_module.adapt(f, domain=domain, elements=n, iterations=iterations, hessian=f.hessian,
-                              **(adapt_options or {}))
+    res = adapt_module.adapt(f, domain=domain, elements=n, iterations=iterations,
+                              hessian=f.hessian if hessian == "exact" else "recovered")
     seconds = time.perf_counter() - t0
     mesh = res.mesh
-    err, _ = interpolation_error(mesh.points, mesh.triangles, f, order=ORDER)
+    err, tri_err = interpolation_error(mesh.points, mesh.triangles, f, order=ORDER)
     uerr, _ = interpolation_error(res.unpolished.points, res.unpolished.triangles, f, order=ORDER)
     try:
         mesh.check()
         valid = True
     except Exception:  # noqa: BLE001 - reported as invalid
         valid = False
-    return {"case": case, "n": n, "metric": "sign-aware" if sign_aware else "|H|",
-            "triangles": mesh.n_triangles, "error": err, "unpolished_error": uerr,
-            "unpolished_triangles": res.unpolished.n_triangles, "valid": valid,
-            "min_angle": float(np.degrees(mesh.min_angles.min())), "seconds": seconds}
+    return {"function": name, "n": n, "hessian": hessian, "metric": metric,
+            "triangles": mesh.n_triangles, "count_deviation": mesh.n_triangles / n - 1.0,
+            "error": err, "unpolished_error": uerr, "unpolished_triangles": res.unpolished.n_triangles,
+            "valid": valid, "min_angle": float(np.degrees(mesh.min_angles.min())), "seconds": seconds,
+            "regions": triangle_efficiency(mesh, f, tri_err, err)}
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--cases", nargs="+", default=list(CASES), choices=list(CASES))
-    ap.add_argument("--sizes", nargs="+", type=int, help="override every case's sizes")
+    ap.add_argument("--quick", action="store_true", help="N <= 2000 only")
+    ap.add_argument("--functions", nargs="+", choices=list(FUNCTIONS), default=list(FUNCTIONS))
     ap.add_argument("--iterations", type=int, default=15)
-    ap.add_argument("--shape", type=float, default=1.0, help="saddle_shape (1 optimal, 0 robust)")
-    ap.add_argument("--base", default="dominant", choices=["dominant", "positive"])
-    ap.add_argument("--transition", type=float, default=0.1)
-    ap.add_argument("--only", choices=["|H|", "sign-aware"], help="run one metric only")
     ap.add_argument("--constants", action="store_true", help="also optimise the constants over shapes")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", type=Path, default=Path("."))
     args = ap.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
-    options = {"saddle_shape": args.shape, "saddle_base": args.base, "saddle_transition": args.transition}
-    result = {"options": options, "iterations": args.iterations}
+    result: dict = {"iterations": args.iterations, "order": ORDER}
     if args.constants:
-        result["constants"] = constants()
-        c = result["constants"]
+        result["constants"] = c = constants()
         print(f"least error/area/sqrt|det H|: definite {c['definite']:.5f} (formula {c['definite_formula']:.5f}), "
               f"saddle {c['saddle']:.5f} (formula {c['saddle_formula']:.5f})")
+    sweep = [s for s in SWEEP if s[0] in args.functions and (not args.quick or s[1] <= 2000)]
     info = {}
-    for case in args.cases:
-        text, domain, _, given = CASES[case]
+    for name in sorted({s[0] for s in sweep}):
+        text, domain, given = FUNCTIONS[name]
         ip, im = integrals(text, domain)
-        info[case] = {"I": given if given is not None else ip + im, "I_quadrature": ip + im, "I_plus": ip,
+        info[name] = {"I": given if given is not None else ip + im, "I_quadrature": ip + im, "I_plus": ip,
                       "I_minus": im, "r_star": (ip + SADDLE_DENSITY * im) / (ip + im)}
     result["integrals"] = info
-    metrics = [False, True] if args.only is None else [args.only == "sign-aware"]
-    jobs = [(c, n, s) for c in args.cases for n in (args.sizes or CASES[c][2]) for s in metrics]
+    jobs = sorted({(f, n, h, m) for f, n, h, _, _ in sweep for m in METRICS}, key=lambda j: (-j[1], j))
+    t0 = time.perf_counter()
     with ProcessPoolExecutor(max_workers=args.workers) as pool:
-        futures = [pool.submit(run, c, n, s, options, args.iterations) for c, n, s in jobs]
-        rows = [fu.result() for fu in futures]
-    for row in rows:
-        i = info[row["case"]]["I"]
-        row["r"] = float(figure_of_merit(row["error"], row["triangles"], i))
-        row["r_unpolished"] = float(figure_of_merit(row["unpolished_error"], row["unpolished_triangles"], i))
+        done = dict(zip(jobs, pool.map(run, *zip(*jobs), [args.iterations] * len(jobs))))
+    rows = []
+    for f, n, h, item, bar in sweep:
+        for m in METRICS:
+            row = dict(done[(f, n, h, m)])
+            i = info[f]["I"]
+            row["r"] = float(figure_of_merit(row["error"], row["triangles"], i))
+            row["r_unpolished"] = float(figure_of_merit(row["unpolished_error"], row["unpolished_triangles"], i))
+            row["item"], row["bar"] = item, bar
+            rows.append(row)
+    # item 4: the new metric within 5% of the |H| metric's r
+    by = {(r["function"], r["n"], r["hessian"], r["metric"]): r for r in rows}
+    for r in rows:
+        ref = by[(r["function"], r["n"], r["hessian"], "|H|")]["r"]
+        r["r_over_absH"] = r["r"] / ref
+        ok = r["valid"] and abs(r["count_deviation"]) <= 0.03
+        if r["bar"] is not None:
+            ok = ok and r["r"] <= r["bar"]
+        if r["item"] == 4:
+            ok = ok and r["r_over_absH"] <= 1.05
+        r["pass"] = bool(ok)
     result["runs"] = rows
-    head = f"{'case':8} {'N':>5} {'metric':>10} {'tris':>5} {'L-inf':>10} {'r':>6} {'r unpol':>7} {'r*':>6} {'bar':>5} {'valid':>5} {'s':>5}"
+    result["seconds"] = time.perf_counter() - t0
+
+    head = (f"{'item':>4} {'function':8} {'N':>5} {'hessian':9} {'metric':>6} {'tris':>6} {'L-inf':>10} {'r':>6} "
+            f"{'r unpol':>7} {'r*':>5} {'bar':>5} {'/|H|':>5} {'pass':>4}  saddle e, q | definite e, q | flat N")
     print(head)
     print("-" * len(head))
-    for row in rows:
-        bar = ACCEPT.get(row["case"], float("nan"))
-        print(f"{row['case']:8} {row['n']:5d} {row['metric']:>10} {row['triangles']:5d} {row['error']:10.4e} "
-              f"{row['r']:6.3f} {row['r_unpolished']:7.3f} {info[row['case']]['r_star']:6.3f} {bar:5.2f} "
-              f"{str(row['valid']):>5} {row['seconds']:5.0f}")
-    # within 5% of the |H| metric (definite cases)
-    by = {(r["case"], r["n"], r["metric"]): r for r in rows}
-    for (case, n, m), r in by.items():
-        if m == "sign-aware" and (case, n, "|H|") in by:
-            print(f"{case} {n}: sign-aware r / |H| r = {r['r'] / by[(case, n, '|H|')]['r']:.3f}")
+    for r in rows:
+        reg = r["regions"]
+        s = reg.get("saddle", {})
+        d = reg.get("definite", {})
+        bar = "" if r["bar"] is None else f"{r['bar']:.2f}"
+        print(f"{r['item']:4d} {r['function']:8} {r['n']:5d} {r['hessian']:9} {r['metric']:>6} {r['triangles']:6d} "
+              f"{r['error']:10.4e} {r['r']:6.3f} {r['r_unpolished']:7.3f} {info[r['function']]['r_star']:5.3f} "
+              f"{bar:>5} {r['r_over_absH']:5.3f} {'yes' if r['pass'] else 'NO':>4}  "
+              f"{s.get('e_median', np.nan):.3f}, {s.get('q_median', np.nan):.2f} | "
+              f"{d.get('e_median', np.nan):.3f}, {d.get('q_median', np.nan):.2f} | "
+              f"{reg.get('flat', {}).get('triangles', 0)}")
+    print("e: error / (area sqrt|det H|) / 0.3849 (optimal: 1 definite, 0.581 saddle); q: error / max")
     path = args.out / "saddle.json"
     path.write_text(json.dumps(result, indent=1))
-    print(f"wrote {path}")
+    print(f"wrote {path} ({result['seconds']:.0f} s)")
 
 
 if __name__ == "__main__":

@@ -112,7 +112,7 @@ def test_optimal_triangle_edges_and_error():
     _rotation(-1.1) @ np.diag([1.0, -1.0]) @ _rotation(-1.1).T,
 ])
 def test_unit_triangle_of_sign_aware_metric_is_optimal_for_a_saddle(h):
-    _, m = _constant_metric(h, sign_aware=True)
+    _, m = _constant_metric(h, sign_aware=True, saddle_shape=1.0, saddle_boost=False)
     lam, vec = np.linalg.eigh(h)
     # saddle_base="dominant": the larger |eigenvalue|, the positive one on a tie
     base = vec[:, 0] if abs(lam[0]) > 1.001 * lam[1] else vec[:, 1]
@@ -122,15 +122,15 @@ def test_unit_triangle_of_sign_aware_metric_is_optimal_for_a_saddle(h):
     # than the |H| metric's worst rotation (1 / (2 sqrt 3) = 0.2887).
     turned = _unit_triangle(m[0], base, np.pi / 6)
     assert _error_per_area(turned, h) == pytest.approx(0.3727, abs=2e-4)
-    _, m_abs = _constant_metric(h)
+    _, m_abs = _constant_metric(h, sign_aware=False)
     worst = max(_error_per_area(_unit_triangle(m_abs[0], base, t), h) for t in np.linspace(0, np.pi / 3, 7))
     assert worst == pytest.approx(1 / (2 * np.sqrt(3)), rel=1e-3)
 
 
 def test_unit_triangle_of_definite_metric_unchanged():
     h = _rotation(0.3) @ np.diag([4.0, 0.5]) @ _rotation(0.3).T
-    _, m = _constant_metric(h, sign_aware=True)
-    _, m_abs = _constant_metric(h)
+    _, m = _constant_metric(h, sign_aware=True, saddle_shape=1.0, saddle_boost=False)
+    _, m_abs = _constant_metric(h, sign_aware=False)
     np.testing.assert_array_equal(m, m_abs)  # no saddle: the |H| metric
     for t in (0.0, 0.4, 0.9):
         tri = _unit_triangle(m[0], [1.0, 0.0], t)
@@ -145,7 +145,8 @@ def test_equidistribution_between_saddle_and_definite_vertices():
     hs = _rotation(0.9) @ np.diag([6.0, -1.5]) @ _rotation(0.9).T
     left = mesh.points[:, 0] < 0.5
     h = np.where(left[:, None, None], hd, hs)
-    m = linf_metric(mesh, h, 2000, gradation=None, sign_aware=True, saddle_transition=0.0)
+    m = linf_metric(mesh, h, 2000, gradation=None, sign_aware=True, saddle_shape=1.0, saddle_boost=False,
+                    saddle_transition=0.0)
     assert predicted_triangles(mesh, m) == pytest.approx(2000, rel=2e-3)
     # I_+ + 0.581 I_- by P1 quadrature: sqrt|det H| = 3 at every vertex, times 0.581 at
     # the saddle ones (columns x >= 0.5); the P1 integral is the trapezoidal rule in x.
@@ -168,8 +169,8 @@ def test_constant_saddle_count_and_error_target():
     # Constant saddle: the count is on target, and the unit triangle's error is 0.581
     # times the |H| metric's for the same number of triangles.
     h = np.diag([2.0, -2.0])
-    mesh, m = _constant_metric(h, elements=800, sign_aware=True)
-    _, m_abs = _constant_metric(h, elements=800)
+    mesh, m = _constant_metric(h, elements=800, sign_aware=True, saddle_shape=1.0, saddle_boost=False)
+    _, m_abs = _constant_metric(h, elements=800, sign_aware=False)
     assert predicted_triangles(mesh, m) == pytest.approx(800, rel=2e-3)
     # |l1| = |l2|: the base goes to the positive eigenvector (x)
     tri = _unit_triangle(m[0], [1.0, 0.0])
@@ -303,3 +304,13 @@ def test_boost_keeps_a_good_saddle_mesh_in_adapt():
         rs[boost] = figure_of_merit(err, res.mesh.n_triangles, 8.0)
     assert rs[True] < 0.70
     assert rs[False] > 0.75
+
+
+def test_defaults_are_robust_boosted_and_leave_definite_alone():
+    mesh = grid(0.0, 1.0, 0.0, 1.0, 6, 6)
+    hs = np.tile(_rotation(0.3) @ np.diag([2.0, -1.0]) @ _rotation(0.3).T, (mesh.n_points, 1, 1))
+    np.testing.assert_array_equal(
+        linf_metric(mesh, hs, 400), linf_metric(mesh, hs, 400, sign_aware=True, saddle_shape=0.0, saddle_boost=True))
+    assert not np.allclose(linf_metric(mesh, hs, 400), linf_metric(mesh, hs, 400, sign_aware=False))
+    hd = np.tile(_rotation(0.3) @ np.diag([2.0, 1.0]) @ _rotation(0.3).T, (mesh.n_points, 1, 1))
+    np.testing.assert_array_equal(linf_metric(mesh, hd, 400), linf_metric(mesh, hd, 400, sign_aware=False))

@@ -128,11 +128,11 @@ def linf_metric(
     gradation: float | None = 1.6,
     normalization_steps: int = 10,
     scale: np.ndarray | None = None,
-    sign_aware: bool = False,
-    saddle_shape: float = 1.0,
+    sign_aware: bool = True,
+    saddle_shape: float = 0.0,
     saddle_base: str = "dominant",
     saddle_transition: float = 0.1,
-    saddle_boost: bool = False,
+    saddle_boost: bool = True,
     saddle_boost_cap: float = 3.0,
 ) -> np.ndarray:
     """The L-infinity metric M = k|H| scaled for `elements` triangles.
