@@ -12,6 +12,11 @@ figures (PNG, see `figures`) in the output folder:
 3. Exact-Hessian sweep: f1 and f2 at N = 500 ... 16000.
 4. Recovered-Hessian runs: f1 and f2 at 1000 and 4000, 15 iterations.
 
+Sweeps 3 and 4 run twice, with the |H| metric (``linf_metric(..., sign_aware=False)``) and
+with the defaults (the sign-aware metric of issue 6), printed side by side with
+r* = (I_+ + 0.581 I_-) / I, the continuous optimum once saddles are known (0.692 for f1,
+0.700 for f2); the other tables and the pictures are the defaults'.
+
 r = L-inf * N / (2 I / (3 sqrt 3)) as in ERRATA.md (1 = continuous optimum for an SPD
 Hessian). Errors are measured by order-20 lattice sampling of every triangle.
 """
@@ -25,6 +30,7 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 import argparse
+import functools
 import json
 import sys
 import time
@@ -32,16 +38,30 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
-from anisoadapt.adapt import adapt
+from anisoadapt import adapt as adapt_module
 from anisoadapt.error import figure_of_merit, interpolation_error
 from anisoadapt.expression import F1, F2, PAPER_DOMAIN, Expression
 from anisoadapt.mesh import Mesh, rectangle
+from anisoadapt.metric import linf_metric
+from anisoadapt.saddle import SADDLE_DENSITY
 
 ORDER = 20
 I_EXACT = {"f1": 14.74, "f2": 95.29}  # ERRATA.md, fine quadrature of the exact Hessian
 FUNCTIONS = {"f1": F1, "f2": F2}
 PAPER_FIG1 = {500: (4.63e-2, 3.05e-2), 1000: (2.15e-2, 9.13e-3), 2000: (9.77e-3, 9.60e-3)}
 PAPER_F2 = (1.292, 0.048)
+METRICS = ("new", "|H|")  # the defaults (sign-aware) and the |H| metric
+
+
+def r_star(name: str, n: int = 1200) -> float:
+    """(I_+ + 0.581 I_-) / I by the midpoint rule of sqrt|det H| of the exact Hessian."""
+    x0, x1, y0, y1 = PAPER_DOMAIN
+    hx, hy = (x1 - x0) / n, (y1 - y0) / n
+    x, y = np.meshgrid(x0 + hx * (np.arange(n) + 0.5), y0 + hy * (np.arange(n) + 0.5))
+    h = Expression(FUNCTIONS[name]).hessian(x, y)
+    det = h[:, 0, 0] * h[:, 1, 1] - h[:, 0, 1] ** 2
+    root = np.sqrt(np.abs(det))
+    return float((root[det > 0].sum() + SADDLE_DENSITY * root[det < 0].sum()) / root.sum())
 
 
 def r_of(err: float, n: int, name: str) -> float:
@@ -71,10 +91,11 @@ def uniform(name: str, n: int) -> dict:
             "mesh": mesh.replace(cell_data={"error": tri_err})}
 
 
-def run(name: str, n: int, hessian: str, iterations: int) -> dict:
+def run(name: str, n: int, hessian: str, iterations: int, metric: str = "new") -> dict:
     f = Expression(FUNCTIONS[name])
+    adapt_module.linf_metric = functools.partial(linf_metric, sign_aware=False) if metric == "|H|" else linf_metric
     t0 = time.perf_counter()
-    res = adapt(
+    res = adapt_module.adapt(
         f,
         domain=PAPER_DOMAIN,
         elements=n,
@@ -93,6 +114,7 @@ def run(name: str, n: int, hessian: str, iterations: int) -> dict:
         "function": name,
         "target": n,
         "hessian": hessian,
+        "metric": metric,
         "triangles": mesh.n_triangles,
         "count_deviation": mesh.n_triangles / n - 1.0,
         "error": err,
@@ -180,6 +202,8 @@ def main(argv=None) -> int:
     ap.add_argument("--output", default="out/paper", help="folder for results.json and meshes")
     ap.add_argument("--quick", action="store_true", help="N = 1000 only")
     ap.add_argument("--jobs", type=int, default=2, help="runs in parallel (default 2)")
+    ap.add_argument("--metrics", choices=["both", *METRICS], default="both",
+                    help="the |H| metric, the defaults ('new', sign-aware) or both side by side")
     args = ap.parse_args(argv)
     out = Path(args.output)
     out.mkdir(parents=True, exist_ok=True)
@@ -190,13 +214,18 @@ def main(argv=None) -> int:
     t_start = time.perf_counter()
 
     # All adaptation runs, largest first, on `--jobs` processes.
-    jobs = [(name, n, "exact", 15) for name in ("f1", "f2") for n in sizes]
-    jobs += [(name, n, "recovered", iterations_rec) for name in ("f2", "f1") for n in recovered_sizes]
+    metrics = METRICS if args.metrics == "both" else (args.metrics,)
+    jobs = [(name, n, "exact", 15, m) for name in ("f1", "f2") for n in sizes for m in metrics]
+    jobs += [(name, n, "recovered", iterations_rec, m) for name in ("f2", "f1") for n in recovered_sizes for m in metrics]
     jobs.sort(key=lambda j: -j[1])
     with ProcessPoolExecutor(max_workers=max(1, args.jobs)) as pool:
         done = dict(zip(jobs, pool.map(run, *zip(*jobs))))
-    exact = {(name, n): done[(name, n, "exact", 15)] for name in ("f1", "f2") for n in sizes}
-    rec = {(name, n): done[(name, n, "recovered", iterations_rec)] for name in ("f2", "f1") for n in recovered_sizes}
+    main_metric = metrics[0]
+    exact = {(name, n): done[(name, n, "exact", 15, main_metric)] for name in ("f1", "f2") for n in sizes}
+    rec = {(name, n): done[(name, n, "recovered", iterations_rec, main_metric)]
+           for name in ("f2", "f1") for n in recovered_sizes}
+    stars = {name: r_star(name) for name in ("f1", "f2")}
+    results["r_star"] = stars
 
     print("== Figure 1: f1, uniform vs exact-metric adapted (L-inf error)")
     fig1 = []
@@ -231,10 +260,25 @@ def main(argv=None) -> int:
     cols = ["function", "target", "triangles", "count_deviation", "error", "r", "r_before_polish",
             "boundary_over_interior", "lengths_in_range", "min_angle_before", "min_angle_after",
             "valid", "seconds"]
-    print("\n== Exact Hessian (15 iterations + polishing)")
+    print(f"\n== Exact Hessian (15 iterations + polishing), {main_metric} metric")
     table(list(exact.values()), cols)
-    print("\n== Recovered Hessian (15 iterations + polishing)")
+    print(f"\n== Recovered Hessian (15 iterations + polishing), {main_metric} metric")
     table(list(rec.values()), cols + ["last5_variation"])
+    print("\n== |H| metric against the defaults (sign-aware), r* = (I_+ + 0.581 I_-) / I")
+    side = []
+    for (name, n, hess, _, m), row in sorted(done.items(), key=lambda kv: (kv[0][2], kv[0][0], kv[0][1])):
+        if m != main_metric:
+            continue
+        entry = {"function": name, "target": n, "hessian": hess}
+        for mm in metrics:
+            other = done[(name, n, hess, 15 if hess == "exact" else iterations_rec, mm)]
+            entry[f"r {mm}"] = other["r"]
+            entry[f"tris {mm}"] = other["triangles"]
+            entry[f"valid {mm}"] = other["valid"]
+        entry["r*"] = stars[name]
+        side.append(entry)
+    table(side, list(side[0]))
+    results["side_by_side"] = side
     print("\n== Figures")
     t_fig = time.perf_counter()
     try:
@@ -247,11 +291,12 @@ def main(argv=None) -> int:
     if written:
         print(f"({len(written)} pictures, {time.perf_counter() - t_fig:.1f} s)")
     results["figures"] = [p.name for p in written]
-    for r in [*exact.values(), *rec.values()]:
+    for key, r in done.items():
         r.pop("triangle_error")
-        r.pop("mesh").write(out / f"{r['function']}_{r['target']}_{r['hessian']}.vtu")
-    results["exact"] = list(exact.values())
-    results["recovered"] = list(rec.values())
+        tag = "" if r["metric"] == "new" else "_absH"
+        r.pop("mesh").write(out / f"{r['function']}_{r['target']}_{r['hessian']}{tag}.vtu")
+    results["exact"] = [r for k, r in done.items() if k[2] == "exact"]
+    results["recovered"] = [r for k, r in done.items() if k[2] == "recovered"]
     results["seconds"] = time.perf_counter() - t_start
     (out / "results.json").write_text(json.dumps(results, indent=1, default=float))
     print(f"\nwrote {out / 'results.json'} ({results['seconds']:.0f} s)")
