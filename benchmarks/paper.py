@@ -266,7 +266,7 @@ def main(argv=None) -> int:
     table(list(rec.values()), cols + ["last5_variation"])
     print("\n== |H| metric against the defaults (sign-aware), r* = (I_+ + 0.581 I_-) / I")
     side = []
-    for (name, n, hess, _, m), row in sorted(done.items(), key=lambda kv: (kv[0][2], kv[0][0], kv[0][1])):
+    for name, n, hess, _, m in sorted(done, key=lambda k: (k[2], k[0], k[1])):
         if m != main_metric:
             continue
         entry = {"function": name, "target": n, "hessian": hess}
@@ -291,7 +291,7 @@ def main(argv=None) -> int:
     if written:
         print(f"({len(written)} pictures, {time.perf_counter() - t_fig:.1f} s)")
     results["figures"] = [p.name for p in written]
-    for key, r in done.items():
+    for r in done.values():
         r.pop("triangle_error")
         tag = "" if r["metric"] == "new" else "_absH"
         r.pop("mesh").write(out / f"{r['function']}_{r['target']}_{r['hessian']}{tag}.vtu")

@@ -99,8 +99,8 @@ def constants(order: int = 40, starts: int = 40, seed: int = 0) -> dict:
     out = {}
     for name, h in (("definite", np.diag([1.0, 1.0])), ("saddle", np.diag([1.0, -1.0]))):
         best = min(
-            (minimize(ratio, rng.normal(size=4), args=(h,), method="Nelder-Mead",
-                      options={"xatol": 1e-10, "fatol": 1e-13, "maxiter": 6000}).fun for _ in range(starts))
+            minimize(ratio, rng.normal(size=4), args=(h,), method="Nelder-Mead",
+                      options={"xatol": 1e-10, "fatol": 1e-13, "maxiter": 6000}).fun for _ in range(starts)
         )
         out[name] = float(best)
     out["definite_formula"] = float(DEFINITE_CONSTANT)

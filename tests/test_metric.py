@@ -140,7 +140,9 @@ def test_error_correction_equalises_a_quadratic_error():
     from anisoadapt.metric import error_correction, predicted_triangles
 
     mesh = grid(0.0, 2.0, 0.0, 1.0, 40, 20)
-    f = lambda x, y: np.where(x < 1.0, 1.0, 4.0) * x**2  # noqa: E731
+    def f(x, y):
+        return np.where(x < 1.0, 1.0, 4.0) * x**2
+
     _, te = interpolation_error(mesh.points, mesh.triangles, f, order=8)
     fac = error_correction(mesh, te, damping=1.0, bounds=(1e-3, 1e3))
     x = mesh.points[:, 0]
@@ -153,7 +155,8 @@ def test_error_correction_equalises_a_quadratic_error():
     from anisoadapt.adapt import _error_factor
 
     np.testing.assert_allclose(clipped, _error_factor(mesh, te), rtol=1e-12)  # what adapt applies
-    assert clipped.min() >= 0.8 and clipped.max() <= 1.4
+    assert clipped.min() >= 0.8
+    assert clipped.max() <= 1.4
     h = np.tile(np.eye(2), (mesh.n_points, 1, 1))
     m = linf_metric(mesh, h, 3000, gradation=None, scale=fac)
     assert predicted_triangles(mesh, m) == pytest.approx(3000, rel=2e-3)
