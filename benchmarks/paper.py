@@ -12,7 +12,7 @@ figures (PNG, see `figures`) in the output folder:
 3. Exact-Hessian sweep: f1 and f2 at N = 500 ... 16000.
 4. Recovered-Hessian runs: f1 and f2 at 1000 and 4000, 15 iterations.
 
-Sweeps 3 and 4 run twice, with the |H| metric (``linf_metric(..., sign_aware=False)``) and
+Sweeps 3 and 4 run twice, with the |H| metric (``MetricOptions(sign_aware=False)``) and
 with the defaults (the sign-aware metric of issue 6), printed side by side with
 r* = (I_+ + 0.581 I_-) / I, the continuous optimum once saddles are known (0.692 for f1,
 0.700 for f2); the other tables and the pictures are the defaults'.
@@ -30,7 +30,6 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 import argparse
-import functools
 import json
 import sys
 import time
@@ -38,11 +37,10 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
-from anisoadapt import adapt as adapt_module
+from anisoadapt.adapt import MetricOptions, adapt
 from anisoadapt.error import figure_of_merit, interpolation_error
 from anisoadapt.expression import F1, F2, PAPER_DOMAIN, Expression
 from anisoadapt.mesh import Mesh, rectangle
-from anisoadapt.metric import linf_metric
 from anisoadapt.saddle import SADDLE_DENSITY
 
 ORDER = 20
@@ -93,14 +91,14 @@ def uniform(name: str, n: int) -> dict:
 
 def run(name: str, n: int, hessian: str, iterations: int, metric: str = "new") -> dict:
     f = Expression(FUNCTIONS[name])
-    adapt_module.linf_metric = functools.partial(linf_metric, sign_aware=False) if metric == "|H|" else linf_metric
     t0 = time.perf_counter()
-    res = adapt_module.adapt(
+    res = adapt(
         f,
         domain=PAPER_DOMAIN,
         elements=n,
         iterations=iterations,
         hessian=f.hessian if hessian == "exact" else "recovered",
+        metric_options=MetricOptions(sign_aware=metric != "|H|"),
     )
     seconds = time.perf_counter() - t0
     mesh = res.mesh

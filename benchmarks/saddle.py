@@ -2,10 +2,9 @@
 """The sign-aware L-infinity metric (issue 6) against the |H| metric, side by side.
 
 Every run is `anisoadapt.adapt.adapt` (15 iterations, its measured-error correction and
-polishing), once with the |H| metric (``linf_metric(..., sign_aware=False)``, wired in by
-replacing the ``linf_metric`` that `adapt` calls) and once with the defaults (the
-sign-aware metric: robust saddle shape, boosted towards the current mesh). Prints a table
-and writes ``saddle.json``.
+polishing), once with the |H| metric (``MetricOptions(sign_aware=False)``) and once with
+the defaults (the sign-aware metric: robust saddle shape, boosted towards the current
+mesh). Prints a table and writes ``saddle.json``.
 
     r = L-inf * N / ((2 / (3 sqrt 3)) I),  I = integral of sqrt|det H|     (ERRATA)
 
@@ -35,17 +34,15 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 import argparse
-import functools
 import json
 import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
-from anisoadapt import adapt as adapt_module
+from anisoadapt.adapt import MetricOptions, adapt
 from anisoadapt.error import figure_of_merit, interpolation_error, lattice
 from anisoadapt.expression import F1, F2, PAPER_DOMAIN, Expression
-from anisoadapt.metric import linf_metric
 from anisoadapt.saddle import DEFINITE_CONSTANT, SADDLE_CONSTANT, SADDLE_DENSITY
 
 ORDER = 20
@@ -128,10 +125,10 @@ def triangle_efficiency(mesh, f, triangle_error: np.ndarray, err: float) -> dict
 def run(name: str, n: int, hessian: str, metric: str, iterations: int) -> dict:
     text, domain, _ = FUNCTIONS[name]
     f = Expression(text)
-    adapt_module.linf_metric = functools.partial(linf_metric, sign_aware=False) if metric == "|H|" else linf_metric
     t0 = time.perf_counter()
-    res = adapt_module.adapt(f, domain=domain, elements=n, iterations=iterations,
-                              hessian=f.hessian if hessian == "exact" else "recovered")
+    res = adapt(f, domain=domain, elements=n, iterations=iterations,
+                hessian=f.hessian if hessian == "exact" else "recovered",
+                metric_options=MetricOptions(sign_aware=metric != "|H|"))
     seconds = time.perf_counter() - t0
     mesh = res.mesh
     err, tri_err = interpolation_error(mesh.points, mesh.triangles, f, order=ORDER)

@@ -152,9 +152,6 @@ def test_error_correction_equalises_a_quadratic_error():
     half = error_correction(mesh, te, damping=0.5, bounds=(1e-3, 1e3))
     assert np.median(half[x > 1.2]) / np.median(half[x < 0.8]) == pytest.approx(2.0, rel=0.05)
     clipped = error_correction(mesh, te)
-    from anisoadapt.adapt import _error_factor
-
-    np.testing.assert_allclose(clipped, _error_factor(mesh, te), rtol=1e-12)  # what adapt applies
     assert clipped.min() >= 0.8
     assert clipped.max() <= 1.4
     h = np.tile(np.eye(2), (mesh.n_points, 1, 1))

@@ -1,8 +1,6 @@
 """The sign-aware L-infinity metric: saddle constants checked numerically, the unit
 triangle of the metric, the count normalisation, the transition, bad input."""
 
-import functools
-
 import numpy as np
 import pytest
 from anisoadapt.error import interpolation_error, lattice
@@ -286,20 +284,15 @@ def test_boost_keeps_a_good_saddle_mesh_in_adapt():
     # x^2 - y^2 from the structured start: its right triangles have a null diagonal
     # (error per area 1/4 sqrt|det H|, r = 0.65, below the robust shape's 0.72); the
     # boosted metric lets the remesher keep them, the plain one does not.
-    import anisoadapt.adapt as mod
+    from anisoadapt.adapt import MetricOptions, adapt
     from anisoadapt.error import figure_of_merit
     from anisoadapt.expression import Expression
 
     f = Expression("x**2 - y**2")
     rs = {}
-    saved = mod.linf_metric
     for boost in (False, True):
-        try:
-            mod.linf_metric = functools.partial(linf_metric, sign_aware=True, saddle_shape=0.0, saddle_boost=boost)
-            res = mod.adapt(f, domain=(-1, 1, -1, 1), elements=1000, iterations=4, hessian=f.hessian,
-                            polish_options=None)
-        finally:
-            mod.linf_metric = saved
+        res = adapt(f, domain=(-1, 1, -1, 1), elements=1000, iterations=4, hessian=f.hessian,
+                    polish_options=None, metric_options=MetricOptions(saddle_boost=boost))
         err, _ = interpolation_error(res.mesh.points, res.mesh.triangles, f, order=20)
         rs[boost] = figure_of_merit(err, res.mesh.n_triangles, 8.0)
     assert rs[True] < 0.70
@@ -314,3 +307,16 @@ def test_defaults_are_robust_boosted_and_leave_definite_alone():
     assert not np.allclose(linf_metric(mesh, hs, 400), linf_metric(mesh, hs, 400, sign_aware=False))
     hd = np.tile(_rotation(0.3) @ np.diag([2.0, 1.0]) @ _rotation(0.3).T, (mesh.n_points, 1, 1))
     np.testing.assert_array_equal(linf_metric(mesh, hd, 400), linf_metric(mesh, hd, 400, sign_aware=False))
+
+
+def test_metric_options_validate_the_saddle_fields():
+    from anisoadapt.adapt import MetricOptions
+
+    assert MetricOptions().sign_aware
+    assert MetricOptions().saddle_boost
+    with pytest.raises(ValueError, match="sign_aware"):
+        MetricOptions(sign_aware="yes")
+    with pytest.raises(ValueError, match="saddle_shape"):
+        MetricOptions(saddle_shape=2.0)
+    with pytest.raises(ValueError, match="saddle_boost"):
+        MetricOptions(saddle_boost=1)

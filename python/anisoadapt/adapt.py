@@ -21,6 +21,7 @@ from anisoadapt.metric import (
     pack,
     unpack,
 )
+from anisoadapt.metric import error_correction as error_factor
 from anisoadapt.options import PolishOptions, RemeshOptions
 from anisoadapt.remesh import Interrupted, remesh
 
@@ -41,14 +42,29 @@ SETTLE_WEIGHT = 0.3
 
 @dataclass(frozen=True)
 class MetricOptions:
-    """Options of the L-infinity metric (see `linf_metric`)."""
+    """Options of the L-infinity metric (see `linf_metric`).
+
+    `sign_aware`, `saddle_shape` and `saddle_boost` are `linf_metric`'s: where det H < 0
+    the unit triangle is sized for the saddle (robust shape by default) and the metric is
+    the hyperbolic rotation of it closest to the current mesh; ``sign_aware=False`` gives
+    the |H| metric everywhere.
+    """
 
     h_min: float | None = None
     h_max: float | None = None
     max_aspect: float = 1.0e3
     gradation: float | None = 1.6
+    sign_aware: bool = True
+    saddle_shape: float = 0.0
+    saddle_boost: bool = True
 
     def __post_init__(self):
+        for name in ("sign_aware", "saddle_boost"):
+            if not isinstance(getattr(self, name), (bool, np.bool_)):
+                raise ValueError(f"{name} must be True or False, got {getattr(self, name)!r}")
+        if isinstance(self.saddle_shape, bool) or not (
+                isinstance(self.saddle_shape, (int, float, np.integer, np.floating)) and 0.0 <= self.saddle_shape <= 1.0):
+            raise ValueError(f"saddle_shape must be a number in [0, 1], got {self.saddle_shape!r}")
         for name in ("h_min", "h_max", "max_aspect", "gradation"):
             v = getattr(self, name)
             optional = name != "max_aspect"
@@ -130,20 +146,6 @@ class AdaptResult:
         from anisoadapt.plot import to_pyvista
 
         return to_pyvista(self.mesh)
-
-
-def _error_factor(mesh: Mesh, tri_err: np.ndarray, damping: float = 0.5) -> np.ndarray:
-    """Per-vertex metric factor (e_v / geometric mean of e)^damping, e_v the vertex's worst
-    triangle error averaged with its neighbours', clipped to [0.8, 1.4]."""
-    n = mesh.n_points
-    ev = np.zeros(n)
-    np.maximum.at(ev, mesh.triangles.ravel(), np.repeat(tri_err, 3))
-    e = mesh.edges
-    deg = np.bincount(e.ravel(), minlength=n) + 1.0
-    smooth = ev + np.bincount(e[:, 0], ev[e[:, 1]], n) + np.bincount(e[:, 1], ev[e[:, 0]], n)
-    ev = smooth / deg
-    ref = np.exp(np.mean(np.log(np.maximum(ev, 1e-300))))
-    return np.clip((np.maximum(ev, 1e-300) / ref) ** damping, 0.8, 1.4)
 
 
 def _count_off(mesh: Mesh, elements: int) -> float:
@@ -363,8 +365,9 @@ def adapt(
         From the second iteration on, rescale the metric where the measured error is
         above or below its mean (error scales like size squared, so the metric is
         multiplied by the square root of the error ratio), so that the budget moves to
-        where the error is, whatever the cause (boundary, saddles, third derivatives).
-        In the last 5 iterations the correction is frozen and each new metric is
+        where the error is, whatever the cause (boundary, saddles, third derivatives):
+        `anisoadapt.metric.error_correction` (damping 0.5, factors within [0.8, 1.4] per
+        iteration, [0.5, 4] accumulated). In the last 5 iterations the correction is frozen and each new metric is
         averaged (log-Euclidean, weight 0.3) with the previous one, so that the run
         settles.
     callback : callable, optional
@@ -424,7 +427,8 @@ def adapt(
         while True:
             target = elements
             m = linf_metric(
-                mesh, h, target * correction, mo.h_min, mo.h_max, mo.max_aspect, mo.gradation, scale=scale
+                mesh, h, target * correction, mo.h_min, mo.h_max, mo.max_aspect, mo.gradation, scale=scale,
+                sign_aware=mo.sign_aware, saddle_shape=mo.saddle_shape, saddle_boost=mo.saddle_boost,
             )
             settling = it >= iterations - 5
             carried = mesh.point_data.get("metric")  # the previous metric, carried by remesh
@@ -443,7 +447,7 @@ def adapt(
             tic = _lap(phases, "error", tic)
             if error_correction and it >= 1 and not settling:
                 carried = np.ones(mesh.n_points) if scale is None else transfer(old, scale, mesh.points)
-                scale = np.clip(carried * _error_factor(mesh, tri_err), 0.5, 4.0)
+                scale = np.clip(carried * error_factor(mesh, tri_err), 0.5, 4.0)
             elif scale is not None:
                 scale = transfer(old, scale, mesh.points)
             tic = _lap(phases, "transfer", tic)
