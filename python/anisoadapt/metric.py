@@ -9,6 +9,10 @@ target error gamma is equilateral in |H| with side sqrt(6 gamma), so M = |H| / (
 a unit mesh of M has about N = (4/sqrt 3) * integral sqrt(det M) triangles, so for
 M = k|H|, k = sqrt(3) N / (4 I) with I = integral sqrt(lambda_1 lambda_2), and the
 equidistributed error is gamma(N) = 2 I / (3 sqrt(3) N).
+
+Where H is indefinite (a saddle) `linf_metric` by default sizes the unit triangle for the
+error a saddle triangle really has on the remesher's meshes (`anisoadapt.saddle`), and
+`error_correction` turns measured per-triangle errors into a metric factor.
 """
 
 from __future__ import annotations
@@ -135,13 +139,19 @@ def linf_metric(
     saddle_boost: bool = True,
     saddle_boost_cap: float = 3.0,
 ) -> np.ndarray:
-    """The L-infinity metric M = k|H| scaled for `elements` triangles.
+    """The L-infinity metric M = k|H| scaled for `elements` triangles (sign-aware by default).
 
     With `sign_aware`, where H is indefinite the eigenvalues of |H| are multiplied by the
-    factors of `anisoadapt.saddle.saddle_factors` (3/4 and 9/20 for the optimal saddle
-    triangle), so that the unit triangle there is the optimal saddle triangle, whose error
-    per area is 0.581 times the definite one's; the count normalisation (ERRATA item 3)
-    then uses I_+ + 0.581 I_- in place of I.
+    factors of `anisoadapt.saddle.saddle_factors`: with `saddle_shape` = 1, 3/4 and 9/20,
+    whose unit triangle is the optimal saddle triangle (error per area 0.581 times the
+    definite one's); with the default 0, 3/4 on both (the |H|-equilateral triangle, whose
+    error per area is 0.65 to 0.75 times the definite one's whatever its rotation inside the
+    metric). The remesher picks that rotation freely, so the robust shape is the better
+    one on its meshes (measured: see `anisoadapt.saddle`). The count normalisation (ERRATA
+    item 3) integrates sqrt(det) of the metric actually built, so it accounts for the
+    factors (I_+ + 0.581 I_- for the optimal shape, I_+ + 0.75 I_- for the robust one).
+    With `saddle_boost` the saddle metric is then hyperbolically rotated towards the
+    current mesh (same error, same count). Where H is definite the metric is k|H|.
 
     Parameters
     ----------
