@@ -105,6 +105,37 @@ def constants(order: int = 40, starts: int = 40, seed: int = 0) -> dict:
     return out
 
 
+def shifted_rows(x0: float, x1: float, y0: float, y1: float, elements: int, height: float):
+    """Start mesh of rows of triangles with bases along x, every other row shifted by half a
+    base, rows `height` bases high (sqrt(3)/2: equilateral; sqrt(5)/2: the optimal saddle
+    triangle of x^2 - y^2), Delaunay-triangulated (scipy); for ``--start``."""
+    from anisoadapt.mesh import Mesh
+    from scipy.spatial import Delaunay
+
+    w, h = x1 - x0, y1 - y0
+    base = np.sqrt(w * h / (elements / 2) / height)
+    nx, ny = max(1, round(w / base)), max(1, round(h / (height * base)))
+    hx = w / nx
+    rows = []
+    for j in range(ny + 1):
+        y = y0 + j * h / ny if j < ny else y1
+        if j % 2 == 0:
+            xs = x0 + hx * np.arange(nx + 1)
+            xs[-1] = x1
+        else:
+            xs = np.r_[x0, x0 + hx * (np.arange(nx) + 0.5), x1]
+        rows.append(np.column_stack([xs, np.full(len(xs), y)]))
+    p = np.concatenate(rows)
+    t = Delaunay(p).simplices.astype(np.int64)
+    a = p[t]
+    cross = (a[:, 1, 0] - a[:, 0, 0]) * (a[:, 2, 1] - a[:, 0, 1]) - (a[:, 1, 1] - a[:, 0, 1]) * (a[:, 2, 0] - a[:, 0, 0])
+    t[cross < 0] = t[cross < 0][:, [0, 2, 1]]
+    return Mesh(p, t[np.abs(cross) > 1e-12 * w * h])
+
+
+START_HEIGHT = {"rows-equilateral": np.sqrt(3.0) / 2.0, "rows-saddle": np.sqrt(5.0) / 2.0}
+
+
 def triangle_efficiency(mesh, f, triangle_error: np.ndarray, err: float) -> dict:
     """Medians of e (error per area over sqrt|det H|, in units of the definite constant)
     and q (error over the maximum), per region: saddle, definite, flat (e > 1.5)."""
@@ -122,11 +153,12 @@ def triangle_efficiency(mesh, f, triangle_error: np.ndarray, err: float) -> dict
     return out
 
 
-def run(name: str, n: int, hessian: str, metric: str, iterations: int) -> dict:
+def run(name: str, n: int, hessian: str, metric: str, iterations: int, start: str = "grid") -> dict:
     text, domain, _ = FUNCTIONS[name]
     f = Expression(text)
+    mesh0 = None if start == "grid" else shifted_rows(*domain, n, START_HEIGHT[start])
     t0 = time.perf_counter()
-    res = adapt(f, domain=domain, elements=n, iterations=iterations,
+    res = adapt(f, mesh=mesh0, domain=domain if mesh0 is None else None, elements=n, iterations=iterations,
                 hessian=f.hessian if hessian == "exact" else "recovered",
                 metric_options=MetricOptions(sign_aware=metric != "|H|"))
     seconds = time.perf_counter() - t0
@@ -151,11 +183,14 @@ def main(argv=None):
     ap.add_argument("--functions", nargs="+", choices=list(FUNCTIONS), default=list(FUNCTIONS))
     ap.add_argument("--iterations", type=int, default=15)
     ap.add_argument("--constants", action="store_true", help="also optimise the constants over shapes")
+    ap.add_argument("--start", choices=["grid", *START_HEIGHT], default="grid",
+                    help="start mesh: adapt's structured grid (default) or shifted rows of equilateral "
+                         "or optimal-saddle triangles (bases along x)")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", type=Path, default=Path("."))
     args = ap.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
-    result: dict = {"iterations": args.iterations, "order": ORDER}
+    result: dict = {"iterations": args.iterations, "order": ORDER, "start": args.start}
     if args.constants:
         result["constants"] = c = constants()
         print(f"least error/area/sqrt|det H|: definite {c['definite']:.5f} (formula {c['definite_formula']:.5f}), "
@@ -171,7 +206,7 @@ def main(argv=None):
     jobs = sorted({(f, n, h, m) for f, n, h, _, _ in sweep for m in METRICS}, key=lambda j: (-j[1], j))
     t0 = time.perf_counter()
     with ProcessPoolExecutor(max_workers=args.workers) as pool:
-        done = dict(zip(jobs, pool.map(run, *zip(*jobs), [args.iterations] * len(jobs))))
+        done = dict(zip(jobs, pool.map(run, *zip(*jobs), [args.iterations] * len(jobs), [args.start] * len(jobs))))
     rows = []
     for f, n, h, item, bar in sweep:
         for m in METRICS:
