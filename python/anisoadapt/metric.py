@@ -9,6 +9,10 @@ target error gamma is equilateral in |H| with side sqrt(6 gamma), so M = |H| / (
 a unit mesh of M has about N = (4/sqrt 3) * integral sqrt(det M) triangles, so for
 M = k|H|, k = sqrt(3) N / (4 I) with I = integral sqrt(lambda_1 lambda_2), and the
 equidistributed error is gamma(N) = 2 I / (3 sqrt(3) N).
+
+Where H is indefinite (a saddle) `linf_metric` by default sizes the unit triangle for the
+error a saddle triangle really has on the remesher's meshes (`anisoadapt.saddle`), and
+`error_correction` turns measured per-triangle errors into a metric factor.
 """
 
 from __future__ import annotations
@@ -18,6 +22,13 @@ import numpy as np
 from anisoadapt import _core
 from anisoadapt.error import gamma_continuous as gamma_of_n  # noqa: F401 (re-export)
 from anisoadapt.mesh import Mesh
+from anisoadapt.saddle import (
+    SADDLE_DENSITY,
+    boost_to_mesh,
+    implied_metric,
+    saddle_factors,
+    transition_weight,
+)
 
 SQRT3 = np.sqrt(3.0)
 
@@ -83,10 +94,20 @@ def integral_sqrt_det(mesh: Mesh, m_det_sqrt: np.ndarray) -> float:
     return float(np.sum(mesh.areas * m_det_sqrt[mesh.triangles].mean(axis=1)))
 
 
-def hessian_integral(mesh: Mesh, hessian: np.ndarray) -> float:
-    """I = integral of sqrt(lambda_1 lambda_2) of |H| (P1 quadrature on the mesh)."""
-    lam, _ = abs_eigen(hessian)
-    return integral_sqrt_det(mesh, np.sqrt(lam[:, 0] * lam[:, 1]))
+def hessian_integral(mesh: Mesh, hessian: np.ndarray, sign_aware: bool = False) -> float:
+    """I = integral of sqrt(lambda_1 lambda_2) of |H| (P1 quadrature on the mesh).
+
+    With `sign_aware`, the integrand is multiplied by `anisoadapt.saddle.SADDLE_DENSITY`
+    (0.581) where det H < 0: I_+ + 0.581 I_-, the integral that gives the equidistributed
+    error gamma(N) = 2 I / (3 sqrt(3) N) of the sign-aware optimum.
+    """
+    h = np.asarray(hessian, dtype=np.float64)
+    lam, _ = abs_eigen(h)
+    root = np.sqrt(lam[:, 0] * lam[:, 1])
+    if sign_aware:
+        det = h[:, 0, 0] * h[:, 1, 1] - h[:, 0, 1] * h[:, 1, 0]
+        root = np.where(det < 0.0, SADDLE_DENSITY * root, root)
+    return integral_sqrt_det(mesh, root)
 
 
 def predicted_triangles(mesh: Mesh, metric: np.ndarray) -> float:
@@ -111,8 +132,26 @@ def linf_metric(
     gradation: float | None = 1.6,
     normalization_steps: int = 10,
     scale: np.ndarray | None = None,
+    sign_aware: bool = True,
+    saddle_shape: float = 0.0,
+    saddle_base: str = "dominant",
+    saddle_transition: float = 0.1,
+    saddle_boost: bool = True,
+    saddle_boost_cap: float = 3.0,
 ) -> np.ndarray:
-    """The L-infinity metric M = k|H| scaled for `elements` triangles.
+    """The L-infinity metric M = k|H| scaled for `elements` triangles (sign-aware by default).
+
+    With `sign_aware`, where H is indefinite the eigenvalues of |H| are multiplied by the
+    factors of `anisoadapt.saddle.saddle_factors`: with `saddle_shape` = 1, 3/4 and 9/20,
+    whose unit triangle is the optimal saddle triangle (error per area 0.581 times the
+    definite one's); with the default 0, 3/4 on both (the |H|-equilateral triangle, whose
+    error per area is 0.65 to 0.75 times the definite one's whatever its rotation inside the
+    metric). The remesher picks that rotation freely, so the robust shape is the better
+    one on its meshes (measured: see `anisoadapt.saddle`). The count normalisation (ERRATA
+    item 3) integrates sqrt(det) of the metric actually built, so it accounts for the
+    factors (I_+ + 0.581 I_- for the optimal shape, I_+ + 0.75 I_- for the robust one).
+    With `saddle_boost` the saddle metric is then hyperbolically rotated towards the
+    current mesh (same error, same count). Where H is definite the metric is k|H|.
 
     Parameters
     ----------
@@ -137,6 +176,17 @@ def linf_metric(
     scale : (n,) positive, optional
         Per-vertex factor multiplying the metric after clamping and gradation (the
         measured-error correction of `adapt`); the count normalisation includes it.
+    sign_aware : bool
+        Size and shape the unit triangle from the optimal saddle triangle where
+        det H < 0 (see `anisoadapt.saddle`).
+    saddle_shape, saddle_base, saddle_transition
+        `shape`, `base` and `transition` of `anisoadapt.saddle.saddle_factors` (used
+        only with `sign_aware`).
+    saddle_boost : bool
+        With `sign_aware`, pick in saddle regions, among the hyperbolic rotations of the
+        metric (all give the same error), the one closest to the metric in which `mesh`
+        is already unit (`anisoadapt.saddle.boost_to_mesh`), with the boost's stretch
+        capped at `saddle_boost_cap`: the remesher then keeps the mesh's structure.
 
     Returns
     -------
@@ -162,7 +212,16 @@ def linf_metric(
     if not (0.0 < h_min < h_max):
         raise ValueError(f"need 0 < h_min < h_max, got h_min={h_min}, h_max={h_max}")
 
-    lam, vec = abs_eigen(hessian)
+    signed, vec = np.linalg.eigh(0.5 * (hessian + np.swapaxes(hessian, 1, 2)))
+    lam = np.abs(signed)  # |H|'s eigenvalues, as abs_eigen
+    if sign_aware:
+        factors = saddle_factors(signed, saddle_shape, saddle_base, saddle_transition)
+        if saddle_boost:
+            weight = transition_weight(signed, saddle_transition)
+            implied = implied_metric(mesh.points, mesh.triangles)
+            lam, vec = np.linalg.eigh(boost_to_mesh(signed, vec, factors, implied, weight, saddle_boost_cap))
+        else:
+            lam = lam * factors
     if scale is not None:
         scale = np.asarray(scale, dtype=np.float64)
         if scale.shape != (n,) or not np.all(np.isfinite(scale) & (scale > 0)):
@@ -194,3 +253,60 @@ def linf_metric(
         k *= elements / count
         metric = build(k)
     return metric
+
+
+def error_correction(
+    mesh: Mesh,
+    triangle_error: np.ndarray,
+    damping: float = 0.5,
+    statistic: str = "max",
+    bounds: tuple[float, float] = (0.8, 1.4),
+) -> np.ndarray:
+    """Per-vertex metric factor that moves the size budget to where the measured error is.
+
+    The error of a triangle scales like the square of its size, i.e. like the inverse of
+    the metric, so multiplying the metric at a vertex by e_v / e_ref would bring its error
+    e_v to the level e_ref. With `damping` d the factor is (e_v / e_ref)^d (d = 1: the full
+    step; 0.5: half of it in log, as `adapt` uses between iterations, where the factors
+    accumulate), clipped to `bounds`. e_v is the `statistic` ("max" or "mean") of the
+    errors of the vertex's triangles, averaged with its neighbours'; e_ref is the
+    geometric mean of e_v. The reference level does not matter for the count: pass the
+    factor as `linf_metric(..., scale=factor)`, whose normalisation puts the count back on
+    target (that is what fixes the equidistributed level).
+
+    Parameters
+    ----------
+    mesh : Mesh
+    triangle_error : (m,) non-negative measured error per triangle
+    damping : float in (0, 1]
+    statistic : "max" or "mean"
+    bounds : (lo, hi) with 0 < lo <= 1 <= hi
+
+    Returns
+    -------
+    factor : (n,)
+    """
+    e = np.asarray(triangle_error, dtype=np.float64)
+    if e.shape != (mesh.n_triangles,) or not np.all(np.isfinite(e) & (e >= 0.0)):
+        raise ValueError(f"triangle_error must be ({mesh.n_triangles},) finite and >= 0")
+    if not 0.0 < damping <= 1.0:
+        raise ValueError(f"damping must be in (0, 1], got {damping}")
+    if statistic not in ("max", "mean"):
+        raise ValueError(f"statistic must be 'max' or 'mean', got {statistic!r}")
+    lo, hi = bounds
+    if not 0.0 < lo <= 1.0 <= hi:
+        raise ValueError(f"bounds must satisfy 0 < lo <= 1 <= hi, got {bounds}")
+    n = mesh.n_points
+    corners = mesh.triangles.ravel()
+    per_corner = np.repeat(e, 3)
+    if statistic == "max":
+        ev = np.zeros(n)
+        np.maximum.at(ev, corners, per_corner)
+    else:
+        ev = np.bincount(corners, per_corner, n) / np.maximum(np.bincount(corners, minlength=n), 1)
+    edges = mesh.edges
+    deg = np.bincount(edges.ravel(), minlength=n) + 1.0
+    ev = (ev + np.bincount(edges[:, 0], ev[edges[:, 1]], n) + np.bincount(edges[:, 1], ev[edges[:, 0]], n)) / deg
+    ev = np.maximum(ev, 1e-300)
+    ref = np.exp(np.mean(np.log(ev)))
+    return np.clip((ev / ref) ** damping, lo, hi)
