@@ -2,8 +2,8 @@
 """The sign-aware L-infinity metric (issue 6) against the |H| metric, side by side.
 
 Every run is `anisoadapt.adapt.adapt` (15 iterations, its measured-error correction and
-polishing), once with the |H| metric (``MetricOptions(sign_aware=False)``) and once with
-the defaults (the sign-aware metric: robust saddle shape, boosted towards the current
+polishing), once with the |H| metric (the default) and once with the sign-aware metric
+(``MetricOptions(sign_aware=True)``: robust saddle shape, boosted towards the current
 mesh). Prints a table and writes ``saddle.json``.
 
     r = L-inf * N / ((2 / (3 sqrt 3)) I),  I = integral of sqrt|det H|     (ERRATA)
@@ -160,7 +160,7 @@ def run(name: str, n: int, hessian: str, metric: str, iterations: int, start: st
     t0 = time.perf_counter()
     res = adapt(f, mesh=mesh0, domain=domain if mesh0 is None else None, elements=n, iterations=iterations,
                 hessian=f.hessian if hessian == "exact" else "recovered",
-                metric_options=MetricOptions(sign_aware=metric != "|H|"))
+                metric_options=MetricOptions(sign_aware=metric == "new"))
     seconds = time.perf_counter() - t0
     mesh = res.mesh
     err, tri_err = interpolation_error(mesh.points, mesh.triangles, f, order=ORDER)

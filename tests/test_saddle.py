@@ -292,27 +292,28 @@ def test_boost_keeps_a_good_saddle_mesh_in_adapt():
     rs = {}
     for boost in (False, True):
         res = adapt(f, domain=(-1, 1, -1, 1), elements=1000, iterations=4, hessian=f.hessian,
-                    polish_options=None, metric_options=MetricOptions(saddle_boost=boost))
+                    polish_options=None, metric_options=MetricOptions(sign_aware=True, saddle_boost=boost))
         err, _ = interpolation_error(res.mesh.points, res.mesh.triangles, f, order=20)
         rs[boost] = figure_of_merit(err, res.mesh.n_triangles, 8.0)
     assert rs[True] < 0.70
     assert rs[False] > 0.75
 
 
-def test_defaults_are_robust_boosted_and_leave_definite_alone():
+def test_defaults_are_abs_h_and_sign_aware_is_robust_boosted_and_leaves_definite_alone():
     mesh = grid(0.0, 1.0, 0.0, 1.0, 6, 6)
     hs = np.tile(_rotation(0.3) @ np.diag([2.0, -1.0]) @ _rotation(0.3).T, (mesh.n_points, 1, 1))
-    np.testing.assert_array_equal(
-        linf_metric(mesh, hs, 400), linf_metric(mesh, hs, 400, sign_aware=True, saddle_shape=0.0, saddle_boost=True))
-    assert not np.allclose(linf_metric(mesh, hs, 400), linf_metric(mesh, hs, 400, sign_aware=False))
+    np.testing.assert_array_equal(linf_metric(mesh, hs, 400), linf_metric(mesh, hs, 400, sign_aware=False))
+    aware = linf_metric(mesh, hs, 400, sign_aware=True)
+    np.testing.assert_array_equal(aware, linf_metric(mesh, hs, 400, sign_aware=True, saddle_shape=0.0, saddle_boost=True))
+    assert not np.allclose(aware, linf_metric(mesh, hs, 400))
     hd = np.tile(_rotation(0.3) @ np.diag([2.0, 1.0]) @ _rotation(0.3).T, (mesh.n_points, 1, 1))
-    np.testing.assert_array_equal(linf_metric(mesh, hd, 400), linf_metric(mesh, hd, 400, sign_aware=False))
+    np.testing.assert_array_equal(linf_metric(mesh, hd, 400, sign_aware=True), linf_metric(mesh, hd, 400))
 
 
 def test_metric_options_validate_the_saddle_fields():
     from anisoadapt.adapt import MetricOptions
 
-    assert MetricOptions().sign_aware
+    assert not MetricOptions().sign_aware  # |H| by default: the sign-aware metric is an option
     assert MetricOptions().saddle_boost
     with pytest.raises(ValueError, match="sign_aware"):
         MetricOptions(sign_aware="yes")

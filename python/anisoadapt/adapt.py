@@ -44,17 +44,19 @@ SETTLE_WEIGHT = 0.3
 class MetricOptions:
     """Options of the L-infinity metric (see `linf_metric`).
 
-    `sign_aware`, `saddle_shape` and `saddle_boost` are `linf_metric`'s: where det H < 0
-    the unit triangle is sized for the saddle (robust shape by default) and the metric is
-    the hyperbolic rotation of it closest to the current mesh; ``sign_aware=False`` gives
-    the |H| metric everywhere.
+    `sign_aware`, `saddle_shape` and `saddle_boost` are `linf_metric`'s. By default the
+    metric is k|H| everywhere. With ``sign_aware=True``, where det H < 0 the unit triangle
+    is sized for the saddle (robust shape by default) and the metric is the hyperbolic
+    rotation of it closest to the current mesh: better on a pure saddle (x^2 - y^2 at 2000
+    triangles: r 0.746 -> 0.670), no better on the paper's functions on average and worse
+    at small counts (f2 exact at 500: r 1.42 against 1.18), so it is not the default.
     """
 
     h_min: float | None = None
     h_max: float | None = None
     max_aspect: float = 1.0e3
     gradation: float | None = 1.6
-    sign_aware: bool = True
+    sign_aware: bool = False
     saddle_shape: float = 0.0
     saddle_boost: bool = True
 

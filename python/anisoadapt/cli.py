@@ -236,7 +236,8 @@ def _adapt(args) -> int:
             recovery=args.recovery,
             order=args.order,
             metric_options=MetricOptions(
-                h_min=args.h_min, h_max=args.h_max, max_aspect=args.max_aspect, gradation=args.gradation
+                h_min=args.h_min, h_max=args.h_max, max_aspect=args.max_aspect, gradation=args.gradation,
+                sign_aware=args.sign_aware,
             ),
             polish_options=None if args.no_polish else PolishOptions(),
             callback=progress,
@@ -499,6 +500,9 @@ def _add_adapt(sub) -> None:
     a.add_argument("--h-max", type=float, default=None, metavar="H",
                    help="largest edge size the metric asks for (default: no bound)")
     a.add_argument("--max-aspect", type=float, default=1.0e3, metavar="A", help="largest anisotropy ratio (default 1000)")
+    a.add_argument("--sign-aware", action="store_true",
+                   help="size saddles (det H < 0) for their own optimal triangle instead of by |H| "
+                        "(MetricOptions.sign_aware)")
     a.add_argument("--gradation", type=_gradation, default=1.6, metavar="G",
                    help="metric gradation, > 1 (default 1.6), or 'none'")
     a.add_argument("--no-polish", action="store_true", help="skip the measured-error polishing")

@@ -132,7 +132,7 @@ def linf_metric(
     gradation: float | None = 1.6,
     normalization_steps: int = 10,
     scale: np.ndarray | None = None,
-    sign_aware: bool = True,
+    sign_aware: bool = False,
     saddle_shape: float = 0.0,
     saddle_base: str = "dominant",
     saddle_transition: float = 0.1,
