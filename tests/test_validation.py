@@ -6,9 +6,7 @@ the robustness issue (wrong shapes or dtypes, NaN/inf coordinates or values, dup
 vertices, out-of-range or repeated indices, clockwise or zero-area triangles, non-manifold
 or non-conforming input, non-SPD metrics, element budgets < 2 or absurdly large), each
 with the exception and the exact message it must raise. ``python tests/test_validation.py``
-runs every row and prints the markdown table of what was actually raised. Rows marked
-``GAP`` are known holes (the fix is in a file outside this test's reach): they xfail,
-and ``test_gaps_are_still_gaps`` fails once one is fixed, to ask for the marker to go.
+runs every row and prints the markdown table of what was actually raised.
 
 The other tests go through each validator's cases in more detail (options, topology,
 metrics).
@@ -300,7 +298,6 @@ def _adapt(f, **kw):
     return adapt(f, **{"mesh": FLAT, "elements": 50, "iterations": 1, "polish_options": None, **kw})
 
 
-GAP = "GAP"
 # (class, input, call, exception, message: exact text, or a regex when it starts with ^)
 BAD_INPUTS = [
     ("wrong shape", "points (4, 3)", lambda: Mesh(np.zeros((4, 3)), SQUARE_TRIS),
@@ -326,13 +323,13 @@ BAD_INPUTS = [
     ("wrong dtype", "f returns strings", lambda: _adapt(lambda x, y: np.full(x.shape, "a")),
      ValueError, "^could not convert string to float: .*'a'"),
     ("wrong dtype", "f returns complex values", lambda: _adapt(lambda x, y: x + 1j * y),
-     ValueError, GAP + ": f returned complex values at the mesh points; real values are required"),
+     ValueError, "f returned complex values at the mesh points; real values are required"),
     ("wrong dtype", "elements='100'", lambda: _adapt(lambda x, y: x * y, elements="100"),
      ValueError, "elements must be an integer >= 2, got 100"),
     ("wrong dtype", "triangles of bools", lambda: Mesh(SQUARE_POINTS, SQUARE_TRIS.astype(bool)),
-     ValueError, GAP + ": triangles must hold integer vertex indices, got dtype bool"),
+     ValueError, "triangles must hold integer vertex indices, got dtype bool"),
     ("wrong dtype", "complex points", lambda: Mesh(SQUARE_POINTS + 1j, SQUARE_TRIS),
-     ValueError, GAP + ": points must be real, got dtype complex128"),
+     ValueError, "points must be real, got dtype complex128"),
     ("NaN/inf coordinates", "point 2 = (inf, 1)",
      lambda: Mesh(np.array([[0, 0], [1, 0], [np.inf, 1], [0, 1]]), SQUARE_TRIS),
      ValueError, "point 2 is not finite: [inf, 1.0]"),
@@ -403,7 +400,7 @@ BAD_INPUTS = [
      lambda: _remesh([[0, 0], [2, 0], [1, 2], [0, 1], [2, 1], [1, -1.0]], [[0, 1, 2], [3, 5, 4]]),
      ValueError, "boundary edges (0, 1) and (3, 5) meet: the mesh overlaps itself"),
     ("non-conforming", "overlap, not detected by Mesh.check (exact, but local)", lambda: _stacked().check(),
-     MeshTopologyError, GAP + ": the boundary loop through point 16 lies inside another part of the mesh: "
+     MeshTopologyError, "the boundary loop through point 16 lies inside another part of the mesh: "
      "the mesh overlaps itself"),
     ("non-SPD metric", "indefinite [[1, 2], [2, 1]] at point 1",
      lambda: remesh(SQUARE, np.array([[1, 0, 1], [1, 2, 1], [1, 0, 1], [1, 0, 1.0]])),
@@ -444,7 +441,7 @@ BAD_INPUTS = [
      ValueError, "^the metric asks for about 2\\.\\d+e\\+08 triangles, more than the 1000 vertices allowed"),
     ("element budget absurdly large", "rectangle(elements=10**12) (and adapt(domain=..., elements=10**12))",
      lambda: rectangle(0, 1, 0, 1, elements=10**12),
-     ValueError, GAP + ": elements must be <= 100000000 (memory), got 1000000000000"),
+     ValueError, "elements must be <= 100000000 (memory), got 1000000000000"),
 ]
 
 
@@ -455,24 +452,9 @@ def _row_id(row):
 @pytest.mark.parametrize("row", BAD_INPUTS, ids=_row_id)
 def test_bad_input_table(row):
     _, _, call, exc, message = row
-    if message.startswith(GAP):
-        pytest.xfail(f"known gap, fix proposed outside the tests: {message}")
     pattern = message if message.startswith("^") else "^" + exact(message) + "$"
     with pytest.raises(exc, match=pattern):
         call()
-
-
-def test_gaps_are_still_gaps():
-    # each GAP row does not raise its intended error yet (a fixed gap fails here: drop
-    # its GAP prefix then); now: no error, a warning, TypeError, MemoryError, ...
-    for _, what, call, exc, message in BAD_INPUTS:
-        if not message.startswith(GAP):
-            continue
-        try:
-            call()
-        except Exception as e:
-            fixed = isinstance(e, exc) and str(e) == message[len(GAP) + 2:]
-            assert not fixed, f"{what}: fixed, drop GAP"
 
 
 def table() -> str:
@@ -488,8 +470,6 @@ def table() -> str:
                 got, text = "(none)", "accepted"
             except BaseException as e:
                 got, text = type(e).__name__, str(e)
-        if message.startswith(GAP):
-            text += f" — **gap**, wanted ValueError: {message[len(GAP) + 2:]}"
         lines.append(f"| {cls} | {what} | {got} | {text.replace('|', '/')} |")
     return "\n".join(lines)
 

@@ -195,6 +195,20 @@ std::vector<std::string> check_mesh(const std::vector<Vec2>& points,
     if (key(order[i]) == key(order[i - 1]))
       problems.push_back("points " + std::to_string(order[i - 1]) + " and " +
                          std::to_string(order[i]) + " coincide");
+  if (!problems.empty()) return problems;
+  // Overlaps (a fan winding twice, boundary edges that meet, stacked parts): the checks
+  // the remesher runs on its input, on the boundary half-edges (those without a twin).
+  std::unordered_map<int64_t, int64_t> next;
+  for (const auto& [e, count] : half)
+    if (!half.count({e.second, e.first}) && !next.emplace(e.first, e.second).second) {
+      problems.push_back("point " + std::to_string(e.first) + " is a non-manifold boundary vertex");
+      return problems;
+    }
+  try {
+    check_no_overlap(points, triangles, next);
+  } catch (const std::invalid_argument& e) {
+    problems.push_back(e.what());
+  }
   return problems;
 }
 

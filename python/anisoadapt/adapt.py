@@ -198,7 +198,10 @@ def _hessian(f, hessian, mesh: Mesh, recovery: str) -> np.ndarray:
         if h.shape != (mesh.n_points, 2, 2):
             raise ValueError(f"hessian(x, y) returned shape {h.shape}, expected ({mesh.n_points}, 2, 2)")
         return h
-    values = np.asarray(f(x, y), dtype=np.float64)
+    values = np.asarray(f(x, y))
+    if np.iscomplexobj(values):
+        raise ValueError("f returned complex values at the mesh points; real values are required")
+    values = values.astype(np.float64)
     if values.shape != x.shape:
         if values.size != 1:
             raise ValueError(f"f(x, y) returned shape {values.shape} for {x.shape[0]} points")

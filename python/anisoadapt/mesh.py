@@ -31,15 +31,19 @@ class Mesh:
     cell_data: dict = field(default_factory=dict)
 
     def __post_init__(self):
-        p = np.ascontiguousarray(self.points, dtype=np.float64)
+        p = np.asarray(self.points)
+        if np.iscomplexobj(p):
+            raise ValueError(f"points must be real, got dtype {p.dtype}")
+        p = np.ascontiguousarray(p, dtype=np.float64)
         t = np.asarray(self.triangles)
         if p.ndim != 2 or p.shape[1] != 2:
             raise ValueError(f"points has shape {p.shape}, expected (N, 2)")
         if t.ndim != 2 or t.shape[1] != 3:
             raise ValueError(f"triangles has shape {t.shape}, expected (M, 3)")
-        if t.size and not np.issubdtype(t.dtype, np.integer):
-            if not np.all(np.equal(np.mod(t, 1), 0)):
-                raise ValueError("triangles must hold integer vertex indices")
+        if t.dtype == np.bool_ or not (np.issubdtype(t.dtype, np.integer) or np.issubdtype(t.dtype, np.floating)):
+            raise ValueError(f"triangles must hold integer vertex indices, got dtype {t.dtype}")
+        if t.size and np.issubdtype(t.dtype, np.floating) and not np.all(np.mod(t, 1) == 0):
+            raise ValueError("triangles must hold integer vertex indices")
         t = np.ascontiguousarray(t, dtype=np.int64)
         if not np.all(np.isfinite(p)):
             bad = int(np.flatnonzero(~np.isfinite(p).all(axis=1))[0])
@@ -81,16 +85,23 @@ class Mesh:
         t = self.triangles
         e = np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]])
         e.sort(axis=1)
-        return np.unique(e, axis=0)
+        # One int64 key a pair, sorted, repeats dropped: np.sort takes 0.1 s where
+        # np.unique(e, axis=0) took 3.6 s at 1M triangles (and numpy 2.4's plain 1-D
+        # np.unique, hash-based, 2.5 s), each an uninterruptible C call.
+        n = np.int64(max(self.n_points, 1))
+        key = np.sort(e[:, 0] * n + e[:, 1])
+        key = key[np.concatenate([[True], key[1:] != key[:-1]])] if len(key) else key
+        return np.column_stack([key // n, key % n])
 
     @functools.cached_property
     def boundary_edges(self) -> np.ndarray:
         """(b, 2) int64 boundary edges, oriented with the domain on their left."""
         t = self.triangles
         half = np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]])
-        key = np.sort(half, axis=1)
-        _, inverse, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)
-        return half[counts[inverse.ravel()] == 1]
+        pair = np.sort(half, axis=1)
+        key = pair[:, 0] * np.int64(max(self.n_points, 1)) + pair[:, 1]
+        _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
+        return half[counts[inverse] == 1]
 
     @functools.cached_property
     def boundary_kind(self) -> np.ndarray:
@@ -174,6 +185,9 @@ class Mesh:
                     screenshot=screenshot, **kwargs)
 
 
+MAX_ELEMENTS = 100_000_000  # rectangle(): about 10 GB of arrays on the way
+
+
 def rectangle(x0: float, x1: float, y0: float, y1: float, elements: int = 1000) -> Mesh:
     """Uniform structured mesh of [x0, x1] x [y0, y1] with about `elements` triangles.
 
@@ -182,8 +196,10 @@ def rectangle(x0: float, x1: float, y0: float, y1: float, elements: int = 1000) 
     """
     if not (np.isfinite([x0, x1, y0, y1]).all() and x1 > x0 and y1 > y0):
         raise ValueError(f"rectangle needs x0 < x1 and y0 < y1, got {x0}, {x1}, {y0}, {y1}")
-    if elements < 2:
+    if not elements >= 2:
         raise ValueError(f"elements must be >= 2, got {elements}")
+    if not elements <= MAX_ELEMENTS:
+        raise ValueError(f"elements must be <= {MAX_ELEMENTS} (memory), got {elements}")
     aspect = (x1 - x0) / (y1 - y0)
     ny = max(1, int(round(np.sqrt(elements / (2.0 * aspect)))))
     nx = max(1, int(round(elements / (2.0 * ny))))

@@ -6,6 +6,7 @@
 #include <functional>
 #include <stdexcept>
 #include <string>
+#include <unordered_map>
 #include <vector>
 
 #include "anisoadapt/metric.hpp"
@@ -122,6 +123,11 @@ std::vector<uint8_t> check_moves(const std::vector<Vec2>& points,
                                  const std::vector<std::array<int64_t, 3>>& triangles,
                                  const std::vector<int64_t>& vertices,
                                  const std::vector<Vec2>& candidates, double min_angle_deg);
+
+// Overlap checks of mesh.cpp, for a mesh that passed the topology checks (`next`: tail
+// -> head of each boundary half-edge); throw std::invalid_argument naming the problem.
+void check_no_overlap(const std::vector<Vec2>& points, const std::vector<std::array<int64_t, 3>>& triangles,
+                      const std::unordered_map<int64_t, int64_t>& next);
 
 // Exact validity report of a triangle mesh; returns a list of problems (empty if valid).
 std::vector<std::string> check_mesh(const std::vector<Vec2>& points,
