@@ -255,3 +255,33 @@ def test_package_exports_and_light_import():
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
     assert p.returncode == 0, p.stderr
     assert p.stdout.strip() == "[]"  # import anisoadapt loads no scipy, sympy, meshio or pyvista
+
+
+def test_sigint_while_the_core_reads_a_large_input_returns_the_input(monkeypatch):
+    # Building the core's mesh from 720,000 triangles takes about a second: SIGINT 0.05 s
+    # into the C++ call lands there, before any sweep; the valid mesh to return is the
+    # input itself.
+    from anisoadapt import _core
+    from anisoadapt.mesh import grid
+    from anisoadapt.remesh import Interrupted, remesh
+
+    real = _core.remesh
+    timers = []
+
+    def signal_then_remesh(*args):
+        timers.append(_sigint_after(0.05))
+        return real(*args)
+
+    monkeypatch.setattr(_core, "remesh", signal_then_remesh)
+    start = grid(0.0, 1.0, 0.0, 1.0, 600, 600)
+    metric = np.tile(np.eye(2) * 1e4, (start.n_points, 1, 1))
+    try:
+        with pytest.raises(Interrupted) as caught:
+            remesh(start, metric)
+    finally:
+        for timer in timers:
+            timer.cancel()
+    out, stats = caught.value.mesh, caught.value.stats
+    assert stats["interrupted"] is True and stats["iterations"] == 0
+    np.testing.assert_array_equal(out.points, start.points)
+    np.testing.assert_array_equal(out.triangles, start.triangles)

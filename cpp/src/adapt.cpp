@@ -5,6 +5,8 @@
 // Refs: Omega_h adapt()/satisfy_lengths(); CGAL isotropic_remeshing's iteration loop.
 #include <algorithm>
 #include <chrono>
+#include <cstring>
+#include <memory>
 #include <cmath>
 
 #include "operations.hpp"
@@ -64,8 +66,20 @@ void remesh_into(const MeshArrays& in, const RemeshOptions& opts, RemeshStats& s
   if (opts.max_iterations < 0 || opts.smoothing_steps < 0)
     throw std::invalid_argument("max_iterations and smoothing_steps must be >= 0");
   if (!(opts.min_move >= 0.0)) throw std::invalid_argument("min_move must be >= 0");
-  Mesh mesh(in);
-  mesh.should_stop = should_stop;
+  std::unique_ptr<Mesh> built;
+  try {
+    built = std::make_unique<Mesh>(in, should_stop);
+  } catch (const ConstructionInterrupted&) {
+    // Stopped while reading the input: the valid mesh to return is the input itself.
+    stats = RemeshStats{};
+    stats.interrupted = true;
+    const OutputBuffers out = allocate(in.points.size(), in.triangles.size());
+    std::memcpy(out.points, in.points.data(), in.points.size() * sizeof(Vec2));
+    std::memcpy(out.triangles, in.triangles.data(), in.triangles.size() * 3 * sizeof(int64_t));
+    std::memcpy(out.metric, in.metric.data(), in.metric.size() * sizeof(Metric2));
+    return;
+  }
+  Mesh& mesh = *built;
   mesh.metric_interpolation = opts.metric_interpolation;
   stats = RemeshStats{};
   // Each iteration looks only at what changed since the start of the previous one

@@ -19,7 +19,8 @@ struct HalfEdgeKey {
 };
 using HalfEdgeMap = std::unordered_map<std::pair<int64_t, int64_t>, std::pair<FH, int>, HalfEdgeKey>;
 
-void validate_input(const MeshArrays& in) {
+template <class Poll>
+void validate_input(const MeshArrays& in, Poll&& poll) {
   const int64_t n = (int64_t)in.points.size();
   if (n < 3) throw std::invalid_argument("mesh has " + std::to_string(n) + " points, needs at least 3");
   if (in.triangles.empty()) throw std::invalid_argument("mesh has no triangles");
@@ -27,6 +28,7 @@ void validate_input(const MeshArrays& in) {
     throw std::invalid_argument("metric has " + std::to_string(in.metric.size()) + " entries for " +
                                 std::to_string(n) + " points");
   for (int64_t i = 0; i < n; ++i) {
+    poll(i);
     if (!std::isfinite(in.points[i].x) || !std::isfinite(in.points[i].y))
       throw std::invalid_argument("point " + std::to_string(i) + " is not finite");
     if (!is_spd(in.metric[i])) {
@@ -38,6 +40,7 @@ void validate_input(const MeshArrays& in) {
   }
   std::vector<char> used(n, 0);
   for (size_t t = 0; t < in.triangles.size(); ++t) {
+    poll((int64_t)t);
     const auto& tri = in.triangles[t];
     for (int k = 0; k < 3; ++k) {
       if (tri[k] < 0 || tri[k] >= n)
@@ -206,8 +209,11 @@ void check_no_overlap(const std::vector<Vec2>& points, const std::vector<std::ar
   check_boundary_embedding(points, next);
 }
 
-Mesh::Mesh(const MeshArrays& in) {
-  validate_input(in);
+Mesh::Mesh(const MeshArrays& in, std::function<bool()> stop) {
+  should_stop = std::move(stop);
+  validate_input(in, [this](int64_t i) { construction_poll(i); });
+  poll_now();  // the duplicate-point sort
+  if (stopped) throw ConstructionInterrupted{};
   const int64_t n = (int64_t)in.points.size();
   tds.set_dimension(2);
   for (int64_t i = 0; i < n; ++i) {
@@ -222,6 +228,7 @@ Mesh::Mesh(const MeshArrays& in) {
   HalfEdgeMap half;
   half.reserve(in.triangles.size() * 4);
   for (size_t t = 0; t < in.triangles.size(); ++t) {
+    construction_poll((int64_t)t);
     const auto& tri = in.triangles[t];
     FH f = tds.create_face(by_id[tri[0]], by_id[tri[1]], by_id[tri[2]]);
     for (int k = 0; k < 3; ++k) {
@@ -237,7 +244,9 @@ Mesh::Mesh(const MeshArrays& in) {
   }
   // Boundary half-edges: those without a twin. next[a] = b for boundary edge a -> b.
   std::unordered_map<int64_t, int64_t> next;
+  int64_t visited = 0;
   for (const auto& [key, fi] : half) {
+    construction_poll(++visited);
     if (half.count({key.second, key.first})) continue;
     if (!next.emplace(key.first, key.second).second)
       throw std::invalid_argument("point " + std::to_string(key.first) +
@@ -290,6 +299,7 @@ Mesh::Mesh(const MeshArrays& in) {
   }
   // Adjacency across every half-edge.
   for (const auto& [key, fi] : half) {
+    construction_poll(++visited);
     auto it = half.find({key.second, key.first});
     if (it == half.end()) throw MeshTopologyError("internal: unmatched half-edge");
     fi.first->set_neighbor(fi.second, it->second.first);
@@ -301,6 +311,7 @@ Mesh::Mesh(const MeshArrays& in) {
   for (auto f = tds.faces_begin(); f != tds.faces_end(); ++f)
     for (int k = 0; k < 3; ++k) ++count[f->vertex(k)->info().id];
   for (int64_t i = 0; i < n; ++i) {
+    construction_poll(i);
     int deg = 0;
     TDS::Face_circulator fc(by_id[i]), done = fc;
     do {

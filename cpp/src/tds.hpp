@@ -46,9 +46,15 @@ struct Segment {
 inline int ccw(int i) { return (i + 1) % 3; }
 inline int cw(int i) { return (i + 2) % 3; }
 
+// Thrown by the Mesh constructor when its should_stop callback asks to stop (Ctrl-C while a
+// large input is being read): no mesh was built.
+struct ConstructionInterrupted {};
+
 class Mesh {
  public:
-  explicit Mesh(const MeshArrays& in);  // validates, throws std::invalid_argument
+  // Validates (throws std::invalid_argument); polls should_stop while it works and throws
+  // ConstructionInterrupted if it returns true.
+  explicit Mesh(const MeshArrays& in, std::function<bool()> should_stop = {});
   MeshArrays to_arrays() const;
   void export_to(const OutputAllocator& allocate) const;  // real vertices and faces
 
@@ -113,6 +119,20 @@ class Mesh {
     last_poll_ = now;
     stopped = should_stop();
     return stopped;
+  }
+
+  // The same check, for loops of few or slow iterations: the clock is read on every call.
+  bool poll_now() {
+    if (stopped || !should_stop) return stopped;
+    const auto now = std::chrono::steady_clock::now();
+    if (now - last_poll_ < std::chrono::milliseconds(20)) return false;
+    last_poll_ = now;
+    stopped = should_stop();
+    return stopped;
+  }
+  // Throws ConstructionInterrupted every 16384th i if asked to stop.
+  void construction_poll(int64_t i) {
+    if ((i & 0x3FFF) == 0 && poll_now()) throw ConstructionInterrupted{};
   }
 
   static Vec2 pos(VH v) { return {v->point().x(), v->point().y()}; }
