@@ -23,7 +23,8 @@ install: deps
 DEV_BUILD ?= build/dev
 dev: deps
 	cmake -S . -B $(DEV_BUILD) -G Ninja -DCMAKE_BUILD_TYPE=Release \
-	  -DCMAKE_INTERPROCEDURAL_OPTIMIZATION=OFF -DCMAKE_CXX_COMPILER_LAUNCHER=ccache \
+	  -DCMAKE_INTERPROCEDURAL_OPTIMIZATION=OFF \
+	  $$(command -v ccache >/dev/null && echo -DCMAKE_CXX_COMPILER_LAUNCHER=ccache) \
 	  -DSKBUILD_PROJECT_NAME=anisoadapt -DSKBUILD_PROJECT_VERSION=0.1.0 \
 	  -Dpybind11_DIR=$$($(PYTHON) -m pybind11 --cmakedir) $(DEV_CMAKE_ARGS) >/dev/null
 	cmake --build $(DEV_BUILD)
