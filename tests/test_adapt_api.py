@@ -166,12 +166,14 @@ def test_sigint_during_a_long_remesh_returns_the_mesh_reached(f1, monkeypatch):
     monkeypatch.setattr(adapt_module, "remesh", remesh_then_signal)
     start = rectangle(*PAPER_DOMAIN, elements=2000)
     try:
-        res = adapt(f1, mesh=start, elements=300_000, iterations=3, hessian="exact")
+        # no polishing: should the signal be missed, the test fails instead of polishing
+        # 300,000 triangles for an hour
+        res = adapt(f1, mesh=start, elements=300_000, iterations=3, hessian="exact", polish_options=None)
     finally:
         for timer in calls:
             timer.cancel()
     assert len(calls) == 1  # interrupted inside the first remesh
-    assert res.interrupted and res.history == [] and res.polish is None
+    assert res.interrupted and res.history == []
     res.mesh.check()  # the valid mesh the remesher had reached
     assert abs(res.mesh.areas.sum() - start.areas.sum()) < 1e-9
     assert res.mesh.n_triangles > start.n_triangles  # part of the way ...
