@@ -16,6 +16,7 @@ from anisoadapt.error import interpolation_error
 from anisoadapt.expression import F1, Expression
 from anisoadapt.io import read_mesh, read_metric, read_sol, write_mesh, write_metric, write_sol
 from anisoadapt.mesh import grid, rectangle
+from conftest import sigint_default_in_child
 from test_io import mmg2d  # pip-installs mmgpy if missing, else skips
 
 ENV = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path), "OPENBLAS_NUM_THREADS": "1"}
@@ -234,7 +235,8 @@ def test_ctrl_c_writes_what_it_has_and_exits_130(tmp_path):
     out = tmp_path / "partial.vtu"
     proc = subprocess.Popen([*CMD, "-v", "adapt", "--function", "sin(4*x)*cos(3*y)", "--domain", "0", "3", "0", "3",
                              "--elements", "20000", "--iterations", "30", "-o", str(out)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV,
+                            preexec_fn=sigint_default_in_child)
     log = []
     for line in proc.stderr:  # -v logs each iteration: interrupt once the first is done
         log.append(line)

@@ -13,7 +13,8 @@ EXAMPLES = ROOT / "examples"
 
 
 def run(script: str, *args: str) -> subprocess.CompletedProcess:
-    env = {**os.environ, "PYTHONPATH": str(ROOT / "python"), "OPENBLAS_NUM_THREADS": "1"}
+    # the package the tests import (the installed one, or python/ with PYTHONPATH=python)
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path), "OPENBLAS_NUM_THREADS": "1"}
     return subprocess.run(
         [sys.executable, str(EXAMPLES / script), *args], check=False, capture_output=True, text=True, env=env, timeout=120
     )

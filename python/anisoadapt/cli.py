@@ -429,9 +429,14 @@ def _error(args) -> int:
 
 # ------------------------------------------------------------------ paper
 def _paper_script() -> Path | None:
-    """benchmarks/paper.py of a source checkout (python/anisoadapt/ -> ../../benchmarks)."""
-    path = Path(__file__).resolve().parents[2] / "benchmarks" / "paper.py"
-    return path if path.is_file() else None
+    """benchmarks/paper.py of the source checkout this package runs from (python/anisoadapt/
+    -> ../../benchmarks), else of the current directory (an installed package run from a
+    checkout)."""
+    for root in (Path(__file__).resolve().parents[2], Path.cwd()):
+        path = root / "benchmarks" / "paper.py"
+        if path.is_file():
+            return path
+    return None
 
 
 def _paper(args) -> int:
@@ -441,7 +446,8 @@ def _paper(args) -> int:
     script = _paper_script()
     if script is None:
         raise UsageError("benchmarks/paper.py is not part of the installed package; "
-                         "run it from a source checkout: python benchmarks/paper.py --help")
+                         "run it from a source checkout: python benchmarks/paper.py --help "
+                         "(or anisoadapt paper from the checkout's top folder)")
     rest = args.args[1:] if args.args[:1] == ["--"] else args.args
     env = dict(os.environ)
     package_root = str(Path(__file__).resolve().parents[1])  # so the script imports this package
