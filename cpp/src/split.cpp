@@ -1,9 +1,9 @@
 // Split: every edge longer than max_length_desired (sqrt 2) in the metric is cut at its
 // metric midpoint, in waves (all long edges in vertex-id order, then the long edges those
-// splits made) until the iteration has grown the vertex count by half, each re-checked when its
-// turn comes (it may be gone by then). The new
-// vertex gets the interpolation (RemeshOptions::metric_interpolation) of the end metrics;
-// a boundary edge's midpoint is put on its segment.
+// splits made) until the iteration has grown the vertex count by half, each re-checked
+// when its turn comes (it may be gone by then). The new vertex gets the interpolation
+// (RemeshOptions::metric_interpolation) of the end metrics; a boundary edge's midpoint is
+// put on its segment.
 // A split is skipped if a new triangle would not be positively oriented (exact predicate).
 // Refs: CGAL PMP split_long_edges; Alauzet & Loseille (2016) for the metric midpoint.
 #include <algorithm>
@@ -116,8 +116,8 @@ MeshArrays split_edges(const MeshArrays& in, const std::vector<std::array<int64_
 long long split_long_edges(Mesh& mesh, const RemeshOptions& opts, long long since) {
   // In waves: every long edge in vertex-id order, then the long edges those splits made,
   // in the order they were made, so new vertices sit in memory next to their parent
-  // edge's. Once the iteration has grown the vertex count by half, the rest waits for the next
-  // iteration, after collapse, swap and smoothing: refining far in one go overshoots
+  // edge's. Once the iteration has grown the vertex count by half, the rest waits for the
+  // next iteration, after collapse, swap and smoothing: refining far in one go overshoots
   // the count (1M triangles of f2 from an 82k start: 270k collapses undoing splits,
   // peak memory +209 MB; with this bound 140k and +175 MB).
   std::vector<Candidate> wave, next;

@@ -69,28 +69,13 @@ class Mesh {
   std::vector<long long> last_change;  // by id
   std::vector<long long> last_smoothed;  // by id: tick of the last smoothing visit
   long long tick = 1;
-  long long smooth_pass_start = 0;
-  MetricInterpolation metric_interpolation = MetricInterpolation::linear;  // tick at which the last smoothing pass began
+  long long smooth_pass_start = 0;  // tick at which the last smoothing pass began
+  MetricInterpolation metric_interpolation = MetricInterpolation::linear;
   void touch(VH v) { last_change[v->info().id] = ++tick; }
   bool changed_since(VH v, long long since) const { return last_change[v->info().id] > since; }
-  // Calls f(a, b) once for every real edge with an endpoint changed after `since`,
-  // in vertex-id order (deterministic: independent of face addresses).
-  template <class F>
-  void for_each_edge_changed_since(long long since, F&& f) const {
-    for (size_t id = 0; id < by_id.size(); ++id) {
-      if (!alive[id] || last_change[id] <= since) continue;
-      VH v = by_id[id];
-      if (v->info().ghost) continue;
-      TDS::Vertex_circulator vc(v), done = vc;
-      do {
-        if (vc->info().ghost) continue;
-        if (last_change[vc->info().id] <= since || (int64_t)id < vc->info().id) f(v, VH(vc));
-      } while (++vc != done);
-    }
-  }
-
-  // The same edges as (f, i) with the edge opposite to i in f, a real face when there
-  // is one.
+  // Calls f(fh, i) once for every real edge with an endpoint changed after `since`, the
+  // edge opposite to i in fh, in vertex-id order (deterministic: independent of face
+  // addresses): from each changed vertex v, its edges (v, w) in CCW order around v.
   template <class F>
   void for_each_face_edge_changed_since(long long since, F&& f) const {
     for (size_t id = 0; id < by_id.size(); ++id) {
@@ -107,6 +92,12 @@ class Mesh {
     }
   }
 
+  // The same edges as their end vertices (v, w).
+  template <class F>
+  void for_each_edge_changed_since(long long since, F&& f) const {
+    for_each_face_edge_changed_since(since, [&f](FH fh, int i) { f(fh->vertex(ccw(i)), fh->vertex(cw(i))); });
+  }
+
   // Cooperative stop (Ctrl-C): `should_stop` is polled at most every 20 ms; once it
   // returns true, `stopped` stays true and the operations return at the next safe point.
   std::function<bool()> should_stop;
@@ -114,11 +105,7 @@ class Mesh {
   bool poll() {
     if (stopped || !should_stop) return stopped;
     if (++polls_ % 1024 != 0) return false;
-    const auto now = std::chrono::steady_clock::now();
-    if (now - last_poll_ < std::chrono::milliseconds(20)) return false;
-    last_poll_ = now;
-    stopped = should_stop();
-    return stopped;
+    return poll_now();
   }
 
   // The same check, for loops of few or slow iterations: the clock is read on every call.
