@@ -25,6 +25,7 @@ python_add_library(_core MODULE
   cpp/src/adapt.cpp
   cpp/src/gradation.cpp
   cpp/src/relocate.cpp
+  cpp/src/recovery.cpp
   cpp/src/locate.cpp cpp/bindings/locate.cpp
   WITH_SOABI)
 target_include_directories(_core PRIVATE cpp/include cpp/src)

@@ -3,6 +3,8 @@
 import numpy as np
 import pytest
 import scipy.sparse as sp
+from anisoadapt import _core
+from anisoadapt import recovery as rec_module
 from anisoadapt.recovery import (
     METHODS,
     recover_hessian,
@@ -10,6 +12,7 @@ from anisoadapt.recovery import (
     recover_hessian_quadratic,
     vertex_adjacency,
 )
+from scipy.spatial import Delaunay
 
 # ---------------------------------------------------------------------------
 # helpers
@@ -276,3 +279,189 @@ def test_unknown_method():
         recover_hessian(points, triangles, quad(points), method="zz")
     with pytest.raises(ValueError, match="unknown Hessian recovery method"):
         recover_hessian(points, triangles, quad(points), method=None)
+
+
+# ---------------------------------------------------------------------------
+# the C++ core against the numpy reference
+# ---------------------------------------------------------------------------
+
+
+def delaunay_mesh(n, seed, lx=2.0, ly=1.0):
+    """Delaunay mesh of n random points in [0, lx] x [0, ly] plus the 4 corners (CCW)."""
+    rng = np.random.default_rng(seed)
+    points = np.vstack([[[0, 0], [lx, 0], [lx, ly], [0, ly]], rng.random((n, 2)) * [lx, ly]])
+    triangles = Delaunay(points).simplices.astype(np.int64)
+    e1 = points[triangles[:, 1]] - points[triangles[:, 0]]
+    e2 = points[triangles[:, 2]] - points[triangles[:, 0]]
+    cw = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0] < 0
+    triangles[cw] = triangles[cw][:, [0, 2, 1]]
+    return points, triangles
+
+
+def strip_mesh(nx, delta, seed):
+    """One row of cells of [0, 2] x [0, 1], vertices moved by up to delta in y.
+
+    With delta = 0 every vertex lies on the conic y (y - 1) = 0, so every stencil is
+    rank-deficient; small delta makes its systems nearly so.
+    """
+    points, triangles = rect_mesh(nx, 1)
+    points = points + np.column_stack([np.zeros(len(points)),
+                                       np.random.default_rng(seed).uniform(-delta, delta, len(points))])
+    return points, triangles
+
+
+def stencil_conditioning(points, triangles, ring):
+    """Per vertex: lambda_min / lambda_max and lambda_min / trace of its normal matrix,
+    and its number of stencil points at nonzero distance (numpy reference's internals)."""
+    n = len(points)
+    adj = vertex_adjacency(triangles, n)
+    h = rec_module._local_length(points, adj)
+    nodes = np.arange(n)
+    rows, cols = rec_module._ring_pairs(adj, nodes, ring)
+    dx, df = rec_module._scaled_offsets(points, points[:, 0], h, nodes, rows, cols)
+    d2 = np.einsum("ij,ij->i", dx, dx)
+    design = np.column_stack((dx, rec_module._quadratic_design(dx)))
+    mat, _ = rec_module._normal_equations(rows, design, 1.0 / (1.0 + d2), df, n)
+    lam = np.linalg.eigvalsh(mat)
+    trace = np.trace(mat, axis1=1, axis2=2)
+    return lam[:, 0] / lam[:, -1], lam[:, 0] / trace, np.bincount(rows[d2 > 0], minlength=n)
+
+
+def assert_matches_reference(points, triangles, values, rtol):
+    ref = rec_module._recover_hessian_quadratic_numpy(points, triangles, values)
+    out = _core.recover_hessian_quadratic(points, triangles, values)
+    assert out.shape == ref.shape == (len(points), 2, 2)
+    assert out.dtype == np.float64
+    assert np.all(np.isfinite(out))
+    np.testing.assert_array_equal(out, np.transpose(out, (0, 2, 1)))
+    np.testing.assert_allclose(out, ref, rtol=0, atol=rtol * np.abs(ref).max())
+    return out
+
+
+MESHES = {
+    "delaunay": lambda: delaunay_mesh(400, seed=1),
+    "delaunay-coarse": lambda: delaunay_mesh(30, seed=2),
+    "structured": lambda: rect_mesh(16, 8),
+    "perturbed": lambda: rect_mesh(16, 8, perturb=0.2, seed=3),
+    "3x3-grid": lambda: rect_mesh(2, 2, lx=1.0, ly=1.0),
+}
+
+
+@pytest.mark.parametrize("mesh", list(MESHES))
+@pytest.mark.parametrize("field", ["smooth", "quad", "random"])
+def test_core_matches_numpy_reference(mesh, field):
+    points, triangles = MESHES[mesh]()
+    values = {"smooth": smooth, "quad": quad,
+              "random": lambda p: np.random.default_rng(4).standard_normal(len(p))}[field](points)
+    assert_matches_reference(points, triangles, values, rtol=1e-9)
+
+
+def test_core_matches_reference_where_3_ring_is_needed():
+    # corners of a structured mesh have fewer than 8 points in their 2-ring, and so do
+    # several vertices of a coarse Delaunay mesh; the whole result must still agree
+    for points, triangles in (rect_mesh(6, 3), delaunay_mesh(4, seed=5)):
+        _, _, count = stencil_conditioning(points, triangles, ring=2)
+        assert np.any(count < 8)
+        out = assert_matches_reference(points, triangles, smooth(points), rtol=1e-9)
+        assert_matches_reference(points, triangles, quad(points), rtol=1e-9)
+        np.testing.assert_allclose(
+            recover_hessian_quadratic(points, triangles, quad(points)),
+            np.broadcast_to(H_QUAD, out.shape), rtol=0, atol=1e-8 * 6)
+
+
+@pytest.mark.parametrize(("delta", "seed"), [(1.5e-4, 0), (2e-4, 0), (2e-4, 4), (3e-4, 2)])
+def test_core_matches_reference_near_the_conditioning_threshold(delta, seed):
+    # nearly rank-deficient strips: some 2-ring and 3-ring systems are ill-conditioned
+    # (lambda_min <= 1e-8 lambda_max), and some lie just above that threshold but below
+    # 1e-8 trace, where one Cholesky factorisation cannot decide and the core computes the
+    # eigenvalues (Jacobi). A flag that differed from numpy's eigvalsh would change that
+    # vertex's result completely; the rest differs by rounding amplified by condition
+    # numbers up to 1e10 (regularised systems), hence the tolerance.
+    points, triangles = strip_mesh(20, delta, seed)
+    in_band = 0
+    for ring in (2, 3):
+        ratio, to_trace, _ = stencil_conditioning(points, triangles, ring)
+        assert np.all(np.abs(ratio / 1e-8 - 1) > 1e-3), "a system sits on the threshold"
+        assert np.any(ratio <= 1e-8)
+        in_band += np.count_nonzero((ratio > 1e-8) & (to_trace <= 1e-8))
+    assert in_band > 0
+    assert_matches_reference(points, triangles, smooth(points), rtol=1e-5)
+
+
+@pytest.mark.parametrize(
+    "mesh",
+    [
+        (np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]), np.array([[0, 1, 2], [0, 2, 3]])),
+        (np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]]), np.array([[0, 1, 2]])),
+        strip_mesh(10, 0.0, 0),
+    ],
+    ids=["2-triangles", "1-triangle", "strip"],
+)
+def test_core_matches_reference_when_rank_deficient(mesh):
+    # every system is still rank-deficient on the 3-ring and is regularised by
+    # 1e-10 lambda_max: rounding (1e-16) in its null space is amplified 1e10 times, in
+    # either implementation, so they agree to about 1e-6 only
+    points, triangles = mesh
+    ratio, _, _ = stencil_conditioning(points, triangles, ring=3)
+    assert np.all(ratio <= 1e-8)
+    for values in (quad(points), smooth(points)):
+        assert_matches_reference(points, triangles, values, rtol=1e-5)
+
+
+def test_core_exact_for_quadratics_on_unstructured_mesh():
+    points, triangles = delaunay_mesh(300, seed=6)
+    out = _core.recover_hessian_quadratic(points, triangles, quad(points))
+    np.testing.assert_allclose(out, np.broadcast_to(H_QUAD, out.shape), rtol=0, atol=1e-8 * 6)
+
+
+def test_core_isolated_vertices_duplicates_and_empty():
+    points = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [5.0, 5.0]])
+    # a repeated and a degenerate triangle change nothing; vertex 3 is isolated
+    triangles = np.array([[0, 1, 2], [0, 1, 2], [1, 1, 2]])
+    values = quad(points)
+    out = _core.recover_hessian_quadratic(points, triangles, values)
+    np.testing.assert_array_equal(out[3], 0.0)
+    np.testing.assert_allclose(out, rec_module._recover_hessian_quadratic_numpy(points, triangles, values),
+                               rtol=0, atol=1e-5 * np.abs(out).max())
+    assert np.all(_core.recover_hessian_quadratic(points, np.zeros((0, 3), np.int64), values) == 0.0)
+    empty = _core.recover_hessian_quadratic(np.zeros((0, 2)), np.zeros((0, 3), np.int64), np.zeros(0))
+    assert empty.shape == (0, 2, 2)
+
+
+def test_core_validation_errors():
+    points, triangles = rect_mesh(2, 2)
+    f = quad(points)
+    call = _core.recover_hessian_quadratic
+    with pytest.raises(ValueError, match=r"points has shape \(9, 3\)"):
+        call(np.zeros((9, 3)), triangles, f)
+    with pytest.raises(ValueError, match=r"points has shape \(18,\)"):
+        call(points.ravel(), triangles, f)
+    with pytest.raises(ValueError, match=r"triangles has shape \(8, 2\)"):
+        call(points, triangles[:, :2], f)
+    with pytest.raises(ValueError, match=r"values has shape \(8,\), expected \(9,\)"):
+        call(points, triangles, f[:-1])
+    with pytest.raises(ValueError, match=r"values has shape \(9, 1\), expected \(9,\)"):
+        call(points, triangles, f[:, None])
+    with pytest.raises(ValueError, match="triangles must be an integer array"):
+        call(points, triangles.astype(float), f)
+    with pytest.raises(ValueError, match="values must be a real array"):
+        call(points, triangles, f.astype(complex))
+    for bad_index in (9, -1):
+        bad = triangles.copy()
+        bad[5, 1] = bad_index
+        with pytest.raises(ValueError, match=rf"triangles\[5\] contains vertex index {bad_index}, "
+                                             r"expected indices in \[0, 8\]"):
+            call(points, bad, f)
+    for bad_value in (np.nan, np.inf):
+        bad = f.copy()
+        bad[4] = bad_value
+        with pytest.raises(ValueError, match="values contains non-finite .* at vertex 4"):
+            call(points, triangles, bad)
+        bad_points = points.copy()
+        bad_points[7, 1] = bad_value
+        with pytest.raises(ValueError, match="points contains non-finite .* at vertex 7"):
+            call(bad_points, triangles, f)
+    # non-contiguous and int32 / float32 inputs are converted
+    np.testing.assert_array_equal(
+        call(np.asfortranarray(points), triangles.astype(np.int32), f),
+        call(points, triangles, f))

@@ -432,9 +432,12 @@ BAD_INPUTS = [
      lambda: linf_metric(FLAT, np.zeros((25, 2, 2)), elements=np.nan), ValueError, "elements must be >= 2, got nan"),
     ("element budget < 2", "RemeshOptions(max_vertices=2)", lambda: RemeshOptions(max_vertices=2),
      ValueError, "max_vertices must be >= 3, got 2"),
+    # f = x^2 has a rank-one Hessian: the count predicted for it depends on the rounding
+    # noise in the recovered zero eigenvalue (1.2e11 if exactly zero, 3.5e11 for 1e-15),
+    # so only its order of magnitude is checked
     ("element budget absurdly large", "adapt(elements=10**12) on a mesh",
      lambda: _adapt(lambda x, y: x * x, elements=10**12),
-     ValueError, ("^the metric asks for about 2\\.\\d+e\\+11 triangles, more than the 50000000 vertices "
+     ValueError, ("^the metric asks for about [1-9]\\.\\d+e\\+11 triangles, more than the 50000000 vertices "
      "allowed \\(RemeshOptions\\.max_vertices\\)$")),
     ("element budget absurdly large", "remesh to a metric for 2e8 triangles, max_vertices=1000",
      lambda: remesh(FLAT, iso(25, 1e-4), RemeshOptions(max_vertices=1000)),

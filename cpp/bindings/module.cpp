@@ -9,6 +9,7 @@
 #include <string>
 
 #include "anisoadapt/quality.hpp"
+#include "anisoadapt/recovery.hpp"
 #include "anisoadapt/remesh.hpp"
 
 namespace py = pybind11;
@@ -20,14 +21,16 @@ namespace {
 using F64 = py::array_t<double, py::array::c_style | py::array::forcecast>;
 using I64 = py::array_t<int64_t, py::array::c_style | py::array::forcecast>;
 
+std::string shape_of(const py::array& a) {
+  std::string shape = "(";
+  for (py::ssize_t d = 0; d < a.ndim(); ++d) shape += (d ? ", " : "") + std::to_string(a.shape(d));
+  return shape + (a.ndim() == 1 ? ",)" : ")");
+}
+
 void require_shape(const py::array& a, const char* name, py::ssize_t cols) {
-  if (a.ndim() != 2 || a.shape(1) != cols) {
-    std::string shape = "(";
-    for (py::ssize_t d = 0; d < a.ndim(); ++d) shape += (d ? ", " : "") + std::to_string(a.shape(d));
-    shape += a.ndim() == 1 ? ",)" : ")";
-    throw std::invalid_argument(std::string(name) + " has shape " + shape + ", expected (N, " +
+  if (a.ndim() != 2 || a.shape(1) != cols)
+    throw std::invalid_argument(std::string(name) + " has shape " + shape_of(a) + ", expected (N, " +
                                 std::to_string(cols) + ")");
-  }
 }
 
 template <class T, class A>
@@ -93,6 +96,54 @@ py::dict stats_dict(const RemeshStats& s) {
   d["interrupted"] = s.interrupted;
   d["history"] = s.history;  // per iteration: [splits, collapses, swaps, smooths]
   return d;
+}
+
+// A real (float or integer) array as C-contiguous float64; other dtypes are refused
+// rather than cast (forcecast would drop the imaginary part of a complex array).
+F64 as_float(const py::array& a, const char* name) {
+  const char kind = a.dtype().kind();
+  if (kind != 'f' && kind != 'i' && kind != 'u')
+    throw std::invalid_argument(std::string(name) + " must be a real array, got dtype " +
+                                std::string(py::str(a.dtype())));
+  F64 out = F64::ensure(a);
+  if (!out) throw std::invalid_argument(std::string(name) + " could not be converted to float64");
+  return out;
+}
+
+// An integer array as C-contiguous int64 (a float array is refused, not truncated).
+I64 as_int(const py::array& a, const char* name) {
+  const char kind = a.dtype().kind();
+  if (kind != 'i' && kind != 'u')
+    throw std::invalid_argument(std::string(name) + " must be an integer array, got dtype " +
+                                std::string(py::str(a.dtype())));
+  I64 out = I64::ensure(a);
+  if (!out) throw std::invalid_argument(std::string(name) + " could not be converted to int64");
+  return out;
+}
+
+py::array_t<double> recover_hessian_quadratic_binding(const py::array& points_in,
+                                                      const py::array& triangles_in,
+                                                      const py::array& values_in) {
+  const F64 points = as_float(points_in, "points");
+  const I64 triangles = as_int(triangles_in, "triangles");
+  const F64 values = as_float(values_in, "values");
+  require_shape(points, "points", 2);
+  require_shape(triangles, "triangles", 3);
+  const py::ssize_t n = points.shape(0);
+  if (values.ndim() != 1 || values.shape(0) != n)
+    throw std::invalid_argument("values has shape " + shape_of(values) + ", expected (" +
+                                std::to_string(n) + ",)");
+  static_assert(sizeof(Hessian2) == 4 * sizeof(double));
+  py::array_t<double> out({n, (py::ssize_t)2, (py::ssize_t)2});
+  const Vec2* p = reinterpret_cast<const Vec2*>(points.data());
+  const auto* t = reinterpret_cast<const std::array<int64_t, 3>*>(triangles.data());
+  const double* f = values.data();
+  Hessian2* hessian = reinterpret_cast<Hessian2*>(out.mutable_data());
+  {
+    py::gil_scoped_release release;
+    recover_hessian_quadratic(p, (size_t)n, t, (size_t)triangles.shape(0), f, hessian);
+  }
+  return out;
 }
 
 }  // namespace
@@ -244,6 +295,12 @@ PYBIND11_MODULE(_core, m) {
       },
       py::arg("points"), py::arg("triangles"),
       "Exact validity check; returns a list of problems (empty when valid).");
+
+  m.def("recover_hessian_quadratic", &recover_hessian_quadratic_binding, py::arg("points"),
+        py::arg("triangles"), py::arg("values"),
+        "recover_hessian_quadratic(points (n,2), triangles (m,3), values (n,)) -> (n,2,2)\n"
+        "Hessians by a weighted least-squares quadratic fit on each vertex's 2-ring (3-ring\n"
+        "where that is too small or ill-conditioned); see anisoadapt.recovery.");
 
   // Vectorised access to the metric and element math, for tests and Python helpers.
   m.def(

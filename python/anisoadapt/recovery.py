@@ -26,12 +26,15 @@ Two recoveries are provided:
     is too small or ill-conditioned).  It is exact for quadratics at every
     node of any mesh, and converges (at least ``O(h)``) at boundary nodes too.
 
-All computations are vectorised: normal equations are accumulated over
+The quadratic fit runs in the C++ core (``_core.recover_hessian_quadratic``,
+``cpp/src/recovery.cpp``), one vertex at a time; its vectorised numpy version,
+``_recover_hessian_quadratic_numpy``, is kept as the tests' reference.  The
+two-step recovery is vectorised numpy: normal equations are accumulated over
 directed vertex pairs with :func:`numpy.bincount` and solved as batched small
-dense systems.  Rank-deficient stencils fall back to a wider ring; whatever
-remains rank-deficient (e.g. meshes with only a couple of triangles) is solved
-with a tiny Tikhonov term relative to the largest eigenvalue, so the result is
-always finite.
+dense systems.  In both, rank-deficient stencils fall back to a wider ring;
+whatever remains rank-deficient (e.g. meshes with only a couple of triangles)
+is solved with a tiny Tikhonov term relative to the largest eigenvalue, so the
+result is always finite.
 """
 
 from __future__ import annotations
@@ -40,6 +43,8 @@ import operator
 
 import numpy as np
 import scipy.sparse as sp
+
+from anisoadapt import _core
 
 __all__ = [
     "METHODS",
@@ -52,6 +57,7 @@ __all__ = [
 #: Names accepted by :func:`recover_hessian`.
 METHODS = ("quadratic", "lsq")
 
+# These constants are repeated in cpp/src/recovery.cpp.
 # A local system whose normal matrix has lambda_min <= _RCOND_FALLBACK * lambda_max
 # (in locally scaled coordinates) is treated as rank-deficient and recomputed
 # on a wider ring.
@@ -390,8 +396,10 @@ def recover_hessian_quadratic(points, triangles, values):
     ``sum_k w_k (g . dx_k + dx_k^T H dx_k / 2 - df_k)^2`` over the 2-ring
     neighbours ``k``, with ``w_k = 1 / (1 + |dx_k|^2 / h_i^2)`` and ``h_i`` the
     mean 1-ring edge length (coordinates are scaled by ``h_i`` for
-    conditioning).  Where the 2-ring has fewer than 8 vertices or its system
-    is ill-conditioned (corners, coarse meshes) the 3-ring is used.
+    conditioning).  Where the 2-ring has fewer than 8 vertices (at nonzero
+    distance) or its system is ill-conditioned (corners, coarse meshes) the
+    3-ring is used; a system still rank-deficient there gets a tiny Tikhonov
+    term.  Computed by the C++ core (single-threaded, without the GIL).
 
     Parameters
     ----------
@@ -417,6 +425,17 @@ def recover_hessian_quadratic(points, triangles, values):
     Exact for quadratic ``f`` at every vertex of every mesh whose stencils are
     unisolvent; for smooth ``f`` the error is ``O(h)`` at all vertices,
     boundary included (``O(h^2)`` at interior vertices of symmetric stencils).
+    """
+    pts, tri, f = _validate(points, triangles, values)
+    return _core.recover_hessian_quadratic(pts, tri, f)
+
+
+def _recover_hessian_quadratic_numpy(points, triangles, values):
+    """Vectorised numpy version of :func:`recover_hessian_quadratic`.
+
+    The reference the tests compare the C++ core with: same arguments, results
+    (to rounding, amplified by the condition number of each local system) and
+    errors; about 30 times slower at 10^6 triangles.
     """
     pts, tri, f = _validate(points, triangles, values)
     n = pts.shape[0]
