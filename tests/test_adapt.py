@@ -127,3 +127,63 @@ def test_non_convex_domains_stay_valid_and_on_target(name, expr):
     assert res.mesh.boundary_kind.tolist().count(2) >= (6 if name == "lshape" else 8)  # corners kept
     uniform, _ = interpolation_error(mesh.points, mesh.triangles, f, order=16)
     assert res.error < 0.3 * uniform
+
+
+def test_ramp_schedule():
+    from anisoadapt.adapt import RAMP_FLOOR, SETTLE_ITERATIONS, ramp_target
+
+    for n in (1000, RAMP_FLOOR):  # at or below the floor: every iteration at full size
+        assert [ramp_target(n, k, 15) for k in range(20)] == [n] * 20
+    s = [ramp_target(1_000_000, k, 15) for k in range(20)]
+    assert s[:7] == [62_500] * 7 and s[7:10] == [250_000] * 3 and s[10:] == [1_000_000] * 10
+    assert [ramp_target(100_000, k, 15) for k in range(15)] == [20_000] * 7 + [25_000] * 3 + [100_000] * 5
+    # few iterations: the settling ones stay at full size
+    assert [ramp_target(10**6, k, 4) for k in range(4)] == [10**6] * 4
+    assert [ramp_target(10**6, k, SETTLE_ITERATIONS + 1) for k in range(2)] == [250_000, 10**6]
+
+
+def test_ramp_runs_coarse_then_lands_on_target(monkeypatch):
+    import importlib
+
+    module = importlib.import_module("anisoadapt.adapt")
+    f = Expression(F2)
+    plain = adapt(f, domain=PAPER_DOMAIN, elements=8000, iterations=15, polish_options=None, ramp=False)
+    monkeypatch.setattr(module, "RAMP_FLOOR", 2000)
+    res = adapt(f, domain=PAPER_DOMAIN, elements=8000, iterations=15, polish_options=None)
+    targets = [row.target for row in res.history]
+    assert targets[:10] == [2000] * 10 and set(targets[10:]) == {8000}
+    assert_valid_rectangle(res.mesh, *PAPER_DOMAIN)
+    assert abs(res.mesh.n_triangles / 8000 - 1) <= 0.03
+    assert [row.triangles for row in res.history[1:10]] == pytest.approx([2000] * 9, rel=0.1)
+    # Coarse iterates at a quarter of the count cost little in quality (measured: 1.33x
+    # the full-size run's error at this small size, and less at scale).
+    assert res.error <= 1.5 * plain.error
+    assert [row.target for row in plain.history] == [8000] * len(plain.history)
+
+
+def test_window_polish_stitches_back_conformingly():
+    from anisoadapt.adapt import _polish_stage
+    from anisoadapt.polish import window
+
+    f = Expression(F2)
+    res = adapt(f, domain=PAPER_DOMAIN, elements=3000, iterations=6, hessian=f.hessian, polish_options=None)
+    mesh, tri_err = res.mesh, res.triangle_error
+    po = PolishOptions(window=300)
+    out, rep, err, out_err = _polish_stage(mesh, f, 3000, po, 16, tri_err)
+    assert_valid_rectangle(out, *PAPER_DOMAIN)
+    assert err <= res.error and err < 0.95 * res.error and rep.moves > 0
+    check, per = interpolation_error(out.points, out.triangles, f, order=16)
+    assert check == pytest.approx(err, rel=1e-12)
+    np.testing.assert_allclose(per, out_err, rtol=1e-12)
+    # Only the window changed: the triangles outside it are kept as they were, first.
+    part = window(mesh, tri_err, 300)
+    far = ~part.inside
+    assert part.inside.sum() < 0.5 * mesh.n_triangles
+    np.testing.assert_array_equal(out.triangles[: int(far.sum())], mesh.triangles[far])
+    movable = np.zeros(mesh.n_points, dtype=bool)
+    movable[part.vertices[part.active]] = True
+    worst = np.argsort(-tri_err)[:300]
+    assert movable[mesh.triangles[worst]].all()  # every vertex of the 300 worst may move
+    moved = np.flatnonzero(np.any(out.points[: mesh.n_points] != mesh.points, axis=1))
+    assert moved.size and movable[moved].all()  # and only the window's own vertices moved
+    assert out.n_triangles >= mesh.n_triangles and out.n_triangles <= 1.02 * 3000

@@ -36,8 +36,19 @@ DEFAULT_POLISH = PolishOptions()
 DEFAULT_ELEMENTS = 1000
 # In error= mode without a start mesh, the count is first estimated on a grid this size.
 START_ELEMENTS = 1000
-# In the last 5 iterations each new metric enters with this weight (log-Euclidean).
+# In the last SETTLE_ITERATIONS iterations each new metric enters with this weight
+# (log-Euclidean) and the error correction is frozen.
 SETTLE_WEIGHT = 0.3
+SETTLE_ITERATIONS = 5
+# Above RAMP_FLOOR the loop stops early once a settling iteration changes neither the
+# count nor the error by more than this (relative) from the previous iteration.
+SETTLED = 1e-3
+# Above RAMP_FLOOR triangles the iterations before the settling ones run at coarser
+# counts, elements / RAMP_RATIOS[0], then for the last RAMP_SECOND of them elements /
+# RAMP_RATIOS[1] (never below RAMP_FLOOR): see `ramp_target`.
+RAMP_FLOOR = 20_000
+RAMP_RATIOS = (16.0, 4.0)
+RAMP_SECOND = 3
 
 
 @dataclass(frozen=True)
@@ -155,22 +166,42 @@ def _count_off(mesh: Mesh, elements: int) -> float:
     return abs(mesh.n_triangles / elements - 1.0)
 
 
-def _polish_stage(mesh: Mesh, f, elements: int, po: PolishOptions, order: int):
+def _polish_stage(mesh: Mesh, f, elements: int, po: PolishOptions, order: int, tri_err=None):
     """Polish; then split the worst triangles' edges (spikes, and the budget left) and
     polish around them, kept only if the maximum drops and no angle falls below the
-    floor (min_angle, or the mesh's smallest if already below); then a last global polish."""
+    floor (min_angle, or the mesh's smallest if already below); then a last global polish.
+
+    Above `po.window` triangles (with their per-triangle error `tri_err`) this is done on
+    the `anisoadapt.polish.window` of the `po.window` worst triangles, stitched back."""
+    from anisoadapt.polish import window
+
+    if po.window and tri_err is not None and mesh.n_triangles > po.window:
+        part = window(mesh, tri_err, po.window)
+        outside = mesh.n_triangles - part.sub.n_triangles
+        level = float(np.quantile(tri_err, 0.99))  # the spikes' reference: the whole mesh's
+        sub, report, _, sub_err = _polish_part(part.sub, f, elements - outside, po, order, part.active, level)
+        mesh, tri_err = part.stitch(sub, sub_err)
+        return mesh, report, float(tri_err.max()), tri_err
+    return _polish_part(mesh, f, elements, po, order)
+
+
+def _polish_part(mesh: Mesh, f, elements: int, po: PolishOptions, order: int, active=None, level=None):
+    """`_polish_stage` on a mesh whose `active` vertices (default: all) may move; spikes
+    are measured against `level` (default: the 99% quantile of the mesh's errors)."""
     from anisoadapt.polish import neighbourhood, polish, refine_worst
 
-    mesh, report = polish(mesh, f, po)
+    mesh, report = polish(mesh, f, po, active=active)
     err, tri_err = interpolation_error(mesh.points, mesh.triangles, f, order=order)
     refined_any = False
     for _ in range(po.spike_rounds):
         budget = int(max(0, elements - mesh.n_triangles) // 2)  # a split adds 2 triangles
-        refined, splits = refine_worst(mesh, tri_err, budget, min_angle=po.min_angle)
+        refined, splits = refine_worst(mesh, tri_err, budget, min_angle=po.min_angle, movable=active, level=level)
         if splits == 0 or refined.n_triangles > (1.0 + 0.02) * elements:
             break
         # Polish only around the new vertices (appended after the old ones).
         near = neighbourhood(refined, np.arange(mesh.n_points, refined.n_points))
+        if active is not None:
+            near &= np.concatenate([active, np.ones(refined.n_points - mesh.n_points, dtype=bool)])
         candidate, rep = polish(refined, f, po, active=near)
         cand_err, cand_tri = interpolation_error(candidate.points, candidate.triangles, f, order=order)
         # Kept only if better and within the quality floor (splits can make small angles).
@@ -178,10 +209,12 @@ def _polish_stage(mesh: Mesh, f, elements: int, po: PolishOptions, order: int):
         if cand_err >= err or candidate.min_angles.min() < floor:
             break
         refined_any = True
+        if active is not None:
+            active = np.concatenate([active, np.ones(candidate.n_points - mesh.n_points, dtype=bool)])
         mesh, err, tri_err = candidate, cand_err, cand_tri
         report = report.then(rep, splits)
     if refined_any:
-        candidate, rep = polish(mesh, f, po)
+        candidate, rep = polish(mesh, f, po, active=active)
         cand_err, cand_tri = interpolation_error(candidate.points, candidate.triangles, f, order=order)
         if cand_err < err:
             mesh, err, tri_err = candidate, cand_err, cand_tri
@@ -303,6 +336,26 @@ def _target_for_error(mesh, h, error, mo: MetricOptions, ro: RemeshOptions) -> i
     return max(2, int(round(n)))
 
 
+def ramp_target(elements: int, it: int, iterations: int) -> int:
+    """Target count of iteration `it` of `iterations` on the way to `elements` triangles.
+
+    The last SETTLE_ITERATIONS iterations (and any extra ones) are at `elements`; of the
+    ones before, the last RAMP_SECOND run at elements / 4 and the others at elements / 16
+    (RAMP_RATIOS), never below RAMP_FLOOR nor above `elements`: at or below RAMP_FLOOR
+    every iteration is at `elements`. The metric's structure and the measured-error
+    correction are found on the cheap coarse iterates (where a triangle's error reflects
+    f more than the remesher's scatter of shapes), and only the settling iterations
+    remesh at full size. Refining by 4 then 4 gave thinner error tails than one jump
+    by 16 or steps of 2 (f2 at 100k triangles, unpolished: 256 triangles above 1.3 times
+    the optimum, against 795 and 3490).
+    """
+    steps = iterations - SETTLE_ITERATIONS - it
+    if steps <= 0 or elements <= RAMP_FLOOR:
+        return elements
+    ratio = RAMP_RATIOS[1] if steps <= RAMP_SECOND else RAMP_RATIOS[0]
+    return int(round(max(RAMP_FLOOR, elements / ratio)))
+
+
 def _lap(phases: dict, name: str, tic: float) -> float:
     """Add the time since `tic` to phases[name]; return the new tic."""
     now = time.perf_counter()
@@ -329,6 +382,7 @@ def adapt(
     polish_options: PolishOptions | None = DEFAULT_POLISH,
     order: int = 16,
     error_correction: bool = True,
+    ramp: bool = True,
     callback=None,
 ) -> AdaptResult:
     """Adapt a mesh to f for the L-infinity norm of its P1 interpolation error.
@@ -375,6 +429,13 @@ def adapt(
         iteration, [0.5, 4] accumulated). In the last 5 iterations the correction is frozen and each new metric is
         averaged (log-Euclidean, weight 0.3) with the previous one, so that the run
         settles.
+    ramp : bool
+        Above 20,000 triangles (RAMP_FLOOR), run the iterations before the last five at
+        coarser counts, elements / 16 then elements / 4, never below 20,000
+        (`ramp_target`; to 1M with the default 15 iterations: seven at 62,500, three at
+        250,000, then up to five at 1M): the metric's structure and the error correction
+        are found on cheap coarse iterates and only the settling iterations remesh at
+        full size. At or below 20,000 triangles it changes nothing.
     callback : callable, optional
         Called with each `Iteration`; returning True stops the loop early.
 
@@ -394,10 +455,13 @@ def adapt(
     Notes
     -----
     The mesh that is polished and returned is the last iterate, unless the last is off
-    the count by more than 3% or another iterate with a count within 3% has an error
+    the count by more than 3% or another full-size iterate with a count within 3% has an error
     times triangle count below 0.8 times the last's: then that best iterate (a safety
     net for runs that oscillate). After the requested iterations, up to 5 more run
-    while the count is more than 2% off the target.
+    while the count is more than 2% off the target. Above 20,000 triangles (with `ramp`)
+    the loop stops before the requested iterations once a settling iteration (one of the
+    last five) leaves the count and the error within 0.1% of the previous iteration's
+    (SETTLED): nothing is left to change.
     """
     from anisoadapt.transfer import transfer
 
@@ -405,6 +469,9 @@ def adapt(
     f, hessian = _check_function(f, hessian)
     elements = _check_arguments(elements, error, iterations, mesh, domain, recovery, order, callback,
                                 metric_options, remesh_options, polish_options)
+    for name, flag in (("error_correction", error_correction), ("ramp", ramp)):
+        if not isinstance(flag, (bool, np.bool_)):
+            raise ValueError(f"{name} must be True or False, got {flag!r}")
     mo = metric_options or MetricOptions()
     ro = remesh_options or RemeshOptions()
     correction = 1.0
@@ -419,29 +486,39 @@ def adapt(
     phases = _new_phases()
     t_iter = tic = time.perf_counter()
     try:
+        def schedule(n: int, k: int) -> int:
+            return ramp_target(n, k, iterations) if ramp else n
+
         if mesh is None:
-            mesh = rectangle(*domain, elements=elements or START_ELEMENTS)
+            mesh = rectangle(*domain, elements=schedule(elements, 0) if elements else START_ELEMENTS)
         h = _hessian(f, hessian, mesh, recovery)
         if error is not None:
             elements = _target_for_error(mesh, h, error, mo, ro)
             if domain is not None:  # start as a count budget would: from a grid of that size
-                mesh = rectangle(*domain, elements=elements)
+                mesh = rectangle(*domain, elements=schedule(elements, 0))
                 h = _hessian(f, hessian, mesh, recovery)
                 elements = _target_for_error(mesh, h, error, mo, ro)
         tic = _lap(phases, "hessian", tic)
+        previous = previous_elements = None  # the previous iteration's target and budget
+        last_full = None  # (count, error) of the previous iteration if it was full-size
         while True:
-            target = elements
+            target = schedule(elements, it)
+            if previous is not None and target / elements != previous / previous_elements:
+                correction = 1.0  # a count correction learnt at another ramp level does not carry over
             m = linf_metric(
                 mesh, h, target * correction, mo.h_min, mo.h_max, mo.max_aspect, mo.gradation, scale=scale,
                 sign_aware=mo.sign_aware, saddle_shape=mo.saddle_shape, saddle_boost=mo.saddle_boost,
             )
-            settling = it >= iterations - 5
+            settling = it >= iterations - SETTLE_ITERATIONS
             carried = mesh.point_data.get("metric")  # the previous metric, carried by remesh
             if settling and it > 0 and carried is not None:
                 # Relaxation: weighted log-Euclidean mean with the previous metric, so that the
                 # noise of a recovered Hessian does not keep reshaping the mesh at the end.
+                # The previous metric is rescaled to this target first (a metric's count is
+                # proportional to it), so that a ramp step is not averaged away.
+                grow = target / previous if previous else 1.0
                 mean_log = SETTLE_WEIGHT * _core.metric_map(pack(m), "log") + (
-                    1.0 - SETTLE_WEIGHT) * _core.metric_map(carried, "log")
+                    1.0 - SETTLE_WEIGHT) * _core.metric_map(carried * grow, "log")
                 m = unpack(_core.metric_map(mean_log, "exp"))
             tic = _lap(phases, "metric", tic)
             old = mesh
@@ -459,7 +536,7 @@ def adapt(
             h = _hessian(f, hessian, mesh, recovery)  # on the new mesh: for gamma and the next metric
             tic = _lap(phases, "hessian", tic)
             gamma = gamma_of_n(hessian_integral(mesh, h), target)
-            next_elements = target if error is None else _target_for_error(mesh, h, error, mo, ro)
+            next_elements = elements if error is None else _target_for_error(mesh, h, error, mo, ro)
             seconds = time.perf_counter() - t_iter
             row_phases = {**phases, "other": max(0.0, seconds - sum(phases.values()))}
             row = Iteration(it, mesh.n_triangles, mesh.n_points, err, gamma, seconds, stats, row_phases, target)
@@ -470,9 +547,12 @@ def adapt(
             log.debug("iteration %d phases: %s", it, ", ".join(f"{k} {v:.3g} s" for k, v in row_phases.items()))
             # Remember the best iterate with the count within 3% (error x count, lower is
             # better): a safety net for functions whose recovered Hessian makes the loop oscillate.
+            # Only full-size iterates count (not those of the ramp).
             score = err * mesh.n_triangles
-            if _count_off(mesh, target) <= 0.03 and (best is None or score < best[0]):
+            full = target == elements
+            if full and _count_off(mesh, target) <= 0.03 and (best is None or score < best[0]):
                 best = (score, mesh, err, tri_err, stats)
+            previous, previous_elements = target, elements
             it += 1
             if callback is not None and callback(row):
                 break
@@ -480,6 +560,13 @@ def adapt(
             on_target = _count_off(mesh, target) <= 0.02
             if it >= iterations and (on_target or extra >= 5):
                 break
+            # Settled: a settling iteration left the count and the error where the previous
+            # full-size one had them (the remesher found nothing to change).
+            if ramp and elements > RAMP_FLOOR and settling and full and last_full is not None and on_target and \
+                    abs(mesh.n_triangles / last_full[0] - 1.0) <= SETTLED and abs(err / last_full[1] - 1.0) <= SETTLED:
+                log.info("settled after %d iterations", it)
+                break
+            last_full = (mesh.n_triangles, err) if full else None
             if it >= iterations:
                 extra += 1
             elements = next_elements
@@ -507,7 +594,7 @@ def adapt(
     if polish_options is not None and not interrupted:
         log.info("polishing %d triangles", mesh.n_triangles)
         try:
-            mesh, report, err, tri_err = _polish_stage(mesh, f, elements, polish_options, order)
+            mesh, report, err, tri_err = _polish_stage(mesh, f, elements, polish_options, order, tri_err)
         except KeyboardInterrupt:
             interrupted = True  # keep the unpolished iterate
             log.warning("interrupted while polishing: returning the unpolished mesh")

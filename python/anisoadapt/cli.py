@@ -240,6 +240,7 @@ def _adapt(args) -> int:
                 sign_aware=args.sign_aware,
             ),
             polish_options=None if args.no_polish else PolishOptions(),
+            ramp=not args.no_ramp,
             callback=progress,
         )
     finally:
@@ -512,6 +513,9 @@ def _add_adapt(sub) -> None:
     a.add_argument("--gradation", type=_gradation, default=1.6, metavar="G",
                    help="metric gradation, > 1 (default 1.6), or 'none'")
     a.add_argument("--no-polish", action="store_true", help="skip the measured-error polishing")
+    a.add_argument("--no-ramp", action="store_true",
+                   help="above 20,000 triangles, run every iteration at the full count instead of "
+                        "the coarse ones at 1/16 and 1/4 of it first")
     a.add_argument("--order", type=int, default=16, metavar="P",
                    help="sampling order of the L-infinity error evaluation (default 16)")
     a.add_argument("--output", "-o", metavar="FILE",

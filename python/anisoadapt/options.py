@@ -104,6 +104,10 @@ class PolishOptions:
     cannot lower) and, while the count is below the target, of the worst triangles are
     split (never more than 2% above the target count) and the mesh is polished around
     them, kept only if the maximum drops; a last polish then covers the whole mesh.
+    On a mesh of more than `window` triangles all this is done on the sub-mesh of the
+    balls of the vertices of its `window` worst triangles (0: the whole mesh always), so
+    that polishing costs the same at any size: the maximum can then fall to about the
+    level of the window's best triangles.
     """
 
     iterations: int = 200
@@ -115,6 +119,7 @@ class PolishOptions:
     directions: int = 8
     patience: int = 15
     spike_rounds: int = 3
+    window: int = 40_000
 
     def __post_init__(self):
         if self.iterations < 0:
@@ -131,6 +136,8 @@ class PolishOptions:
             raise ValueError(f"fraction must be in (0, 1], got {self.fraction}")
         if self.spike_rounds < 0:
             raise ValueError(f"spike_rounds must be >= 0, got {self.spike_rounds}")
+        if isinstance(self.window, bool) or not isinstance(self.window, int) or self.window < 0:
+            raise ValueError(f"window must be an integer >= 0, got {self.window!r}")
         if self.patience < 1:
             raise ValueError(f"patience must be >= 1, got {self.patience}")
         if self.directions < 2:

@@ -232,7 +232,7 @@ def polish(mesh: Mesh, f, options: PolishOptions | None = None, seed: int = 0, a
 
 
 def refine_worst(mesh: Mesh, tri_err: np.ndarray, budget: int = 0, ratio: float = 1.15,
-                 quantile: float = 0.99, min_angle: float = 0.0):
+                 quantile: float = 0.99, min_angle: float = 0.0, movable=None, level=None):
     """Split the longest edge of the worst triangles: spikes, plus more while under budget.
 
     Triangles whose error exceeds `ratio` times the `quantile` of all errors are spikes,
@@ -242,13 +242,18 @@ def refine_worst(mesh: Mesh, tri_err: np.ndarray, budget: int = 0, ratio: float 
     mesh carries, is split at its metric midpoint (C++, boundary-aware), unless a new
     angle would fall below min(`min_angle`, the replaced triangles' smallest) (degrees).
 
+    `level`, if given, replaces the `quantile` of `tri_err` (a window of a larger mesh
+    passes its mesh's). With `movable` ((n,) bool) only edges between two movable vertices are split (the
+    longest such edge of each selected triangle; triangles without one are skipped).
+
     Returns (mesh, number of splits); the mesh is unchanged when nothing is selected or it
     carries no metric.
     """
     packed = mesh.point_data.get("metric")
     if packed is None or len(tri_err) < 20:
         return mesh, 0
-    spikes = np.flatnonzero(tri_err > ratio * np.quantile(tri_err, quantile))
+    reference = np.quantile(tri_err, quantile) if level is None else level
+    spikes = np.flatnonzero(tri_err > ratio * reference)
     if budget > 0:
         worst = np.argsort(-tri_err, kind="stable")[:budget]
         spikes = np.union1d(spikes, worst)
@@ -260,7 +265,13 @@ def refine_worst(mesh: Mesh, tri_err: np.ndarray, budget: int = 0, ratio: float 
     v = mesh.points[pairs[..., 1]] - mesh.points[pairs[..., 0]]
     mm = 0.5 * (m[pairs[..., 0]] + m[pairs[..., 1]])
     lengths = np.einsum("sei,seij,sej->se", v, mm, v)
-    longest = pairs[np.arange(len(spikes)), lengths.argmax(axis=1)]
+    if movable is not None:
+        lengths[~(movable[pairs[..., 0]] & movable[pairs[..., 1]])] = -np.inf
+        usable = np.isfinite(lengths.max(axis=1))
+        pairs, lengths = pairs[usable], lengths[usable]
+        if len(pairs) == 0:
+            return mesh, 0
+    longest = pairs[np.arange(len(pairs)), lengths.argmax(axis=1)]
     edges = np.unique(np.sort(longest, axis=1), axis=0)
     p, t, mt, count = _core.split_edges(mesh.points, mesh.triangles, np.asarray(packed), edges, min_angle)
     return Mesh(p, t, point_data={"metric": mt}), int(count)
@@ -275,3 +286,79 @@ def neighbourhood(mesh: Mesh, seeds: np.ndarray, rings: int = 2) -> np.ndarray:
         hit = mask[e[:, 0]] | mask[e[:, 1]]
         mask[e[hit].ravel()] = True
     return mask
+
+
+@dataclass
+class Window:
+    """The part of a large mesh around its worst triangles, polished on its own.
+
+    `sub` holds the triangles of the balls of the worst triangles' vertices; `active`
+    marks its vertices whose whole ball is in `sub` (those may move, and edges between
+    two of them may be split); the others are frozen, so that the sub-mesh stitches back
+    into the mesh conformingly whatever polishing does inside.
+    """
+
+    mesh: Mesh
+    sub: Mesh
+    active: np.ndarray  # (sub.n_points,) bool
+    vertices: np.ndarray  # sub vertex -> mesh vertex
+    inside: np.ndarray  # (mesh.n_triangles,) bool: the triangles in sub
+    outside_error: np.ndarray  # errors of the triangles not in sub
+
+    def stitch(self, sub: Mesh, sub_error: np.ndarray):
+        """The mesh with `sub` (a polished, possibly refined, `self.sub`) put back in.
+
+        Vertices appended to `sub` are appended to the mesh; the triangles outside the
+        window keep their order and come first. Returns (mesh, per-triangle error).
+        """
+        mesh, n_old = self.mesh, self.sub.n_points
+        points = mesh.points.copy()
+        points[self.vertices] = sub.points[:n_old]
+        points = np.vstack([points, sub.points[n_old:]])
+        index = np.concatenate([self.vertices, mesh.n_points + np.arange(sub.n_points - n_old)])
+        triangles = np.vstack([mesh.triangles[~self.inside], index[sub.triangles]])
+        point_data = {}
+        for name, values in mesh.point_data.items():
+            if name in sub.point_data:
+                merged = np.concatenate([np.asarray(values), np.asarray(sub.point_data[name])[n_old:]])
+                merged[self.vertices] = np.asarray(sub.point_data[name])[:n_old]
+                point_data[name] = merged
+        error = np.concatenate([self.outside_error, sub_error])
+        return Mesh(points, triangles, point_data=point_data), error
+
+
+def _pinched(triangles: np.ndarray, n: int) -> np.ndarray:
+    """Vertices with more than two boundary edges in the triangle set."""
+    e = np.sort(triangles[:, [1, 2, 2, 0, 0, 1]].reshape(-1, 2), axis=1)
+    key = e[:, 0] * n + e[:, 1]
+    uniq, count = np.unique(key, return_counts=True)
+    once = uniq[count == 1]
+    ends = np.concatenate([once // n, once % n])
+    per = np.bincount(ends, minlength=n)
+    return np.flatnonzero(per > 2)
+
+
+def window(mesh: Mesh, tri_err: np.ndarray, seeds: int) -> Window:
+    """The `Window` of the `seeds` worst triangles of `mesh` (by `tri_err`)."""
+    worst = np.argpartition(-tri_err, seeds - 1)[:seeds]
+    movable = np.zeros(mesh.n_points, dtype=bool)
+    movable[mesh.triangles[worst].ravel()] = True
+    inside = movable[mesh.triangles].any(axis=1)
+    # Where two fans of the window meet at a frozen vertex (a pinch, which no triangulation
+    # data structure takes), its whole ball joins the window, until there is none.
+    for _ in range(100):
+        pinched = _pinched(mesh.triangles[inside], mesh.n_points)
+        if pinched.size == 0:
+            break
+        grow = np.zeros(mesh.n_points, dtype=bool)
+        grow[pinched] = True
+        inside |= grow[mesh.triangles].any(axis=1)
+    else:
+        raise RuntimeError("could not make the polishing window manifold")
+    local = mesh.triangles[inside]
+    vertices, sub_triangles = np.unique(local, return_inverse=True)
+    sub_triangles = sub_triangles.reshape(-1, 3)
+    point_data = {name: np.asarray(v)[vertices] for name, v in mesh.point_data.items()
+                  if np.shape(v)[:1] == (mesh.n_points,)}
+    sub = Mesh(mesh.points[vertices], sub_triangles, point_data=point_data)
+    return Window(mesh, sub, movable[vertices], vertices, inside, tri_err[~inside])
