@@ -16,7 +16,9 @@ For each function (f2 of the paper, and "front", a curved tanh layer) and each t
     (from the ``mmgpy`` wheel, ``pip install .[bench]``; skipped, and said so, without it);
 * **adapt** rows: ``anisoadapt.adapt`` (recovered Hessian, all iterations, polishing
   included) from the same start, in a fresh process, with its phases (Hessian recovery,
-  metric, remesh, error evaluation, transfer, other Python, polishing).
+  metric, remesh, error evaluation, transfer, other Python, polishing split into its C++
+  loop and the evaluations of f it asks for), each marked C++ or Python, and the largest
+  Python phase's share of the total.
 
 Every output is read back and measured by the same evaluator: L-infinity of the P1
 interpolation error sampled on the order-16 lattice of every triangle, and
@@ -24,8 +26,8 @@ r = L-inf * N / (2 I / (3 sqrt 3)) (ERRATA.md), I = integral of sqrt|det H|. Pea
 memory is each child process's (``os.wait4`` in a small launcher process). Ratios are ours / MMG from the same run.
 Prints tables and writes ``scale.json`` in the output folder.
 
-Long: the full default run (4M rows, adapt to 1M) takes the best part of an hour on a
-2-core machine; ``--targets 10000 100000`` is a quick look.
+Long: the full default run (remesh and adapt rows up to 4M, both functions) takes the
+best part of an hour on a 2-core machine; ``--targets 10000 100000`` is a quick look.
 """
 
 from __future__ import annotations
@@ -172,7 +174,7 @@ def main(argv=None) -> int:
     ap.add_argument("--functions", nargs="+", default=list(FUNCTIONS), choices=list(FUNCTIONS))
     ap.add_argument("--targets", nargs="+", type=int, default=[10_000, 100_000, 1_000_000, 4_000_000])
     ap.add_argument("--adapt-targets", nargs="*", type=int, default=None,
-                    help="targets of the adapt rows (default: those of --targets up to 1M)")
+                    help="targets of the adapt rows (default: those of --targets)")
     ap.add_argument("--iterations", type=int, default=15, help="adapt iterations (default 15)")
     ap.add_argument("--no-mmg", action="store_true", help="skip MMG2D even if installed")
     ap.add_argument("--timeout", type=float, default=3600.0, help="per child process, seconds")
@@ -187,8 +189,7 @@ def main(argv=None) -> int:
     if mmg is None:
         print("MMG2D: skipped (" + ("--no-mmg" if args.no_mmg else
               "mmgpy not installed: pip install .[bench]") + ")")
-    adapt_targets = args.adapt_targets if args.adapt_targets is not None else [
-        n for n in args.targets if n <= 1_000_000]
+    adapt_targets = args.adapt_targets if args.adapt_targets is not None else list(args.targets)
     args.output.mkdir(parents=True, exist_ok=True)
     rows = []
     t_all = time.perf_counter()
@@ -296,12 +297,33 @@ def print_ratios(ratios) -> None:
               f"{q['per_triangle_speedup']:>13.2f} {q['memory']:>13.2f} {q['r_ours']:>7.3f} {q['r_mmg']:>7.3f}")
 
 
+# Phases of adapt and what they run in. Python (numpy) ones count against the issue's
+# bar (none above 25% of the total); "polish" is split into its C++ loop and the time spent
+# evaluating f for it (the user's f is Python).
+PHASE_KIND = {"hessian": "C++", "metric": "Python", "remesh": "C++", "error": "Python",
+              "transfer": "Python", "other": "Python", "polish (loop)": "C++", "polish_f": "Python"}
+
+
+def phase_split(ph: dict) -> dict:
+    """adapt's phases with "polish" split into its loop and its f evaluations."""
+    out = {k: v for k, v in ph.items() if k not in ("total", "polish", "polish_f")}
+    if "polish" in ph:
+        out["polish (loop)"] = ph["polish"] - ph.get("polish_f", 0.0)
+        out["polish_f"] = ph.get("polish_f", 0.0)
+    return out
+
+
 def print_phases(rows) -> None:
     for r in rows:
         ph = r["phases"]
         total = ph.get("total", r["seconds"]) or r["seconds"]
-        parts = ", ".join(f"{k} {v:.1f} ({100 * v / total:.0f}%)" for k, v in ph.items() if k != "total")
+        split = phase_split(ph)
+        parts = ", ".join(f"{k} [{PHASE_KIND.get(k, '?')}] {v:.1f} ({100 * v / total:.0f}%)" for k, v in split.items())
+        py = {k: v for k, v in split.items() if PHASE_KIND.get(k) == "Python"}
+        worst = max(py, key=py.get) if py else None
         print(f"  {r['function']} {r['target']}: total {total:.1f} s: {parts}")
+        if worst:
+            print(f"    largest Python phase: {worst}, {100 * py[worst] / total:.0f}% of the total")
 
 
 def scaling(rows) -> list:

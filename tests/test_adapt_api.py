@@ -57,7 +57,8 @@ def test_phase_timings_add_up(f1_error_run):
         assert all(v >= 0 for v in row.phases.values())
         assert math.isclose(sum(row.phases.values()), row.seconds, rel_tol=1e-9, abs_tol=1e-9)
         assert row.phases["remesh"] > 0 and row.phases["error"] > 0 and row.phases["metric"] > 0
-    assert set(res.phases) == set(PHASES) | {"polish", "total"}
+    assert set(res.phases) == set(PHASES) | {"polish", "polish_f", "total"}
+    assert 0 < res.phases["polish_f"] < res.phases["polish"]
     for k in PHASES:
         assert math.isclose(res.phases[k], sum(r.phases[k] for r in res.history), rel_tol=1e-9)
     assert res.phases["polish"] > 0  # polishing ran

@@ -132,7 +132,8 @@ class AdaptResult:
     `stats` are the last remesh call's (operation counts, metric edge-length and quality
     histograms); `unpolished` is the mesh before polishing, with its per-triangle error.
     `elements` is the final target count (computed from the error in ``error=`` mode).
-    `phases` sums `Iteration.phases` over the history and adds "polish" and "total"
+    `phases` sums `Iteration.phases` over the history and adds "polish", "polish_f" (the
+    part of "polish" spent evaluating f, in Python; the rest is the C++ loop) and "total"
     (the wall time of the whole call).
     `interrupted` is True when Ctrl-C stopped the run: then `mesh` is the last iterate
     whose error was measured, unpolished (or, interrupted before the first, the valid
@@ -354,6 +355,20 @@ def ramp_target(elements: int, it: int, iterations: int) -> int:
         return elements
     ratio = RAMP_RATIOS[1] if steps <= RAMP_SECOND else RAMP_RATIOS[0]
     return int(round(max(RAMP_FLOOR, elements / ratio)))
+
+
+class _Timed:
+    """f, adding the wall time of its calls to `seconds`."""
+
+    def __init__(self, f):
+        self.f, self.seconds = f, 0.0
+
+    def __call__(self, x, y):
+        tic = time.perf_counter()
+        try:
+            return self.f(x, y)
+        finally:
+            self.seconds += time.perf_counter() - tic
 
 
 def _lap(phases: dict, name: str, tic: float) -> float:
@@ -591,15 +606,17 @@ def adapt(
     report = None
     unpolished = mesh.replace(cell_data={**mesh.cell_data, "error": tri_err})
     t_polish = time.perf_counter()
+    timed = _Timed(f)
     if polish_options is not None and not interrupted:
         log.info("polishing %d triangles", mesh.n_triangles)
         try:
-            mesh, report, err, tri_err = _polish_stage(mesh, f, elements, polish_options, order, tri_err)
+            mesh, report, err, tri_err = _polish_stage(mesh, timed, elements, polish_options, order, tri_err)
         except KeyboardInterrupt:
             interrupted = True  # keep the unpolished iterate
             log.warning("interrupted while polishing: returning the unpolished mesh")
     summary = {k: float(sum(row.phases[k] for row in history)) for k in PHASES}
     summary["polish"] = time.perf_counter() - t_polish
+    summary["polish_f"] = timed.seconds
     summary["total"] = time.perf_counter() - t_start
     mesh = mesh.replace(cell_data={**mesh.cell_data, "error": tri_err})
     return AdaptResult(mesh, history, float(err), tri_err, report, stats, unpolished, elements, summary,
