@@ -14,6 +14,7 @@
 namespace py = pybind11;
 using namespace anisoadapt;
 void bind_locate(py::module_& m);
+void bind_polish(py::module_& m);
 
 namespace {
 
@@ -102,6 +103,7 @@ PYBIND11_MODULE(_core, m) {
   static py::exception<MeshTopologyError> topo(m, "MeshTopologyError", PyExc_RuntimeError);
   static_assert(sizeof(Vec2) == 2 * sizeof(double) && sizeof(Metric2) == 3 * sizeof(double));
   bind_locate(m);
+  bind_polish(m);
 
   py::enum_<SwapCriterion>(m, "SwapCriterion")
       .value("quality", SwapCriterion::quality)

@@ -12,6 +12,7 @@
 
 #include "anisoadapt/quality.hpp"
 #include "anisoadapt/remesh.hpp"
+#include "relocate.hpp"
 
 namespace anisoadapt {
 namespace {
@@ -47,21 +48,44 @@ void check_input(const std::vector<Vec2>& points,
   }
 }
 
-// Vertex -> triangles, compressed rows.
-struct Incidence {
-  std::vector<int64_t> start, tri;
-  Incidence(size_t n, const std::vector<std::array<int64_t, 3>>& triangles) : start(n + 1, 0) {
-    for (const auto& t : triangles)
-      for (int64_t v : t) ++start[v + 1];
-    for (size_t i = 0; i < n; ++i) start[i + 1] += start[i];
-    tri.resize(start[n]);
-    std::vector<int64_t> fill(start.begin(), start.end() - 1);
-    for (size_t t = 0; t < triangles.size(); ++t)
-      for (int64_t v : triangles[t]) tri[fill[v]++] = (int64_t)t;
-  }
-};
-
 }  // namespace
+
+Incidence::Incidence(size_t n, const std::vector<std::array<int64_t, 3>>& triangles)
+    : start(n + 1, 0) {
+  for (const auto& t : triangles)
+    for (int64_t v : t) ++start[v + 1];
+  for (size_t i = 0; i < n; ++i) start[i + 1] += start[i];
+  tri.resize(start[n]);
+  std::vector<int64_t> fill(start.begin(), start.end() - 1);
+  for (size_t t = 0; t < triangles.size(); ++t)
+    for (int64_t v : triangles[t]) tri[fill[v]++] = (int64_t)t;
+}
+
+double ball_min_angle(const std::vector<Vec2>& points,
+                      const std::vector<std::array<int64_t, 3>>& triangles, const int64_t* ball,
+                      size_t count) {
+  double smallest = 1e300;
+  for (size_t j = 0; j < count; ++j) {
+    const auto& t = triangles[ball[j]];
+    smallest = std::min(smallest, min_angle(points[t[0]], points[t[1]], points[t[2]]));
+  }
+  return smallest;
+}
+
+bool move_is_valid(const std::vector<Vec2>& points,
+                   const std::vector<std::array<int64_t, 3>>& triangles, const int64_t* ball,
+                   size_t count, int64_t v, Vec2 p, double floor, double old_min) {
+  double new_min = 1e300;
+  for (size_t j = 0; j < count; ++j) {
+    const auto& t = triangles[ball[j]];
+    Vec2 q[3] = {points[t[0]], points[t[1]], points[t[2]]};
+    for (int i = 0; i < 3; ++i)
+      if (t[i] == v) q[i] = p;
+    if (orient(q[0], q[1], q[2]) != CGAL::LEFT_TURN) return false;
+    new_min = std::min(new_min, min_angle(q[0], q[1], q[2]));
+  }
+  return new_min >= std::min(floor, old_min);
+}
 
 void boundary_info(const std::vector<Vec2>& points,
                    const std::vector<std::array<int64_t, 3>>& triangles,
@@ -139,18 +163,10 @@ std::vector<uint8_t> check_moves(const std::vector<Vec2>& points,
     if (v < 0 || v >= (int64_t)n) throw std::invalid_argument("vertex index out of range");
     const Vec2 p = candidates[k];
     if (!std::isfinite(p.x) || !std::isfinite(p.y)) continue;
-    double old_min = 1e300, new_min = 1e300;
-    bool valid = true;
-    for (int64_t j = inc.start[v]; j < inc.start[v + 1] && valid; ++j) {
-      const auto& t = triangles[inc.tri[j]];
-      Vec2 q[3] = {points[t[0]], points[t[1]], points[t[2]]};
-      old_min = std::min(old_min, min_angle(q[0], q[1], q[2]));
-      for (int i = 0; i < 3; ++i)
-        if (t[i] == v) q[i] = p;
-      valid = orient(q[0], q[1], q[2]) == CGAL::LEFT_TURN;
-      new_min = std::min(new_min, min_angle(q[0], q[1], q[2]));
-    }
-    ok[k] = valid && new_min >= std::min(floor, old_min);
+    const int64_t* ball = inc.tri.data() + inc.start[v];
+    const size_t count = inc.start[v + 1] - inc.start[v];
+    ok[k] = move_is_valid(points, triangles, ball, count, v, p, floor,
+                          ball_min_angle(points, triangles, ball, count));
   }
   return ok;
 }

@@ -54,3 +54,22 @@ class Locator:
     bucket_entries: int
     def __init__(self, points: F64, triangles: I64, tolerance: float = 1e-9) -> None: ...
     def locate(self, queries: F64, nearest: bool = False) -> tuple[I64, F64, F64]: ...
+
+class Polisher:
+    """The pass loop of measured-error polishing (see anisoadapt.polish.polish)."""
+
+    points: F64
+    vertex_values: F64
+    errors: F64
+    steps: F64
+    candidate_vertices: I64
+    moves: int
+    passes: int
+    pending: bool
+    stop_reason: str
+    def __init__(self, points: F64, triangles: I64, vertex_values: F64, errors: F64, shapes: F64,
+                 nodes: F64, fit: F64 | None = None, active: NDArray[np.bool_] | None = None, *,
+                 min_angle: float = 5.0, fraction: float = 0.3, tail: float = 0.8, directions: int = 8,
+                 iterations: int = 200, patience: int = 15) -> None: ...
+    def propose(self, theta_offset: float) -> tuple[F64, F64]: ...
+    def accept(self, values: F64) -> int: ...

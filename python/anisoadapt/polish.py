@@ -18,7 +18,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse as sp
 
 from anisoadapt import _core
 from anisoadapt.error import interpolation_error, lattice
@@ -41,31 +40,25 @@ class PolishReport:
                             self.error_before, later.error_after, self.spike_splits + splits)
 
 
-def metric_of(shape: np.ndarray) -> np.ndarray:
-    """M = (S S^T)^-1 for the step shapes S = M^-1/2."""
-    return np.linalg.inv(shape @ np.swapaxes(shape, 1, 2))
-
-
 def _step_shape(mesh: Mesh) -> np.ndarray:
-    """M^-1/2 per vertex, from the metric the mesh carries, else from its edge lengths."""
+    """M^-1/2 per vertex, from the metric the mesh carries, else from its edge lengths;
+    zero (the vertex does not move) where that is not finite (a vertex in no edge, a
+    metric that is not SPD)."""
     n = mesh.n_points
     packed = mesh.point_data.get("metric")
     if packed is not None and np.shape(packed) == (n, 3):
         lam, vec = np.linalg.eigh(unpack(np.asarray(packed)))
-        return np.einsum("nij,nj,nkj->nik", vec, 1.0 / np.sqrt(lam), vec)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            shape = np.einsum("nij,nj,nkj->nik", vec, 1.0 / np.sqrt(lam), vec)
+        shape[~np.isfinite(shape).all(axis=(1, 2))] = 0.0
+        return shape
     e = mesh.edges
     elen = np.linalg.norm(mesh.points[e[:, 0]] - mesh.points[e[:, 1]], axis=1)
     h = np.full(n, np.inf)
     np.minimum.at(h, e[:, 0], elen)
     np.minimum.at(h, e[:, 1], elen)
+    h[~np.isfinite(h)] = 0.0
     return h[:, None, None] * np.eye(2)
-
-
-def _incidence(n: int, triangles: np.ndarray) -> sp.csr_matrix:
-    m = len(triangles)
-    rows = triangles.ravel()
-    cols = np.repeat(np.arange(m), 3)
-    return sp.csr_matrix((np.ones(3 * m, dtype=np.int8), (rows, cols)), shape=(n, m))
 
 
 def error_estimator(order: int, fit_order: int):
@@ -98,38 +91,19 @@ def error_estimator(order: int, fit_order: int):
     return nodes, np.ascontiguousarray(basis[:, 3:])
 
 
-def _ball_errors(points, triangles, fv, f, est, verts, cands, inc):
-    """Max error of each candidate's ball, and the per-(candidate, triangle) errors."""
-    counts = np.diff(inc.indptr)[verts]
-    pair_cand = np.repeat(np.arange(len(verts)), counts)
-    starts = inc.indptr[verts]
-    offsets = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
-    pair_tri = inc.indices[np.repeat(starts, counts) + offsets]
-    tri = triangles[pair_tri]  # (P, 3)
-    coords = points[tri]  # (P, 3, 2)
-    vals = fv[tri]  # (P, 3)
-    moving = tri == verts[pair_cand][:, None]
-    fp = np.asarray(f(cands[:, 0], cands[:, 1]), dtype=np.float64)
-    coords[moving] = cands[pair_cand]
-    vals[moving] = fp[pair_cand]
-    nodes, b = est
-    lt = np.ascontiguousarray(nodes.T)
-    fs = np.asarray(f(coords[:, :, 0] @ lt, coords[:, :, 1] @ lt), dtype=np.float64)
-    e = fs - vals @ lt
-    err = np.abs(e if b is None else e @ b.T).max(axis=1)
-    ball = np.full(len(verts), -np.inf)
-    np.maximum.at(ball, pair_cand, err)
-    return ball, pair_cand, pair_tri, err, fp
-
-
 def polish(mesh: Mesh, f, options: PolishOptions | None = None, seed: int = 0, active=None):
     """Relocate vertices of the worst triangles to lower the measured L-infinity error.
+
+    The pass loop runs in C++ (`_core.Polisher`); each pass asks for f at its candidate
+    positions and estimator nodes in one batch.
 
     Parameters
     ----------
     mesh : Mesh
     f : callable f(x, y) on numpy arrays
     options : PolishOptions
+    seed : int
+        Seeds the random rotation of the move directions of each pass.
     active : (n,) bool, optional
         Only these vertices may move (default: all but corners).
 
@@ -139,96 +113,28 @@ def polish(mesh: Mesh, f, options: PolishOptions | None = None, seed: int = 0, a
     report : PolishReport
     """
     opts = options or PolishOptions()
-    points = mesh.points.copy()
-    tris = mesh.triangles
-    n = len(points)
-    kind, direction = _core.boundary_info(points, tris)
+    points, tris = mesh.points, mesh.triangles
     fv = np.array(f(points[:, 0], points[:, 1]), dtype=np.float64)
-    est = error_estimator(opts.order, opts.fit_order)
+    nodes, fit = error_estimator(opts.order, opts.fit_order)
     _, err = interpolation_error(points, tris, f, order=opts.order, vertex_values=fv)
     before = float(err.max())
-    inc = _incidence(n, tris)
-    shape = _step_shape(mesh)  # (n, 2, 2): unit-metric-length displacements
-    step = np.full(n, 0.15)  # in units of metric length
-    floor = 1e-4
+    polisher = _core.Polisher(points, tris, fv, err, _step_shape(mesh), nodes, fit, active,
+                              min_angle=opts.min_angle, fraction=opts.fraction, tail=opts.tail,
+                              directions=opts.directions, iterations=opts.iterations,
+                              patience=opts.patience)
     rng = np.random.default_rng(seed)
-    d = opts.directions
-    moves = 0
-    passes = 0
-    # Progress is the mean of the top 1% of errors (at least 10): where many triangles
-    # share the maximum, it falls before the maximum itself does.
-    top = max(10, len(tris) // 100)
-    best, best_it = np.inf, 0
-    for it in range(opts.iterations):
-        progress = float(np.partition(err, len(err) - min(top, len(err)))[-top:].mean())
-        if progress < best * (1.0 - 1e-4):
-            best, best_it = progress, it
-        elif it - best_it >= opts.patience:
-            break  # the top errors have not dropped for `patience` passes
-        passes = it + 1
-        # Vertices of the worst triangles, worst first.
-        # Triangles within `tail` of the maximum, at most a `fraction` of them.
-        k = max(1, min(int(opts.fraction * len(tris)), int(np.count_nonzero(err >= opts.tail * err.max()))))
-        worst = np.argpartition(-err, k - 1)[:k]
-        worst = worst[np.argsort(-err[worst], kind="stable")]
-        order = tris[worst].ravel()
-        _, first = np.unique(order, return_index=True)
-        order = order[np.sort(first)]
-        order = order[(kind[order] != 2) & (step[order] > floor)]
-        if active is not None:
-            order = order[active[order]]
-        if order.size == 0:
+    while True:
+        x, y = polisher.propose(rng.random())  # candidates, then their balls' estimator nodes
+        if x.size == 0:
             break
-        verts = _core.independent_vertices(n, tris, kind, order)
-        if verts.size == 0:
-            break
-        # Candidate moves: d directions at full and half step (sliding for boundary).
-        theta = 2.0 * np.pi * (np.arange(d) + rng.random()) / d
-        dirs = np.column_stack([np.cos(theta), np.sin(theta)])
-        scales = np.array([1.0, 0.5])
-        nv = len(verts)
-        dv = np.einsum("vij,dj->vdi", shape[verts], dirs)
-        slide = kind[verts] == 1
-        if slide.any():  # along the segment, by the metric length of that direction
-            u = direction[verts[slide]]
-            unit = 1.0 / np.sqrt(np.einsum("vi,vij,vj->v", u, metric_of(shape[verts[slide]]), u))
-            # both ways along the segment, at d/2 different lengths (not d copies of two)
-            j = np.arange(d)
-            sign = np.where(j % 2 == 0, 1.0, -1.0) * (j // 2 + 1) / ((d + 1) // 2)
-            dv[slide] = (u * unit[:, None])[:, None, :] * sign[:, None]
-        disp = dv[:, None, :, :] * (scales[None, :, None, None] * step[verts][:, None, None, None])
-        cand = (points[verts][:, None, None, :] + disp).reshape(nv, -1, 2)
-        nc = cand.shape[1]
-        cv = np.repeat(verts, nc)
-        cp = cand.reshape(-1, 2)
-        ok = _core.check_moves(points, tris, cv, cp, opts.min_angle)
-        cv, cp = cv[ok], cp[ok]
-        improved = np.zeros(nv, dtype=bool)
-        if cv.size:
-            ball, pair_cand, pair_tri, pair_err, fp = _ball_errors(points, tris, fv, f, est, cv, cp, inc)
-            current = np.zeros(n)
-            np.maximum.at(current, tris.ravel(), np.repeat(err, 3))
-            # Best candidate per vertex.
-            order_c = np.lexsort((ball, cv))
-            first_c = order_c[np.r_[True, cv[order_c][1:] != cv[order_c][:-1]]]
-            best_ok = ball[first_c] < current[cv[first_c]] * (1.0 - 1e-6)
-            chosen = first_c[best_ok]
-            if chosen.size:
-                vsel = cv[chosen]
-                points[vsel] = cp[chosen]
-                fv[vsel] = fp[chosen]
-                sel = np.isin(pair_cand, chosen)
-                err[pair_tri[sel]] = pair_err[sel]
-                moves += len(chosen)
-                improved = np.isin(verts, vsel)
-        step[verts[improved]] *= 1.5
-        step[verts[~improved]] *= 0.5
+        polisher.accept(np.asarray(f(x, y), dtype=np.float64))
+    points, fv = polisher.points, polisher.vertex_values
     _, final = interpolation_error(points, tris, f, order=opts.order, vertex_values=fv)
     if final.max() > before:
         # Moves are judged on an estimate of the error (fit_order); should the sampled
         # maximum have risen all the same, keep the mesh as it was.
-        return mesh, PolishReport(passes, 0, before, before)
-    return mesh.replace(points=points), PolishReport(passes, moves, before, float(final.max()))
+        return mesh, PolishReport(polisher.passes, 0, before, before)
+    return mesh.replace(points=points), PolishReport(polisher.passes, polisher.moves, before, float(final.max()))
 
 
 def refine_worst(mesh: Mesh, tri_err: np.ndarray, budget: int = 0, ratio: float = 1.15,

@@ -1,0 +1,169 @@
+// pybind11 binding of the polishing pass loop: anisoadapt._core.Polisher(...), then
+// `while (q := p.propose(offset))[0].size: p.accept(f(*q))`. Shapes and dtypes are
+// checked here, values (finiteness, indices, ranges, lengths) by Polisher; both raise
+// ValueError. The GIL stays held: a pass is short, and the object is not thread-safe.
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+
+#include <cstring>
+#include <memory>
+#include <string>
+
+#include "anisoadapt/polish.hpp"
+
+namespace py = pybind11;
+using namespace anisoadapt;
+
+namespace {
+
+using F64 = py::array_t<double, py::array::c_style | py::array::forcecast>;
+using I64 = py::array_t<int64_t, py::array::c_style | py::array::forcecast>;
+
+std::string shape_of(const py::array& a) {
+  std::string s = "(";
+  for (py::ssize_t d = 0; d < a.ndim(); ++d) s += (d ? ", " : "") + std::to_string(a.shape(d));
+  return s + (a.ndim() == 1 ? ",)" : ")");
+}
+
+void require_kind(const py::array& a, const char* name, const std::string& kinds, const char* what) {
+  if (kinds.find(a.dtype().kind()) == std::string::npos)
+    throw std::invalid_argument(std::string(name) + " must be " + what + " array, got dtype " +
+                                std::string(py::str(a.dtype())));
+}
+
+// a C-contiguous float64 copy of a real array of shape (rows, cols...); rows < 0: any.
+F64 real_array(const py::array& a, const char* name, std::vector<py::ssize_t> shape) {
+  require_kind(a, name, "fiub", "a real");
+  bool ok = a.ndim() == (py::ssize_t)shape.size();
+  std::string expected = "(";
+  for (size_t d = 0; d < shape.size(); ++d) {
+    if (ok && shape[d] >= 0 && a.shape(d) != shape[d]) ok = false;
+    expected += (d ? ", " : "") + (shape[d] < 0 ? std::string(d ? "K" : "N") : std::to_string(shape[d]));
+  }
+  expected += shape.size() == 1 ? ",)" : ")";
+  if (!ok) throw std::invalid_argument(std::string(name) + " has shape " + shape_of(a) + ", expected " + expected);
+  return F64::ensure(a);
+}
+
+template <class T>
+std::vector<T> rows_of(const F64& a) {
+  std::vector<T> out(a.shape(0));
+  if (!out.empty()) std::memcpy(out.data(), a.data(), a.size() * sizeof(double));
+  return out;
+}
+
+std::unique_ptr<Polisher> make_polisher(const py::array& points, const py::array& triangles,
+                                        const py::array& vertex_values, const py::array& errors,
+                                        const py::array& shapes, const py::array& nodes,
+                                        const py::object& fit, const py::object& active,
+                                        PolishSettings s) {
+  const F64 p = real_array(points, "points", {-1, 2});
+  const py::ssize_t n = p.shape(0);
+  require_kind(triangles, "triangles", "iu", "an integer");
+  if (triangles.ndim() != 2 || triangles.shape(1) != 3)
+    throw std::invalid_argument("triangles has shape " + shape_of(triangles) + ", expected (M, 3)");
+  const I64 t = I64::ensure(triangles);
+  const F64 fv = real_array(vertex_values, "vertex_values", {n});
+  const F64 err = real_array(errors, "errors", {t.shape(0)});
+  const F64 sh = real_array(shapes, "shapes", {n, 2, 2});
+  const F64 nd = real_array(nodes, "nodes", {-1, 3});
+  ErrorEstimator est;
+  est.nodes = rows_of<std::array<double, 3>>(nd);
+  if (!fit.is_none()) {
+    const F64 b = real_array(fit.cast<py::array>(), "fit", {-1, nd.shape(0)});
+    est.rows = (size_t)b.shape(0);
+    est.fit.assign(b.data(), b.data() + b.size());
+  }
+  std::vector<uint8_t> act;
+  if (!active.is_none()) {
+    const py::array a = active.cast<py::array>();
+    require_kind(a, "active", "biu", "a boolean");
+    if (a.ndim() != 1 || a.shape(0) != n)
+      throw std::invalid_argument("active has shape " + shape_of(a) + ", expected (" +
+                                  std::to_string(n) + ",)");
+    const auto b = py::array_t<bool, py::array::c_style | py::array::forcecast>::ensure(a);
+    act.assign(b.data(), b.data() + n);
+  }
+  std::vector<std::array<int64_t, 3>> tv(t.shape(0));
+  if (!tv.empty()) std::memcpy(tv.data(), t.data(), t.size() * sizeof(int64_t));
+  return std::make_unique<Polisher>(rows_of<Vec2>(p), std::move(tv),
+                                    std::vector<double>(fv.data(), fv.data() + n),
+                                    std::vector<double>(err.data(), err.data() + err.size()),
+                                    rows_of<std::array<double, 4>>(sh), std::move(act), std::move(est), s);
+}
+
+py::tuple propose(Polisher& self, double theta_offset) {
+  const std::vector<Vec2>& q = self.propose(theta_offset);
+  py::array_t<double> x(q.size()), y(q.size());
+  double* xp = x.mutable_data();
+  double* yp = y.mutable_data();
+  for (size_t i = 0; i < q.size(); ++i) {
+    xp[i] = q[i].x;
+    yp[i] = q[i].y;
+  }
+  return py::make_tuple(x, y);
+}
+
+size_t accept(Polisher& self, const py::array& values) {
+  if (!self.pending()) throw std::invalid_argument("accept() called without a pending proposal");
+  const F64 v = real_array(values, "values", {(py::ssize_t)self.proposed()});
+  return self.accept(v.data(), (size_t)v.size());
+}
+
+template <class T>
+py::array_t<T> copy_of(const std::vector<T>& v) {
+  py::array_t<T> out(v.size());
+  if (!v.empty()) std::memcpy(out.mutable_data(), v.data(), v.size() * sizeof(T));
+  return out;
+}
+
+}  // namespace
+
+void bind_polish(py::module_& m) {
+  static_assert(sizeof(Vec2) == 2 * sizeof(double));
+  py::class_<Polisher>(m, "Polisher",
+                       "The pass loop of measured-error polishing (anisoadapt.polish.polish); the\n"
+                       "caller evaluates f at the points each pass proposes.\n\n"
+                       "Polisher(points (n,2), triangles (m,3) CCW, vertex_values (n,), errors (m,),\n"
+                       "shapes (n,2,2) M^-1/2 per vertex, nodes (k,3) barycentric, fit (d,k) or None,\n"
+                       "active (n,) bool or None, *, min_angle, fraction, tail, directions,\n"
+                       "iterations, patience)")
+      .def(py::init([](const py::array& points, const py::array& triangles, const py::array& fv,
+                       const py::array& errors, const py::array& shapes, const py::array& nodes,
+                       const py::object& fit, const py::object& active, double min_angle,
+                       double fraction, double tail, int directions, int iterations, int patience) {
+             return make_polisher(points, triangles, fv, errors, shapes, nodes, fit, active,
+                                  PolishSettings{min_angle, fraction, tail, directions, iterations, patience});
+           }),
+           py::arg("points"), py::arg("triangles"), py::arg("vertex_values"), py::arg("errors"),
+           py::arg("shapes"), py::arg("nodes"), py::arg("fit") = py::none(),
+           py::arg("active") = py::none(), py::kw_only(), py::arg("min_angle") = 5.0,
+           py::arg("fraction") = 0.3, py::arg("tail") = 0.8, py::arg("directions") = 8,
+           py::arg("iterations") = 200, py::arg("patience") = 15)
+      .def("propose", &propose, py::arg("theta_offset"),
+           "propose(theta_offset) -> (x (q,), y (q,)): where f is needed for the next pass (the\n"
+           "candidates, then the nodes of each (candidate, ball triangle) pair); empty when done.")
+      .def("accept", &accept, py::arg("values"),
+           "accept(values (q,)) -> number of vertices moved: f at the points of the last proposal.")
+      .def_property_readonly("points",
+                             [](const Polisher& s) {
+                               const auto& p = s.points();
+                               py::array_t<double> out({(py::ssize_t)p.size(), (py::ssize_t)2});
+                               if (!p.empty()) std::memcpy(out.mutable_data(), p.data(), p.size() * sizeof(Vec2));
+                               return out;
+                             })
+      .def_property_readonly("vertex_values", [](const Polisher& s) { return copy_of(s.vertex_values()); })
+      .def_property_readonly("errors", [](const Polisher& s) { return copy_of(s.errors()); },
+                             "Current per-triangle errors (estimated where a move changed them).")
+      .def_property_readonly("steps", [](const Polisher& s) { return copy_of(s.steps()); },
+                             "Per-vertex steps, in units of metric length.")
+      .def_property_readonly("candidate_vertices",
+                             [](const Polisher& s) { return copy_of(s.candidate_vertices()); },
+                             "The vertex of each candidate of the pending proposal (empty if none).")
+      .def_property_readonly("moves", &Polisher::moves)
+      .def_property_readonly("passes", &Polisher::passes)
+      .def_property_readonly("pending", &Polisher::pending)
+      .def_property_readonly("stop_reason", &Polisher::stop_reason,
+                             "Empty while polishing; else 'iterations', 'patience', 'no vertex to move'\n"
+                             "or 'steps below the floor'.");
+}

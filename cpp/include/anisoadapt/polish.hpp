@@ -1,0 +1,128 @@
+// The pass loop of measured-error polishing (anisoadapt.polish.polish), with the
+// evaluation of f left to the caller: propose() lists the points where f is needed for
+// one pass, accept() takes f there and applies the pass. No CGAL type appears here.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "anisoadapt/metric.hpp"
+
+namespace anisoadapt {
+
+// Mirrors the pass-loop fields of anisoadapt.options.PolishOptions.
+struct PolishSettings {
+  double min_angle = 5.0;  // degrees: no move makes an angle below min(this, the ball's smallest)
+  double fraction = 0.3;   // at most this fraction of the triangles are worked on per pass
+  double tail = 0.8;       // ... those with an error of at least tail x the maximum
+  int directions = 8;      // candidate directions per vertex (each at a full and a half step)
+  int iterations = 200;    // passes at most
+  int patience = 15;       // passes without the top-1% mean error dropping before stopping
+};
+
+// Per-vertex steps, in units of metric length: initial value, growth on an accepted move,
+// shrinking on a rejected one, and the floor below which a vertex is no longer moved.
+constexpr double kInitialStep = 0.15;
+constexpr double kStepGrowth = 1.5;
+constexpr double kStepShrink = 0.5;
+constexpr double kMinStep = 1e-4;
+
+// The error estimate of a triangle from f at `nodes` (k barycentric triples): with `fit`
+// (d x k, row-major) it is max_r |sum_j fit[r][j] e_j| over the e_j = f - Pi_h f at the
+// nodes (the fitted error on a dense lattice); without (empty), max_j |e_j|.
+struct ErrorEstimator {
+  std::vector<std::array<double, 3>> nodes;
+  std::vector<double> fit;
+  size_t rows = 0;  // d; 0 without a fit
+};
+
+class Polisher {
+ public:
+  // points (n), triangles (m, counter-clockwise), fv = f at the points, errors (m) the
+  // current per-triangle errors, shape (n, row-major 2x2) the step shape M^-1/2 per
+  // vertex, active (n, or empty for all) the vertices that may move. Boundary vertices
+  // slide along their straight segment, corners stay (boundary_info). Throws
+  // std::invalid_argument naming the first bad value.
+  Polisher(std::vector<Vec2> points, std::vector<std::array<int64_t, 3>> triangles,
+           std::vector<double> fv, std::vector<double> errors,
+           std::vector<std::array<double, 4>> shape, std::vector<uint8_t> active,
+           ErrorEstimator estimator, PolishSettings settings);
+
+  // Starts the next pass with its directions rotated by theta_offset (a fraction of the
+  // angle between two directions) and returns the points where f is needed: the
+  // candidate positions, then the estimator nodes of each (candidate, ball triangle)
+  // pair. Empty once polishing is over (stop_reason() says why). A pass whose candidates
+  // all fail the geometric check needs no f: it is applied at once and the next pass is
+  // tried, with the offset advanced by the golden ratio.
+  const std::vector<Vec2>& propose(double theta_offset);
+  // f at the points of the last proposal (values[i] for point i): moves each vertex to
+  // its candidate of least estimated ball error if that lowers the ball's maximum, and
+  // updates errors and steps. Returns the number of vertices moved.
+  size_t accept(const double* values, size_t count);
+
+  bool pending() const { return pending_; }
+  size_t proposed() const { return queries_.size(); }
+  // The vertex of each candidate of the pending proposal (its first entries).
+  std::vector<int64_t> candidate_vertices() const;
+  const std::vector<Vec2>& points() const { return points_; }
+  const std::vector<double>& vertex_values() const { return fv_; }
+  const std::vector<double>& errors() const { return err_; }
+  const std::vector<double>& steps() const { return step_; }
+  long long moves() const { return moves_; }
+  int passes() const { return passes_; }
+  const std::string& stop_reason() const { return stop_; }
+
+ private:
+  bool start_pass();
+  void refresh_pool();
+  void rebuild_pool();
+  bool select_vertices();
+  void make_candidates(double theta_offset);
+  void make_queries();
+  double pair_error(size_t pair, size_t cand, const double* values, double bound);
+  void finish_pass(const std::vector<uint8_t>& improved);
+
+  std::vector<Vec2> points_;
+  std::vector<std::array<int64_t, 3>> tris_;
+  std::vector<double> fv_, err_, step_;
+  std::vector<std::array<double, 4>> shape_;
+  std::vector<uint8_t> active_;
+  std::vector<int8_t> kind_;
+  std::vector<Vec2> slide_;  // per sliding vertex: its segment direction in unit metric length
+  std::vector<int64_t> ball_start_, ball_;  // vertex -> triangles, compressed rows
+  ErrorEstimator est_;
+  PolishSettings opts_;
+
+  // The triangles with an error of at least threshold_ (and possibly some that dropped
+  // below it since): every triangle above it is listed, so selections need not scan all.
+  std::vector<int64_t> pool_;
+  std::vector<uint8_t> in_pool_;
+  double threshold_ = 0.0;
+
+  // The current pass.
+  std::vector<int64_t> worst_, order_, verts_;  // triangles, vertices, the independent set
+  std::vector<double> ball_max_;                // per vertex of verts_: its ball's maximum
+  std::vector<uint32_t> seen_, blocked_;        // per vertex: stamp_ when seen / blocked this pass
+  uint32_t stamp_ = 0;
+  std::vector<int32_t> cand_slot_;  // per candidate: its vertex's index in verts_
+  std::vector<Vec2> cand_;
+  std::vector<int64_t> cand_pairs_;  // candidate c owns the pairs cand_pairs_[c] .. [c + 1]
+  std::vector<int64_t> pair_tri_;    // per (candidate, ball triangle) pair
+  std::vector<int8_t> pair_corner_;  // the moving corner (0..2) of the pair's triangle
+  std::vector<double> pair_err_;
+  std::vector<double> node_err_;  // f - Pi_h f at the estimator nodes of one pair
+  std::vector<Vec2> queries_;
+  std::vector<double> scratch_;
+  std::vector<int64_t> scratch_index_;
+  bool pending_ = false;
+
+  double best_progress_;
+  int best_pass_ = 0;
+  int passes_ = 0;
+  long long moves_ = 0;
+  std::string stop_;
+};
+
+}  // namespace anisoadapt

@@ -1,0 +1,402 @@
+// Measured-error polishing, the pass loop (the caller evaluates f). Each pass takes the
+// worst triangles (error within `tail` of the maximum, at most `fraction` of all), their
+// vertices worst first, a greedy independent set of those (no two in one triangle, so
+// each ball is judged on its own), and 2 x `directions` candidate moves per vertex
+// shaped by M^-1/2 (boundary vertices slide along their segment). A candidate must keep
+// its ball counter-clockwise (exact predicate) above the angle floor; the best one is
+// taken if it lowers the ball's estimated maximum error. Steps grow on success and shrink
+// on failure; polishing stops after `iterations` passes, when the top-1% mean error has
+// not dropped for `patience` passes, or when no vertex is left to move.
+#include "anisoadapt/polish.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numeric>
+#include <stdexcept>
+
+#include "anisoadapt/remesh.hpp"
+#include "relocate.hpp"
+
+namespace anisoadapt {
+namespace {
+
+constexpr double kAcceptMargin = 1e-6;   // a move must lower the ball maximum by this fraction
+constexpr double kProgressMargin = 1e-4;  // ... and the top-1% mean must drop by this to count
+// After a rebuild the pool holds the triangles within this factor of what the passes
+// need, so that it lasts while the errors fall by as much.
+constexpr double kPoolSlack = 0.9;
+constexpr double kGoldenFraction = 0.6180339887498949;
+
+std::string at(const char* what, size_t i) { return std::string(what) + " " + std::to_string(i); }
+
+template <class T>
+void require_size(const std::vector<T>& v, size_t n, const char* name, const char* per) {
+  if (v.size() != n)
+    throw std::invalid_argument(std::string(name) + " has " + std::to_string(v.size()) +
+                                " entries, expected " + std::to_string(n) + " (one per " + per + ")");
+}
+
+template <class It>
+void require_finite(It begin, It end, const char* name) {
+  for (It it = begin; it != end; ++it)
+    if (!std::isfinite(*it))
+      throw std::invalid_argument(std::string(name) + " has a non-finite entry at flat index " +
+                                  std::to_string(it - begin));
+}
+
+void check_settings(const PolishSettings& s) {
+  auto fail = [](const std::string& what) { throw std::invalid_argument(what); };
+  if (!(s.min_angle >= 0.0 && s.min_angle < 60.0))
+    fail("min_angle must be in [0, 60) degrees, got " + std::to_string(s.min_angle));
+  if (!(s.fraction > 0.0 && s.fraction <= 1.0))
+    fail("fraction must be in (0, 1], got " + std::to_string(s.fraction));
+  if (!(s.tail >= 0.0 && s.tail < 1.0)) fail("tail must be in [0, 1), got " + std::to_string(s.tail));
+  if (s.directions < 2 || s.directions > 1024)
+    fail("directions must be in [2, 1024], got " + std::to_string(s.directions));
+  if (s.iterations < 0) fail("iterations must be >= 0, got " + std::to_string(s.iterations));
+  if (s.patience < 1) fail("patience must be >= 1, got " + std::to_string(s.patience));
+}
+
+void check_estimator(const ErrorEstimator& e) {
+  const size_t k = e.nodes.size();
+  if (k == 0) throw std::invalid_argument("the estimator has no nodes");
+  for (size_t j = 0; j < k; ++j) {
+    const auto& b = e.nodes[j];
+    if (!std::isfinite(b[0]) || !std::isfinite(b[1]) || !std::isfinite(b[2]))
+      throw std::invalid_argument(at("estimator node", j) + " is not finite");
+  }
+  if (e.fit.size() != e.rows * k)
+    throw std::invalid_argument("the estimator matrix has " + std::to_string(e.fit.size()) +
+                                " entries, expected " + std::to_string(e.rows) + " x " +
+                                std::to_string(k));
+  require_finite(e.fit.begin(), e.fit.end(), "the estimator matrix");
+}
+
+// The segment direction of a sliding vertex scaled to unit length in M = (S S^T)^-1;
+// zero when S is singular (the vertex then cannot slide).
+Vec2 unit_slide(const std::array<double, 4>& s, Vec2 u) {
+  const double a = s[0] * s[0] + s[1] * s[1], b = s[0] * s[2] + s[1] * s[3];
+  const double c = s[2] * s[2] + s[3] * s[3], d = a * c - b * b;
+  const double q = (c * u.x * u.x - 2.0 * b * u.x * u.y + a * u.y * u.y) / d;  // u^T (S S^T)^-1 u
+  if (!(d > 0.0) || !(q > 0.0) || !std::isfinite(q)) return Vec2{0.0, 0.0};
+  return (1.0 / std::sqrt(q)) * u;
+}
+
+}  // namespace
+
+Polisher::Polisher(std::vector<Vec2> points, std::vector<std::array<int64_t, 3>> triangles,
+                   std::vector<double> fv, std::vector<double> errors,
+                   std::vector<std::array<double, 4>> shape, std::vector<uint8_t> active,
+                   ErrorEstimator estimator, PolishSettings settings)
+    : points_(std::move(points)), tris_(std::move(triangles)), fv_(std::move(fv)),
+      err_(std::move(errors)), shape_(std::move(shape)), active_(std::move(active)),
+      est_(std::move(estimator)), opts_(settings),
+      best_progress_(std::numeric_limits<double>::infinity()) {
+  const size_t n = points_.size(), m = tris_.size();
+  check_settings(opts_);
+  check_estimator(est_);
+  std::vector<Vec2> direction;
+  boundary_info(points_, tris_, kind_, direction);  // also checks points and indices
+  require_size(fv_, n, "vertex_values", "point");
+  require_finite(fv_.begin(), fv_.end(), "vertex_values");
+  require_size(err_, m, "errors", "triangle");
+  for (size_t t = 0; t < m; ++t)
+    if (!(err_[t] >= 0.0) || !std::isfinite(err_[t]))
+      throw std::invalid_argument(at("errors of triangle", t) + " is " + std::to_string(err_[t]) +
+                                  ", expected finite and >= 0");
+  require_size(shape_, n, "shapes", "point");
+  if (n > 0) require_finite(shape_.front().data(), shape_.front().data() + 4 * n, "shapes");
+  if (active_.empty()) active_.assign(n, 1);
+  require_size(active_, n, "active", "point");
+  slide_.assign(n, Vec2{0.0, 0.0});
+  for (size_t v = 0; v < n; ++v)
+    if (kind_[v] == 1) slide_[v] = unit_slide(shape_[v], direction[v]);
+  Incidence inc(n, tris_);
+  ball_start_ = std::move(inc.start);
+  ball_ = std::move(inc.tri);
+  step_.assign(n, kInitialStep);
+  seen_.assign(n, 0);
+  blocked_.assign(n, 0);
+  in_pool_.assign(m, 0);
+  node_err_.resize(est_.nodes.size());
+  rebuild_pool();
+}
+
+// Every triangle with err_ >= threshold_ is in the pool. It is valid while it holds the
+// `need` largest errors (top-1% mean) and all those within `tail` of the maximum.
+void Polisher::refresh_pool() {
+  const size_t need = std::min(tris_.size(), std::max<size_t>(10, tris_.size() / 100));
+  size_t kept = 0;
+  double top = 0.0;
+  for (int64_t t : pool_) {
+    if (err_[t] >= threshold_) {
+      pool_[kept++] = t;
+      top = std::max(top, err_[t]);
+    } else {
+      in_pool_[t] = 0;
+    }
+  }
+  pool_.resize(kept);
+  if (kept < need || opts_.tail * top < threshold_) rebuild_pool();
+}
+
+void Polisher::rebuild_pool() {
+  const size_t m = tris_.size();
+  const size_t need = std::min(m, std::max<size_t>(10, m / 100));
+  std::fill(in_pool_.begin(), in_pool_.end(), 0);
+  pool_.clear();
+  if (m == 0) return;
+  scratch_.assign(err_.begin(), err_.end());
+  std::nth_element(scratch_.begin(), scratch_.begin() + (need - 1), scratch_.end(),
+                   std::greater<double>());
+  const double kth = scratch_[need - 1];
+  const double top = *std::max_element(err_.begin(), err_.end());
+  threshold_ = need == m ? -std::numeric_limits<double>::infinity()
+                         : kPoolSlack * std::min(opts_.tail * top, kth);
+  for (size_t t = 0; t < m; ++t)
+    if (err_[t] >= threshold_) {
+      pool_.push_back((int64_t)t);
+      in_pool_[t] = 1;
+    }
+}
+
+// Progress test and the worst triangles of this pass (worst_, by decreasing error).
+bool Polisher::start_pass() {
+  if (passes_ >= opts_.iterations) return stop_ = "iterations", false;
+  if (tris_.empty()) return stop_ = "no vertex to move", false;
+  refresh_pool();
+  const size_t m = tris_.size();
+  const size_t need = std::min(m, std::max<size_t>(10, m / 100));
+  scratch_.resize(pool_.size());
+  double top = 0.0;
+  for (size_t i = 0; i < pool_.size(); ++i) top = std::max(top, scratch_[i] = err_[pool_[i]]);
+  const size_t in_tail = std::count_if(scratch_.begin(), scratch_.end(),
+                                       [&](double e) { return e >= opts_.tail * top; });
+  std::nth_element(scratch_.begin(), scratch_.begin() + (need - 1), scratch_.end(),
+                   std::greater<double>());
+  const double progress = std::accumulate(scratch_.begin(), scratch_.begin() + need, 0.0) / need;
+  if (progress < best_progress_ * (1.0 - kProgressMargin)) {
+    best_progress_ = progress;
+    best_pass_ = passes_;
+  } else if (passes_ - best_pass_ >= opts_.patience) {
+    return stop_ = "patience", false;
+  }
+  ++passes_;
+  const size_t cap = (size_t)(opts_.fraction * (double)m);
+  const size_t k = std::max<size_t>(1, std::min(cap, in_tail));
+  auto worse = [this](int64_t a, int64_t b) { return err_[a] > err_[b] || (err_[a] == err_[b] && a < b); };
+  worst_.assign(pool_.begin(), pool_.end());
+  if (k < worst_.size()) {
+    std::nth_element(worst_.begin(), worst_.begin() + k, worst_.end(), worse);
+    worst_.resize(k);
+  }
+  std::sort(worst_.begin(), worst_.end(), worse);
+  return true;
+}
+
+// The movable vertices of the worst triangles, worst first, then a greedy independent
+// set of them (verts_), with each one's current ball maximum.
+bool Polisher::select_vertices() {
+  if (++stamp_ == 0) {  // wrapped: clear the stamps
+    std::fill(seen_.begin(), seen_.end(), 0);
+    std::fill(blocked_.begin(), blocked_.end(), 0);
+    stamp_ = 1;
+  }
+  order_.clear();
+  size_t at_floor = 0;
+  for (int64_t t : worst_)
+    for (int64_t v : tris_[t]) {
+      if (seen_[v] == stamp_) continue;
+      seen_[v] = stamp_;
+      if (kind_[v] == 2 || !active_[v]) continue;
+      if (step_[v] > kMinStep) order_.push_back(v);
+      else ++at_floor;
+    }
+  if (order_.empty()) return stop_ = at_floor ? "steps below the floor" : "no vertex to move", false;
+  verts_.clear();
+  ball_max_.clear();
+  for (int64_t v : order_) {
+    if (blocked_[v] == stamp_) continue;
+    double current = 0.0;
+    for (int64_t j = ball_start_[v]; j < ball_start_[v + 1]; ++j) {
+      const auto& tri = tris_[ball_[j]];
+      for (int64_t u : tri) blocked_[u] = stamp_;
+      current = std::max(current, err_[ball_[j]]);
+    }
+    verts_.push_back(v);
+    ball_max_.push_back(current);
+  }
+  return true;
+}
+
+// 2 x directions candidates per vertex (full and half step), kept if they move the
+// vertex and pass the geometric check.
+void Polisher::make_candidates(double theta_offset) {
+  const int d = opts_.directions;
+  std::vector<Vec2> dirs(d);
+  std::vector<double> signs(d);
+  for (int j = 0; j < d; ++j) {
+    const double theta = 2.0 * M_PI * (j + theta_offset) / d;
+    dirs[j] = Vec2{std::cos(theta), std::sin(theta)};
+    // sliding: both ways along the segment, at d/2 different lengths (not d copies of two)
+    signs[j] = (j % 2 == 0 ? 1.0 : -1.0) * (j / 2 + 1) / ((d + 1) / 2);
+  }
+  const double floor = opts_.min_angle * M_PI / 180.0;
+  const double scales[2] = {1.0, 0.5};
+  cand_slot_.clear();
+  cand_.clear();
+  for (size_t i = 0; i < verts_.size(); ++i) {
+    const int64_t v = verts_[i];
+    const int64_t* ball = ball_.data() + ball_start_[v];
+    const size_t count = ball_start_[v + 1] - ball_start_[v];
+    const double old_min = ball_min_angle(points_, tris_, ball, count);
+    const auto& s = shape_[v];
+    for (double scale : scales)
+      for (int j = 0; j < d; ++j) {
+        const Vec2 dv = kind_[v] == 1 ? signs[j] * slide_[v]
+                                      : Vec2{s[0] * dirs[j].x + s[1] * dirs[j].y,
+                                             s[2] * dirs[j].x + s[3] * dirs[j].y};
+        const Vec2 p = points_[v] + (scale * step_[v]) * dv;
+        if (!std::isfinite(p.x) || !std::isfinite(p.y)) continue;
+        if (p.x == points_[v].x && p.y == points_[v].y) continue;  // no move
+        if (!move_is_valid(points_, tris_, ball, count, v, p, floor, old_min)) continue;
+        cand_slot_.push_back((int32_t)i);
+        cand_.push_back(p);
+      }
+  }
+}
+
+// The candidate positions, then the estimator nodes of every (candidate, ball triangle).
+void Polisher::make_queries() {
+  const size_t nc = cand_.size(), k = est_.nodes.size();
+  cand_pairs_.assign(1, 0);
+  pair_tri_.clear();
+  pair_corner_.clear();
+  for (size_t c = 0; c < nc; ++c) {
+    const int64_t v = verts_[cand_slot_[c]];
+    for (int64_t j = ball_start_[v]; j < ball_start_[v + 1]; ++j) {
+      const auto& tri = tris_[ball_[j]];
+      pair_tri_.push_back(ball_[j]);
+      pair_corner_.push_back((int8_t)(tri[0] == v ? 0 : tri[1] == v ? 1 : 2));
+    }
+    cand_pairs_.push_back((int64_t)pair_tri_.size());
+  }
+  queries_.assign(cand_.begin(), cand_.end());
+  queries_.resize(nc + pair_tri_.size() * k);
+  Vec2* out = queries_.data() + nc;
+  for (size_t c = 0; c < nc; ++c)
+    for (int64_t p = cand_pairs_[c]; p < cand_pairs_[c + 1]; ++p) {
+      const auto& tri = tris_[pair_tri_[p]];
+      Vec2 q[3] = {points_[tri[0]], points_[tri[1]], points_[tri[2]]};
+      q[pair_corner_[p]] = cand_[c];
+      for (const auto& b : est_.nodes)
+        *out++ = Vec2{q[0].x * b[0] + q[1].x * b[1] + q[2].x * b[2],
+                      q[0].y * b[0] + q[1].y * b[1] + q[2].y * b[2]};
+    }
+  pair_err_.resize(pair_tri_.size());
+}
+
+const std::vector<Vec2>& Polisher::propose(double theta_offset) {
+  if (pending_)
+    throw std::invalid_argument("propose() called again before accept() took f at the " +
+                                std::to_string(queries_.size()) + " points of the last proposal");
+  if (!std::isfinite(theta_offset))
+    throw std::invalid_argument("theta_offset must be finite, got " + std::to_string(theta_offset));
+  queries_.clear();
+  while (stop_.empty()) {
+    if (!start_pass() || !select_vertices()) break;
+    make_candidates(theta_offset);
+    if (!cand_.empty()) {
+      make_queries();
+      pending_ = true;
+      break;
+    }
+    finish_pass(std::vector<uint8_t>(verts_.size(), 0));  // nothing to evaluate
+    theta_offset = std::fmod(theta_offset + kGoldenFraction, 1.0);
+  }
+  return queries_;
+}
+
+// The estimated error of a pair's triangle from f at its nodes; stops early (returning
+// a value >= bound) once it reaches `bound`.
+double Polisher::pair_error(size_t pair, size_t cand, const double* values, double bound) {
+  const size_t k = est_.nodes.size();
+  const auto& tri = tris_[pair_tri_[pair]];
+  double fq[3] = {fv_[tri[0]], fv_[tri[1]], fv_[tri[2]]};
+  fq[pair_corner_[pair]] = values[cand];
+  const double* fs = values + cand_.size() + pair * k;
+  double* e = node_err_.data();
+  double worst = 0.0;
+  for (size_t j = 0; j < k; ++j) {
+    const auto& b = est_.nodes[j];
+    e[j] = fs[j] - (fq[0] * b[0] + fq[1] * b[1] + fq[2] * b[2]);
+    if (est_.rows == 0) worst = std::max(worst, std::fabs(e[j]));
+  }
+  for (size_t r = 0; r < est_.rows && worst < bound; ++r) {
+    const double* row = est_.fit.data() + r * k;
+    double s = 0.0;
+    for (size_t j = 0; j < k; ++j) s += row[j] * e[j];
+    worst = std::max(worst, std::fabs(s));
+  }
+  return worst;
+}
+
+size_t Polisher::accept(const double* values, size_t count) {
+  if (!pending_) throw std::invalid_argument("accept() called without a pending proposal");
+  if (count != queries_.size())
+    throw std::invalid_argument("values has " + std::to_string(count) + " entries, expected " +
+                                std::to_string(queries_.size()) + " (one per point proposed)");
+  require_finite(values, values + count, "values");
+  pending_ = false;
+  // Best candidate per vertex (the first of the least ball error), if below the margin.
+  std::vector<int64_t> best(verts_.size(), -1);
+  std::vector<double> best_ball(verts_.size());
+  for (size_t i = 0; i < verts_.size(); ++i) best_ball[i] = ball_max_[i] * (1.0 - kAcceptMargin);
+  for (size_t c = 0; c < cand_.size(); ++c) {
+    const int32_t i = cand_slot_[c];
+    const double bound = best_ball[i];
+    double ball = -std::numeric_limits<double>::infinity();
+    for (int64_t p = cand_pairs_[c]; p < cand_pairs_[c + 1] && ball < bound; ++p)
+      ball = std::max(ball, pair_err_[p] = pair_error(p, c, values, bound));
+    if (ball < bound) {
+      best[i] = (int64_t)c;
+      best_ball[i] = ball;
+    }
+  }
+  std::vector<uint8_t> improved(verts_.size(), 0);
+  size_t moved = 0;
+  for (size_t i = 0; i < verts_.size(); ++i) {
+    const int64_t c = best[i];
+    if (c < 0) continue;
+    const int64_t v = verts_[i];
+    points_[v] = cand_[c];
+    fv_[v] = values[c];
+    for (int64_t p = cand_pairs_[c]; p < cand_pairs_[c + 1]; ++p) {
+      const int64_t t = pair_tri_[p];
+      err_[t] = pair_err_[p];
+      if (err_[t] >= threshold_ && !in_pool_[t]) {
+        in_pool_[t] = 1;
+        pool_.push_back(t);
+      }
+    }
+    improved[i] = 1;
+    ++moved;
+  }
+  moves_ += (long long)moved;
+  finish_pass(improved);
+  return moved;
+}
+
+std::vector<int64_t> Polisher::candidate_vertices() const {
+  std::vector<int64_t> out;
+  if (!pending_) return out;
+  for (int32_t i : cand_slot_) out.push_back(verts_[i]);
+  return out;
+}
+
+void Polisher::finish_pass(const std::vector<uint8_t>& improved) {
+  for (size_t i = 0; i < verts_.size(); ++i) step_[verts_[i]] *= improved[i] ? kStepGrowth : kStepShrink;
+}
+
+}  // namespace anisoadapt
