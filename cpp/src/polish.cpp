@@ -11,6 +11,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <numeric>
 #include <stdexcept>
@@ -27,6 +28,7 @@ constexpr double kProgressMargin = 1e-4;  // ... and the top-1% mean must drop b
 // need, so that it lasts while the errors fall by as much.
 constexpr double kPoolSlack = 0.9;
 constexpr double kGoldenFraction = 0.6180339887498949;
+constexpr size_t kBlock = 8;  // estimator rows evaluated together
 
 std::string at(const char* what, size_t i) { return std::string(what) + " " + std::to_string(i); }
 
@@ -59,8 +61,7 @@ void check_settings(const PolishSettings& s) {
 }
 
 void check_estimator(const ErrorEstimator& e) {
-  const size_t k = e.nodes.size();
-  if (k == 0) throw std::invalid_argument("the estimator has no nodes");
+  const size_t k = e.nodes.size();  // 0 (fit_order 1: the fitted error is 0) is allowed
   for (size_t j = 0; j < k; ++j) {
     const auto& b = e.nodes[j];
     if (!std::isfinite(b[0]) || !std::isfinite(b[1]) || !std::isfinite(b[2]))
@@ -120,6 +121,10 @@ Polisher::Polisher(std::vector<Vec2> points, std::vector<std::array<int64_t, 3>>
   blocked_.assign(n, 0);
   in_pool_.assign(m, 0);
   node_err_.resize(est_.nodes.size());
+  const size_t k = est_.nodes.size(), blocks = (est_.rows + kBlock - 1) / kBlock;
+  fit_blocks_.assign(blocks * k * kBlock, 0.0);  // zero rows pad the last block
+  for (size_t r = 0; r < est_.rows; ++r)
+    for (size_t j = 0; j < k; ++j) fit_blocks_[(r / kBlock) * k * kBlock + j * kBlock + r % kBlock] = est_.fit[r * k + j];
   rebuild_pool();
 }
 
@@ -267,34 +272,129 @@ void Polisher::make_candidates(double theta_offset) {
   }
 }
 
-// The candidate positions, then the estimator nodes of every (candidate, ball triangle).
-void Polisher::make_queries() {
-  const size_t nc = cand_.size(), k = est_.nodes.size();
-  cand_pairs_.assign(1, 0);
-  pair_tri_.clear();
-  pair_corner_.clear();
-  for (size_t c = 0; c < nc; ++c) {
-    const int64_t v = verts_[cand_slot_[c]];
-    for (int64_t j = ball_start_[v]; j < ball_start_[v + 1]; ++j) {
-      const auto& tri = tris_[ball_[j]];
-      pair_tri_.push_back(ball_[j]);
-      pair_corner_.push_back((int8_t)(tri[0] == v ? 0 : tri[1] == v ? 1 : 2));
+namespace {
+
+int corner_of(const std::array<int64_t, 3>& tri, int64_t v) { return tri[0] == v ? 0 : tri[1] == v ? 1 : 2; }
+
+// An estimator node of a triangle with its corners q: the same expression for every
+// triangle, so that a node on an edge shared by two triangles (the other weight exactly
+// 0) gets the same coordinates, bit for bit, from both.
+Vec2 node_point(const Vec2 q[3], const std::array<double, 3>& b) {
+  return Vec2{q[0].x * b[0] + q[1].x * b[1] + q[2].x * b[2], q[0].y * b[0] + q[1].y * b[1] + q[2].y * b[2]};
+}
+
+// max_r |sum_j bt[j][r] e[j]| over a block of kBlock rows stored transposed (bt[j][r]):
+// each sum in the order of the plain loop over j, two rows per vector operation.
+double block_max(const double* bt, const double* e, size_t k) {
+  static_assert(kBlock == 8);
+#if defined(__GNUC__)
+  typedef double v2d __attribute__((vector_size(16)));
+  v2d s[4] = {};
+  for (size_t j = 0; j < k; ++j) {
+    const v2d ej = {e[j], e[j]};
+    for (int i = 0; i < 4; ++i) {
+      v2d b;
+      std::memcpy(&b, bt + j * kBlock + 2 * i, sizeof b);
+      s[i] += b * ej;
     }
-    cand_pairs_.push_back((int64_t)pair_tri_.size());
   }
-  queries_.assign(cand_.begin(), cand_.end());
-  queries_.resize(nc + pair_tri_.size() * k);
-  Vec2* out = queries_.data() + nc;
-  for (size_t c = 0; c < nc; ++c)
-    for (int64_t p = cand_pairs_[c]; p < cand_pairs_[c + 1]; ++p) {
-      const auto& tri = tris_[pair_tri_[p]];
-      Vec2 q[3] = {points_[tri[0]], points_[tri[1]], points_[tri[2]]};
-      q[pair_corner_[p]] = cand_[c];
-      for (const auto& b : est_.nodes)
-        *out++ = Vec2{q[0].x * b[0] + q[1].x * b[1] + q[2].x * b[2],
-                      q[0].y * b[0] + q[1].y * b[1] + q[2].y * b[2]};
+  double out[kBlock];
+  std::memcpy(out, s, sizeof out);
+#else
+  double out[kBlock] = {};
+  for (size_t j = 0; j < k; ++j)
+    for (size_t r = 0; r < kBlock; ++r) out[r] += bt[j * kBlock + r] * e[j];
+#endif
+  double worst = 0.0;
+  for (double x : out) worst = std::max(worst, std::fabs(x));
+  return worst;
+}
+
+}  // namespace
+
+// Which query holds each estimator node of each ball triangle of vertex slot i: nodes
+// with no weight on the moving vertex are "fixed" (one query per vertex), the others
+// "moving" (one query per candidate); a moving node on a spoke edge, shared by the two
+// triangles on either side, is asked for once.
+void Polisher::index_nodes(size_t i) {
+  const int64_t v = verts_[i];
+  const size_t k = est_.nodes.size();
+  const size_t fixed0 = fixed_pts_.size(), moving0 = moving_.size();
+  spoke_keys_.clear();
+  for (int64_t bp = 0; bp < ball_start_[v + 1] - ball_start_[v]; ++bp) {
+    const auto& tri = tris_[ball_[ball_start_[v] + bp]];
+    const int c = corner_of(tri, v);
+    const Vec2 q[3] = {points_[tri[0]], points_[tri[1]], points_[tri[2]]};
+    for (size_t j = 0; j < k; ++j) {
+      const auto& b = est_.nodes[j];
+      const Vec2 x = node_point(q, b);
+      if (b[c] == 0.0) {
+        node_ref_.push_back(-1 - (int32_t)(fixed_pts_.size() - fixed0));
+        fixed_pts_.push_back(x);
+        continue;
+      }
+      int32_t ref = -1;
+      const bool spoke = b[(c + 1) % 3] == 0.0 || b[(c + 2) % 3] == 0.0;
+      if (spoke)
+        for (const auto& key : spoke_keys_)
+          if (key.weight == b[c] && key.at.x == x.x && key.at.y == x.y) ref = key.ref;
+      if (ref < 0) {
+        ref = (int32_t)(moving_.size() - moving0);
+        if (spoke) spoke_keys_.push_back({b[c], x, ref});
+        MovingNode node{{q[0].x * b[0], q[1].x * b[1], q[2].x * b[2]},
+                        {q[0].y * b[0], q[1].y * b[1], q[2].y * b[2]}, b[c], c};
+        moving_.push_back(node);
+      }
+      node_ref_.push_back(ref);
     }
-  pair_err_.resize(pair_tri_.size());
+  }
+}
+
+// Query layout: the candidate positions; the fixed nodes of each vertex with a
+// candidate; then, per candidate, its moving nodes.
+void Polisher::make_queries() {
+  const size_t nc = cand_.size(), nv = verts_.size();
+  node_ref_start_.assign(nv + 1, 0);
+  fixed_start_.assign(nv + 1, 0);
+  moving_start_.assign(nv + 1, 0);
+  node_ref_.clear();
+  fixed_pts_.clear();
+  moving_.clear();
+  for (size_t i = 0, c = 0; i < nv; ++i) {
+    const bool used = c < nc && cand_slot_[c] == (int32_t)i;
+    while (c < nc && cand_slot_[c] == (int32_t)i) ++c;
+    if (used) index_nodes(i);
+    node_ref_start_[i + 1] = (int64_t)node_ref_.size();
+    fixed_start_[i + 1] = (int64_t)fixed_pts_.size();
+    moving_start_[i + 1] = (int64_t)moving_.size();
+  }
+  size_t total = nc + fixed_pts_.size();
+  cand_base_.resize(nc);
+  cand_pairs_.assign(1, 0);
+  for (size_t c = 0; c < nc; ++c) {
+    const size_t i = cand_slot_[c];
+    const int64_t v = verts_[i];
+    cand_base_[c] = (int64_t)total;
+    total += moving_start_[i + 1] - moving_start_[i];
+    cand_pairs_.push_back(cand_pairs_.back() + (ball_start_[v + 1] - ball_start_[v]));
+  }
+  queries_.resize(total);
+  Vec2* out = std::copy(cand_.begin(), cand_.end(), queries_.data());
+  out = std::copy(fixed_pts_.begin(), fixed_pts_.end(), out);
+  for (size_t c = 0; c < nc; ++c) {
+    const size_t i = cand_slot_[c];
+    const Vec2 p = cand_[c];
+    for (int64_t s = moving_start_[i]; s < moving_start_[i + 1]; ++s) {
+      // node_point with the moving corner at p, the same sum in the same order
+      double tx[3], ty[3];
+      std::copy(moving_[s].tx, moving_[s].tx + 3, tx);
+      std::copy(moving_[s].ty, moving_[s].ty + 3, ty);
+      tx[moving_[s].corner] = p.x * moving_[s].weight;
+      ty[moving_[s].corner] = p.y * moving_[s].weight;
+      *out++ = Vec2{tx[0] + tx[1] + tx[2], ty[0] + ty[1] + ty[2]};
+    }
+  }
+  pair_err_.resize(cand_pairs_.back());
 }
 
 const std::vector<Vec2>& Polisher::propose(double theta_offset) {
@@ -318,27 +418,27 @@ const std::vector<Vec2>& Polisher::propose(double theta_offset) {
   return queries_;
 }
 
-// The estimated error of a pair's triangle from f at its nodes; stops early (returning
-// a value >= bound) once it reaches `bound`.
-double Polisher::pair_error(size_t pair, size_t cand, const double* values, double bound) {
-  const size_t k = est_.nodes.size();
-  const auto& tri = tris_[pair_tri_[pair]];
+// The estimated error of ball triangle bp of candidate c from f at its nodes; stops
+// early (returning a value >= bound) once it reaches `bound`.
+double Polisher::pair_error(size_t c, int64_t bp, const double* values, double bound) {
+  const size_t k = est_.nodes.size(), i = cand_slot_[c];
+  const int64_t v = verts_[i];
+  const auto& tri = tris_[ball_[ball_start_[v] + bp]];
   double fq[3] = {fv_[tri[0]], fv_[tri[1]], fv_[tri[2]]};
-  fq[pair_corner_[pair]] = values[cand];
-  const double* fs = values + cand_.size() + pair * k;
+  fq[corner_of(tri, v)] = values[c];
+  const int32_t* ref = node_ref_.data() + node_ref_start_[i] + bp * k;
+  const double* fixed = values + cand_.size() + fixed_start_[i];
+  const double* moving = values + cand_base_[c];
   double* e = node_err_.data();
   double worst = 0.0;
   for (size_t j = 0; j < k; ++j) {
     const auto& b = est_.nodes[j];
-    e[j] = fs[j] - (fq[0] * b[0] + fq[1] * b[1] + fq[2] * b[2]);
+    const double fj = ref[j] >= 0 ? moving[ref[j]] : fixed[-1 - ref[j]];
+    e[j] = fj - (fq[0] * b[0] + fq[1] * b[1] + fq[2] * b[2]);
     if (est_.rows == 0) worst = std::max(worst, std::fabs(e[j]));
   }
-  for (size_t r = 0; r < est_.rows && worst < bound; ++r) {
-    const double* row = est_.fit.data() + r * k;
-    double s = 0.0;
-    for (size_t j = 0; j < k; ++j) s += row[j] * e[j];
-    worst = std::max(worst, std::fabs(s));
-  }
+  for (size_t blk = 0; blk * kBlock < est_.rows && worst < bound; ++blk)
+    worst = std::max(worst, block_max(fit_blocks_.data() + blk * k * kBlock, e, k));
   return worst;
 }
 
@@ -350,31 +450,32 @@ size_t Polisher::accept(const double* values, size_t count) {
   require_finite(values, values + count, "values");
   pending_ = false;
   // Best candidate per vertex (the first of the least ball error), if below the margin.
-  std::vector<int64_t> best(verts_.size(), -1);
-  std::vector<double> best_ball(verts_.size());
-  for (size_t i = 0; i < verts_.size(); ++i) best_ball[i] = ball_max_[i] * (1.0 - kAcceptMargin);
+  const size_t nv = verts_.size();
+  std::vector<int64_t> best(nv, -1);
+  std::vector<double> bound(nv);
+  for (size_t i = 0; i < nv; ++i) bound[i] = ball_max_[i] * (1.0 - kAcceptMargin);
   for (size_t c = 0; c < cand_.size(); ++c) {
     const int32_t i = cand_slot_[c];
-    const double bound = best_ball[i];
+    const int64_t pairs = cand_pairs_[c + 1] - cand_pairs_[c];
     double ball = -std::numeric_limits<double>::infinity();
-    for (int64_t p = cand_pairs_[c]; p < cand_pairs_[c + 1] && ball < bound; ++p)
-      ball = std::max(ball, pair_err_[p] = pair_error(p, c, values, bound));
-    if (ball < bound) {
+    for (int64_t bp = 0; bp < pairs && ball < bound[i]; ++bp)
+      ball = std::max(ball, pair_err_[cand_pairs_[c] + bp] = pair_error(c, bp, values, bound[i]));
+    if (ball < bound[i]) {
       best[i] = (int64_t)c;
-      best_ball[i] = ball;
+      bound[i] = ball;
     }
   }
-  std::vector<uint8_t> improved(verts_.size(), 0);
+  std::vector<uint8_t> improved(nv, 0);
   size_t moved = 0;
-  for (size_t i = 0; i < verts_.size(); ++i) {
+  for (size_t i = 0; i < nv; ++i) {
     const int64_t c = best[i];
     if (c < 0) continue;
     const int64_t v = verts_[i];
     points_[v] = cand_[c];
     fv_[v] = values[c];
-    for (int64_t p = cand_pairs_[c]; p < cand_pairs_[c + 1]; ++p) {
-      const int64_t t = pair_tri_[p];
-      err_[t] = pair_err_[p];
+    for (int64_t bp = 0; bp < ball_start_[v + 1] - ball_start_[v]; ++bp) {
+      const int64_t t = ball_[ball_start_[v] + bp];
+      err_[t] = pair_err_[cand_pairs_[c] + bp];
       if (err_[t] >= threshold_ && !in_pool_[t]) {
         in_pool_[t] = 1;
         pool_.push_back(t);

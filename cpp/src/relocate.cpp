@@ -1,8 +1,8 @@
-// Bookkeeping for the measured-error polishing stage (driven from Python, which
-// evaluates f in batches): boundary classification, a greedy independent set of the
-// vertices to move (so each triangle has at most one moving vertex and ball errors can
-// be evaluated independently), and validation of candidate moves with the exact
-// orientation predicate and a minimum-angle floor. Also the exact mesh checker.
+// Bookkeeping for the measured-error polishing stage: boundary classification, a
+// greedy independent set of the vertices to move (so each triangle has at most one
+// moving vertex and ball errors can be evaluated independently), and validation of
+// candidate moves with the exact orientation predicate and a minimum-angle floor
+// (move_is_valid, shared with the Polisher of polish.cpp). Also the exact mesh checker.
 #include <algorithm>
 #include <cmath>
 #include <map>
@@ -75,16 +75,22 @@ double ball_min_angle(const std::vector<Vec2>& points,
 bool move_is_valid(const std::vector<Vec2>& points,
                    const std::vector<std::array<int64_t, 3>>& triangles, const int64_t* ball,
                    size_t count, int64_t v, Vec2 p, double floor, double old_min) {
-  double new_min = 1e300;
+  // An angle atan2(|u x w|, u . w) is at least t (in [0, pi)) iff (u . w, |u x w|) is at
+  // least t from the x-axis: cos t |u x w| - sin t (u . w) >= 0. No atan2 per candidate.
+  const double t = std::min(floor, old_min), ct = std::cos(t), st = std::sin(t);
+  auto wide = [ct, st](Vec2 a, Vec2 b, Vec2 c) {
+    const Vec2 u = b - a, w = c - a;
+    return ct * std::fabs(cross(u, w)) - st * dot(u, w) >= 0.0;
+  };
   for (size_t j = 0; j < count; ++j) {
-    const auto& t = triangles[ball[j]];
-    Vec2 q[3] = {points[t[0]], points[t[1]], points[t[2]]};
+    const auto& tri = triangles[ball[j]];
+    Vec2 q[3] = {points[tri[0]], points[tri[1]], points[tri[2]]};
     for (int i = 0; i < 3; ++i)
-      if (t[i] == v) q[i] = p;
+      if (tri[i] == v) q[i] = p;
     if (orient(q[0], q[1], q[2]) != CGAL::LEFT_TURN) return false;
-    new_min = std::min(new_min, min_angle(q[0], q[1], q[2]));
+    if (!wide(q[0], q[1], q[2]) || !wide(q[1], q[2], q[0]) || !wide(q[2], q[0], q[1])) return false;
   }
-  return new_min >= std::min(floor, old_min);
+  return true;
 }
 
 void boundary_info(const std::vector<Vec2>& points,
@@ -92,16 +98,28 @@ void boundary_info(const std::vector<Vec2>& points,
                    std::vector<int8_t>& kind, std::vector<Vec2>& direction) {
   const size_t n = points.size();
   check_input(points, triangles);
-  std::map<std::pair<int64_t, int64_t>, int> half;
-  for (const auto& t : triangles)
-    for (int k = 0; k < 3; ++k) ++half[{t[k], t[(k + 1) % 3]}];
-  std::vector<int64_t> next(n, -1), prev(n, -1);
+  // Boundary half-edges are those without a twin. Each distinct half-edge a -> b is
+  // visited once, in increasing (a, b) order; the twin is looked up in the ball of b.
+  const Incidence inc(n, triangles);
+  auto head = [&](int64_t j, int64_t from) {  // the half-edge leaving `from` in ball triangle j
+    const auto& t = triangles[inc.tri[j]];
+    return t[0] == from ? t[1] : t[1] == from ? t[2] : t[0];
+  };
+  std::vector<int64_t> next(n, -1), prev(n, -1), out;
   std::vector<int> count(n, 0);
-  for (const auto& [e, c] : half) {
-    if (half.count({e.second, e.first})) continue;
-    next[e.first] = e.second;
-    prev[e.second] = e.first;
-    ++count[e.first];
+  for (size_t a = 0; a < n; ++a) {
+    out.clear();
+    for (int64_t j = inc.start[a]; j < inc.start[a + 1]; ++j) out.push_back(head(j, (int64_t)a));
+    std::sort(out.begin(), out.end());
+    out.erase(std::unique(out.begin(), out.end()), out.end());
+    for (int64_t b : out) {
+      bool twin = false;
+      for (int64_t j = inc.start[b]; j < inc.start[b + 1] && !twin; ++j) twin = head(j, b) == (int64_t)a;
+      if (twin) continue;
+      next[a] = b;
+      prev[b] = (int64_t)a;
+      ++count[a];
+    }
   }
   kind.assign(n, 0);
   direction.assign(n, Vec2{0.0, 0.0});

@@ -134,7 +134,8 @@ def polish(mesh: Mesh, f, options: PolishOptions | None = None, seed: int = 0, a
         # Moves are judged on an estimate of the error (fit_order); should the sampled
         # maximum have risen all the same, keep the mesh as it was.
         return mesh, PolishReport(polisher.passes, 0, before, before)
-    return mesh.replace(points=points), PolishReport(polisher.passes, polisher.moves, before, float(final.max()))
+    report = PolishReport(polisher.passes, polisher.moves, before, float(final.max()))
+    return mesh.replace(points=points), report
 
 
 def refine_worst(mesh: Mesh, tri_err: np.ndarray, budget: int = 0, ratio: float = 1.15,

@@ -81,7 +81,8 @@ class Polisher {
   bool select_vertices();
   void make_candidates(double theta_offset);
   void make_queries();
-  double pair_error(size_t pair, size_t cand, const double* values, double bound);
+  void index_nodes(size_t i);
+  double pair_error(size_t c, int64_t bp, const double* values, double bound);
   void finish_pass(const std::vector<uint8_t>& improved);
 
   std::vector<Vec2> points_;
@@ -108,11 +109,31 @@ class Polisher {
   uint32_t stamp_ = 0;
   std::vector<int32_t> cand_slot_;  // per candidate: its vertex's index in verts_
   std::vector<Vec2> cand_;
-  std::vector<int64_t> cand_pairs_;  // candidate c owns the pairs cand_pairs_[c] .. [c + 1]
-  std::vector<int64_t> pair_tri_;    // per (candidate, ball triangle) pair
-  std::vector<int8_t> pair_corner_;  // the moving corner (0..2) of the pair's triangle
-  std::vector<double> pair_err_;
-  std::vector<double> node_err_;  // f - Pi_h f at the estimator nodes of one pair
+  std::vector<int64_t> cand_base_;   // per candidate: the query of its first moving node
+  std::vector<int64_t> cand_pairs_;  // candidate c's (candidate, ball triangle) pairs: [c] .. [c + 1]
+  std::vector<double> pair_err_;     // per pair: its estimated error
+  // Per vertex slot i: for each (ball triangle, node) the query it reads, relative to the
+  // vertex's fixed nodes (-1 - f) or to the candidate's moving nodes (>= 0), in
+  // node_ref_[node_ref_start_[i] ..]; its fixed nodes fixed_pts_[fixed_start_[i] ..], and
+  // its moving nodes moving_[moving_start_[i] ..] as the terms of node_point but the
+  // moving corner's.
+  std::vector<int64_t> node_ref_start_, fixed_start_, moving_start_;
+  std::vector<int32_t> node_ref_;
+  std::vector<Vec2> fixed_pts_;
+  struct MovingNode {
+    double tx[3], ty[3];  // q_i.x b_i, q_i.y b_i
+    double weight;        // b of the moving corner
+    int corner;
+  };
+  std::vector<MovingNode> moving_;
+  struct SpokeKey {
+    double weight;  // of the moving vertex
+    Vec2 at;        // the node at the vertex's current position
+    int32_t ref;
+  };
+  std::vector<SpokeKey> spoke_keys_;
+  std::vector<double> node_err_;    // f - Pi_h f at the estimator nodes of one pair
+  std::vector<double> fit_blocks_;  // est_.fit in blocks of rows, transposed (see pair_error)
   std::vector<Vec2> queries_;
   std::vector<double> scratch_;
   std::vector<int64_t> scratch_index_;
