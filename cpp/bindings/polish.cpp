@@ -93,14 +93,9 @@ std::unique_ptr<Polisher> make_polisher(const py::array& points, const py::array
 }
 
 py::tuple propose(Polisher& self, double theta_offset) {
-  const std::vector<Vec2>& q = self.propose(theta_offset);
-  py::array_t<double> x(q.size()), y(q.size());
-  double* xp = x.mutable_data();
-  double* yp = y.mutable_data();
-  for (size_t i = 0; i < q.size(); ++i) {
-    xp[i] = q[i].x;
-    yp[i] = q[i].y;
-  }
+  const size_t n = self.propose(theta_offset);
+  py::array_t<double> x(n), y(n);
+  if (n) self.write_queries(x.mutable_data(), y.mutable_data());
   return py::make_tuple(x, y);
 }
 

@@ -29,6 +29,7 @@ constexpr double kProgressMargin = 1e-4;  // ... and the top-1% mean must drop b
 constexpr double kPoolSlack = 0.9;
 constexpr double kGoldenFraction = 0.6180339887498949;
 constexpr size_t kBlock = 8;  // estimator rows evaluated together
+constexpr int32_t kFixedNode = -2, kInteriorNode = -1;  // Polisher::node_class_
 
 std::string at(const char* what, size_t i) { return std::string(what) + " " + std::to_string(i); }
 
@@ -119,13 +120,49 @@ Polisher::Polisher(std::vector<Vec2> points, std::vector<std::array<int64_t, 3>>
   step_.assign(n, kInitialStep);
   seen_.assign(n, 0);
   blocked_.assign(n, 0);
+  neighbour_stamp_.assign(n, 0);
+  neighbour_slot_.assign(n, 0);
   in_pool_.assign(m, 0);
   node_err_.resize(est_.nodes.size());
+  classify_nodes();
   const size_t k = est_.nodes.size(), blocks = (est_.rows + kBlock - 1) / kBlock;
   fit_blocks_.assign(blocks * k * kBlock, 0.0);  // zero rows pad the last block
   for (size_t r = 0; r < est_.rows; ++r)
     for (size_t j = 0; j < k; ++j) fit_blocks_[(r / kBlock) * k * kBlock + j * kBlock + r % kBlock] = est_.fit[r * k + j];
   rebuild_pool();
+}
+
+// Per corner c and node j: fixed (no weight on c), on a spoke edge (one other weight 0:
+// the edge from c to spoke_to_; the id numbers the distinct weight pairs on such edges),
+// or interior.
+void Polisher::classify_nodes() {
+  const size_t k = est_.nodes.size();
+  node_class_.assign(3 * k, kInteriorNode);
+  spoke_to_.assign(3 * k, 0);
+  std::vector<std::pair<double, double>> pairs;  // (weight on c, weight on the other end)
+  auto spoke_end = [](const std::array<double, 3>& b, int c) {  // -1: not on a spoke edge of c
+    const int c1 = (c + 1) % 3, c2 = (c + 2) % 3;
+    if (b[c] == 0.0 || (b[c1] != 0.0 && b[c2] != 0.0)) return -1;
+    return b[c1] == 0.0 ? c2 : c1;
+  };
+  for (int c = 0; c < 3; ++c)
+    for (const auto& b : est_.nodes)
+      if (spoke_end(b, c) >= 0) pairs.emplace_back(b[c], b[spoke_end(b, c)]);
+  std::sort(pairs.begin(), pairs.end());
+  pairs.erase(std::unique(pairs.begin(), pairs.end()), pairs.end());
+  n_spoke_ids_ = std::max<size_t>(1, pairs.size());
+  for (int c = 0; c < 3; ++c)
+    for (size_t j = 0; j < k; ++j) {
+      const auto& b = est_.nodes[j];
+      const int to = spoke_end(b, c);
+      if (b[c] == 0.0) {
+        node_class_[c * k + j] = kFixedNode;
+      } else if (to >= 0) {
+        const std::pair<double, double> w{b[c], b[to]};
+        node_class_[c * k + j] = (int32_t)(std::lower_bound(pairs.begin(), pairs.end(), w) - pairs.begin());
+        spoke_to_[c * k + j] = to;
+      }
+    }
 }
 
 // Every triangle with err_ >= threshold_ is in the pool. It is valid while it holds the
@@ -221,16 +258,19 @@ bool Polisher::select_vertices() {
   if (order_.empty()) return stop_ = at_floor ? "steps below the floor" : "no vertex to move", false;
   verts_.clear();
   ball_max_.clear();
+  ball_first_.clear();
   for (int64_t v : order_) {
     if (blocked_[v] == stamp_) continue;
-    double current = 0.0;
+    double current = -1.0;
+    int64_t first = 0;
     for (int64_t j = ball_start_[v]; j < ball_start_[v + 1]; ++j) {
       const auto& tri = tris_[ball_[j]];
       for (int64_t u : tri) blocked_[u] = stamp_;
-      current = std::max(current, err_[ball_[j]]);
+      if (err_[ball_[j]] > current) current = err_[ball_[j]], first = j - ball_start_[v];
     }
     verts_.push_back(v);
     ball_max_.push_back(current);
+    ball_first_.push_back(first);
   }
   return true;
 }
@@ -315,43 +355,53 @@ double block_max(const double* bt, const double* e, size_t k) {
 // Which query holds each estimator node of each ball triangle of vertex slot i: nodes
 // with no weight on the moving vertex are "fixed" (one query per vertex), the others
 // "moving" (one query per candidate); a moving node on a spoke edge, shared by the two
-// triangles on either side, is asked for once.
+// triangles on either side, is asked for once (same other vertex, same two weights, so
+// the same coordinates bit for bit: the third term of node_point is an exact 0).
 void Polisher::index_nodes(size_t i) {
   const int64_t v = verts_[i];
   const size_t k = est_.nodes.size();
-  const size_t fixed0 = fixed_pts_.size(), moving0 = moving_.size();
-  spoke_keys_.clear();
+  const int64_t fixed0 = (int64_t)fixed_pts_.size(), moving0 = (int64_t)moving_.size();
+  if (++spoke_stamp_ == 0) {  // wrapped: clear the stamps
+    std::fill(neighbour_stamp_.begin(), neighbour_stamp_.end(), 0);
+    spoke_stamp_ = 1;
+  }
+  spoke_refs_.clear();
   for (int64_t bp = 0; bp < ball_start_[v + 1] - ball_start_[v]; ++bp) {
     const auto& tri = tris_[ball_[ball_start_[v] + bp]];
     const int c = corner_of(tri, v);
     const Vec2 q[3] = {points_[tri[0]], points_[tri[1]], points_[tri[2]]};
+    const int32_t* cls = node_class_.data() + c * k;
     for (size_t j = 0; j < k; ++j) {
       const auto& b = est_.nodes[j];
-      const Vec2 x = node_point(q, b);
-      if (b[c] == 0.0) {
-        node_ref_.push_back(-1 - (int32_t)(fixed_pts_.size() - fixed0));
-        fixed_pts_.push_back(x);
+      if (cls[j] == kFixedNode) {
+        node_ref_.push_back(-1 - (int32_t)((int64_t)fixed_pts_.size() - fixed0));
+        fixed_pts_.push_back(node_point(q, b));
         continue;
       }
-      int32_t ref = -1;
-      const bool spoke = b[(c + 1) % 3] == 0.0 || b[(c + 2) % 3] == 0.0;
-      if (spoke)
-        for (const auto& key : spoke_keys_)
-          if (key.weight == b[c] && key.at.x == x.x && key.at.y == x.y) ref = key.ref;
+      int32_t* spoke = nullptr;  // the slot of this spoke node, shared with the other side
+      if (cls[j] >= 0) {         // on the spoke edge to corner spoke_to_[c * k + j]
+        const int64_t u = tri[spoke_to_[c * k + j]];
+        if (neighbour_stamp_[u] != spoke_stamp_) {
+          neighbour_stamp_[u] = spoke_stamp_;
+          neighbour_slot_[u] = (int32_t)(spoke_refs_.size() / n_spoke_ids_);
+          spoke_refs_.resize(spoke_refs_.size() + n_spoke_ids_, -1);
+        }
+        spoke = &spoke_refs_[neighbour_slot_[u] * n_spoke_ids_ + cls[j]];
+      }
+      int32_t ref = spoke ? *spoke : -1;
       if (ref < 0) {
-        ref = (int32_t)(moving_.size() - moving0);
-        if (spoke) spoke_keys_.push_back({b[c], x, ref});
-        MovingNode node{{q[0].x * b[0], q[1].x * b[1], q[2].x * b[2]},
-                        {q[0].y * b[0], q[1].y * b[1], q[2].y * b[2]}, b[c], c};
-        moving_.push_back(node);
+        ref = (int32_t)((int64_t)moving_.size() - moving0);
+        if (spoke) *spoke = ref;
+        moving_.push_back(MovingNode{{q[0].x * b[0], q[1].x * b[1], q[2].x * b[2]},
+                                     {q[0].y * b[0], q[1].y * b[1], q[2].y * b[2]}, b[c], c});
       }
       node_ref_.push_back(ref);
     }
   }
 }
 
-// Query layout: the candidate positions; the fixed nodes of each vertex with a
-// candidate; then, per candidate, its moving nodes.
+// The layout of the queries: the candidate positions; the fixed nodes of each vertex
+// with a candidate; then, per candidate, its moving nodes.
 void Polisher::make_queries() {
   const size_t nc = cand_.size(), nv = verts_.size();
   node_ref_start_.assign(nv + 1, 0);
@@ -378,32 +428,37 @@ void Polisher::make_queries() {
     total += moving_start_[i + 1] - moving_start_[i];
     cand_pairs_.push_back(cand_pairs_.back() + (ball_start_[v + 1] - ball_start_[v]));
   }
-  queries_.resize(total);
-  Vec2* out = std::copy(cand_.begin(), cand_.end(), queries_.data());
-  out = std::copy(fixed_pts_.begin(), fixed_pts_.end(), out);
-  for (size_t c = 0; c < nc; ++c) {
-    const size_t i = cand_slot_[c];
-    const Vec2 p = cand_[c];
-    for (int64_t s = moving_start_[i]; s < moving_start_[i + 1]; ++s) {
-      // node_point with the moving corner at p, the same sum in the same order
-      double tx[3], ty[3];
-      std::copy(moving_[s].tx, moving_[s].tx + 3, tx);
-      std::copy(moving_[s].ty, moving_[s].ty + 3, ty);
-      tx[moving_[s].corner] = p.x * moving_[s].weight;
-      ty[moving_[s].corner] = p.y * moving_[s].weight;
-      *out++ = Vec2{tx[0] + tx[1] + tx[2], ty[0] + ty[1] + ty[2]};
-    }
-  }
+  n_queries_ = total;
   pair_err_.resize(cand_pairs_.back());
 }
 
-const std::vector<Vec2>& Polisher::propose(double theta_offset) {
+void Polisher::write_queries(double* x, double* y) const {
+  if (!pending_) throw std::invalid_argument("write_queries() called without a pending proposal");
+  size_t at = 0;
+  for (const Vec2& p : cand_) x[at] = p.x, y[at++] = p.y;
+  for (const Vec2& p : fixed_pts_) x[at] = p.x, y[at++] = p.y;
+  for (size_t c = 0; c < cand_.size(); ++c) {
+    const size_t i = cand_slot_[c];
+    const Vec2 p = cand_[c];
+    for (int64_t s = moving_start_[i]; s < moving_start_[i + 1]; ++s) {
+      // node_point with the moving corner at p: the same sum in the same order
+      const MovingNode& node = moving_[s];
+      double tx[3] = {node.tx[0], node.tx[1], node.tx[2]}, ty[3] = {node.ty[0], node.ty[1], node.ty[2]};
+      tx[node.corner] = p.x * node.weight;
+      ty[node.corner] = p.y * node.weight;
+      x[at] = tx[0] + tx[1] + tx[2];
+      y[at++] = ty[0] + ty[1] + ty[2];
+    }
+  }
+}
+
+size_t Polisher::propose(double theta_offset) {
   if (pending_)
     throw std::invalid_argument("propose() called again before accept() took f at the " +
-                                std::to_string(queries_.size()) + " points of the last proposal");
+                                std::to_string(n_queries_) + " points of the last proposal");
   if (!std::isfinite(theta_offset))
     throw std::invalid_argument("theta_offset must be finite, got " + std::to_string(theta_offset));
-  queries_.clear();
+  n_queries_ = 0;
   while (stop_.empty()) {
     if (!start_pass() || !select_vertices()) break;
     make_candidates(theta_offset);
@@ -415,7 +470,7 @@ const std::vector<Vec2>& Polisher::propose(double theta_offset) {
     finish_pass(std::vector<uint8_t>(verts_.size(), 0));  // nothing to evaluate
     theta_offset = std::fmod(theta_offset + kGoldenFraction, 1.0);
   }
-  return queries_;
+  return n_queries_;
 }
 
 // The estimated error of ball triangle bp of candidate c from f at its nodes; stops
@@ -444,9 +499,9 @@ double Polisher::pair_error(size_t c, int64_t bp, const double* values, double b
 
 size_t Polisher::accept(const double* values, size_t count) {
   if (!pending_) throw std::invalid_argument("accept() called without a pending proposal");
-  if (count != queries_.size())
+  if (count != n_queries_)
     throw std::invalid_argument("values has " + std::to_string(count) + " entries, expected " +
-                                std::to_string(queries_.size()) + " (one per point proposed)");
+                                std::to_string(n_queries_) + " (one per point proposed)");
   require_finite(values, values + count, "values");
   pending_ = false;
   // Best candidate per vertex (the first of the least ball error), if below the margin.
@@ -458,7 +513,8 @@ size_t Polisher::accept(const double* values, size_t count) {
     const int32_t i = cand_slot_[c];
     const int64_t pairs = cand_pairs_[c + 1] - cand_pairs_[c];
     double ball = -std::numeric_limits<double>::infinity();
-    for (int64_t bp = 0; bp < pairs && ball < bound[i]; ++bp)
+    // from the ball's worst triangle on: a candidate that does not lower it stops there
+    for (int64_t t = 0, bp = ball_first_[i]; t < pairs && ball < bound[i]; ++t, bp = (bp + 1) % pairs)
       ball = std::max(ball, pair_err_[cand_pairs_[c] + bp] = pair_error(c, bp, values, bound[i]));
     if (ball < bound[i]) {
       best[i] = (int64_t)c;

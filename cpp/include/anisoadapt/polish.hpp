@@ -51,19 +51,22 @@ class Polisher {
            ErrorEstimator estimator, PolishSettings settings);
 
   // Starts the next pass with its directions rotated by theta_offset (a fraction of the
-  // angle between two directions) and returns the points where f is needed: the
-  // candidate positions, then the estimator nodes of each (candidate, ball triangle)
-  // pair. Empty once polishing is over (stop_reason() says why). A pass whose candidates
-  // all fail the geometric check needs no f: it is applied at once and the next pass is
-  // tried, with the offset advanced by the golden ratio.
-  const std::vector<Vec2>& propose(double theta_offset);
+  // angle between two directions) and returns how many points f is needed at:
+  // write_queries() gives them. 0 once polishing is over (stop_reason() says why). A pass
+  // whose candidates all fail the geometric check needs no f: it is applied at once and
+  // the next pass is tried, with the offset advanced by the golden ratio.
+  size_t propose(double theta_offset);
+  // The points of the pending proposal, x[0 .. proposed()) and y: the candidate
+  // positions, then the estimator nodes of their ball triangles (each distinct point
+  // once per candidate; those that do not move with it once per vertex).
+  void write_queries(double* x, double* y) const;
   // f at the points of the last proposal (values[i] for point i): moves each vertex to
   // its candidate of least estimated ball error if that lowers the ball's maximum, and
   // updates errors and steps. Returns the number of vertices moved.
   size_t accept(const double* values, size_t count);
 
   bool pending() const { return pending_; }
-  size_t proposed() const { return queries_.size(); }
+  size_t proposed() const { return n_queries_; }
   // The vertex of each candidate of the pending proposal (its first entries).
   std::vector<int64_t> candidate_vertices() const;
   const std::vector<Vec2>& points() const { return points_; }
@@ -81,6 +84,7 @@ class Polisher {
   bool select_vertices();
   void make_candidates(double theta_offset);
   void make_queries();
+  void classify_nodes();
   void index_nodes(size_t i);
   double pair_error(size_t c, int64_t bp, const double* values, double bound);
   void finish_pass(const std::vector<uint8_t>& improved);
@@ -105,6 +109,7 @@ class Polisher {
   // The current pass.
   std::vector<int64_t> worst_, order_, verts_;  // triangles, vertices, the independent set
   std::vector<double> ball_max_;                // per vertex of verts_: its ball's maximum
+  std::vector<int64_t> ball_first_;             // ... and where in its ball that is
   std::vector<uint32_t> seen_, blocked_;        // per vertex: stamp_ when seen / blocked this pass
   uint32_t stamp_ = 0;
   std::vector<int32_t> cand_slot_;  // per candidate: its vertex's index in verts_
@@ -126,15 +131,16 @@ class Polisher {
     int corner;
   };
   std::vector<MovingNode> moving_;
-  struct SpokeKey {
-    double weight;  // of the moving vertex
-    Vec2 at;        // the node at the vertex's current position
-    int32_t ref;
-  };
-  std::vector<SpokeKey> spoke_keys_;
+  // While indexing one vertex: per neighbour u (stamped), its row of n_spoke_ids_ slots
+  // in spoke_refs_ for the moving nodes on the edge to u.
+  std::vector<uint32_t> neighbour_stamp_;
+  std::vector<int32_t> neighbour_slot_, spoke_refs_;
+  uint32_t spoke_stamp_ = 0;
+  std::vector<int32_t> node_class_, spoke_to_;  // per (corner, node): see classify_nodes
+  size_t n_spoke_ids_ = 1;
   std::vector<double> node_err_;    // f - Pi_h f at the estimator nodes of one pair
   std::vector<double> fit_blocks_;  // est_.fit in blocks of rows, transposed (see pair_error)
-  std::vector<Vec2> queries_;
+  size_t n_queries_ = 0;
   std::vector<double> scratch_;
   std::vector<int64_t> scratch_index_;
   bool pending_ = false;
