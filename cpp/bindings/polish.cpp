@@ -31,8 +31,19 @@ void require_kind(const py::array& a, const char* name, const std::string& kinds
                                 std::string(py::str(a.dtype())));
 }
 
-// a C-contiguous float64 copy of a real array of shape (rows, cols...); rows < 0: any.
-F64 real_array(const py::array& a, const char* name, std::vector<py::ssize_t> shape) {
+py::array as_array(const py::object& obj, const char* name) {
+  py::array a = py::array::ensure(obj);
+  if (!a) {
+    PyErr_Clear();
+    throw std::invalid_argument(std::string(name) + " must be an array, got " +
+                                std::string(py::str(py::type::of(obj).attr("__name__"))));
+  }
+  return a;
+}
+
+// A C-contiguous float64 copy of a real array of the given shape (-1: any length).
+F64 real_array(const py::object& obj, const char* name, std::vector<py::ssize_t> shape) {
+  const py::array a = as_array(obj, name);
   require_kind(a, name, "fiub", "a real");
   bool ok = a.ndim() == (py::ssize_t)shape.size();
   std::string expected = "(";
@@ -52,17 +63,18 @@ std::vector<T> rows_of(const F64& a) {
   return out;
 }
 
-std::unique_ptr<Polisher> make_polisher(const py::array& points, const py::array& triangles,
-                                        const py::array& vertex_values, const py::array& errors,
-                                        const py::array& shapes, const py::array& nodes,
+std::unique_ptr<Polisher> make_polisher(const py::object& points, const py::object& triangles,
+                                        const py::object& vertex_values, const py::object& errors,
+                                        const py::object& shapes, const py::object& nodes,
                                         const py::object& fit, const py::object& active,
                                         PolishSettings s) {
   const F64 p = real_array(points, "points", {-1, 2});
   const py::ssize_t n = p.shape(0);
-  require_kind(triangles, "triangles", "iu", "an integer");
-  if (triangles.ndim() != 2 || triangles.shape(1) != 3)
-    throw std::invalid_argument("triangles has shape " + shape_of(triangles) + ", expected (M, 3)");
-  const I64 t = I64::ensure(triangles);
+  const py::array tri = as_array(triangles, "triangles");
+  require_kind(tri, "triangles", "iu", "an integer");
+  if (tri.ndim() != 2 || tri.shape(1) != 3)
+    throw std::invalid_argument("triangles has shape " + shape_of(tri) + ", expected (M, 3)");
+  const I64 t = I64::ensure(tri);
   const F64 fv = real_array(vertex_values, "vertex_values", {n});
   const F64 err = real_array(errors, "errors", {t.shape(0)});
   const F64 sh = real_array(shapes, "shapes", {n, 2, 2});
@@ -70,13 +82,13 @@ std::unique_ptr<Polisher> make_polisher(const py::array& points, const py::array
   ErrorEstimator est;
   est.nodes = rows_of<std::array<double, 3>>(nd);
   if (!fit.is_none()) {
-    const F64 b = real_array(fit.cast<py::array>(), "fit", {-1, nd.shape(0)});
+    const F64 b = real_array(fit, "fit", {-1, nd.shape(0)});
     est.rows = (size_t)b.shape(0);
     est.fit.assign(b.data(), b.data() + b.size());
   }
   std::vector<uint8_t> act;
   if (!active.is_none()) {
-    const py::array a = active.cast<py::array>();
+    const py::array a = as_array(active, "active");
     require_kind(a, "active", "biu", "a boolean");
     if (a.ndim() != 1 || a.shape(0) != n)
       throw std::invalid_argument("active has shape " + shape_of(a) + ", expected (" +
@@ -99,7 +111,7 @@ py::tuple propose(Polisher& self, double theta_offset) {
   return py::make_tuple(x, y);
 }
 
-size_t accept(Polisher& self, const py::array& values) {
+size_t accept(Polisher& self, const py::object& values) {
   if (!self.pending()) throw std::invalid_argument("accept() called without a pending proposal");
   const F64 v = real_array(values, "values", {(py::ssize_t)self.proposed()});
   return self.accept(v.data(), (size_t)v.size());
@@ -123,8 +135,8 @@ void bind_polish(py::module_& m) {
                        "shapes (n,2,2) M^-1/2 per vertex, nodes (k,3) barycentric, fit (d,k) or None,\n"
                        "active (n,) bool or None, *, min_angle, fraction, tail, directions,\n"
                        "iterations, patience)")
-      .def(py::init([](const py::array& points, const py::array& triangles, const py::array& fv,
-                       const py::array& errors, const py::array& shapes, const py::array& nodes,
+      .def(py::init([](const py::object& points, const py::object& triangles, const py::object& fv,
+                       const py::object& errors, const py::object& shapes, const py::object& nodes,
                        const py::object& fit, const py::object& active, double min_angle,
                        double fraction, double tail, int directions, int iterations, int patience) {
              return make_polisher(points, triangles, fv, errors, shapes, nodes, fit, active,
@@ -136,8 +148,11 @@ void bind_polish(py::module_& m) {
            py::arg("fraction") = 0.3, py::arg("tail") = 0.8, py::arg("directions") = 8,
            py::arg("iterations") = 200, py::arg("patience") = 15)
       .def("propose", &propose, py::arg("theta_offset"),
-           "propose(theta_offset) -> (x (q,), y (q,)): where f is needed for the next pass (the\n"
-           "candidates, then the nodes of each (candidate, ball triangle) pair); empty when done.")
+           "propose(theta_offset) -> (x (q,), y (q,)): where f is needed for the next pass, its\n"
+           "directions rotated by theta_offset (in [0, 1): a fraction of the angle between two):\n"
+           "the candidate positions (candidate_vertices gives their vertices), then the\n"
+           "estimator nodes of their ball triangles, each distinct point once. Empty when done\n"
+           "(stop_reason says why).")
       .def("accept", &accept, py::arg("values"),
            "accept(values (q,)) -> number of vertices moved: f at the points of the last proposal.")
       .def_property_readonly("points",

@@ -11,7 +11,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstring>
 #include <limits>
 #include <numeric>
 #include <stdexcept>
@@ -28,8 +27,6 @@ constexpr double kProgressMargin = 1e-4;  // ... and the top-1% mean must drop b
 // need, so that it lasts while the errors fall by as much.
 constexpr double kPoolSlack = 0.9;
 constexpr double kGoldenFraction = 0.6180339887498949;
-constexpr size_t kBlock = 8;  // estimator rows evaluated together
-constexpr int32_t kFixedNode = -2, kInteriorNode = -1;  // Polisher::node_class_
 
 std::string at(const char* what, size_t i) { return std::string(what) + " " + std::to_string(i); }
 
@@ -123,46 +120,8 @@ Polisher::Polisher(std::vector<Vec2> points, std::vector<std::array<int64_t, 3>>
   neighbour_stamp_.assign(n, 0);
   neighbour_slot_.assign(n, 0);
   in_pool_.assign(m, 0);
-  node_err_.resize(est_.nodes.size());
-  classify_nodes();
-  const size_t k = est_.nodes.size(), blocks = (est_.rows + kBlock - 1) / kBlock;
-  fit_blocks_.assign(blocks * k * kBlock, 0.0);  // zero rows pad the last block
-  for (size_t r = 0; r < est_.rows; ++r)
-    for (size_t j = 0; j < k; ++j) fit_blocks_[(r / kBlock) * k * kBlock + j * kBlock + r % kBlock] = est_.fit[r * k + j];
+  prepare_estimator();
   rebuild_pool();
-}
-
-// Per corner c and node j: fixed (no weight on c), on a spoke edge (one other weight 0:
-// the edge from c to spoke_to_; the id numbers the distinct weight pairs on such edges),
-// or interior.
-void Polisher::classify_nodes() {
-  const size_t k = est_.nodes.size();
-  node_class_.assign(3 * k, kInteriorNode);
-  spoke_to_.assign(3 * k, 0);
-  std::vector<std::pair<double, double>> pairs;  // (weight on c, weight on the other end)
-  auto spoke_end = [](const std::array<double, 3>& b, int c) {  // -1: not on a spoke edge of c
-    const int c1 = (c + 1) % 3, c2 = (c + 2) % 3;
-    if (b[c] == 0.0 || (b[c1] != 0.0 && b[c2] != 0.0)) return -1;
-    return b[c1] == 0.0 ? c2 : c1;
-  };
-  for (int c = 0; c < 3; ++c)
-    for (const auto& b : est_.nodes)
-      if (spoke_end(b, c) >= 0) pairs.emplace_back(b[c], b[spoke_end(b, c)]);
-  std::sort(pairs.begin(), pairs.end());
-  pairs.erase(std::unique(pairs.begin(), pairs.end()), pairs.end());
-  n_spoke_ids_ = std::max<size_t>(1, pairs.size());
-  for (int c = 0; c < 3; ++c)
-    for (size_t j = 0; j < k; ++j) {
-      const auto& b = est_.nodes[j];
-      const int to = spoke_end(b, c);
-      if (b[c] == 0.0) {
-        node_class_[c * k + j] = kFixedNode;
-      } else if (to >= 0) {
-        const std::pair<double, double> w{b[c], b[to]};
-        node_class_[c * k + j] = (int32_t)(std::lower_bound(pairs.begin(), pairs.end(), w) - pairs.begin());
-        spoke_to_[c * k + j] = to;
-      }
-    }
 }
 
 // Every triangle with err_ >= threshold_ is in the pool. It is valid while it holds the
@@ -205,8 +164,8 @@ void Polisher::rebuild_pool() {
 
 // Progress test and the worst triangles of this pass (worst_, by decreasing error).
 bool Polisher::start_pass() {
-  if (passes_ >= opts_.iterations) return stop_ = "iterations", false;
-  if (tris_.empty()) return stop_ = "no vertex to move", false;
+  if (passes_ >= opts_.iterations) return stop("iterations");
+  if (tris_.empty()) return stop("no vertex to move");
   refresh_pool();
   const size_t m = tris_.size();
   const size_t need = std::min(m, std::max<size_t>(10, m / 100));
@@ -222,7 +181,7 @@ bool Polisher::start_pass() {
     best_progress_ = progress;
     best_pass_ = passes_;
   } else if (passes_ - best_pass_ >= opts_.patience) {
-    return stop_ = "patience", false;
+    return stop("patience");
   }
   ++passes_;
   const size_t cap = (size_t)(opts_.fraction * (double)m);
@@ -255,7 +214,7 @@ bool Polisher::select_vertices() {
       if (step_[v] > kMinStep) order_.push_back(v);
       else ++at_floor;
     }
-  if (order_.empty()) return stop_ = at_floor ? "steps below the floor" : "no vertex to move", false;
+  if (order_.empty()) return stop(at_floor ? "steps below the floor" : "no vertex to move");
   verts_.clear();
   ball_max_.clear();
   ball_first_.clear();
@@ -312,146 +271,6 @@ void Polisher::make_candidates(double theta_offset) {
   }
 }
 
-namespace {
-
-int corner_of(const std::array<int64_t, 3>& tri, int64_t v) { return tri[0] == v ? 0 : tri[1] == v ? 1 : 2; }
-
-// An estimator node of a triangle with its corners q: the same expression for every
-// triangle, so that a node on an edge shared by two triangles (the other weight exactly
-// 0) gets the same coordinates, bit for bit, from both.
-Vec2 node_point(const Vec2 q[3], const std::array<double, 3>& b) {
-  return Vec2{q[0].x * b[0] + q[1].x * b[1] + q[2].x * b[2], q[0].y * b[0] + q[1].y * b[1] + q[2].y * b[2]};
-}
-
-// max_r |sum_j bt[j][r] e[j]| over a block of kBlock rows stored transposed (bt[j][r]):
-// each sum in the order of the plain loop over j, two rows per vector operation.
-double block_max(const double* bt, const double* e, size_t k) {
-  static_assert(kBlock == 8);
-#if defined(__GNUC__)
-  typedef double v2d __attribute__((vector_size(16)));
-  v2d s[4] = {};
-  for (size_t j = 0; j < k; ++j) {
-    const v2d ej = {e[j], e[j]};
-    for (int i = 0; i < 4; ++i) {
-      v2d b;
-      std::memcpy(&b, bt + j * kBlock + 2 * i, sizeof b);
-      s[i] += b * ej;
-    }
-  }
-  double out[kBlock];
-  std::memcpy(out, s, sizeof out);
-#else
-  double out[kBlock] = {};
-  for (size_t j = 0; j < k; ++j)
-    for (size_t r = 0; r < kBlock; ++r) out[r] += bt[j * kBlock + r] * e[j];
-#endif
-  double worst = 0.0;
-  for (double x : out) worst = std::max(worst, std::fabs(x));
-  return worst;
-}
-
-}  // namespace
-
-// Which query holds each estimator node of each ball triangle of vertex slot i: nodes
-// with no weight on the moving vertex are "fixed" (one query per vertex), the others
-// "moving" (one query per candidate); a moving node on a spoke edge, shared by the two
-// triangles on either side, is asked for once (same other vertex, same two weights, so
-// the same coordinates bit for bit: the third term of node_point is an exact 0).
-void Polisher::index_nodes(size_t i) {
-  const int64_t v = verts_[i];
-  const size_t k = est_.nodes.size();
-  const int64_t fixed0 = (int64_t)fixed_pts_.size(), moving0 = (int64_t)moving_.size();
-  if (++spoke_stamp_ == 0) {  // wrapped: clear the stamps
-    std::fill(neighbour_stamp_.begin(), neighbour_stamp_.end(), 0);
-    spoke_stamp_ = 1;
-  }
-  spoke_refs_.clear();
-  for (int64_t bp = 0; bp < ball_start_[v + 1] - ball_start_[v]; ++bp) {
-    const auto& tri = tris_[ball_[ball_start_[v] + bp]];
-    const int c = corner_of(tri, v);
-    const Vec2 q[3] = {points_[tri[0]], points_[tri[1]], points_[tri[2]]};
-    const int32_t* cls = node_class_.data() + c * k;
-    for (size_t j = 0; j < k; ++j) {
-      const auto& b = est_.nodes[j];
-      if (cls[j] == kFixedNode) {
-        node_ref_.push_back(-1 - (int32_t)((int64_t)fixed_pts_.size() - fixed0));
-        fixed_pts_.push_back(node_point(q, b));
-        continue;
-      }
-      int32_t* spoke = nullptr;  // the slot of this spoke node, shared with the other side
-      if (cls[j] >= 0) {         // on the spoke edge to corner spoke_to_[c * k + j]
-        const int64_t u = tri[spoke_to_[c * k + j]];
-        if (neighbour_stamp_[u] != spoke_stamp_) {
-          neighbour_stamp_[u] = spoke_stamp_;
-          neighbour_slot_[u] = (int32_t)(spoke_refs_.size() / n_spoke_ids_);
-          spoke_refs_.resize(spoke_refs_.size() + n_spoke_ids_, -1);
-        }
-        spoke = &spoke_refs_[neighbour_slot_[u] * n_spoke_ids_ + cls[j]];
-      }
-      int32_t ref = spoke ? *spoke : -1;
-      if (ref < 0) {
-        ref = (int32_t)((int64_t)moving_.size() - moving0);
-        if (spoke) *spoke = ref;
-        moving_.push_back(MovingNode{{q[0].x * b[0], q[1].x * b[1], q[2].x * b[2]},
-                                     {q[0].y * b[0], q[1].y * b[1], q[2].y * b[2]}, b[c], c});
-      }
-      node_ref_.push_back(ref);
-    }
-  }
-}
-
-// The layout of the queries: the candidate positions; the fixed nodes of each vertex
-// with a candidate; then, per candidate, its moving nodes.
-void Polisher::make_queries() {
-  const size_t nc = cand_.size(), nv = verts_.size();
-  node_ref_start_.assign(nv + 1, 0);
-  fixed_start_.assign(nv + 1, 0);
-  moving_start_.assign(nv + 1, 0);
-  node_ref_.clear();
-  fixed_pts_.clear();
-  moving_.clear();
-  for (size_t i = 0, c = 0; i < nv; ++i) {
-    const bool used = c < nc && cand_slot_[c] == (int32_t)i;
-    while (c < nc && cand_slot_[c] == (int32_t)i) ++c;
-    if (used) index_nodes(i);
-    node_ref_start_[i + 1] = (int64_t)node_ref_.size();
-    fixed_start_[i + 1] = (int64_t)fixed_pts_.size();
-    moving_start_[i + 1] = (int64_t)moving_.size();
-  }
-  size_t total = nc + fixed_pts_.size();
-  cand_base_.resize(nc);
-  cand_pairs_.assign(1, 0);
-  for (size_t c = 0; c < nc; ++c) {
-    const size_t i = cand_slot_[c];
-    const int64_t v = verts_[i];
-    cand_base_[c] = (int64_t)total;
-    total += moving_start_[i + 1] - moving_start_[i];
-    cand_pairs_.push_back(cand_pairs_.back() + (ball_start_[v + 1] - ball_start_[v]));
-  }
-  n_queries_ = total;
-  pair_err_.resize(cand_pairs_.back());
-}
-
-void Polisher::write_queries(double* x, double* y) const {
-  if (!pending_) throw std::invalid_argument("write_queries() called without a pending proposal");
-  size_t at = 0;
-  for (const Vec2& p : cand_) x[at] = p.x, y[at++] = p.y;
-  for (const Vec2& p : fixed_pts_) x[at] = p.x, y[at++] = p.y;
-  for (size_t c = 0; c < cand_.size(); ++c) {
-    const size_t i = cand_slot_[c];
-    const Vec2 p = cand_[c];
-    for (int64_t s = moving_start_[i]; s < moving_start_[i + 1]; ++s) {
-      // node_point with the moving corner at p: the same sum in the same order
-      const MovingNode& node = moving_[s];
-      double tx[3] = {node.tx[0], node.tx[1], node.tx[2]}, ty[3] = {node.ty[0], node.ty[1], node.ty[2]};
-      tx[node.corner] = p.x * node.weight;
-      ty[node.corner] = p.y * node.weight;
-      x[at] = tx[0] + tx[1] + tx[2];
-      y[at++] = ty[0] + ty[1] + ty[2];
-    }
-  }
-}
-
 size_t Polisher::propose(double theta_offset) {
   if (pending_)
     throw std::invalid_argument("propose() called again before accept() took f at the " +
@@ -471,30 +290,6 @@ size_t Polisher::propose(double theta_offset) {
     theta_offset = std::fmod(theta_offset + kGoldenFraction, 1.0);
   }
   return n_queries_;
-}
-
-// The estimated error of ball triangle bp of candidate c from f at its nodes; stops
-// early (returning a value >= bound) once it reaches `bound`.
-double Polisher::pair_error(size_t c, int64_t bp, const double* values, double bound) {
-  const size_t k = est_.nodes.size(), i = cand_slot_[c];
-  const int64_t v = verts_[i];
-  const auto& tri = tris_[ball_[ball_start_[v] + bp]];
-  double fq[3] = {fv_[tri[0]], fv_[tri[1]], fv_[tri[2]]};
-  fq[corner_of(tri, v)] = values[c];
-  const int32_t* ref = node_ref_.data() + node_ref_start_[i] + bp * k;
-  const double* fixed = values + cand_.size() + fixed_start_[i];
-  const double* moving = values + cand_base_[c];
-  double* e = node_err_.data();
-  double worst = 0.0;
-  for (size_t j = 0; j < k; ++j) {
-    const auto& b = est_.nodes[j];
-    const double fj = ref[j] >= 0 ? moving[ref[j]] : fixed[-1 - ref[j]];
-    e[j] = fj - (fq[0] * b[0] + fq[1] * b[1] + fq[2] * b[2]);
-    if (est_.rows == 0) worst = std::max(worst, std::fabs(e[j]));
-  }
-  for (size_t blk = 0; blk * kBlock < est_.rows && worst < bound; ++blk)
-    worst = std::max(worst, block_max(fit_blocks_.data() + blk * k * kBlock, e, k));
-  return worst;
 }
 
 size_t Polisher::accept(const double* values, size_t count) {

@@ -78,13 +78,17 @@ class Polisher {
   const std::string& stop_reason() const { return stop_; }
 
  private:
+  bool stop(const char* why) {  // ends polishing; false
+    stop_ = why;
+    return false;
+  }
   bool start_pass();
   void refresh_pool();
   void rebuild_pool();
   bool select_vertices();
   void make_candidates(double theta_offset);
   void make_queries();
-  void classify_nodes();
+  void prepare_estimator();
   void index_nodes(size_t i);
   double pair_error(size_t c, int64_t bp, const double* values, double bound);
   void finish_pass(const std::vector<uint8_t>& improved);
@@ -136,7 +140,7 @@ class Polisher {
   std::vector<uint32_t> neighbour_stamp_;
   std::vector<int32_t> neighbour_slot_, spoke_refs_;
   uint32_t spoke_stamp_ = 0;
-  std::vector<int32_t> node_class_, spoke_to_;  // per (corner, node): see classify_nodes
+  std::vector<int32_t> node_class_, spoke_to_;  // per (corner, node): see prepare_estimator
   size_t n_spoke_ids_ = 1;
   std::vector<double> node_err_;    // f - Pi_h f at the estimator nodes of one pair
   std::vector<double> fit_blocks_;  // est_.fit in blocks of rows, transposed (see pair_error)
