@@ -189,3 +189,9 @@ def test_window_polish_stitches_back_conformingly():
     moved = np.flatnonzero(np.any(out.points[: mesh.n_points] != mesh.points, axis=1))
     assert moved.size and movable[moved].all()  # and only the window's own vertices moved
     assert out.n_triangles >= mesh.n_triangles and out.n_triangles <= 1.02 * 3000
+    # Below the target count the window spends the rest on splits of its worst triangles,
+    # the whole mesh's count staying within 2% of the target.
+    more, rep, err_more, _ = _polish_stage(mesh, f, 3100, po, 16, tri_err)
+    assert rep.spike_splits > 0 and mesh.n_triangles < more.n_triangles <= 1.02 * 3100
+    assert err_more <= res.error
+    assert_valid_rectangle(more, *PAPER_DOMAIN)

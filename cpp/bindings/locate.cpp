@@ -9,6 +9,7 @@
 #include <memory>
 #include <string>
 
+#include "arrays.hpp"
 #include "anisoadapt/locate.hpp"
 
 namespace py = pybind11;
@@ -16,14 +17,9 @@ using namespace anisoadapt;
 
 namespace {
 
-using F64 = py::array_t<double, py::array::c_style | py::array::forcecast>;
-using I64 = py::array_t<int64_t, py::array::c_style | py::array::forcecast>;
-
-std::string shape_of(const py::array& a) {
-  std::string s = "(";
-  for (py::ssize_t d = 0; d < a.ndim(); ++d) s += (d ? ", " : "") + std::to_string(a.shape(d));
-  return s + (a.ndim() == 1 ? ",)" : ")");
-}
+using bindings::F64;
+using bindings::I64;
+using bindings::shape_of;
 
 void require_rows(const py::array& a, const char* name, py::ssize_t cols) {
   if (a.ndim() != 2 || a.shape(1) != cols)

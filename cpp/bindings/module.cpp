@@ -8,6 +8,7 @@
 #include <cstring>
 #include <string>
 
+#include "arrays.hpp"
 #include "anisoadapt/quality.hpp"
 #include "anisoadapt/recovery.hpp"
 #include "anisoadapt/remesh.hpp"
@@ -19,14 +20,9 @@ void bind_polish(py::module_& m);
 
 namespace {
 
-using F64 = py::array_t<double, py::array::c_style | py::array::forcecast>;
-using I64 = py::array_t<int64_t, py::array::c_style | py::array::forcecast>;
-
-std::string shape_of(const py::array& a) {
-  std::string shape = "(";
-  for (py::ssize_t d = 0; d < a.ndim(); ++d) shape += (d ? ", " : "") + std::to_string(a.shape(d));
-  return shape + (a.ndim() == 1 ? ",)" : ")");
-}
+using bindings::F64;
+using bindings::I64;
+using bindings::shape_of;
 
 void require_shape(const py::array& a, const char* name, py::ssize_t cols) {
   if (a.ndim() != 2 || a.shape(1) != cols)

@@ -180,24 +180,26 @@ def _polish_stage(mesh: Mesh, f, elements: int, po: PolishOptions, order: int, t
         part = window(mesh, tri_err, po.window)
         outside = mesh.n_triangles - part.sub.n_triangles
         level = float(np.quantile(tri_err, 0.99))  # the spikes' reference: the whole mesh's
-        sub, report, _, sub_err = _polish_part(part.sub, f, elements - outside, po, order, part.active, level)
+        sub, report, _, sub_err = _polish_part(part.sub, f, elements, po, order, part.active, level, outside)
         mesh, tri_err = part.stitch(sub, sub_err)
         return mesh, report, float(tri_err.max()), tri_err
     return _polish_part(mesh, f, elements, po, order)
 
 
-def _polish_part(mesh: Mesh, f, elements: int, po: PolishOptions, order: int, active=None, level=None):
+def _polish_part(mesh: Mesh, f, elements: int, po: PolishOptions, order: int, active=None, level=None,
+                 outside: int = 0):
     """`_polish_stage` on a mesh whose `active` vertices (default: all) may move; spikes
-    are measured against `level` (default: the 99% quantile of the mesh's errors)."""
+    are measured against `level` (default: the 99% quantile of the mesh's errors). The
+    mesh is part of one with `outside` more triangles, whose target count is `elements`."""
     from anisoadapt.polish import neighbourhood, polish, refine_worst
 
     mesh, report = polish(mesh, f, po, active=active)
     err, tri_err = interpolation_error(mesh.points, mesh.triangles, f, order=order)
     refined_any = False
     for _ in range(po.spike_rounds):
-        budget = int(max(0, elements - mesh.n_triangles) // 2)  # a split adds 2 triangles
+        budget = int(max(0, elements - outside - mesh.n_triangles) // 2)  # a split adds 2 triangles
         refined, splits = refine_worst(mesh, tri_err, budget, min_angle=po.min_angle, movable=active, level=level)
-        if splits == 0 or refined.n_triangles > (1.0 + 0.02) * elements:
+        if splits == 0 or outside + refined.n_triangles > (1.0 + 0.02) * elements:
             break
         # Polish only around the new vertices (appended after the old ones).
         near = neighbourhood(refined, np.arange(mesh.n_points, refined.n_points))
