@@ -8,8 +8,9 @@ For each function (f2 of the paper, and "front", a curved tanh layer) and each t
   `linf_metric(..., gradation=1.6)`), written as Medit start.mesh + start.sol;
 * **remesh** rows, one call on that input:
   - ``ours (call)``: `anisoadapt.remesh` timed inside a fresh Python process that has
-    read the files (the call alone; RSS = that process's peak, Python + numpy included,
-    and ``rss_before`` its RSS before the call);
+    read the files (the call alone, the median of three calls when one takes under 5 s;
+    RSS = that process's peak, Python + numpy included, and ``rss_before`` its RSS
+    before the call);
   - ``ours (CLI)``: the whole process ``python -m anisoadapt remesh --mesh-in start.mesh
     --metric-in start.sol --mesh-out out.mesh`` (start-up, reading, writing included);
   - ``mmg2d``: the whole process ``mmg2d_O3 -in start.mesh -sol start.sol -out out.mesh``
@@ -58,7 +59,9 @@ GRADATION = 1.6
 ORDER = 16
 HERE = Path(__file__).resolve().parent
 
-# Runs in a fresh interpreter: read the start files, time one remesh call.
+# Runs in a fresh interpreter: read the start files, time one remesh call (a call under
+# 5 s is made three times and the median reported: sub-second timings on a shared machine
+# vary by +-20%, and the 100k row is the reference of the linear-cost check).
 CALL = r"""
 import json, os, resource, sys, time
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
@@ -66,10 +69,14 @@ from anisoadapt.io import read_mesh, read_sol, write_mesh
 from anisoadapt.remesh import remesh
 mesh = read_mesh(sys.argv[1]); metric = read_sol(sys.argv[2])
 rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-t = time.perf_counter(); out, stats = remesh(mesh, metric); dt = time.perf_counter() - t
+times = []
+for _ in range(3):
+    t = time.perf_counter(); out, stats = remesh(mesh, metric); times.append(time.perf_counter() - t)
+    if times[0] >= 5.0:
+        break
 write_mesh(out, sys.argv[3])
-print(json.dumps({"seconds": dt, "rss_before": rss, "phases": stats["seconds"],
-                  "iterations": stats["iterations"]}))
+print(json.dumps({"seconds": sorted(times)[len(times) // 2], "times": times, "rss_before": rss,
+                  "phases": stats["seconds"], "iterations": stats["iterations"]}))
 """
 
 # Runs in a fresh interpreter: one full adapt from the start grid.
