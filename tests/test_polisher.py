@@ -119,7 +119,7 @@ def make_polisher(mesh, f=F, opts=None, active=None):
 def test_first_passes_match_the_numpy_loop(f2_mesh):
     # Same candidates, same f values, same choices: the same points (the estimator's
     # sums run in another order, so later passes may part on near-ties).
-    opts = PolishOptions(iterations=8)
+    opts = PolishOptions(iterations=8, restarts=0)  # the reference loop has no restarts
     ref, ref_moves, ref_passes = reference_polish(f2_mesh, F, opts, seed=3)
     out, rep = polish(f2_mesh, F, opts, seed=3)
     assert rep.moves == ref_moves > 0 and rep.iterations == ref_passes == 8
@@ -127,12 +127,16 @@ def test_first_passes_match_the_numpy_loop(f2_mesh):
 
 
 def test_polish_as_good_as_the_numpy_loop(f2_mesh):
-    opts = PolishOptions(iterations=60)
+    opts = PolishOptions(iterations=60, restarts=0)  # one round, as the reference loop
     ref, _, _ = reference_polish(f2_mesh, F, opts)
     ref_err, _ = interpolation_error(ref, f2_mesh.triangles, F, order=opts.order)
     _out, rep = polish(f2_mesh, F, opts)
     assert rep.error_after <= rep.error_before and rep.moves > 0
     assert abs(rep.error_after / ref_err - 1.0) <= 0.05
+    # Restarting the steps once a round has stalled goes further (measured here: 11% lower).
+    _out, again = polish(f2_mesh, F, PolishOptions(iterations=60))
+    assert again.error_after <= 0.97 * rep.error_after and again.moves > rep.moves
+    assert _core.check_mesh(_out.points, _out.triangles) == []
 
 
 def test_polished_mesh_valid_and_above_the_angle_floor(f2_mesh):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import time
 from dataclasses import dataclass, field
@@ -177,6 +178,9 @@ def _polish_stage(mesh: Mesh, f, elements: int, po: PolishOptions, order: int, t
     from anisoadapt.polish import window
 
     if po.window and tri_err is not None and mesh.n_triangles > po.window:
+        # Restarts are for whole meshes: on a window they doubled the time of a 1M-triangle
+        # f2 run for r 1.232 -> 1.224.
+        po = dataclasses.replace(po, restarts=0)
         part = window(mesh, tri_err, po.window)
         outside = mesh.n_triangles - part.sub.n_triangles
         level = float(np.quantile(tri_err, 0.99))  # the spikes' reference: the whole mesh's

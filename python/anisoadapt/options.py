@@ -99,7 +99,9 @@ class PolishOptions:
     triangles whose error is at least `tail` times the maximum (at most a `fraction`
     of all triangles), in `directions` directions; polishing stops after `iterations`
     passes, or once the mean of the top 1% of errors has not dropped for `patience`
-    passes. Then up to
+    passes; then, while that lowered the sampled maximum by 1% or more, up to `restarts`
+    fresh rounds start again from full steps (`adapt` makes none on a window, below).
+    Then up to
     `spike_rounds` times, the longest edges of isolated error spikes (which relocation
     cannot lower) and, while the count is below the target, of the worst triangles are
     split (never more than 2% above the target count) and the mesh is polished around
@@ -120,6 +122,7 @@ class PolishOptions:
     patience: int = 15
     spike_rounds: int = 3
     window: int = 40_000
+    restarts: int = 3
 
     def __post_init__(self):
         if self.iterations < 0:
@@ -136,6 +139,8 @@ class PolishOptions:
             raise ValueError(f"fraction must be in (0, 1], got {self.fraction}")
         if self.spike_rounds < 0:
             raise ValueError(f"spike_rounds must be >= 0, got {self.spike_rounds}")
+        if isinstance(self.restarts, bool) or not isinstance(self.restarts, int) or self.restarts < 0:
+            raise ValueError(f"restarts must be an integer >= 0, got {self.restarts!r}")
         if isinstance(self.window, bool) or not isinstance(self.window, int) or self.window < 0:
             raise ValueError(f"window must be an integer >= 0, got {self.window!r}")
         if self.patience < 1:

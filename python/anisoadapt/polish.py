@@ -118,23 +118,33 @@ def polish(mesh: Mesh, f, options: PolishOptions | None = None, seed: int = 0, a
     nodes, fit = error_estimator(opts.order, opts.fit_order)
     _, err = interpolation_error(points, tris, f, order=opts.order, vertex_values=fv)
     before = float(err.max())
-    polisher = _core.Polisher(points, tris, fv, err, _step_shape(mesh), nodes, fit, active,
-                              min_angle=opts.min_angle, fraction=opts.fraction, tail=opts.tail,
-                              directions=opts.directions, iterations=opts.iterations,
-                              patience=opts.patience)
+    shape = _step_shape(mesh)
     rng = np.random.default_rng(seed)
-    while True:
-        x, y = polisher.propose(rng.random())  # candidates, then their balls' estimator nodes
-        if x.size == 0:
+    passes = moves = 0
+    # Rounds: once the steps of the worst triangles' vertices have all shrunk to the floor
+    # (or progress stalled), a fresh round restarts every step, while the last round
+    # lowered the sampled maximum by at least 1%.
+    for _ in range(1 + opts.restarts):
+        start = float(err.max())
+        polisher = _core.Polisher(points, tris, fv, err, shape, nodes, fit, active,
+                                  min_angle=opts.min_angle, fraction=opts.fraction, tail=opts.tail,
+                                  directions=opts.directions, iterations=opts.iterations,
+                                  patience=opts.patience)
+        while True:
+            x, y = polisher.propose(rng.random())  # candidates, then their balls' estimator nodes
+            if x.size == 0:
+                break
+            polisher.accept(np.asarray(f(x, y), dtype=np.float64))
+        passes, moves = passes + polisher.passes, moves + polisher.moves
+        points, fv = polisher.points, polisher.vertex_values
+        _, err = interpolation_error(points, tris, f, order=opts.order, vertex_values=fv)
+        if polisher.moves == 0 or not err.max() < 0.99 * start:
             break
-        polisher.accept(np.asarray(f(x, y), dtype=np.float64))
-    points, fv = polisher.points, polisher.vertex_values
-    _, final = interpolation_error(points, tris, f, order=opts.order, vertex_values=fv)
-    if final.max() > before:
+    if err.max() > before:
         # Moves are judged on an estimate of the error (fit_order); should the sampled
         # maximum have risen all the same, keep the mesh as it was.
-        return mesh, PolishReport(polisher.passes, 0, before, before)
-    report = PolishReport(polisher.passes, polisher.moves, before, float(final.max()))
+        return mesh, PolishReport(passes, 0, before, before)
+    report = PolishReport(passes, moves, before, float(err.max()))
     return mesh.replace(points=points), report
 
 
