@@ -60,8 +60,8 @@ class MetricOptions:
     metric is k|H| everywhere. With ``sign_aware=True``, where det H < 0 the unit triangle
     is sized for the saddle (robust shape by default) and the metric is the hyperbolic
     rotation of it closest to the current mesh: better on a pure saddle (x^2 - y^2 at 2000
-    triangles: r 0.746 -> 0.670), no better on the paper's functions on average and worse
-    at small counts (f2 exact at 500: r 1.42 against 1.18), so it is not the default.
+    triangles: r 0.746 -> 0.670), from 6% better to 1.4% worse than |H| on the paper's
+    functions (`benchmarks/paper.py` prints both), so it is not the default yet.
     """
 
     h_min: float | None = None
