@@ -207,8 +207,11 @@ def _polish_part(mesh: Mesh, f, elements: int, po: PolishOptions, order: int, ac
             break
         # Polish only around the new vertices (appended after the old ones).
         near = neighbourhood(refined, np.arange(mesh.n_points, refined.n_points))
-        if active is not None:
-            near &= np.concatenate([active, np.ones(refined.n_points - mesh.n_points, dtype=bool)])
+        # the new vertices may move: their balls are inside the (sub-)mesh
+        grown = None if active is None else np.concatenate(
+            [active, np.ones(refined.n_points - mesh.n_points, dtype=bool)])
+        if grown is not None:
+            near &= grown
         candidate, rep = polish(refined, f, po, active=near)
         cand_err, cand_tri = interpolation_error(candidate.points, candidate.triangles, f, order=order)
         # Kept only if better and within the quality floor (splits can make small angles).
@@ -216,8 +219,7 @@ def _polish_part(mesh: Mesh, f, elements: int, po: PolishOptions, order: int, ac
         if cand_err >= err or candidate.min_angles.min() < floor:
             break
         refined_any = True
-        if active is not None:
-            active = np.concatenate([active, np.ones(candidate.n_points - mesh.n_points, dtype=bool)])
+        active = grown
         mesh, err, tri_err = candidate, cand_err, cand_tri
         report = report.then(rep, splits)
     if refined_any:
@@ -520,12 +522,14 @@ def adapt(
                 h = _hessian(f, hessian, mesh, recovery)
                 elements = _target_for_error(mesh, h, error, mo, ro)
         tic = _lap(phases, "hessian", tic)
-        previous = previous_elements = None  # the previous iteration's target and budget
+        previous = None  # the previous iteration's target
         last_full = None  # (count, error) of the previous iteration if it was full-size
         while True:
             target = schedule(elements, it)
-            if previous is not None and target / elements != previous / previous_elements:
-                correction = 1.0  # a count correction learnt at another ramp level does not carry over
+            # A count correction learnt at another ramp level does not carry over. (Compared
+            # for the same budget: in error= mode the budget moves a little every iteration.)
+            if it > 0 and target != schedule(elements, it - 1):
+                correction = 1.0
             m = linf_metric(
                 mesh, h, target * correction, mo.h_min, mo.h_max, mo.max_aspect, mo.gradation, scale=scale,
                 sign_aware=mo.sign_aware, saddle_shape=mo.saddle_shape, saddle_boost=mo.saddle_boost,
@@ -573,7 +577,7 @@ def adapt(
             full = target == elements
             if full and _count_off(mesh, target) <= 0.03 and (best is None or score < best[0]):
                 best = (score, mesh, err, tri_err, stats)
-            previous, previous_elements = target, elements
+            previous = target
             it += 1
             if callback is not None and callback(row):
                 break
