@@ -163,6 +163,71 @@ def test_ramp_runs_coarse_then_lands_on_target(monkeypatch):
     assert [row.target for row in plain.history] == [8000] * len(plain.history)
 
 
+def test_coarsen_best_keeps_the_new_triangles_below_the_level():
+    from anisoadapt.polish import coarsen_best
+
+    f = Expression(F2)
+    res = adapt(f, domain=PAPER_DOMAIN, elements=1000, iterations=8, hessian=f.hessian,
+                polish_options=PolishOptions(redistribute=0))
+    mesh = res.mesh
+    level, tri_err = interpolation_error(mesh.points, mesh.triangles, f, order=12)
+    out, done, kept, keeps = coarsen_best(mesh, f, tri_err, level, ratio=0.9, accept=0.95, min_angle=5.0, order=12)
+    gone = np.setdiff1d(np.arange(mesh.n_points), kept)
+    on_boundary = int((mesh.boundary_kind[gone] > 0).sum())  # a boundary collapse removes one triangle
+    assert done > 5 and out.n_points == mesh.n_points - done
+    assert out.n_triangles == mesh.n_triangles - 2 * done + on_boundary
+    np.testing.assert_array_equal(out.points, mesh.points[kept])
+    assert_valid_rectangle(out, *PAPER_DOMAIN)
+    assert out.min_angles.min() >= min(5.0, mesh.min_angles.min()) - 1e-9
+    _, err = interpolation_error(out.points, out.triangles, f, order=12)
+    old = {tuple(sorted(map(tuple, mesh.points[t]))) for t in mesh.triangles}
+    new = np.array([tuple(sorted(map(tuple, out.points[t]))) not in old for t in out.triangles])
+    assert new.sum() >= 2 * done and err[new].max() < 0.95 * level  # as predicted
+    # only triangles below 0.9 of the level lost a vertex: each gone vertex had one
+    for v in gone:
+        assert tri_err[(mesh.triangles == v).any(axis=1)].min() < 0.9 * level
+    # nothing below the ratio: nothing to do
+    assert len(keeps) >= done and np.isin(keeps, np.arange(out.n_points)).all()
+    same, none, every, _ = coarsen_best(mesh, f, tri_err, level, ratio=0.0)
+    assert none == 0 and same is mesh and len(every) == mesh.n_points
+    # A window of the mesh, coarsened inside (its active vertices only) and refined,
+    # stitches back: conforming, the outside unchanged, only window vertices gone.
+    from anisoadapt.polish import refine_worst, window
+
+    part = window(mesh, tri_err, 200)
+    sub_err = interpolation_error(part.sub.points, part.sub.triangles, f, order=12)[1]
+    sub, done, kept, _ = coarsen_best(part.sub, f, sub_err, level, ratio=0.95, movable=part.active)
+    assert done > 0 and part.active[np.setdiff1d(np.arange(part.sub.n_points), kept)].all()
+    sub_err = interpolation_error(sub.points, sub.triangles, f, order=12)[1]
+    sub, splits = refine_worst(sub, sub_err, budget=3, movable=part.active[kept])
+    origin = np.concatenate([kept, np.full(sub.n_points - len(kept), -1)])
+    sub_err = interpolation_error(sub.points, sub.triangles, f, order=12)[1]
+    whole, whole_err = part.stitch(sub, sub_err, origin)
+    assert splits > 0 and whole.n_points == mesh.n_points - done + splits
+    assert_valid_rectangle(whole, *PAPER_DOMAIN)
+    n_far = int((~part.inside).sum())
+    np.testing.assert_array_equal(whole.points[whole.triangles[:n_far]], mesh.points[mesh.triangles[~part.inside]])
+    np.testing.assert_allclose(interpolation_error(whole.points, whole.triangles, f, order=12)[1], whole_err,
+                               rtol=1e-12)
+    with pytest.raises(ValueError, match="frozen vertex"):
+        part.stitch(sub, sub_err, np.where(origin == np.flatnonzero(~part.active)[0], -1, origin))
+
+
+def test_redistribution_moves_triangles_to_the_worst():
+    # f2 at 1000 triangles, exact Hessian (the paper's first row): the rounds of
+    # collapses where the error is lowest and splits where it is highest bring r from
+    # 1.08 (none, measured) below the 0.95 (0.929 measured).
+    f = Expression(F2)
+    runs = {k: adapt(f, domain=PAPER_DOMAIN, elements=1000, iterations=15, hessian=f.hessian,
+                     polish_options=PolishOptions(redistribute=k)) for k in (0, 4)}
+    r = {k: r_of(interpolation_error(v.mesh.points, v.mesh.triangles, f, order=20)[0], v.mesh.n_triangles, "f2")
+         for k, v in runs.items()}
+    assert runs[4].polish.collapses > 0 and runs[0].polish.collapses == 0
+    assert r[4] <= 0.95 and r[4] < 0.95 * r[0]
+    assert abs(runs[4].mesh.n_triangles / 1000 - 1) <= 0.03
+    assert_valid_rectangle(runs[4].mesh, *PAPER_DOMAIN)
+
+
 def test_window_polish_stitches_back_conformingly():
     from anisoadapt.adapt import _polish_stage
     from anisoadapt.polish import window
@@ -177,17 +242,19 @@ def test_window_polish_stitches_back_conformingly():
     check, per = interpolation_error(out.points, out.triangles, f, order=16)
     assert check == pytest.approx(err, rel=1e-12)
     np.testing.assert_allclose(per, out_err, rtol=1e-12)
-    # Only the window changed: the triangles outside it are kept as they were, first.
+    # Only the window changed: the triangles outside it are kept as they were, first
+    # (vertex numbers change where window vertices were merged away).
     part = window(mesh, tri_err, 300)
     far = ~part.inside
     assert part.inside.sum() < 0.5 * mesh.n_triangles
-    np.testing.assert_array_equal(out.triangles[: int(far.sum())], mesh.triangles[far])
+    np.testing.assert_array_equal(out.points[out.triangles[: int(far.sum())]], mesh.points[mesh.triangles[far]])
     movable = np.zeros(mesh.n_points, dtype=bool)
     movable[part.vertices[part.active]] = True
     worst = np.argsort(-tri_err)[:300]
     assert movable[mesh.triangles[worst]].all()  # every vertex of the 300 worst may move
-    moved = np.flatnonzero(np.any(out.points[: mesh.n_points] != mesh.points, axis=1))
-    assert moved.size and movable[moved].all()  # and only the window's own vertices moved
+    still = {tuple(x) for x in out.points}
+    changed = np.flatnonzero([tuple(x) not in still for x in mesh.points])  # moved or merged away
+    assert changed.size and movable[changed].all()  # only the window's own vertices changed
     assert out.n_triangles >= mesh.n_triangles and out.n_triangles <= 1.02 * 3000
     # Below the target count the window spends the rest on splits of its worst triangles,
     # the whole mesh's count staying within 2% of the target.

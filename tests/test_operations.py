@@ -231,6 +231,56 @@ def test_core_helpers_reject_bad_arrays():
         _core.check_moves(mesh.points, mesh.triangles, np.array([4, 4]), np.array([[0.5, 0.5]]), 5.0)
 
 
+def test_collapse_edges_merges_exactly_the_listed_pairs():
+    from anisoadapt import _core
+    from anisoadapt.metric import pack
+
+    mesh = grid(0, 1, 0, 1, 3, 3)  # vertex j * 4 + i at (i / 3, j / 3)
+    metric = pack(iso(mesh.n_points, 0.3))
+
+    def collapse(pairs, min_angle=0.0):
+        return _core.collapse_edges(mesh.points, mesh.triangles, metric, np.array(pairs), min_angle)
+
+    # interior 5 into 6; then 5 again (gone: skipped)
+    p, t, m, count, kept = collapse([[5, 6], [5, 9]])
+    out = Mesh(p, t)
+    assert count == 1 and out.n_points == 15 and out.n_triangles == mesh.n_triangles - 2
+    np.testing.assert_array_equal(kept, np.delete(np.arange(16), 5))
+    np.testing.assert_array_equal(p, mesh.points[kept])  # the survivors keep their order
+    assert_valid_rectangle(out, 0, 1, 0, 1)
+    # that collapse makes an 18.4-degree angle: refused under a 30-degree floor (the ball's
+    # smallest now is 45), allowed under 15
+    assert collapse([[5, 6]], 30.0)[3] == 0 and collapse([[5, 6]], 15.0)[3] == 1
+    # a corner never goes; a boundary vertex goes along its boundary only
+    assert collapse([[0, 1]])[3] == 0 and collapse([[1, 5]])[3] == 0
+    p, t, _, count, kept = collapse([[1, 2]])
+    assert count == 1 and 1 not in kept
+    assert_valid_rectangle(Mesh(p, t), 0, 1, 0, 1)
+    with pytest.raises(ValueError, match="not an edge"):
+        collapse([[0, 15]])
+    with pytest.raises(ValueError, match="out of range"):
+        collapse([[0, 99]])
+    with pytest.raises(ValueError, match="min_angle_deg"):
+        collapse([[5, 6]], 75.0)
+
+
+def test_collapse_edges_refuses_an_inversion():
+    from anisoadapt import _core
+    from anisoadapt.metric import pack
+
+    # a fan around vertex 0 at the centre of a hexagon with vertex 2 pushed inwards: 0
+    # cannot go into 1 without inverting triangle (1, 2, 3); into 2 it can
+    ang = np.arange(6) * np.pi / 3
+    ring = np.column_stack([np.cos(ang), np.sin(ang)])
+    ring[1] *= 0.2
+    p = np.vstack([[0.0, 0.0], ring])
+    t = np.array([[0, 1 + k, 1 + (k + 1) % 6] for k in range(6)])
+    metric = pack(iso(7, 0.3))
+    assert _core.collapse_edges(p, t, metric, np.array([[0, 1]]), 0.0)[3] == 0
+    out = _core.collapse_edges(p, t, metric, np.array([[0, 2]]), 0.0)
+    assert out[3] == 1 and len(out[1]) == 4
+
+
 def test_split_edges_skips_duplicates():
     from anisoadapt import _core
     from anisoadapt.metric import pack

@@ -230,6 +230,29 @@ PYBIND11_MODULE(_core, m) {
       "-> (points, triangles, metric, count).");
 
   m.def(
+      "collapse_edges",
+      [](const F64& points, const I64& triangles, const F64& metric, const I64& pairs,
+         double min_angle_deg) {
+        MeshArrays in{to_vector<Vec2>(points, "points", 2), to_vector<Tri>(triangles, "triangles", 3),
+                      to_vector<Metric2>(metric, "metric", 3)};
+        auto e = to_vector<std::array<int64_t, 2>>(pairs, "pairs", 2);
+        long long count = 0;
+        std::vector<int64_t> kept;
+        MeshArrays out = collapse_edges(in, e, min_angle_deg, count, kept);
+        py::array_t<int64_t> kept_out((py::ssize_t)kept.size());
+        std::copy(kept.begin(), kept.end(), kept_out.mutable_data());
+        return py::make_tuple(vec2_rows(out.points), rows(out.triangles, 3), metric_rows(out.metric), count,
+                              kept_out);
+      },
+      py::arg("points"), py::arg("triangles"), py::arg("metric"), py::arg("pairs"),
+      py::arg("min_angle_deg") = 0.0,
+      "Merge the first vertex of each (gone, keep) pair into the second, in order, skipping\n"
+      "collapses whose ends are gone, that would move a corner or leave the boundary, fail the\n"
+      "link condition, invert, or make an angle below min(min_angle_deg, the ball's smallest)\n"
+      "-> (points, triangles, metric, count, kept): the survivors keep their order, kept lists\n"
+      "their input indices.");
+
+  m.def(
       "gradate",
       [](const F64& points, const I64& edges, const F64& metric, double beta, int max_sweeps) {
         auto p = to_vector<Vec2>(points, "points", 2);

@@ -4,8 +4,13 @@
 // positively oriented (exact predicate) with quality at least min_quality_allowed (or
 // no worse than the ball's current worst), and creates no edge longer than
 // max_length_desired. Corners never go; a boundary vertex goes only along its boundary.
+// collapse_edges carries out a given list of collapses (polishing's coarsening of the
+// triangles whose measured error is lowest) under the same topological rules, with an
+// angle floor in place of the metric criteria.
 // Refs: CGAL PMP collapse_short_edges (collapse_would_invert_face); Omega_h coarsen.
 #include <queue>
+#include <stdexcept>
+#include <string>
 
 #include "operations.hpp"
 
@@ -52,6 +57,28 @@ double collapse_quality(const Mesh& mesh, VH gone, VH keep, const RemeshOptions&
   return new_q;
 }
 
+// Whether merging `gone` into `keep` is allowed with the angle floor `min_angle`
+// (radians): the topological rules of collapse_quality, every new triangle positively
+// oriented, and no angle below min(min_angle, the smallest of gone's ball now).
+bool collapse_allowed(const Mesh& mesh, VH gone, VH keep, double min_angle) {
+  if (gone->info().corner || gone->info().ghost || keep->info().ghost) return false;
+  if (gone->info().segment >= 0 && !is_boundary_edge(mesh.tds, gone, keep)) return false;
+  if (!link_condition(gone, keep)) return false;
+  const Vec2 pk = Mesh::pos(keep), pg = Mesh::pos(gone);
+  double old_a = 1e300, new_a = 1e300;
+  TDS::Face_circulator fc(gone), done = fc;
+  do {
+    if (Mesh::is_ghost(fc)) continue;
+    const int j = fc->index(gone);
+    const Vec2 u = Mesh::pos(fc->vertex(ccw(j))), w = Mesh::pos(fc->vertex(cw(j)));
+    old_a = std::min(old_a, smallest_angle(pg, u, w));
+    if (fc->has_vertex(keep)) continue;
+    if (!positive(pk, u, w)) return false;
+    new_a = std::min(new_a, smallest_angle(pk, u, w));
+  } while (++fc != done);
+  return new_a >= std::min(min_angle, old_a);
+}
+
 void push_short_edges(std::priority_queue<Candidate>& queue, VH v, double min_length) {
   TDS::Vertex_circulator vc(v), done = vc;
   do {
@@ -90,6 +117,39 @@ long long collapse_short_edges(Mesh& mesh, const RemeshOptions& opts, long long 
     push_short_edges(queue, keep, opts.min_length_desired);
   }
   return count;
+}
+
+MeshArrays collapse_edges(const MeshArrays& in, const std::vector<std::array<int64_t, 2>>& pairs,
+                          double min_angle_deg, long long& count, std::vector<int64_t>& kept) {
+  if (!(min_angle_deg >= 0.0 && min_angle_deg < 60.0))
+    throw std::invalid_argument("min_angle_deg must be in [0, 60), got " + std::to_string(min_angle_deg));
+  Mesh mesh(in);
+  count = 0;
+  const int64_t n = (int64_t)in.points.size();
+  for (const auto& e : pairs) {
+    if (e[0] < 0 || e[1] < 0 || e[0] >= n || e[1] >= n)
+      throw std::invalid_argument("pair (" + std::to_string(e[0]) + ", " + std::to_string(e[1]) +
+                                  ") has an index out of range");
+    FH f;
+    int i;
+    if (!find_edge(mesh.tds, mesh.by_id[e[0]], mesh.by_id[e[1]], f, i))
+      throw std::invalid_argument("(" + std::to_string(e[0]) + ", " + std::to_string(e[1]) +
+                                  ") is not an edge of the mesh");
+  }
+  for (const auto& e : pairs) {
+    if (!mesh.valid(e[0]) || !mesh.valid(e[1])) continue;  // an end went in an earlier collapse
+    VH gone = mesh.by_id[e[0]], keep = mesh.by_id[e[1]];
+    FH f;
+    int i;
+    if (!find_edge(mesh.tds, gone, keep, f, i)) continue;
+    if (!collapse_allowed(mesh, gone, keep, min_angle_deg * M_PI / 180.0)) continue;
+    mesh.collapse_edge(gone, keep);
+    ++count;
+  }
+  kept.clear();
+  for (int64_t id = 0; id < n; ++id)
+    if (mesh.valid(id)) kept.push_back(id);
+  return mesh.to_arrays();
 }
 
 }  // namespace anisoadapt

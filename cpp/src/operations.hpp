@@ -3,9 +3,21 @@
 // Mesh::last_change: only edges / vertices changed after it are candidates (0: all).
 #pragma once
 
+#include <algorithm>
+#include <cmath>
+
 #include "tds.hpp"
 
 namespace anisoadapt {
+
+// The smallest angle of triangle (a, b, c), radians.
+inline double smallest_angle(Vec2 a, Vec2 b, Vec2 c) {
+  auto angle = [](Vec2 p, Vec2 q, Vec2 r) {
+    const Vec2 u = q - p, v = r - p;
+    return std::atan2(std::fabs(cross(u, v)), dot(u, v));
+  };
+  return std::min(angle(a, b, c), std::min(angle(b, c, a), angle(c, a, b)));
+}
 
 long long split_long_edges(Mesh& mesh, const RemeshOptions& opts, long long since);
 long long collapse_short_edges(Mesh& mesh, const RemeshOptions& opts, long long since);

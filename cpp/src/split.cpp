@@ -40,14 +40,6 @@ void push_if_long(std::vector<Candidate>& queue, VH a, VH b, double max_length) 
   if (l > max_length) queue.push_back({(float)l, (uint32_t)a->info().id, (uint32_t)b->info().id});
 }
 
-double smallest_angle(Vec2 a, Vec2 b, Vec2 c) {
-  auto angle = [](Vec2 p, Vec2 q, Vec2 r) {
-    const Vec2 u = q - p, v = r - p;
-    return std::atan2(std::fabs(cross(u, v)), dot(u, v));
-  };
-  return std::min(angle(a, b, c), std::min(angle(b, c, a), angle(c, a, b)));
-}
-
 // Splits edge (a, b); with min_angle > 0, only if no new triangle has an angle below
 // min(min_angle, the smallest angle of the triangles it replaces) (radians).
 bool try_split(Mesh& mesh, VH a, VH b, std::vector<Candidate>* next, double max_len = 0.0,

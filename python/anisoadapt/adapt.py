@@ -184,20 +184,65 @@ def _polish_stage(mesh: Mesh, f, elements: int, po: PolishOptions, order: int, t
         part = window(mesh, tri_err, po.window)
         outside = mesh.n_triangles - part.sub.n_triangles
         level = float(np.quantile(tri_err, 0.99))  # the spikes' reference: the whole mesh's
-        sub, report, _, sub_err = _polish_part(part.sub, f, elements, po, order, part.active, level, outside)
-        mesh, tri_err = part.stitch(sub, sub_err)
+        sub, report, _, sub_err, origin = _redistribute(part.sub, f, elements, po, order, part.active, level,
+                                                        outside, local=True)
+        mesh, tri_err = part.stitch(sub, sub_err, origin)
         return mesh, report, float(tri_err.max()), tri_err
-    return _polish_part(mesh, f, elements, po, order)
+    return _redistribute(mesh, f, elements, po, order)[:4]
+
+
+def _redistribute(mesh: Mesh, f, elements: int, po: PolishOptions, order: int, active=None, level=None,
+                  outside: int = 0, local: bool = False):
+    """`_polish_part`, then up to `po.redistribute` rounds, while the maximum drops, of:
+    collapse edges of the triangles whose error is lowest (`anisoadapt.polish.coarsen_best`)
+    and `_polish_part` again, whose splits spend the freed triangles on the worst ones.
+    With `local` (adapt's window), a round polishes only around its collapses and splits
+    (polishing all of a 40k window each round cost 4x the polishing for r 1.09 -> 1.00 on
+    f2 at 100k; on whole meshes the global polish is worth it: f2 at 1000, r 0.93
+    against 0.99 with local rounds).
+    Returns `_polish_part`'s tuple and `origin`: each final vertex's index in the input
+    mesh, or -1 for a new one."""
+    from anisoadapt.polish import coarsen_best, neighbourhood
+
+    def grown(mask, to: int, fill):
+        if mask is None:
+            return None
+        return np.concatenate([mask, np.full(to - len(mask), fill, dtype=mask.dtype)])
+
+    origin = np.arange(mesh.n_points)
+    mesh, report, err, tri_err = _polish_part(mesh, f, elements, po, order, active, level, outside)
+    origin, active = grown(origin, mesh.n_points, -1), grown(active, mesh.n_points, True)
+    for _ in range(po.redistribute):
+        coarse, done, kept, keeps = coarsen_best(mesh, f, tri_err, err, min_angle=po.min_angle, order=order,
+                                                 movable=active)
+        if done == 0:
+            break
+        c_active = None if active is None else active[kept]
+        near = None  # local: polished around the collapses and the splits only
+        if local:
+            near = neighbourhood(coarse, keeps)
+            if c_active is not None:
+                near &= c_active
+        cand, rep, c_err, c_tri = _polish_part(coarse, f, elements, po, order, c_active, level, outside, near)
+        if not c_err < err:
+            break
+        origin = grown(origin[kept], cand.n_points, -1)
+        active = grown(c_active, cand.n_points, True)
+        mesh, err, tri_err = cand, c_err, c_tri
+        report = report.then(rep, collapses=done)
+    return mesh, report, err, tri_err, origin
 
 
 def _polish_part(mesh: Mesh, f, elements: int, po: PolishOptions, order: int, active=None, level=None,
-                 outside: int = 0):
+                 outside: int = 0, focus=None):
     """`_polish_stage` on a mesh whose `active` vertices (default: all) may move; spikes
     are measured against `level` (default: the 99% quantile of the mesh's errors). The
-    mesh is part of one with `outside` more triangles, whose target count is `elements`."""
+    mesh is part of one with `outside` more triangles, whose target count is `elements`.
+    With `focus` ((n,) bool, within `active`), the first and last polish move only those
+    vertices and the ones around the splits (the splits may be anywhere in `active`)."""
     from anisoadapt.polish import neighbourhood, polish, refine_worst
 
-    mesh, report = polish(mesh, f, po, active=active)
+    mesh, report = polish(mesh, f, po, active=active if focus is None else focus)
     err, tri_err = interpolation_error(mesh.points, mesh.triangles, f, order=order)
     refined_any = False
     for _ in range(po.spike_rounds):
@@ -220,10 +265,12 @@ def _polish_part(mesh: Mesh, f, elements: int, po: PolishOptions, order: int, ac
             break
         refined_any = True
         active = grown
+        if focus is not None:
+            focus = np.concatenate([focus, np.zeros(len(near) - len(focus), dtype=bool)]) | near
         mesh, err, tri_err = candidate, cand_err, cand_tri
         report = report.then(rep, splits)
     if refined_any:
-        candidate, rep = polish(mesh, f, po, active=active)
+        candidate, rep = polish(mesh, f, po, active=active if focus is None else focus)
         cand_err, cand_tri = interpolation_error(candidate.points, candidate.triangles, f, order=order)
         if cand_err < err:
             mesh, err, tri_err = candidate, cand_err, cand_tri

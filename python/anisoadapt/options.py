@@ -109,7 +109,11 @@ class PolishOptions:
     On a mesh of more than `window` triangles all this is done on the sub-mesh of the
     balls of the vertices of its `window` worst triangles (0: the whole mesh always), so
     that polishing costs the same at any size: the maximum can then fall to about the
-    level of the window's best triangles.
+    level of the window's best triangles. Then up to `redistribute` times, while the
+    maximum drops, edges of the triangles whose error is lowest (below 0.9 of the
+    maximum) are collapsed where the triangles they make stay below 0.95 of it, and the
+    splits and polishing above are run again: the freed triangles go to the worst ones
+    (count within 2% of the target).
     """
 
     iterations: int = 200
@@ -123,6 +127,7 @@ class PolishOptions:
     spike_rounds: int = 3
     window: int = 40_000
     restarts: int = 3
+    redistribute: int = 4
 
     def __post_init__(self):
         if self.iterations < 0:
@@ -141,6 +146,8 @@ class PolishOptions:
             raise ValueError(f"spike_rounds must be >= 0, got {self.spike_rounds}")
         if isinstance(self.restarts, bool) or not isinstance(self.restarts, int) or self.restarts < 0:
             raise ValueError(f"restarts must be an integer >= 0, got {self.restarts!r}")
+        if isinstance(self.redistribute, bool) or not isinstance(self.redistribute, int) or self.redistribute < 0:
+            raise ValueError(f"redistribute must be an integer >= 0, got {self.redistribute!r}")
         if isinstance(self.window, bool) or not isinstance(self.window, int) or self.window < 0:
             raise ValueError(f"window must be an integer >= 0, got {self.window!r}")
         if self.patience < 1:

@@ -33,11 +33,14 @@ class PolishReport:
     error_before: float
     error_after: float
     spike_splits: int = 0
+    collapses: int = 0
 
-    def then(self, later: PolishReport, splits: int = 0) -> PolishReport:
+    def then(self, later: PolishReport, splits: int = 0, collapses: int = 0) -> PolishReport:
         """This report followed by a later polish that started from its result."""
         return PolishReport(self.iterations + later.iterations, self.moves + later.moves,
-                            self.error_before, later.error_after, self.spike_splits + splits)
+                            self.error_before, later.error_after,
+                            self.spike_splits + later.spike_splits + splits,
+                            self.collapses + later.collapses + collapses)
 
 
 def _step_shape(mesh: Mesh) -> np.ndarray:
@@ -194,6 +197,110 @@ def refine_worst(mesh: Mesh, tri_err: np.ndarray, budget: int = 0, ratio: float 
     return Mesh(p, t, point_data={"metric": mt}), int(count)
 
 
+def _angles_min(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+    """Smallest angle (degrees) of each triangle."""
+    a = points[triangles]
+    out = np.full(len(triangles), 180.0)
+    for i in range(3):
+        u, v = a[:, (i + 1) % 3] - a[:, i], a[:, (i + 2) % 3] - a[:, i]
+        cross = np.abs(u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0])
+        out = np.minimum(out, np.degrees(np.arctan2(cross, (u * v).sum(axis=1))))
+    return out
+
+
+def coarsen_best(mesh: Mesh, f, tri_err: np.ndarray, level: float, ratio: float = 0.9,
+                 accept: float = 0.95, min_angle: float = 5.0, order: int = 12, movable=None):
+    """Collapse edges of the triangles with the lowest measured error, freeing triangles
+    for the worst ones (which `refine_worst` then splits): the budget moves to where the
+    error is.
+
+    Candidates are the edges of the triangles whose error is below `ratio` * `level`
+    (`level`: the mesh's maximum error), each end merged into the other; a collapse is
+    predicted from the measured error (lattice `order`) of the triangles it would make,
+    and kept if that stays below `accept` * `level`, no triangle inverts and no angle
+    falls below min(`min_angle`, the ball's smallest) (degrees). A vertex goes at most
+    once, and no two merged vertices share a triangle, so that every prediction holds;
+    the C++ core re-checks each collapse exactly (orientation, link condition, corners
+    and boundary segments: a boundary vertex only goes along its boundary). With
+    `movable` ((n,) bool) only movable vertices are merged away.
+
+    Returns (mesh, number of collapses, kept, keeps): `kept` lists the input indices of
+    the surviving vertices (in order; the mesh's vertices are those), `keeps` the
+    (new) indices of the vertices merged into.
+    """
+    packed = mesh.point_data.get("metric")
+    n = mesh.n_points
+    every, nothing = np.arange(n), np.zeros(0, dtype=np.int64)
+    if packed is None or len(tri_err) < 20:
+        return mesh, 0, every, nothing
+    p, t = mesh.points, mesh.triangles
+    low = np.flatnonzero(tri_err < ratio * level)
+    if low.size == 0:
+        return mesh, 0, every, nothing
+    kind = mesh.boundary_kind
+    e = np.concatenate([t[low][:, [0, 1]], t[low][:, [1, 2]], t[low][:, [2, 0]]])
+    pairs = np.unique(np.concatenate([e, e[:, ::-1]]), axis=0)  # (gone, keep)
+    gone, keep = pairs[:, 0], pairs[:, 1]
+    ok = kind[gone] == 0
+    boundary = kind[gone] == 1
+    if boundary.any():  # along its own boundary only
+        b = mesh.boundary_edges
+        key = np.sort(b, axis=1) @ np.array([n, 1], dtype=np.int64)
+        pk = np.sort(pairs, axis=1) @ np.array([n, 1], dtype=np.int64)
+        ok |= boundary & np.isin(pk, key)
+    if movable is not None:
+        ok &= movable[gone]
+    gone, keep = gone[ok], keep[ok]
+    if gone.size == 0:
+        return mesh, 0, every, nothing
+    # the balls of the vertices to go, as (candidate, triangle) rows
+    flat = t.ravel()
+    by_vertex = np.argsort(flat, kind="stable")
+    start = np.searchsorted(flat[by_vertex], np.arange(n + 1))
+    count = start[gone + 1] - start[gone]
+    cand = np.repeat(np.arange(len(gone)), count)
+    offset = np.arange(len(cand)) - np.repeat(np.cumsum(count) - count, count)
+    ball = by_vertex[start[gone][cand] + offset] // 3
+    old_angle = np.full(len(gone), np.inf)
+    np.minimum.at(old_angle, cand, _angles_min(p, t[ball]))
+    tri = t[ball]
+    stays = ~(tri == keep[cand][:, None]).any(axis=1)
+    cand, tri = cand[stays], tri[stays]
+    tri = np.where(tri == gone[cand][:, None], keep[cand][:, None], tri)
+    q = p[tri]
+    area2 = ((q[:, 1, 0] - q[:, 0, 0]) * (q[:, 2, 1] - q[:, 0, 1])
+             - (q[:, 1, 1] - q[:, 0, 1]) * (q[:, 2, 0] - q[:, 0, 0]))
+    bad = np.zeros(len(gone), dtype=bool)
+    bad[cand[area2 <= 0.0]] = True
+    new_angle = np.full(len(gone), np.inf)
+    np.minimum.at(new_angle, cand, _angles_min(p, tri))
+    bad |= new_angle < np.minimum(min_angle, old_angle)
+    bad |= np.bincount(cand, minlength=len(gone)) == 0
+    fine = ~bad[cand]
+    predicted = np.full(len(gone), np.inf)
+    if fine.any():
+        _, err = interpolation_error(p, tri[fine], f, order=order)
+        predicted[:] = -np.inf
+        np.maximum.at(predicted, cand[fine], err)
+        predicted[bad] = np.inf
+    good = np.flatnonzero(predicted < accept * level)
+    if good.size == 0:
+        return mesh, 0, every, nothing
+    # least harmful first; each vertex once (its best keep), no two in one triangle
+    good = good[np.lexsort((predicted[good], gone[good]))]
+    first = np.r_[True, gone[good][1:] != gone[good][:-1]]
+    good = good[first]
+    good = good[np.argsort(predicted[good], kind="stable")]
+    chosen = _core.independent_vertices(n, t, np.zeros(n, dtype=np.int8), gone[good])
+    best = dict(zip(gone[good].tolist(), keep[good].tolist()))
+    pairs = np.array([[g, best[g]] for g in chosen.tolist()], dtype=np.int64).reshape(-1, 2)
+    pt, tt, mt, done, kept = _core.collapse_edges(p, t, np.asarray(packed), pairs, min_angle)
+    if done == 0:
+        return mesh, 0, every, nothing
+    keeps = np.searchsorted(kept, pairs[:, 1])  # keep vertices survive
+    return Mesh(pt, tt, point_data={"metric": mt}), int(done), kept, keeps
+
+
 def neighbourhood(mesh: Mesh, seeds: np.ndarray, rings: int = 2) -> np.ndarray:
     """(n,) bool mask of the vertices within `rings` edges of the `seeds` vertices."""
     mask = np.zeros(mesh.n_points, dtype=bool)
@@ -222,23 +329,43 @@ class Window:
     inside: np.ndarray  # (mesh.n_triangles,) bool: the triangles in sub
     outside_error: np.ndarray  # errors of the triangles not in sub
 
-    def stitch(self, sub: Mesh, sub_error: np.ndarray):
-        """The mesh with `sub` (a polished, possibly refined, `self.sub`) put back in.
+    def stitch(self, sub: Mesh, sub_error: np.ndarray, origin=None):
+        """The mesh with `sub` (a polished, possibly refined or coarsened, `self.sub`) put
+        back in.
 
-        Vertices appended to `sub` are appended to the mesh; the triangles outside the
-        window keep their order and come first. Returns (mesh, per-triangle error).
+        `origin` ((sub.n_points,) int) gives, for each vertex of `sub`, its index in
+        `self.sub`, or -1 for a new one; default: `self.sub`'s vertices first, in order,
+        then new ones. Window vertices that are gone (merged away: active ones only) are
+        dropped from the mesh, new ones appended; the triangles outside the window keep
+        their order and come first. Returns (mesh, per-triangle error).
         """
         mesh, n_old = self.mesh, self.sub.n_points
-        points = mesh.points.copy()
-        points[self.vertices] = sub.points[:n_old]
-        points = np.vstack([points, sub.points[n_old:]])
-        index = np.concatenate([self.vertices, mesh.n_points + np.arange(sub.n_points - n_old)])
-        triangles = np.vstack([mesh.triangles[~self.inside], index[sub.triangles]])
+        if origin is None:
+            origin = np.concatenate([np.arange(n_old), np.full(sub.n_points - n_old, -1)])
+        origin = np.asarray(origin, dtype=np.int64)
+        old, new = origin >= 0, origin < 0
+        survived = np.zeros(n_old, dtype=bool)
+        survived[origin[old]] = True
+        if (~survived & ~self.active).any():
+            raise ValueError("a frozen vertex of the window is gone: it cannot be stitched back")
+        alive = np.ones(mesh.n_points, dtype=bool)
+        alive[self.vertices[~survived]] = False
+        renumber = np.cumsum(alive) - 1
+        n_kept = int(alive.sum())
+        index = np.empty(sub.n_points, dtype=np.int64)
+        index[old] = renumber[self.vertices[origin[old]]]
+        index[new] = n_kept + np.arange(int(new.sum()))
+        points = np.empty((n_kept + int(new.sum()), 2))
+        points[:n_kept] = mesh.points[alive]
+        points[index] = sub.points
+        triangles = np.vstack([renumber[mesh.triangles[~self.inside]], index[sub.triangles]])
         point_data = {}
         for name, values in mesh.point_data.items():
             if name in sub.point_data:
-                merged = np.concatenate([np.asarray(values), np.asarray(sub.point_data[name])[n_old:]])
-                merged[self.vertices] = np.asarray(sub.point_data[name])[:n_old]
+                values = np.asarray(values)
+                merged = np.empty((len(points),) + values.shape[1:], dtype=values.dtype)
+                merged[:n_kept] = values[alive]
+                merged[index] = np.asarray(sub.point_data[name])
                 point_data[name] = merged
         error = np.concatenate([self.outside_error, sub_error])
         return Mesh(points, triangles, point_data=point_data), error

@@ -96,6 +96,16 @@ void remesh_into(const MeshArrays& in, const RemeshOptions& opts, RemeshStats& s
 MeshArrays split_edges(const MeshArrays& in, const std::vector<std::array<int64_t, 2>>& edges,
                        double min_angle_deg, long long& count);
 
+// Merges the first vertex of each listed pair (indices of `in`) into the second, in
+// order; `count` is the number done. A collapse is skipped if an end is already gone or
+// they are no longer joined, if the first vertex is a corner or would leave its boundary
+// segment, if the link condition fails, if a triangle would invert, or if a new angle
+// would fall below min(min_angle_deg, the smallest angle of the first vertex's ball).
+// Vertices keep their order (the merged ones are dropped); `kept` lists the input
+// indices of the survivors, ascending.
+MeshArrays collapse_edges(const MeshArrays& in, const std::vector<std::array<int64_t, 2>>& pairs,
+                          double min_angle_deg, long long& count, std::vector<int64_t>& kept);
+
 // Bounds the growth of the metric along edges (anisotropic gradation, Alauzet 2010,
 // "Size gradation control of anisotropic meshes"): sizes may grow by at most `beta`
 // per unit of metric length.
