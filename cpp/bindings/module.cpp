@@ -72,6 +72,12 @@ py::array_t<double> metric_rows(const std::vector<Metric2>& v) {
 
 using Tri = std::array<int64_t, 3>;
 
+// The arrays of a mesh and its per-vertex metric (packed xx, xy, yy), checked.
+MeshArrays mesh_arrays(const F64& points, const I64& triangles, const F64& metric) {
+  return MeshArrays{to_vector<Vec2>(points, "points", 2), to_vector<Tri>(triangles, "triangles", 3),
+                    to_vector<Metric2>(metric, "metric", 3)};
+}
+
 py::dict stats_dict(const RemeshStats& s) {
   py::dict d;
   d["splits"] = s.splits;
@@ -180,8 +186,7 @@ PYBIND11_MODULE(_core, m) {
   m.def(
       "remesh",
       [](const F64& points, const I64& triangles, const F64& metric, const RemeshOptions& opts) {
-        MeshArrays in{to_vector<Vec2>(points, "points", 2), to_vector<Tri>(triangles, "triangles", 3),
-                      to_vector<Metric2>(metric, "metric", 3)};
+        MeshArrays in = mesh_arrays(points, triangles, metric);
         RemeshStats stats;
         py::array_t<double> p_out;
         py::array_t<int64_t> t_out;
@@ -216,11 +221,9 @@ PYBIND11_MODULE(_core, m) {
       "split_edges",
       [](const F64& points, const I64& triangles, const F64& metric, const I64& edges,
          double min_angle_deg) {
-        MeshArrays in{to_vector<Vec2>(points, "points", 2), to_vector<Tri>(triangles, "triangles", 3),
-                      to_vector<Metric2>(metric, "metric", 3)};
-        auto e = to_vector<std::array<int64_t, 2>>(edges, "edges", 2);
         long long count = 0;
-        MeshArrays out = split_edges(in, e, min_angle_deg, count);
+        MeshArrays out = split_edges(mesh_arrays(points, triangles, metric),
+                                     to_vector<std::array<int64_t, 2>>(edges, "edges", 2), min_angle_deg, count);
         return py::make_tuple(vec2_rows(out.points), rows(out.triangles, 3), metric_rows(out.metric), count);
       },
       py::arg("points"), py::arg("triangles"), py::arg("metric"), py::arg("edges"),
@@ -233,12 +236,11 @@ PYBIND11_MODULE(_core, m) {
       "collapse_edges",
       [](const F64& points, const I64& triangles, const F64& metric, const I64& pairs,
          double min_angle_deg) {
-        MeshArrays in{to_vector<Vec2>(points, "points", 2), to_vector<Tri>(triangles, "triangles", 3),
-                      to_vector<Metric2>(metric, "metric", 3)};
-        auto e = to_vector<std::array<int64_t, 2>>(pairs, "pairs", 2);
         long long count = 0;
         std::vector<int64_t> kept;
-        MeshArrays out = collapse_edges(in, e, min_angle_deg, count, kept);
+        MeshArrays out = collapse_edges(mesh_arrays(points, triangles, metric),
+                                        to_vector<std::array<int64_t, 2>>(pairs, "pairs", 2), min_angle_deg,
+                                        count, kept);
         py::array_t<int64_t> kept_out((py::ssize_t)kept.size());
         std::copy(kept.begin(), kept.end(), kept_out.mutable_data());
         return py::make_tuple(vec2_rows(out.points), rows(out.triangles, 3), metric_rows(out.metric), count,

@@ -126,16 +126,7 @@ MeshArrays collapse_edges(const MeshArrays& in, const std::vector<std::array<int
   Mesh mesh(in);
   count = 0;
   const int64_t n = (int64_t)in.points.size();
-  for (const auto& e : pairs) {
-    if (e[0] < 0 || e[1] < 0 || e[0] >= n || e[1] >= n)
-      throw std::invalid_argument("pair (" + std::to_string(e[0]) + ", " + std::to_string(e[1]) +
-                                  ") has an index out of range");
-    FH f;
-    int i;
-    if (!find_edge(mesh.tds, mesh.by_id[e[0]], mesh.by_id[e[1]], f, i))
-      throw std::invalid_argument("(" + std::to_string(e[0]) + ", " + std::to_string(e[1]) +
-                                  ") is not an edge of the mesh");
-  }
+  require_edges(mesh, n, pairs);
   for (const auto& e : pairs) {
     if (!mesh.valid(e[0]) || !mesh.valid(e[1])) continue;  // an end went in an earlier collapse
     VH gone = mesh.by_id[e[0]], keep = mesh.by_id[e[1]];

@@ -4,7 +4,10 @@
 #pragma once
 
 #include <algorithm>
+#include <array>
 #include <cmath>
+#include <cstdint>
+#include <vector>
 
 #include "tds.hpp"
 
@@ -18,6 +21,10 @@ inline double smallest_angle(Vec2 a, Vec2 b, Vec2 c) {
   };
   return std::min(angle(a, b, c), std::min(angle(b, c, a), angle(c, a, b)));
 }
+
+// Throws std::invalid_argument unless every pair holds two indices below n joined by an
+// edge of `mesh` (the listed-edge operations split_edges and collapse_edges).
+void require_edges(const Mesh& mesh, int64_t n, const std::vector<std::array<int64_t, 2>>& edges);
 
 long long split_long_edges(Mesh& mesh, const RemeshOptions& opts, long long since);
 long long collapse_short_edges(Mesh& mesh, const RemeshOptions& opts, long long since);

@@ -87,9 +87,19 @@ MeshArrays split_edges(const MeshArrays& in, const std::vector<std::array<int64_
   count = 0;
   // Every listed pair must be an edge of the input; one that an earlier split in this
   // call already cut (or a duplicate) is skipped.
+  require_edges(mesh, (int64_t)in.points.size(), edges);
   for (const auto& e : edges) {
-    if (e[0] < 0 || e[1] < 0 || e[0] >= (int64_t)in.points.size() || e[1] >= (int64_t)in.points.size())
-      throw std::invalid_argument("edge (" + std::to_string(e[0]) + ", " + std::to_string(e[1]) +
+    VH a = mesh.by_id[std::min(e[0], e[1])], b = mesh.by_id[std::max(e[0], e[1])];
+    // false if gone, if it would invert or if it breaks the angle floor
+    if (try_split(mesh, a, b, nullptr, 0.0, min_angle_deg * M_PI / 180.0)) ++count;
+  }
+  return mesh.to_arrays();
+}
+
+void require_edges(const Mesh& mesh, int64_t n, const std::vector<std::array<int64_t, 2>>& edges) {
+  for (const auto& e : edges) {
+    if (e[0] < 0 || e[1] < 0 || e[0] >= n || e[1] >= n)
+      throw std::invalid_argument("pair (" + std::to_string(e[0]) + ", " + std::to_string(e[1]) +
                                   ") has an index out of range");
     FH f;
     int i;
@@ -97,12 +107,6 @@ MeshArrays split_edges(const MeshArrays& in, const std::vector<std::array<int64_
       throw std::invalid_argument("(" + std::to_string(e[0]) + ", " + std::to_string(e[1]) +
                                   ") is not an edge of the mesh");
   }
-  for (const auto& e : edges) {
-    VH a = mesh.by_id[std::min(e[0], e[1])], b = mesh.by_id[std::max(e[0], e[1])];
-    // false if gone, if it would invert or if it breaks the angle floor
-    if (try_split(mesh, a, b, nullptr, 0.0, min_angle_deg * M_PI / 180.0)) ++count;
-  }
-  return mesh.to_arrays();
 }
 
 long long split_long_edges(Mesh& mesh, const RemeshOptions& opts, long long since) {
