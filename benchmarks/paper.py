@@ -12,8 +12,9 @@ figures (PNG, see `figures`) in the output folder:
 3. Exact-Hessian sweep: f1 and f2 at N = 500 ... 16000.
 4. Recovered-Hessian runs: f1 and f2 at 1000 and 4000, 15 iterations.
 
-Sweeps 3 and 4 run twice, with the default |H| metric and with the sign-aware metric of
-issue 6 (``MetricOptions(sign_aware=True)``), printed side by side with
+Sweeps 3 and 4 run twice, with the default sign-aware metric of issue 6
+(``MetricOptions()``) and with the |H| metric (``MetricOptions(sign_aware=False)``), printed
+side by side with
 r* = (I_+ + 0.581 I_-) / I, the continuous optimum once saddles are known (0.692 for f1,
 0.700 for f2); the other tables and the pictures are the defaults'.
 
@@ -48,7 +49,7 @@ I_EXACT = {"f1": 14.74, "f2": 95.29}  # ERRATA.md, fine quadrature of the exact 
 FUNCTIONS = {"f1": F1, "f2": F2}
 PAPER_FIG1 = {500: (4.63e-2, 3.05e-2), 1000: (2.15e-2, 9.13e-3), 2000: (9.77e-3, 9.60e-3)}
 PAPER_F2 = (1.292, 0.048)
-METRICS = ("|H|", "sign-aware")  # the defaults (|H|) and the sign-aware metric of issue 6
+METRICS = ("sign-aware", "|H|")  # the default (issue 6's sign-aware metric) and k|H|
 
 
 def r_star(name: str, n: int = 1200) -> float:
@@ -89,7 +90,7 @@ def uniform(name: str, n: int) -> dict:
             "mesh": mesh.replace(cell_data={"error": tri_err})}
 
 
-def run(name: str, n: int, hessian: str, iterations: int, metric: str = "|H|") -> dict:
+def run(name: str, n: int, hessian: str, iterations: int, metric: str = "sign-aware") -> dict:
     f = Expression(FUNCTIONS[name])
     t0 = time.perf_counter()
     res = adapt(
@@ -201,7 +202,7 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="N = 1000 only")
     ap.add_argument("--jobs", type=int, default=2, help="runs in parallel (default 2)")
     ap.add_argument("--metrics", choices=["both", *METRICS], default="both",
-                    help="the |H| metric (the default), the sign-aware one, or both side by side")
+                    help="the sign-aware metric (the default), the |H| one, or both side by side")
     args = ap.parse_args(argv)
     out = Path(args.output)
     out.mkdir(parents=True, exist_ok=True)
@@ -262,7 +263,7 @@ def main(argv=None) -> int:
     table(list(exact.values()), cols)
     print(f"\n== Recovered Hessian (15 iterations + polishing), {main_metric} metric")
     table(list(rec.values()), cols + ["last5_variation"])
-    print("\n== |H| metric against the defaults (sign-aware), r* = (I_+ + 0.581 I_-) / I")
+    print("\n== the default (sign-aware) metric against |H|, r* = (I_+ + 0.581 I_-) / I")
     side = []
     for name, n, hess, _, m in sorted(done, key=lambda k: (k[2], k[0], k[1])):
         if m != main_metric:
@@ -291,7 +292,7 @@ def main(argv=None) -> int:
     results["figures"] = [p.name for p in written]
     for r in done.values():
         r.pop("triangle_error")
-        tag = "" if r["metric"] == "|H|" else "_sign_aware"
+        tag = "" if r["metric"] == "sign-aware" else "_absH"
         r.pop("mesh").write(out / f"{r['function']}_{r['target']}_{r['hessian']}{tag}.vtu")
     results["exact"] = [r for k, r in done.items() if k[2] == "exact"]
     results["recovered"] = [r for k, r in done.items() if k[2] == "recovered"]

@@ -2,7 +2,7 @@
 """The sign-aware L-infinity metric (issue 6) against the |H| metric, side by side.
 
 Every run is `anisoadapt.adapt.adapt` (15 iterations, its measured-error correction and
-polishing), once with the |H| metric (the default) and once with the sign-aware metric
+polishing), once with the |H| metric (``MetricOptions(sign_aware=False)``) and once with the default sign-aware metric
 (``MetricOptions(sign_aware=True)``: robust saddle shape, boosted towards the current
 mesh). Prints a table and writes ``saddle.json``.
 
@@ -43,6 +43,7 @@ import numpy as np
 from anisoadapt.adapt import MetricOptions, adapt
 from anisoadapt.error import figure_of_merit, interpolation_error, lattice
 from anisoadapt.expression import F1, F2, PAPER_DOMAIN, Expression
+from anisoadapt.mesh import rectangle
 from anisoadapt.saddle import DEFINITE_CONSTANT, SADDLE_CONSTANT, SADDLE_DENSITY
 
 ORDER = 20
@@ -153,10 +154,15 @@ def triangle_efficiency(mesh, f, triangle_error: np.ndarray, err: float) -> dict
     return out
 
 
-def run(name: str, n: int, hessian: str, metric: str, iterations: int, start: str = "grid") -> dict:
+def run(name: str, n: int, hessian: str, metric: str, iterations: int, start: str = "default") -> dict:
     text, domain, _ = FUNCTIONS[name]
     f = Expression(text)
-    mesh0 = None if start == "grid" else shifted_rows(*domain, n, START_HEIGHT[start])
+    if start == "default":
+        mesh0 = None
+    elif start == "right":
+        mesh0 = rectangle(*domain, n, cells="right")
+    else:
+        mesh0 = shifted_rows(*domain, n, START_HEIGHT[start])
     t0 = time.perf_counter()
     res = adapt(f, mesh=mesh0, domain=domain if mesh0 is None else None, elements=n, iterations=iterations,
                 hessian=f.hessian if hessian == "exact" else "recovered",
@@ -183,8 +189,9 @@ def main(argv=None):
     ap.add_argument("--functions", nargs="+", choices=list(FUNCTIONS), default=list(FUNCTIONS))
     ap.add_argument("--iterations", type=int, default=15)
     ap.add_argument("--constants", action="store_true", help="also optimise the constants over shapes")
-    ap.add_argument("--start", choices=["grid", *START_HEIGHT], default="grid",
-                    help="start mesh: adapt's structured grid (default) or shifted rows of equilateral "
+    ap.add_argument("--start", choices=["default", "right", *START_HEIGHT], default="default",
+                    help="start mesh: adapt's (rows of near-equilateral triangles), a grid of right "
+                         "triangles (rectangle(cells='right'), adapt's former start), or shifted rows of equilateral "
                          "or optimal-saddle triangles (bases along x)")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", type=Path, default=Path("."))

@@ -157,10 +157,43 @@ def test_ramp_runs_coarse_then_lands_on_target(monkeypatch):
     assert_valid_rectangle(res.mesh, *PAPER_DOMAIN)
     assert abs(res.mesh.n_triangles / 8000 - 1) <= 0.03
     assert [row.triangles for row in res.history[1:10]] == pytest.approx([2000] * 9, rel=0.1)
-    # Coarse iterates at a quarter of the count cost little in quality (measured: 1.33x
-    # the full-size run's error at this small size, and less at scale).
-    assert res.error <= 1.5 * plain.error
+    # Coarse iterates at a quarter of the count cost little in quality, unpolished
+    # (measured at this small size: 1.52x the full-size run's error with the default
+    # sign-aware metric, 1.14x with |H|; polished, at 1M triangles, f2 reaches r 1.23
+    # either way).
+    assert res.error <= 1.6 * plain.error
     assert [row.target for row in plain.history] == [8000] * len(plain.history)
+
+
+@pytest.mark.parametrize("domain", [(0.0, 6.5, 0.0, 2.5), (-1.0, 1.0, -1.0, 1.0), (0.0, 1.0, 0.0, 10.0)])
+@pytest.mark.parametrize("n", [1000, 20000])
+def test_equilateral_rectangle(domain, n):
+    from anisoadapt.mesh import rows
+
+    mesh = rectangle(*domain, n, cells="equilateral")
+    assert_valid_rectangle(mesh, *domain)
+    assert abs(mesh.n_triangles / n - 1) <= 0.03
+    ang = mesh.min_angles
+    # the rows are stretched to fit the height; half triangles (30-60-90) close them
+    assert ang.min() >= 25.0 and np.median(ang) >= 55.0
+    m = rows(0.0, 1.0, 0.0, np.sqrt(3.0) / 2, 4, 4)  # exactly equilateral rows (base 1/4)
+    assert m.n_triangles == 4 * 9 and np.isclose(np.sort(m.min_angles)[-20:], 60.0).all()
+
+
+def test_bowl_is_meshed_with_equilateral_triangles():
+    # x^2 + y^2 (constant H): the optimum is the equilateral triangle (r = 1 in the limit).
+    # From a grid of right triangles the remesher kept them (every edge within its unit
+    # range; measured r 1.31, the right triangle's constant); adapt starts from rows.
+    f = Expression("x**2 + y**2")
+    res = adapt(f, domain=(-1.0, 1.0, -1.0, 1.0), elements=2000, iterations=8, hessian=f.hessian)
+    err = interpolation_error(res.mesh.points, res.mesh.triangles, f, order=20)[0]
+    r = figure_of_merit(err, res.mesh.n_triangles, 8.0)  # sqrt(det H) = 2 on an area of 4
+    assert r <= 1.1
+    right = adapt(f, mesh=rectangle(-1.0, 1.0, -1.0, 1.0, 2000, cells="right"), elements=2000, iterations=8,
+                  hessian=f.hessian)
+    r_right = figure_of_merit(interpolation_error(right.mesh.points, right.mesh.triangles, f, order=20)[0],
+                              right.mesh.n_triangles, 8.0)
+    assert r_right > 1.2  # the trap the rows avoid (so that this test can fail)
 
 
 def test_coarsen_best_keeps_the_new_triangles_below_the_level():
@@ -194,9 +227,9 @@ def test_coarsen_best_keeps_the_new_triangles_below_the_level():
     # stitches back: conforming, the outside unchanged, only window vertices gone.
     from anisoadapt.polish import refine_worst, window
 
-    part = window(mesh, tri_err, 200)
+    part = window(mesh, tri_err, 500)
     sub_err = interpolation_error(part.sub.points, part.sub.triangles, f, order=12)[1]
-    sub, done, kept, _ = coarsen_best(part.sub, f, sub_err, level, ratio=0.95, movable=part.active)
+    sub, done, kept, _ = coarsen_best(part.sub, f, sub_err, level, ratio=0.9, movable=part.active)
     assert done > 0 and part.active[np.setdiff1d(np.arange(part.sub.n_points), kept)].all()
     sub_err = interpolation_error(sub.points, sub.triangles, f, order=12)[1]
     sub, splits = refine_worst(sub, sub_err, budget=3, movable=part.active[kept])
@@ -255,7 +288,8 @@ def test_window_polish_stitches_back_conformingly():
     still = {tuple(x) for x in out.points}
     changed = np.flatnonzero([tuple(x) not in still for x in mesh.points])  # moved or merged away
     assert changed.size and movable[changed].all()  # only the window's own vertices changed
-    assert out.n_triangles >= mesh.n_triangles and out.n_triangles <= 1.02 * 3000
+    # the redistribution rounds bring a count above the target back to it
+    assert 0.98 * 3000 <= out.n_triangles <= 1.02 * 3000
     # Below the target count the window spends the rest on splits of its worst triangles,
     # the whole mesh's count staying within 2% of the target.
     more, rep, err_more, _ = _polish_stage(mesh, f, 3100, po, 16, tri_err)

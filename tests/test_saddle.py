@@ -288,10 +288,13 @@ def test_boost_keeps_a_good_saddle_mesh_in_adapt():
     from anisoadapt.error import figure_of_merit
     from anisoadapt.expression import Expression
 
+    from anisoadapt.mesh import rectangle
+
     f = Expression("x**2 - y**2")
     rs = {}
     for boost in (False, True):
-        res = adapt(f, domain=(-1, 1, -1, 1), elements=1000, iterations=4, hessian=f.hessian,
+        res = adapt(f, mesh=rectangle(-1, 1, -1, 1, 1000, cells="right"), elements=1000, iterations=4,
+                    hessian=f.hessian,
                     polish_options=None, metric_options=MetricOptions(sign_aware=True, saddle_boost=boost))
         err, _ = interpolation_error(res.mesh.points, res.mesh.triangles, f, order=20)
         rs[boost] = figure_of_merit(err, res.mesh.n_triangles, 8.0)
@@ -299,13 +302,18 @@ def test_boost_keeps_a_good_saddle_mesh_in_adapt():
     assert rs[False] > 0.75
 
 
-def test_defaults_are_abs_h_and_sign_aware_is_robust_boosted_and_leaves_definite_alone():
+def test_linf_metric_defaults_are_abs_h_and_sign_aware_is_robust_and_leaves_definite_alone():
     mesh = grid(0.0, 1.0, 0.0, 1.0, 6, 6)
-    hs = np.tile(_rotation(0.3) @ np.diag([2.0, -1.0]) @ _rotation(0.3).T, (mesh.n_points, 1, 1))
+    # a saddle on the left half, definite on the right (a constant saddle alone would only
+    # rescale the robust metric, which the count normalisation undoes)
+    saddle = _rotation(0.3) @ np.diag([2.0, -1.0]) @ _rotation(0.3).T
+    bowl = _rotation(0.3) @ np.diag([2.0, 1.0]) @ _rotation(0.3).T
+    hs = np.where((mesh.points[:, 0] < 0.5)[:, None, None], saddle, bowl)
     np.testing.assert_array_equal(linf_metric(mesh, hs, 400), linf_metric(mesh, hs, 400, sign_aware=False))
     aware = linf_metric(mesh, hs, 400, sign_aware=True)
-    np.testing.assert_array_equal(aware, linf_metric(mesh, hs, 400, sign_aware=True, saddle_shape=0.0, saddle_boost=True))
+    np.testing.assert_array_equal(aware, linf_metric(mesh, hs, 400, sign_aware=True, saddle_shape=0.0, saddle_boost=False))
     assert not np.allclose(aware, linf_metric(mesh, hs, 400))
+    assert not np.allclose(aware, linf_metric(mesh, hs, 400, sign_aware=True, saddle_boost=True))
     hd = np.tile(_rotation(0.3) @ np.diag([2.0, 1.0]) @ _rotation(0.3).T, (mesh.n_points, 1, 1))
     np.testing.assert_array_equal(linf_metric(mesh, hd, 400, sign_aware=True), linf_metric(mesh, hd, 400))
 
@@ -313,8 +321,8 @@ def test_defaults_are_abs_h_and_sign_aware_is_robust_boosted_and_leaves_definite
 def test_metric_options_validate_the_saddle_fields():
     from anisoadapt.adapt import MetricOptions
 
-    assert not MetricOptions().sign_aware  # |H| by default: the sign-aware metric is an option
-    assert MetricOptions().saddle_boost
+    assert MetricOptions().sign_aware  # adapt sizes saddles for their own triangle by default
+    assert not MetricOptions().saddle_boost
     with pytest.raises(ValueError, match="sign_aware"):
         MetricOptions(sign_aware="yes")
     with pytest.raises(ValueError, match="saddle_shape"):

@@ -479,3 +479,12 @@ def table() -> str:
 
 if __name__ == "__main__":
     print(table())
+
+
+def test_rectangle_cells_are_named():
+    with pytest.raises(ValueError, match="cells must be 'right' or 'equilateral'"):
+        rectangle(0, 1, 0, 1, elements=100, cells="square")
+    from anisoadapt.mesh import rows
+
+    with pytest.raises(ValueError, match="nx, ny >= 1"):
+        rows(0, 1, 0, 1, 0, 3)

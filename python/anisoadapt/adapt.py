@@ -37,6 +37,11 @@ DEFAULT_POLISH = PolishOptions()
 DEFAULT_ELEMENTS = 1000
 # In error= mode without a start mesh, the count is first estimated on a grid this size.
 START_ELEMENTS = 1000
+# Cells of the start rectangle: rows of near-equilateral triangles. From right-triangle
+# cells the remesher keeps the right triangles wherever the metric is uniform enough
+# (x^2 + y^2 at 2000 triangles: r 1.31, the right triangle's error constant; 1.02 from
+# rows).
+START_CELLS = "equilateral"
 # In the last SETTLE_ITERATIONS iterations each new metric enters with this weight
 # (log-Euclidean) and the error correction is frozen.
 SETTLE_WEIGHT = 0.3
@@ -56,21 +61,26 @@ RAMP_SECOND = 3
 class MetricOptions:
     """Options of the L-infinity metric (see `linf_metric`).
 
-    `sign_aware`, `saddle_shape` and `saddle_boost` are `linf_metric`'s. By default the
-    metric is k|H| everywhere. With ``sign_aware=True``, where det H < 0 the unit triangle
-    is sized for the saddle (robust shape by default) and the metric is the hyperbolic
-    rotation of it closest to the current mesh: better on a pure saddle (x^2 - y^2 at 2000
-    triangles: r 0.746 -> 0.670), from 6% better to 1.4% worse than |H| on the paper's
-    functions (`benchmarks/paper.py` prints both), so it is not the default yet.
+    `sign_aware`, `saddle_shape` and `saddle_boost` are `linf_metric`'s. By default
+    (``sign_aware=True``) where det H < 0 the unit triangle is sized for the saddle
+    (the robust shape, 3/4 of |H|'s eigenvalues); elsewhere the metric is k|H|.
+    ``sign_aware=False`` is k|H| everywhere. `saddle_boost` (off) rotates the saddle
+    metric hyperbolically towards the current mesh, so that a well-oriented mesh is kept
+    (x^2 - y^2 at 2000 triangles from a grid of right triangles, whose diagonals are
+    null directions: r 0.670 with it, 0.685 without, 0.853 before polishing); at 1M
+    triangles it kept the settling iterations from settling. Measured
+    (`benchmarks/saddle.py`, `benchmarks/scale.py`): on the paper's functions at
+    1000-16000 triangles r 0.89-0.97 against 0.91-0.98 for |H|; at 1M, f2 1.228
+    (|H| 1.232), the tanh front 1.54 (1.59); identical where H is definite.
     """
 
     h_min: float | None = None
     h_max: float | None = None
     max_aspect: float = 1.0e3
     gradation: float | None = 1.6
-    sign_aware: bool = False
+    sign_aware: bool = True
     saddle_shape: float = 0.0
-    saddle_boost: bool = True
+    saddle_boost: bool = False
 
     def __post_init__(self):
         for name in ("sign_aware", "saddle_boost"):
@@ -463,8 +473,9 @@ def adapt(
         f(x, y) on numpy arrays of any shape (e.g. an `Expression`, or a
         `NodalFunction` for nodal data); a string is parsed as an `Expression`.
     mesh : Mesh, optional
-        Starting mesh; default: ``rectangle(*domain, elements)``. Give `mesh` or
-        `domain`, not both.
+        Starting mesh; default: ``rectangle(*domain, elements, cells="equilateral")``
+        (rows of near-equilateral triangles; at the first ramp level above 20,000
+        triangles). Give `mesh` or `domain`, not both.
     elements : int, optional
         Target number of triangles (default 1000); the metric constant k is rescaled
         each iteration so the final count lands on it.
@@ -481,13 +492,14 @@ def adapt(
         from the Hessian on the current mesh). The measured error of the result lands
         near, not on, the target: gamma(N) is the continuous optimum, and a mesh's
         error is r * gamma(N) with r about 1 to 1.4 (see the README's r column).
-        Without `mesh`, the start is ``rectangle(*domain, N)`` with N estimated on
-        ``rectangle(*domain, 1000)``.
+        Without `mesh`, the start is ``rectangle(*domain, N, cells="equilateral")``
+        with N estimated on the same rectangle of 1000 triangles.
     domain : (x0, x1, y0, y1), optional
         The rectangle meshed for the start when `mesh` is not given.
     metric_options, remesh_options : MetricOptions, RemeshOptions, optional
     polish_options : PolishOptions or None
-        Final measured-error polishing at fixed count; None skips it.
+        Final measured-error polishing (vertex moves, splits of the worst triangles and
+        collapses in the best ones, count within 2% of the target); None skips it.
     order : int
         Sampling order of the reported L-infinity error.
     error_correction : bool
@@ -560,12 +572,12 @@ def adapt(
             return ramp_target(n, k, iterations) if ramp else n
 
         if mesh is None:
-            mesh = rectangle(*domain, elements=schedule(elements, 0) if elements else START_ELEMENTS)
+            mesh = rectangle(*domain, elements=schedule(elements, 0) if elements else START_ELEMENTS, cells=START_CELLS)
         h = _hessian(f, hessian, mesh, recovery)
         if error is not None:
             elements = _target_for_error(mesh, h, error, mo, ro)
             if domain is not None:  # start as a count budget would: from a grid of that size
-                mesh = rectangle(*domain, elements=schedule(elements, 0))
+                mesh = rectangle(*domain, elements=schedule(elements, 0), cells=START_CELLS)
                 h = _hessian(f, hessian, mesh, recovery)
                 elements = _target_for_error(mesh, h, error, mo, ro)
         tic = _lap(phases, "hessian", tic)

@@ -507,9 +507,9 @@ def _add_adapt(sub) -> None:
     a.add_argument("--h-max", type=float, default=None, metavar="H",
                    help="largest edge size the metric asks for (default: no bound)")
     a.add_argument("--max-aspect", type=float, default=1.0e3, metavar="A", help="largest anisotropy ratio (default 1000)")
-    a.add_argument("--sign-aware", action="store_true",
-                   help="size saddles (det H < 0) for their own optimal triangle instead of by |H| "
-                        "(MetricOptions.sign_aware)")
+    a.add_argument("--sign-aware", action=argparse.BooleanOptionalAction, default=True,
+                   help="size saddles (det H < 0) for their own optimal triangle; --no-sign-aware: "
+                        "by |H| everywhere (MetricOptions.sign_aware; default: on)")
     a.add_argument("--gradation", type=_gradation, default=1.6, metavar="G",
                    help="metric gradation, > 1 (default 1.6), or 'none'")
     a.add_argument("--no-polish", action="store_true", help="skip the measured-error polishing")

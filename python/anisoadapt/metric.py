@@ -136,10 +136,11 @@ def linf_metric(
     saddle_shape: float = 0.0,
     saddle_base: str = "dominant",
     saddle_transition: float = 0.1,
-    saddle_boost: bool = True,
+    saddle_boost: bool = False,
     saddle_boost_cap: float = 3.0,
 ) -> np.ndarray:
-    """The L-infinity metric M = k|H| scaled for `elements` triangles (sign-aware by default).
+    """The L-infinity metric M = k|H| scaled for `elements` triangles (sign-aware on request;
+    `adapt` asks for it by default, see `MetricOptions`).
 
     With `sign_aware`, where H is indefinite the eigenvalues of |H| are multiplied by the
     factors of `anisoadapt.saddle.saddle_factors`: with `saddle_shape` = 1, 3/4 and 9/20,
@@ -186,7 +187,9 @@ def linf_metric(
         With `sign_aware`, pick in saddle regions, among the hyperbolic rotations of the
         metric (all give the same error), the one closest to the metric in which `mesh`
         is already unit (`anisoadapt.saddle.boost_to_mesh`), with the boost's stretch
-        capped at `saddle_boost_cap`: the remesher then keeps the mesh's structure.
+        capped at `saddle_boost_cap`: the remesher then keeps the mesh's structure. Off by
+        default: in `adapt` at 1M triangles it kept the settling iterations from settling
+        (f2: 15 iterations, 69 s, r 1.296, against 61.5 s, r 1.228 without).
 
     Returns
     -------
