@@ -201,6 +201,14 @@ def _polish_stage(mesh: Mesh, f, elements: int, po: PolishOptions, order: int, t
     return _redistribute(mesh, f, elements, po, order)[:4]
 
 
+def _grown(mask, to: int, fill):
+    """`mask` (a per-vertex array, or None) extended to `to` entries with `fill`: the
+    vertices that splits appended."""
+    if mask is None:
+        return None
+    return np.concatenate([mask, np.full(to - len(mask), fill, dtype=mask.dtype)])
+
+
 def _redistribute(mesh: Mesh, f, elements: int, po: PolishOptions, order: int, active=None, level=None,
                   outside: int = 0, local: bool = False):
     """`_polish_part`, then up to `po.redistribute` rounds, while the maximum drops, of:
@@ -214,14 +222,9 @@ def _redistribute(mesh: Mesh, f, elements: int, po: PolishOptions, order: int, a
     mesh, or -1 for a new one."""
     from anisoadapt.polish import coarsen_best, neighbourhood
 
-    def grown(mask, to: int, fill):
-        if mask is None:
-            return None
-        return np.concatenate([mask, np.full(to - len(mask), fill, dtype=mask.dtype)])
-
     origin = np.arange(mesh.n_points)
     mesh, report, err, tri_err = _polish_part(mesh, f, elements, po, order, active, level, outside)
-    origin, active = grown(origin, mesh.n_points, -1), grown(active, mesh.n_points, True)
+    origin, active = _grown(origin, mesh.n_points, -1), _grown(active, mesh.n_points, True)
     for _ in range(po.redistribute):
         coarse, done, kept, keeps = coarsen_best(mesh, f, tri_err, err, min_angle=po.min_angle, order=order,
                                                  movable=active)
@@ -236,8 +239,8 @@ def _redistribute(mesh: Mesh, f, elements: int, po: PolishOptions, order: int, a
         cand, rep, c_err, c_tri = _polish_part(coarse, f, elements, po, order, c_active, level, outside, near)
         if not c_err < err:
             break
-        origin = grown(origin[kept], cand.n_points, -1)
-        active = grown(c_active, cand.n_points, True)
+        origin = _grown(origin[kept], cand.n_points, -1)
+        active = _grown(c_active, cand.n_points, True)
         mesh, err, tri_err = cand, c_err, c_tri
         report = report.then(rep, collapses=done)
     return mesh, report, err, tri_err, origin
@@ -263,8 +266,7 @@ def _polish_part(mesh: Mesh, f, elements: int, po: PolishOptions, order: int, ac
         # Polish only around the new vertices (appended after the old ones).
         near = neighbourhood(refined, np.arange(mesh.n_points, refined.n_points))
         # the new vertices may move: their balls are inside the (sub-)mesh
-        grown = None if active is None else np.concatenate(
-            [active, np.ones(refined.n_points - mesh.n_points, dtype=bool)])
+        grown = _grown(active, refined.n_points, True)
         if grown is not None:
             near &= grown
         candidate, rep = polish(refined, f, po, active=near)
@@ -276,7 +278,7 @@ def _polish_part(mesh: Mesh, f, elements: int, po: PolishOptions, order: int, ac
         refined_any = True
         active = grown
         if focus is not None:
-            focus = np.concatenate([focus, np.zeros(len(near) - len(focus), dtype=bool)]) | near
+            focus = _grown(focus, len(near), False) | near
         mesh, err, tri_err = candidate, cand_err, cand_tri
         report = report.then(rep, splits)
     if refined_any:

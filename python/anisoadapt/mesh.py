@@ -72,12 +72,7 @@ class Mesh:
     @functools.cached_property
     def min_angles(self) -> np.ndarray:
         """(m,) smallest angle of each triangle, in degrees."""
-        p = self.points[self.triangles]  # (m, 3, 2)
-        u = np.roll(p, -1, axis=1) - p
-        v = np.roll(p, 1, axis=1) - p
-        cross = np.abs(u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0])
-        dot = (u * v).sum(axis=2)
-        return np.degrees(np.arctan2(cross, dot).min(axis=1))
+        return min_angles(self.points, self.triangles)
 
     @functools.cached_property
     def edges(self) -> np.ndarray:
@@ -183,6 +178,16 @@ class Mesh:
 
         return show(self, scalars=scalars, show_edges=show_edges, off_screen=off_screen,
                     screenshot=screenshot, **kwargs)
+
+
+def min_angles(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+    """(m,) smallest angle of each of the triangles (indices into points), in degrees."""
+    p = points[triangles]  # (m, 3, 2)
+    u = np.roll(p, -1, axis=1) - p
+    v = np.roll(p, 1, axis=1) - p
+    cross = np.abs(u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0])
+    dot = (u * v).sum(axis=2)
+    return np.degrees(np.arctan2(cross, dot).min(axis=1))
 
 
 MAX_ELEMENTS = 100_000_000  # rectangle(): about 10 GB of arrays on the way

@@ -21,7 +21,7 @@ import numpy as np
 
 from anisoadapt import _core
 from anisoadapt.error import interpolation_error, lattice
-from anisoadapt.mesh import Mesh
+from anisoadapt.mesh import Mesh, min_angles
 from anisoadapt.metric import unpack
 from anisoadapt.options import PolishOptions
 
@@ -197,17 +197,6 @@ def refine_worst(mesh: Mesh, tri_err: np.ndarray, budget: int = 0, ratio: float 
     return Mesh(p, t, point_data={"metric": mt}), int(count)
 
 
-def _angles_min(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
-    """Smallest angle (degrees) of each triangle."""
-    a = points[triangles]
-    out = np.full(len(triangles), 180.0)
-    for i in range(3):
-        u, v = a[:, (i + 1) % 3] - a[:, i], a[:, (i + 2) % 3] - a[:, i]
-        cross = np.abs(u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0])
-        out = np.minimum(out, np.degrees(np.arctan2(cross, (u * v).sum(axis=1))))
-    return out
-
-
 def coarsen_best(mesh: Mesh, f, tri_err: np.ndarray, level: float, ratio: float = 0.9,
                  accept: float = 0.95, min_angle: float = 5.0, order: int = 12, movable=None):
     """Collapse edges of the triangles with the lowest measured error, freeing triangles
@@ -262,7 +251,7 @@ def coarsen_best(mesh: Mesh, f, tri_err: np.ndarray, level: float, ratio: float 
     offset = np.arange(len(cand)) - np.repeat(np.cumsum(count) - count, count)
     ball = by_vertex[start[gone][cand] + offset] // 3
     old_angle = np.full(len(gone), np.inf)
-    np.minimum.at(old_angle, cand, _angles_min(p, t[ball]))
+    np.minimum.at(old_angle, cand, min_angles(p, t[ball]))
     tri = t[ball]
     stays = ~(tri == keep[cand][:, None]).any(axis=1)
     cand, tri = cand[stays], tri[stays]
@@ -273,7 +262,7 @@ def coarsen_best(mesh: Mesh, f, tri_err: np.ndarray, level: float, ratio: float 
     bad = np.zeros(len(gone), dtype=bool)
     bad[cand[area2 <= 0.0]] = True
     new_angle = np.full(len(gone), np.inf)
-    np.minimum.at(new_angle, cand, _angles_min(p, tri))
+    np.minimum.at(new_angle, cand, min_angles(p, tri))
     bad |= new_angle < np.minimum(min_angle, old_angle)
     bad |= np.bincount(cand, minlength=len(gone)) == 0
     fine = ~bad[cand]
