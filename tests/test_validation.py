@@ -488,3 +488,13 @@ def test_rectangle_cells_are_named():
 
     with pytest.raises(ValueError, match="nx, ny >= 1"):
         rows(0, 1, 0, 1, 0, 3)
+
+
+@pytest.mark.parametrize("name", ["restarts", "redistribute", "window"])
+@pytest.mark.parametrize("bad", [-1, 1.5, True, "2"])
+def test_polish_options_integer_fields_are_checked(name, bad):
+    from anisoadapt.options import PolishOptions
+
+    with pytest.raises(ValueError, match=f"{name} must be an integer >= 0"):
+        PolishOptions(**{name: bad})
+    assert getattr(PolishOptions(**{name: 0}), name) == 0

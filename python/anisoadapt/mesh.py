@@ -66,8 +66,7 @@ class Mesh:
     @functools.cached_property
     def areas(self) -> np.ndarray:
         """(m,) signed areas (positive for counter-clockwise triangles)."""
-        a, b, c = (self.points[self.triangles[:, k]] for k in range(3))
-        return 0.5 * ((b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0]))
+        return signed_areas(self.points, self.triangles)
 
     @functools.cached_property
     def min_angles(self) -> np.ndarray:
@@ -178,6 +177,12 @@ class Mesh:
 
         return show(self, scalars=scalars, show_edges=show_edges, off_screen=off_screen,
                     screenshot=screenshot, **kwargs)
+
+
+def signed_areas(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+    """(m,) signed areas of the triangles (indices into points), positive counter-clockwise."""
+    a, b, c = (points[triangles[:, k]] for k in range(3))
+    return 0.5 * ((b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0]))
 
 
 def min_angles(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:

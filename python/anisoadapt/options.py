@@ -144,12 +144,10 @@ class PolishOptions:
             raise ValueError(f"fraction must be in (0, 1], got {self.fraction}")
         if self.spike_rounds < 0:
             raise ValueError(f"spike_rounds must be >= 0, got {self.spike_rounds}")
-        if isinstance(self.restarts, bool) or not isinstance(self.restarts, int) or self.restarts < 0:
-            raise ValueError(f"restarts must be an integer >= 0, got {self.restarts!r}")
-        if isinstance(self.redistribute, bool) or not isinstance(self.redistribute, int) or self.redistribute < 0:
-            raise ValueError(f"redistribute must be an integer >= 0, got {self.redistribute!r}")
-        if isinstance(self.window, bool) or not isinstance(self.window, int) or self.window < 0:
-            raise ValueError(f"window must be an integer >= 0, got {self.window!r}")
+        for name in ("restarts", "redistribute", "window"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+                raise ValueError(f"{name} must be an integer >= 0, got {v!r}")
         if self.patience < 1:
             raise ValueError(f"patience must be >= 1, got {self.patience}")
         if self.directions < 2:

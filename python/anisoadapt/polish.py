@@ -21,7 +21,7 @@ import numpy as np
 
 from anisoadapt import _core
 from anisoadapt.error import interpolation_error, lattice
-from anisoadapt.mesh import Mesh, min_angles
+from anisoadapt.mesh import Mesh, min_angles, signed_areas
 from anisoadapt.metric import unpack
 from anisoadapt.options import PolishOptions
 
@@ -215,7 +215,8 @@ def coarsen_best(mesh: Mesh, f, tri_err: np.ndarray, level: float, ratio: float 
 
     Returns (mesh, number of collapses, kept, keeps): `kept` lists the input indices of
     the surviving vertices (in order; the mesh's vertices are those), `keeps` the
-    (new) indices of the vertices merged into.
+    (new) indices of the vertices the chosen collapses merge into (including those of
+    any that the exact checks then refused).
     """
     packed = mesh.point_data.get("metric")
     n = mesh.n_points
@@ -256,11 +257,8 @@ def coarsen_best(mesh: Mesh, f, tri_err: np.ndarray, level: float, ratio: float 
     stays = ~(tri == keep[cand][:, None]).any(axis=1)
     cand, tri = cand[stays], tri[stays]
     tri = np.where(tri == gone[cand][:, None], keep[cand][:, None], tri)
-    q = p[tri]
-    area2 = ((q[:, 1, 0] - q[:, 0, 0]) * (q[:, 2, 1] - q[:, 0, 1])
-             - (q[:, 1, 1] - q[:, 0, 1]) * (q[:, 2, 0] - q[:, 0, 0]))
     bad = np.zeros(len(gone), dtype=bool)
-    bad[cand[area2 <= 0.0]] = True
+    bad[cand[signed_areas(p, tri) <= 0.0]] = True
     new_angle = np.full(len(gone), np.inf)
     np.minimum.at(new_angle, cand, min_angles(p, tri))
     bad |= new_angle < np.minimum(min_angle, old_angle)
