@@ -32,11 +32,17 @@ bool is_boundary_edge(const TDS& tds, VH a, VH b) {
   return Mesh::is_ghost(f) || Mesh::is_ghost(f->neighbor(i));
 }
 
+// The topological rules of merging `gone` into `keep`: corners never go, a boundary
+// vertex goes only along its boundary, and the link condition holds.
+bool topology_allows(const Mesh& mesh, VH gone, VH keep) {
+  if (gone->info().corner || gone->info().ghost || keep->info().ghost) return false;
+  if (gone->info().segment >= 0 && !is_boundary_edge(mesh.tds, gone, keep)) return false;
+  return link_condition(gone, keep);
+}
+
 // Worst quality after merging `gone` into `keep`, or -1 if the collapse is not allowed.
 double collapse_quality(const Mesh& mesh, VH gone, VH keep, const RemeshOptions& opts) {
-  if (gone->info().corner || gone->info().ghost || keep->info().ghost) return -1.0;
-  if (gone->info().segment >= 0 && !is_boundary_edge(mesh.tds, gone, keep)) return -1.0;
-  if (!link_condition(gone, keep)) return -1.0;
+  if (!topology_allows(mesh, gone, keep)) return -1.0;
   const Vec2 pk = Mesh::pos(keep);
   double old_q = 1e300, new_q = 1e300;
   TDS::Face_circulator fc(gone), done = fc;
@@ -58,12 +64,10 @@ double collapse_quality(const Mesh& mesh, VH gone, VH keep, const RemeshOptions&
 }
 
 // Whether merging `gone` into `keep` is allowed with the angle floor `min_angle`
-// (radians): the topological rules of collapse_quality, every new triangle positively
-// oriented, and no angle below min(min_angle, the smallest of gone's ball now).
+// (radians): topology_allows, every new triangle positively oriented, and no angle below
+// min(min_angle, the smallest of gone's ball now).
 bool collapse_allowed(const Mesh& mesh, VH gone, VH keep, double min_angle) {
-  if (gone->info().corner || gone->info().ghost || keep->info().ghost) return false;
-  if (gone->info().segment >= 0 && !is_boundary_edge(mesh.tds, gone, keep)) return false;
-  if (!link_condition(gone, keep)) return false;
+  if (!topology_allows(mesh, gone, keep)) return false;
   const Vec2 pk = Mesh::pos(keep), pg = Mesh::pos(gone);
   double old_a = 1e300, new_a = 1e300;
   TDS::Face_circulator fc(gone), done = fc;
