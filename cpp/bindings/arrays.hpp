@@ -4,6 +4,7 @@
 
 #include <pybind11/numpy.h>
 
+#include <stdexcept>
 #include <string>
 
 namespace anisoadapt::bindings {
@@ -18,6 +19,14 @@ inline std::string shape_of(const py::array& a) {
   std::string s = "(";
   for (py::ssize_t d = 0; d < a.ndim(); ++d) s += (d ? ", " : "") + std::to_string(a.shape(d));
   return s + (a.ndim() == 1 ? ",)" : ")");
+}
+
+// Throws std::invalid_argument("<name> must be <what> array, got dtype ...") unless the
+// dtype kind of `a` is one of `kinds` (numpy's letters: "fiu" real, "fiub" real or bool).
+inline void require_kind(const py::array& a, const char* name, const std::string& kinds, const char* what) {
+  if (kinds.find(a.dtype().kind()) == std::string::npos)
+    throw std::invalid_argument(std::string(name) + " must be " + what + " array, got dtype " +
+                                std::string(py::str(a.dtype())));
 }
 
 }  // namespace anisoadapt::bindings

@@ -37,18 +37,14 @@ std::vector<T> copy_rows(const A& a, const char* name, py::ssize_t cols) {
 }
 
 F64 as_float_rows(const py::array& a, const char* name) {
-  if (a.dtype().kind() != 'f' && a.dtype().kind() != 'i' && a.dtype().kind() != 'u')
-    throw std::invalid_argument(std::string(name) + " must be a real array, got dtype " +
-                                std::string(py::str(a.dtype())));
+  bindings::require_kind(a, name, "fiu", "a real");
   return F64::ensure(a);
 }
 
 std::unique_ptr<PointLocator> make_locator(const py::array& points, const py::array& triangles,
                                            double tolerance) {
   const F64 p = as_float_rows(points, "points");
-  if (triangles.dtype().kind() != 'i' && triangles.dtype().kind() != 'u')
-    throw std::invalid_argument("triangles must be an integer array, got dtype " +
-                                std::string(py::str(triangles.dtype())));
+  bindings::require_kind(triangles, "triangles", "iu", "an integer");
   const I64 t = I64::ensure(triangles);
   auto pv = copy_rows<Vec2>(p, "points", 2);
   auto tv = copy_rows<std::array<int64_t, 3>>(t, "triangles", 3);

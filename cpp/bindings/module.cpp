@@ -104,10 +104,7 @@ py::dict stats_dict(const RemeshStats& s) {
 // A real (float or integer) array as C-contiguous float64; other dtypes are refused
 // rather than cast (forcecast would drop the imaginary part of a complex array).
 F64 as_float(const py::array& a, const char* name) {
-  const char kind = a.dtype().kind();
-  if (kind != 'f' && kind != 'i' && kind != 'u')
-    throw std::invalid_argument(std::string(name) + " must be a real array, got dtype " +
-                                std::string(py::str(a.dtype())));
+  bindings::require_kind(a, name, "fiu", "a real");
   F64 out = F64::ensure(a);
   if (!out) throw std::invalid_argument(std::string(name) + " could not be converted to float64");
   return out;

@@ -19,13 +19,8 @@ namespace {
 
 using bindings::F64;
 using bindings::I64;
+using bindings::require_kind;
 using bindings::shape_of;
-
-void require_kind(const py::array& a, const char* name, const std::string& kinds, const char* what) {
-  if (kinds.find(a.dtype().kind()) == std::string::npos)
-    throw std::invalid_argument(std::string(name) + " must be " + what + " array, got dtype " +
-                                std::string(py::str(a.dtype())));
-}
 
 py::array as_array(const py::object& obj, const char* name) {
   py::array a = py::array::ensure(obj);
