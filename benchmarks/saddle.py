@@ -2,9 +2,10 @@
 """The sign-aware L-infinity metric (issue 6) against the |H| metric, side by side.
 
 Every run is `anisoadapt.adapt.adapt` (15 iterations, its measured-error correction and
-polishing), once with the |H| metric (``MetricOptions(sign_aware=False)``) and once with the default sign-aware metric
-(``MetricOptions(sign_aware=True)``: robust saddle shape, boosted towards the current
-mesh). Prints a table and writes ``saddle.json``.
+polishing), once with the |H| metric (``MetricOptions(sign_aware=False)``) and once with
+the defaults (``MetricOptions()``: the sign-aware metric, robust saddle shape; where the
+Hessian is one saddle along the axes, x^2 - y^2 here, the start of rows of optimal saddle
+triangles, `MetricOptions.saddle_start`). Prints a table and writes ``saddle.json``.
 
     r = L-inf * N / ((2 / (3 sqrt 3)) I),  I = integral of sqrt|det H|     (ERRATA)
 

@@ -72,6 +72,20 @@ class MetricOptions:
     (`benchmarks/saddle.py`, `benchmarks/scale.py`): on the paper's functions at
     1000-16000 triangles r 0.89-0.97 against 0.91-0.98 for |H|; at 1M, f2 1.228
     (|H| 1.232), the tanh front 1.54 (1.59); identical where H is definite.
+
+    `saddle_start` (with `sign_aware`, for `adapt` given a `domain`): where the Hessian
+    on the start rectangle is one nearly constant saddle with its eigenvectors along the
+    axes (`anisoadapt.saddle.coherent_saddle`), start instead from rows of the optimal
+    saddle triangles (`anisoadapt.saddle.saddle_rows`, at the full count, within 2%) and
+    ask for the optimal saddle shape (`saddle_shape` 1, bases along the positive
+    eigenvector) with the boundary constraint that keeps the rows' sides as built
+    (`linf_metric`'s `boundary_error`). That mesh is then unit in the metric and the loop
+    keeps it: the metric smoothing (which would move the vertices next to the sides
+    towards metric-equilateral triangles, not least-error ones), the measured-error
+    correction, the count correction and the ramp are off for such a run. x^2 - y^2 at
+    2000 triangles: r 0.602 (0.775 from the default start; optimum 0.581). The paper's
+    functions never meet the test (about 73% of their I in saddles), so nothing changes
+    for them.
     """
 
     h_min: float | None = None
@@ -81,9 +95,10 @@ class MetricOptions:
     sign_aware: bool = True
     saddle_shape: float = 0.0
     saddle_boost: bool = False
+    saddle_start: bool = True
 
     def __post_init__(self):
-        for name in ("sign_aware", "saddle_boost"):
+        for name in ("sign_aware", "saddle_boost", "saddle_start"):
             if not isinstance(getattr(self, name), (bool, np.bool_)):
                 raise ValueError(f"{name} must be True or False, got {getattr(self, name)!r}")
         if isinstance(self.saddle_shape, bool) or not (
@@ -199,6 +214,22 @@ def _polish_stage(mesh: Mesh, f, elements: int, po: PolishOptions, order: int, t
         mesh, tri_err = part.stitch(sub, sub_err, origin)
         return mesh, report, float(tri_err.max()), tri_err
     return _redistribute(mesh, f, elements, po, order)[:4]
+
+
+def _saddle_start(mesh: Mesh, h: np.ndarray, domain, elements: int):
+    """`anisoadapt.saddle.saddle_rows` of `elements` triangles on `domain` if the Hessian
+    `h` at the vertices of `mesh` (the start rectangle) is a `coherent_saddle`, else None."""
+    from anisoadapt.saddle import coherent_saddle, saddle_rows
+
+    t = mesh.triangles
+    lumped = np.bincount(t.ravel(), np.repeat(np.abs(mesh.areas) / 3.0, 3), mesh.n_points)
+    found = coherent_saddle(h, lumped)
+    if found is None:
+        return None
+    axis, ratio = found
+    log.info("the Hessian is one saddle (positive eigenvector along %s, ratio %.3g): starting from "
+             "rows of optimal saddle triangles", "xy"[axis], ratio)
+    return saddle_rows(*domain, elements, axis, ratio)
 
 
 def _grown(mask, to: int, fill):
@@ -582,6 +613,18 @@ def adapt(
                 mesh = rectangle(*domain, elements=schedule(elements, 0), cells=START_CELLS)
                 h = _hessian(f, hessian, mesh, recovery)
                 elements = _target_for_error(mesh, h, error, mo, ro)
+        saddle_metric = {}  # linf_metric's saddle options beyond MetricOptions'
+        aligned = False
+        if domain is not None and mo.sign_aware and mo.saddle_start:
+            rows = _saddle_start(mesh, h, domain, elements)
+            if rows is not None:
+                from anisoadapt.saddle import BOUNDARY_ERROR
+
+                mesh, ramp, error_correction, aligned = rows, False, False, True
+                h = _hessian(f, hessian, mesh, recovery)
+                mo = dataclasses.replace(mo, saddle_shape=1.0)
+                ro = dataclasses.replace(ro, should_smooth=False)
+                saddle_metric = {"saddle_base": "positive", "boundary_error": BOUNDARY_ERROR}
         tic = _lap(phases, "hessian", tic)
         previous = None  # the previous iteration's target
         last_full = None  # (count, error) of the previous iteration if it was full-size
@@ -594,6 +637,7 @@ def adapt(
             m = linf_metric(
                 mesh, h, target * correction, mo.h_min, mo.h_max, mo.max_aspect, mo.gradation, scale=scale,
                 sign_aware=mo.sign_aware, saddle_shape=mo.saddle_shape, saddle_boost=mo.saddle_boost,
+                **saddle_metric,
             )
             settling = it >= iterations - SETTLE_ITERATIONS
             carried = mesh.point_data.get("metric")  # the previous metric, carried by remesh
@@ -610,7 +654,8 @@ def adapt(
             old = mesh
             mesh, stats = remesh(mesh, m, ro)
             tic = _lap(phases, "remesh", tic)
-            correction *= target / mesh.n_triangles
+            if not aligned:
+                correction *= target / mesh.n_triangles
             err, tri_err = interpolation_error(mesh.points, mesh.triangles, f, order=order)
             tic = _lap(phases, "error", tic)
             if error_correction and it >= 1 and not settling:

@@ -237,7 +237,7 @@ def _adapt(args) -> int:
             order=args.order,
             metric_options=MetricOptions(
                 h_min=args.h_min, h_max=args.h_max, max_aspect=args.max_aspect, gradation=args.gradation,
-                sign_aware=args.sign_aware,
+                sign_aware=args.sign_aware, saddle_start=args.saddle_start,
             ),
             polish_options=None if args.no_polish else PolishOptions(),
             ramp=not args.no_ramp,
@@ -510,6 +510,10 @@ def _add_adapt(sub) -> None:
     a.add_argument("--sign-aware", action=argparse.BooleanOptionalAction, default=True,
                    help="size saddles (det H < 0) for their own optimal triangle; --no-sign-aware: "
                         "by |H| everywhere (MetricOptions.sign_aware; default: on)")
+    a.add_argument("--saddle-start", action=argparse.BooleanOptionalAction, default=True,
+                   help="with --domain, when the Hessian is one saddle with its eigenvectors along "
+                        "the axes (e.g. x^2 - y^2), start from rows of optimal saddle triangles and "
+                        "keep them (MetricOptions.saddle_start; default: on)")
     a.add_argument("--gradation", type=_gradation, default=1.6, metavar="G",
                    help="metric gradation, > 1 (default 1.6), or 'none'")
     a.add_argument("--no-polish", action="store_true", help="skip the measured-error polishing")

@@ -138,6 +138,7 @@ def linf_metric(
     saddle_transition: float = 0.1,
     saddle_boost: bool = False,
     saddle_boost_cap: float = 3.0,
+    boundary_error: float | None = None,
 ) -> np.ndarray:
     """The L-infinity metric M = k|H| scaled for `elements` triangles (sign-aware on request;
     `adapt` asks for it by default, see `MetricOptions`).
@@ -190,6 +191,15 @@ def linf_metric(
         capped at `saddle_boost_cap`: the remesher then keeps the mesh's structure. Off by
         default: in `adapt` at 1M triangles it kept the settling iterations from settling
         (f2: 15 iterations, 69 s, r 1.296, against 61.5 s, r 1.228 without).
+    boundary_error : float, optional
+        At each vertex on a straight boundary segment (tangent t), raise the metric along
+        the segment (add a multiple of t t^T, before gradation) so that a boundary edge
+        as long as the remesher's split length sqrt(2) has a midpoint error |t^T H t| h^2 / 8
+        of at most `boundary_error` times gamma = 1 / (6 k), the error of the unit
+        triangle of k|H|: t^T M t >= 3 k |t^T H t| / (2 boundary_error). A boundary edge
+        has no neighbour across it to share its error with; `adapt` sets this for its rows
+        of saddle triangles (`anisoadapt.saddle.BOUNDARY_ERROR`), whose sides across the
+        rows need edges shorter than the unit's. None (default): no constraint.
 
     Returns
     -------
@@ -240,11 +250,20 @@ def linf_metric(
         k = 1.0
         lam = np.full_like(lam, SQRT3 * elements / (4.0 * area))
     lo, hi = 1.0 / h_max**2, 1.0 / h_min**2
+    if boundary_error is not None:
+        if not (np.isfinite(boundary_error) and boundary_error > 0.0):
+            raise ValueError(f"boundary_error must be a finite number > 0 or None, got {boundary_error!r}")
+        seg, tangent = boundary_tangents(mesh)
+        h_tt = np.abs(np.einsum("ni,nij,nj->n", tangent, hessian[seg], tangent))
 
     def build(k: float) -> np.ndarray:
         mu = np.clip(k * lam, lo, hi)
         mu[:, 0] = np.maximum(mu[:, 0], mu[:, 1] / max_aspect**2)
         m = from_eigen(mu, vec)
+        if boundary_error is not None and len(seg):
+            raise_by = np.maximum(0.0, 1.5 * k * h_tt / boundary_error - np.einsum(
+                "ni,nij,nj->n", tangent, m[seg], tangent))
+            m[seg] += raise_by[:, None, None] * tangent[:, :, None] * tangent[:, None, :]
         m = gradate(mesh, m, gradation) if gradation is not None else m
         return m if scale is None else m * scale[:, None, None]
 
@@ -256,6 +275,21 @@ def linf_metric(
         k *= elements / count
         metric = build(k)
     return metric
+
+
+def boundary_tangents(mesh: Mesh) -> tuple[np.ndarray, np.ndarray]:
+    """(indices (s,), unit tangents (s, 2)) of the vertices on straight boundary segments
+    (`Mesh.boundary_kind` 1; corners excluded): the mean direction of their two boundary
+    edges."""
+    seg = np.flatnonzero(mesh.boundary_kind == 1)
+    e = mesh.boundary_edges
+    d = mesh.points[e[:, 1]] - mesh.points[e[:, 0]]
+    d /= np.linalg.norm(d, axis=1)[:, None]
+    t = np.zeros((mesh.n_points, 2))
+    np.add.at(t, e[:, 0], d)
+    np.add.at(t, e[:, 1], d)
+    t = t[seg]
+    return seg, t / np.linalg.norm(t, axis=1)[:, None]
 
 
 def error_correction(

@@ -44,6 +44,17 @@ choose, among the boosts (hyperbolic rotations, which preserve q and hence every
 triangle's error) of the saddle metric, the one in which the current mesh is already unit
 (`boost_to_mesh`): a mesh with well-oriented saddle triangles (e.g. right triangles with a
 null diagonal, 0.25) is then kept instead of being remeshed to a random rotation.
+
+Where the Hessian is one saddle over the whole rectangle, with its eigenvectors along the
+axes (x^2 - y^2, a x^2 - b y^2 + a linear part), the orientation can be chosen once, at
+the start: `coherent_saddle` recognises such a Hessian and `saddle_rows` builds rows of
+the optimal triangles (bases along the positive eigenvector) that tile the rectangle;
+`adapt` then starts from them and asks for the optimal shape (`shape` = 1), in which
+that mesh is unit, so that the remesher keeps it. The rows cannot close the two sides
+across them with optimal triangles: a boundary edge one row high has 5/4 of the
+interior edges' |v^T H v|, so `saddle_rows` splits those edges, and `adapt` raises the
+metric along the boundary (`linf_metric(..., boundary_error=BOUNDARY_ERROR)`) so that the
+remesher keeps them split.
 """
 
 from __future__ import annotations
@@ -64,6 +75,22 @@ OTHER_FACTOR = 0.45
 ROBUST_FACTOR = 0.75
 #: Relative margin by which the negative eigenvalue must dominate to carry the base.
 TIE = 1e-6
+#: `coherent_saddle`: least share of the integral of sqrt|det H| (and of the weight within
+#: `COHERENT_ANGLE` of the axis) that must be in saddles, largest angle (radians) between
+#: the positive eigenvector and the axis, largest weighted standard deviation of
+#: log(lambda_+ / |lambda_-|) and of log sqrt|det H|.
+COHERENT_SHARE = 0.95
+COHERENT_ANGLE = np.radians(2.0)
+COHERENT_SPREAD = 0.05
+#: The midpoint error (in units of the unit triangle's error gamma) that a boundary edge may
+#: reach at the remesher's split length sqrt(2), for `adapt`'s rows of saddle triangles
+#: (`linf_metric`'s `boundary_error`): below the 5/4 of a row-high edge across the rows,
+#: above the 1 of the bases along them.
+BOUNDARY_ERROR = 1.2
+#: `saddle_rows`: length (in the optimal shape's metric) of the boundary edges across the
+#: rows, and the rows' height in bases for the Delaunay triangulation.
+SIDE_EDGE = 0.76
+DELAUNAY_HEIGHT = 1.3
 
 
 def optimal_triangle() -> np.ndarray:
@@ -239,3 +266,165 @@ def boost_to_mesh(
     out[sel] = np.einsum("nji,njk,nkl->nil", q, x_new, q)  # Q^T X Q
     out[sel] = 0.5 * (out[sel] + np.swapaxes(out[sel], 1, 2))
     return out
+
+
+def coherent_saddle(hessian: np.ndarray, weights: np.ndarray) -> tuple[int, float] | None:
+    """(axis, ratio) if the Hessian is one saddle with its eigenvectors along the axes, else
+    None.
+
+    Parameters
+    ----------
+    hessian : (n, 2, 2)
+        Hessian at n points.
+    weights : (n,) non-negative
+        The points' areas (e.g. lumped vertex areas); the tests weigh each point by its
+        area times sqrt|det H|.
+
+    Returns
+    -------
+    (axis, ratio) or None
+        `axis` (0: x, 1: y) is the one along which the positive eigenvector lies and
+        `ratio` the weighted geometric mean of lambda_+ / |lambda_-|, when at least
+        `COHERENT_SHARE` of the weight is in saddles whose positive eigenvector lies within
+        `COHERENT_ANGLE` of that axis, and log(ratio) and log sqrt|det H| each vary by at
+        most `COHERENT_SPREAD` (weighted standard deviation) over them: a uniform mesh is
+        then within a few percent of equidistributing the error.
+    """
+    h = np.asarray(hessian, dtype=np.float64)
+    w = np.asarray(weights, dtype=np.float64)
+    if h.ndim != 3 or h.shape[1:] != (2, 2) or w.shape != (len(h),):
+        raise ValueError(f"need hessian (n, 2, 2) and weights (n,), got {h.shape} and {w.shape}")
+    lam, vec = np.linalg.eigh(0.5 * (h + np.swapaxes(h, 1, 2)))
+    w = w * np.sqrt(np.abs(lam[:, 0] * lam[:, 1]))
+    total = w.sum()
+    if not (np.isfinite(total) and total > 0.0):
+        return None
+    saddle = (lam[:, 0] < 0.0) & (lam[:, 1] > 0.0)
+    positive = vec[:, :, 1]  # eigh: the positive eigenvalue's eigenvector is the second
+    best = None
+    for axis in (0, 1):
+        ok = saddle & (np.abs(positive[:, axis]) >= np.cos(COHERENT_ANGLE))
+        share = w[ok].sum() / total
+        if share >= COHERENT_SHARE and (best is None or share > best[1]):
+            best = (axis, share, ok)
+    if best is None:
+        return None
+    axis, _, ok = best
+    log_ratio = np.log(lam[ok, 1] / -lam[ok, 0])
+    log_size = 0.5 * np.log(lam[ok, 1] * -lam[ok, 0])
+    for v in (log_ratio, log_size):
+        mean = np.average(v, weights=w[ok])
+        if np.sqrt(np.average((v - mean) ** 2, weights=w[ok])) > COHERENT_SPREAD:
+            return None
+    return axis, float(np.exp(np.average(log_ratio, weights=w[ok])))
+
+
+def saddle_rows(x0: float, x1: float, y0: float, y1: float, elements: int, axis: int = 0,
+                ratio: float = 1.0):
+    """About `elements` triangles on [x0, x1] x [y0, y1], optimal for a saddle whose positive
+    eigenvalue, along `axis` (0: x, 1: y), is `ratio` times the other's magnitude.
+
+    Rows of the optimal triangles: bases b along `axis`, every other row shifted by b / 2,
+    rows b sqrt(5 ratio) / 2 high (stretched to fit); in the metric of the optimal shape
+    (`saddle_factors(shape=1, base="positive")`) they are equilateral. On the two sides
+    across the rows a boundary edge one row high would have 5/4 of the interior edges'
+    |v^T H v| (and its error), so those sides get their own vertices instead, `SIDE_EDGE`
+    metric units apart (|v^T H v| (5/3) SIDE_EDGE^2 = 0.96 of the interior's, and above
+    the remesher's collapse length 1/sqrt(2)). The points are triangulated by Delaunay
+    (scipy) with the rows `DELAUNAY_HEIGHT` bases high: on the rows this is their own
+    triangulation, and next to the sides it keeps every edge within one row's height.
+    """
+    from anisoadapt.mesh import Mesh
+
+    if axis not in (0, 1):
+        raise ValueError(f"axis must be 0 or 1, got {axis!r}")
+    if not (np.isfinite(ratio) and ratio > 0.0):
+        raise ValueError(f"ratio must be a finite number > 0, got {ratio!r}")
+    if not (np.isfinite([x0, x1, y0, y1]).all() and x1 > x0 and y1 > y0):
+        raise ValueError(f"saddle_rows needs x0 < x1 and y0 < y1, got {x0}, {x1}, {y0}, {y1}")
+    if not 2 <= elements <= 100_000_000:
+        raise ValueError(f"elements must be in [2, 1e8], got {elements}")
+    if axis == 1:  # build along x on the transposed rectangle, then swap x and y back
+        m = saddle_rows(y0, y1, x0, x1, elements, 0, ratio)
+        return Mesh(m.points[:, ::-1].copy(), m.triangles[:, [0, 2, 1]])
+    along, across = x1 - x0, y1 - y0
+    height = np.sqrt(5.0 * ratio) / 2.0  # row height over base
+    base = np.sqrt(2.0 * along * across / (height * elements))
+    # the (nx, ny) nearest the optimal shape among those within 1% of the count (or the
+    # nearest count): the count stays where the metric puts it
+    ny0, nx0 = across / (height * base), along / base
+    best = None
+    for ny in range(max(1, int(ny0 * 0.9)), int(ny0 * 1.1) + 2):
+        for nx in range(max(2, int(nx0 * 0.9)), max(2, int(nx0 * 1.1)) + 2):
+            off = abs(_rows_count(nx, ny) / elements - 1.0)
+            stretch = abs(np.log((across / ny) / (along / nx) / height))
+            key = (max(off, 0.02), stretch)
+            if best is None or key < best[0]:
+                best = (key, nx, ny)
+    _, nx, ny = best
+    return _rows_mesh(x0, x1, y0, y1, nx, ny)
+
+
+def _side_vertices(ny: int) -> int:
+    """Edges on each side across `saddle_rows`' ny rows (in the metric, rows are sqrt(3)/2 high)."""
+    return max(1, int(np.ceil(ny * np.sqrt(3.0) / 2.0 / SIDE_EDGE)))
+
+
+def _zipper(a: np.ndarray, key_a: np.ndarray, b: np.ndarray, key_b: np.ndarray) -> np.ndarray:
+    """Triangles (unoriented) between two chains of vertex indices `a` and `b` whose keys
+    increase along them, from the edge (a[0], b[0]) to (a[-1], b[-1]): each step advances
+    the chain whose next vertex has the smaller key."""
+    steps_a = np.r_[np.ones(len(a) - 1, dtype=bool), np.zeros(len(b) - 1, dtype=bool)]
+    on_a = steps_a[np.argsort(np.r_[key_a[1:], key_b[1:]], kind="stable")]
+    i = np.cumsum(on_a) - on_a  # the current vertex of each chain before the step
+    k = np.cumsum(~on_a) - ~on_a
+    return np.where(on_a[:, None], np.column_stack([a[i], a[np.minimum(i + 1, len(a) - 1)], b[k]]),
+                    np.column_stack([a[i], b[np.minimum(k + 1, len(b) - 1)], b[k]]))
+
+
+def _rows_mesh(x0, x1, y0, y1, nx: int, ny: int):
+    """`saddle_rows`' mesh of nx bases per row and ny rows."""
+    from anisoadapt.mesh import Mesh, signed_areas
+
+    hx, hy = (x1 - x0) / nx, (y1 - y0) / ny
+    ys = y0 + hy * np.arange(ny + 1.0)
+    ys[-1] = y1
+    inner = [x0 + hx * (np.arange(1.0, nx) if j % 2 == 0 else np.arange(nx) + 0.5) for j in range(ny + 1)]
+    sides = _side_vertices(ny)
+    side_y = y0 + (y1 - y0) * np.arange(1, sides) / sides
+    pts = [np.column_stack([xs, np.full(len(xs), y)]) for xs, y in zip(inner, ys)]
+    pts.append(np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]]))
+    pts += [np.column_stack([np.full(len(side_y), x), side_y]) for x in (x0, x1)]
+    p = np.concatenate(pts)
+    first = np.cumsum([0] + [len(xs) for xs in inner])
+    corner = first[-1] + np.arange(4)  # (x0, y0), (x1, y0), (x1, y1), (x0, y1)
+    left = corner[3] + 1 + np.arange(len(side_y))
+    right = corner[3] + 1 + len(side_y) + np.arange(len(side_y))
+    tris = []
+    for j in range(ny):  # the rows, between the inner points of two lines
+        lo, hi = np.arange(first[j], first[j + 1]), np.arange(first[j + 1], first[j + 2])
+        tris.append(_zipper(lo, p[lo, 0], hi, p[hi, 0]))
+    # the sides: between the side's vertices (corners included) and the lines' end points
+    start, stop = first[:-1], first[1:] - 1
+    for side, end, bottom, top in ((left, start, corner[0], corner[3]), (right, stop, corner[1], corner[2])):
+        chain = np.r_[bottom, side, top]
+        tris.append(_zipper(chain, p[chain, 1], end, p[end, 1]))
+    t = np.concatenate(tris).astype(np.int64)
+    area = signed_areas(p, t)
+    t[area < 0] = t[area < 0][:, [0, 2, 1]]
+    if not (np.all(area != 0.0) and np.isclose(np.abs(area).sum(), (x1 - x0) * (y1 - y0), rtol=1e-9)):
+        raise RuntimeError(f"saddle_rows: the triangles of {nx} x {ny} rows do not tile the rectangle")
+    return Mesh(p, t)
+
+
+def _rows_count(nx: int, ny: int) -> int:
+    """Triangles of `saddle_rows` with nx bases per row and ny rows: 2 V - B - 2 for a
+    triangulated convex polygon of V points, B of them on its boundary."""
+    even, odd = ny // 2 + 1, (ny + 1) // 2  # row lines 0, 2, ... and 1, 3, ...
+    inner = lambda j: nx - 1 if j % 2 == 0 else nx  # noqa: E731 - points strictly inside a line
+    line_points = even * (nx - 1) + odd * nx
+    ends = inner(0) + inner(ny)  # the bottom and top lines' inner points are on the boundary
+    side = 2 * (_side_vertices(ny) - 1)
+    v = line_points + 4 + side
+    b = ends + 4 + side
+    return 2 * v - b - 2
