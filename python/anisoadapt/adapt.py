@@ -82,7 +82,8 @@ class MetricOptions:
     (`linf_metric`'s `boundary_error`). That mesh is then unit in the metric and the loop
     keeps it: the metric smoothing (which would move the vertices next to the sides
     towards metric-equilateral triangles, not least-error ones), the measured-error
-    correction, the count correction and the ramp are off for such a run. x^2 - y^2 at
+    correction, the count correction and the ramp are off for such a run, which stops
+    once an iteration changes nothing. x^2 - y^2 at
     2000 triangles: r 0.602 (0.775 from the default start; optimum 0.581). The paper's
     functions never meet the test (about 73% of their I in saddles), so nothing changes
     for them.
@@ -576,7 +577,8 @@ def adapt(
     while the count is more than 2% off the target. Above 20,000 triangles (with `ramp`)
     the loop stops before the requested iterations once a settling iteration (one of the
     last five) leaves the count and the error within 0.1% of the previous iteration's
-    (SETTLED): nothing is left to change.
+    (SETTLED): nothing is left to change; from the saddle start (`MetricOptions.saddle_start`)
+    the loop stops at the first iteration that leaves them so.
     """
     from anisoadapt.transfer import transfer
 
@@ -691,10 +693,12 @@ def adapt(
             on_target = _count_off(mesh, target) <= 0.02
             if it >= iterations and (on_target or extra >= 5):
                 break
-            # Settled: a settling iteration left the count and the error where the previous
-            # full-size one had them (the remesher found nothing to change).
-            if ramp and elements > RAMP_FLOOR and settling and full and last_full is not None and on_target and \
-                    abs(mesh.n_triangles / last_full[0] - 1.0) <= SETTLED and abs(err / last_full[1] - 1.0) <= SETTLED:
+            # Settled: a settling iteration (with the saddle start, any iteration) left the
+            # count and the error where the previous full-size one had them (the remesher
+            # found nothing to change).
+            unchanged = last_full is not None and abs(mesh.n_triangles / last_full[0] - 1.0) <= SETTLED and \
+                abs(err / last_full[1] - 1.0) <= SETTLED
+            if full and on_target and unchanged and (aligned or (ramp and elements > RAMP_FLOOR and settling)):
                 log.info("settled after %d iterations", it)
                 break
             last_full = (mesh.n_triangles, err) if full else None

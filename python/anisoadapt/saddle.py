@@ -52,8 +52,8 @@ the optimal triangles (bases along the positive eigenvector) that tile the recta
 `adapt` then starts from them and asks for the optimal shape (`shape` = 1), in which
 that mesh is unit, so that the remesher keeps it. The rows cannot close the two sides
 across them with optimal triangles: a boundary edge one row high has 5/4 of the
-interior edges' |v^T H v|, so `saddle_rows` splits those edges, and `adapt` raises the
-metric along the boundary (`linf_metric(..., boundary_error=BOUNDARY_ERROR)`) so that the
+interior edges' |v^T H v|, so `saddle_rows` gives those sides vertices of their own,
+closer together, and `adapt` raises the metric along the boundary (`linf_metric(..., boundary_error=BOUNDARY_ERROR)`) so that the
 remesher keeps them split.
 """
 
@@ -87,10 +87,9 @@ COHERENT_SPREAD = 0.05
 #: (`linf_metric`'s `boundary_error`): below the 5/4 of a row-high edge across the rows,
 #: above the 1 of the bases along them.
 BOUNDARY_ERROR = 1.2
-#: `saddle_rows`: length (in the optimal shape's metric) of the boundary edges across the
-#: rows, and the rows' height in bases for the Delaunay triangulation.
+#: `saddle_rows`: length (in the optimal shape's metric, where rows are sqrt(3)/2 high) of
+#: the boundary edges on the sides across the rows.
 SIDE_EDGE = 0.76
-DELAUNAY_HEIGHT = 1.3
 
 
 def optimal_triangle() -> np.ndarray:
@@ -330,9 +329,10 @@ def saddle_rows(x0: float, x1: float, y0: float, y1: float, elements: int, axis:
     across the rows a boundary edge one row high would have 5/4 of the interior edges'
     |v^T H v| (and its error), so those sides get their own vertices instead, `SIDE_EDGE`
     metric units apart (|v^T H v| (5/3) SIDE_EDGE^2 = 0.96 of the interior's, and above
-    the remesher's collapse length 1/sqrt(2)). The points are triangulated by Delaunay
-    (scipy) with the rows `DELAUNAY_HEIGHT` bases high: on the rows this is their own
-    triangulation, and next to the sides it keeps every edge within one row's height.
+    the remesher's collapse length 1/sqrt(2)), joined to the rows' end points by a zipper
+    in y (each triangle advances the side or the ends, whichever next vertex is lower), so
+    that no edge there spans more than a row. nx and ny are the pair nearest the optimal
+    row shape among those within 2% of `elements` (or the nearest count).
     """
     from anisoadapt.mesh import Mesh
 
@@ -350,24 +350,21 @@ def saddle_rows(x0: float, x1: float, y0: float, y1: float, elements: int, axis:
     along, across = x1 - x0, y1 - y0
     height = np.sqrt(5.0 * ratio) / 2.0  # row height over base
     base = np.sqrt(2.0 * along * across / (height * elements))
-    # the (nx, ny) nearest the optimal shape among those within 1% of the count (or the
-    # nearest count): the count stays where the metric puts it
+    # the (nx, ny) nearest the optimal shape among those within 2% of the count (or the
+    # nearest count): the loop keeps the count it starts from
     ny0, nx0 = across / (height * base), along / base
-    best = None
-    for ny in range(max(1, int(ny0 * 0.9)), int(ny0 * 1.1) + 2):
-        for nx in range(max(2, int(nx0 * 0.9)), max(2, int(nx0 * 1.1)) + 2):
-            off = abs(_rows_count(nx, ny) / elements - 1.0)
-            stretch = abs(np.log((across / ny) / (along / nx) / height))
-            key = (max(off, 0.02), stretch)
-            if best is None or key < best[0]:
-                best = (key, nx, ny)
-    _, nx, ny = best
+    ny, nx = np.meshgrid(np.arange(max(1, int(ny0 * 0.9)), int(ny0 * 1.1) + 2),
+                         np.arange(max(2, int(nx0 * 0.9)), max(2, int(nx0 * 1.1)) + 2), indexing="ij")
+    off = np.maximum(np.abs(_rows_count(nx, ny) / elements - 1.0), 0.02)
+    stretch = np.abs(np.log((across / ny) / (along / nx) / height))
+    best = np.lexsort((stretch.ravel(), off.ravel()))[0]
+    nx, ny = int(nx.ravel()[best]), int(ny.ravel()[best])
     return _rows_mesh(x0, x1, y0, y1, nx, ny)
 
 
-def _side_vertices(ny: int) -> int:
-    """Edges on each side across `saddle_rows`' ny rows (in the metric, rows are sqrt(3)/2 high)."""
-    return max(1, int(np.ceil(ny * np.sqrt(3.0) / 2.0 / SIDE_EDGE)))
+def _side_vertices(ny):
+    """Edges on each side across `saddle_rows`' ny rows (int or array)."""
+    return np.maximum(1, np.ceil(np.asarray(ny) * np.sqrt(3.0) / 2.0 / SIDE_EDGE).astype(np.int64))
 
 
 def _zipper(a: np.ndarray, key_a: np.ndarray, b: np.ndarray, key_b: np.ndarray) -> np.ndarray:
@@ -417,13 +414,13 @@ def _rows_mesh(x0, x1, y0, y1, nx: int, ny: int):
     return Mesh(p, t)
 
 
-def _rows_count(nx: int, ny: int) -> int:
-    """Triangles of `saddle_rows` with nx bases per row and ny rows: 2 V - B - 2 for a
-    triangulated convex polygon of V points, B of them on its boundary."""
+def _rows_count(nx, ny):
+    """Triangles of `saddle_rows` with nx bases per row and ny rows (ints or arrays):
+    2 V - B - 2 for a triangulated convex polygon of V points, B of them on its boundary."""
+    nx, ny = np.asarray(nx), np.asarray(ny)
     even, odd = ny // 2 + 1, (ny + 1) // 2  # row lines 0, 2, ... and 1, 3, ...
-    inner = lambda j: nx - 1 if j % 2 == 0 else nx  # noqa: E731 - points strictly inside a line
-    line_points = even * (nx - 1) + odd * nx
-    ends = inner(0) + inner(ny)  # the bottom and top lines' inner points are on the boundary
+    line_points = even * (nx - 1) + odd * nx  # points strictly inside the lines
+    ends = (nx - 1) + np.where(ny % 2 == 0, nx - 1, nx)  # those of the bottom and top lines
     side = 2 * (_side_vertices(ny) - 1)
     v = line_points + 4 + side
     b = ends + 4 + side
