@@ -180,7 +180,7 @@ def run(name: str, n: int, hessian: str, metric: str, iterations: int, start: st
     return {"function": name, "n": n, "hessian": hessian, "metric": metric,
             "triangles": mesh.n_triangles, "count_deviation": mesh.n_triangles / n - 1.0,
             "error": err, "unpolished_error": uerr, "unpolished_triangles": res.unpolished.n_triangles,
-            "valid": valid, "min_angle": float(np.degrees(mesh.min_angles.min())), "seconds": seconds,
+            "valid": valid, "min_angle": float(mesh.min_angles.min()), "seconds": seconds,
             "regions": triangle_efficiency(mesh, f, tri_err, err)}
 
 

@@ -33,7 +33,8 @@ def test_exact_f1_valid_on_target_and_below_peers(f1_exact):
     bt = res.mesh.boundary_triangles
     assert res.triangle_error[bt].max() <= 1.3 * res.triangle_error[~bt].max()
     assert res.stats["fraction_lengths_in_range"] >= 0.9
-    assert res.mesh.min_angles.min() >= 5.0 - 1e-9 or res.mesh.min_angles.min() >= res.unpolished.min_angles.min()
+    floor = PolishOptions().min_angle  # the polishing's angle floor, or the unpolished mesh's
+    assert res.mesh.min_angles.min() >= min(floor, res.unpolished.min_angles.min()) - 1e-9
 
 
 def test_history_records_each_iteration(f1_exact):

@@ -92,7 +92,10 @@ class PolishOptions:
     the measured maximum error over their ball; the global maximum never rises.
 
     `min_angle` (degrees) is the quality floor: no move may create an angle below it
-    (or below the ball's current worst, if already smaller). `order` is the sampling
+    (or below the ball's current worst, if already smaller). It is 1 degree because
+    anisotropic meshes need thin triangles: with 5 degrees the tanh front of
+    `benchmarks/scale.py` at 1M triangles kept its worst triangles (r 1.54, against 1.30
+    with 1 degree), and at 100k 1.52 against 1.15-1.21. `order` is the sampling
     order of the error evaluation used to judge moves; with `fit_order` > 0 the error
     there is interpolated from f at the `fit_order` lattice (12 evaluations per triangle
     for 4) instead of evaluating f at every sample. Each pass moves vertices of the
@@ -109,7 +112,9 @@ class PolishOptions:
     On a mesh of more than `window` triangles all this is done on the sub-mesh of the
     balls of the vertices of its `window` worst triangles (0: the whole mesh always), so
     that polishing costs the same at any size: the maximum can then fall to about the
-    level of the window's best triangles. Then up to `redistribute` times, while the
+    level of the window's best triangles (20,000: at 1M triangles f2 r 1.228 and the front
+    1.300 as with 40,000, in half the polishing time; at 100k 1.107 and 1.21 against
+    1.052 and 1.15). Then up to `redistribute` times, while the
     maximum drops, edges of the triangles whose error is lowest (below 0.9 of the
     maximum) are collapsed where the triangles they make stay below 0.95 of it, and the
     splits and polishing above are run again: the freed triangles go to the worst ones
@@ -117,7 +122,7 @@ class PolishOptions:
     """
 
     iterations: int = 200
-    min_angle: float = 5.0
+    min_angle: float = 1.0
     order: int = 12
     fit_order: int = 4
     fraction: float = 0.3
@@ -125,7 +130,7 @@ class PolishOptions:
     directions: int = 8
     patience: int = 15
     spike_rounds: int = 3
-    window: int = 40_000
+    window: int = 20_000
     restarts: int = 3
     redistribute: int = 4
 

@@ -14,7 +14,7 @@ namespace anisoadapt {
 
 // Mirrors the pass-loop fields of anisoadapt.options.PolishOptions.
 struct PolishSettings {
-  double min_angle = 5.0;  // degrees: no move makes an angle below min(this, the ball's smallest)
+  double min_angle = 1.0;  // degrees: no move makes an angle below min(this, the ball's smallest)
   double fraction = 0.3;   // at most this fraction of the triangles are worked on per pass
   double tail = 0.8;       // ... those with an error of at least tail x the maximum
   int directions = 8;      // candidate directions per vertex (each at a full and a half step)
