@@ -201,3 +201,22 @@ def test_mmg2d_accepts_our_medit_pair(tmp_path):
     assert abs(out.areas.sum() - 2.0) < 1e-9
     back = read_metric(tmp_path / "out.sol", out.n_points)  # mmg2d's own .sol reads back
     assert back.shape == (out.n_points, 2, 2)
+
+
+def test_text_rows_round_trip_and_shape_check():
+    from anisoadapt import _core
+
+    rng = np.random.default_rng(3)
+    reals = np.concatenate([rng.normal(size=(50, 3)) * 10.0 ** rng.integers(-300, 300, size=(50, 3)),
+                            [[0.0, -0.0, 5e-324], [1.0, 1e16, -123456789.125]]])
+    ints = rng.integers(-(2**62), 2**62, size=(len(reals), 2))
+    lines = _core.text_rows(reals, ints).decode().splitlines()
+    assert len(lines) == len(reals)
+    for line, r, z in zip(lines, reals, ints):
+        fields = line.split(" ")
+        back = np.array([float(v) for v in fields[:3]])
+        assert np.array_equal(back, r) and np.array_equal(np.signbit(back), np.signbit(r))
+        assert [int(v) for v in fields[3:]] == z.tolist()
+    assert _core.text_rows(np.zeros((2, 0)), np.array([[7], [8]])) == b"7\n8\n"
+    with pytest.raises(ValueError, match="text_rows needs"):
+        _core.text_rows(np.zeros((3, 2)), np.zeros((2, 1), dtype=np.int64))

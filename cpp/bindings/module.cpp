@@ -5,6 +5,7 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include <charconv>
 #include <cstring>
 #include <string>
 
@@ -145,6 +146,33 @@ py::array_t<double> recover_hessian_quadratic_binding(const py::array& points_in
   }
   return out;
 }
+
+// Rows of text: the k doubles of each row of `reals` (n, k), shortest round-trip form
+// (std::to_chars, as Python's repr), then the j integers of `integers` (n, j), separated by
+// spaces, one row a line: the body of a Medit ASCII section. Python's % formatting took
+// 1.7 s for a million triangles and their vertices.
+py::bytes text_rows(const F64& reals, const I64& integers) {
+  if (reals.ndim() != 2 || integers.ndim() != 2 || reals.shape(0) != integers.shape(0))
+    throw std::invalid_argument("text_rows needs reals (n, k) and integers (n, j), got " + shape_of(reals) +
+                                " and " + shape_of(integers));
+  const py::ssize_t n = reals.shape(0), k = reals.shape(1), j = integers.shape(1);
+  const double* r = reals.data();
+  const int64_t* z = integers.data();
+  std::string out;
+  out.reserve((size_t)n * (size_t)(25 * k + 12 * j + 1));
+  char buf[32];
+  for (py::ssize_t row = 0; row < n; ++row) {
+    for (py::ssize_t c = 0; c < k + j; ++c) {
+      if (c) out.push_back(' ');
+      const auto res = c < k ? std::to_chars(buf, buf + sizeof buf, r[row * k + c])
+                             : std::to_chars(buf, buf + sizeof buf, z[row * j + (c - k)]);
+      out.append(buf, res.ptr);
+    }
+    out.push_back('\n');
+  }
+  return py::bytes(out);
+}
+
 
 }  // namespace
 
@@ -315,6 +343,10 @@ PYBIND11_MODULE(_core, m) {
       },
       py::arg("points"), py::arg("triangles"),
       "Exact validity check; returns a list of problems (empty when valid).");
+
+  m.def("text_rows", &text_rows, py::arg("reals"), py::arg("integers"),
+        "text_rows(reals (n, k) float64, integers (n, j) int64) -> bytes: each row's reals in\n"
+        "shortest round-trip form, then its integers, space-separated, one line per row.");
 
   m.def("recover_hessian_quadratic", &recover_hessian_quadratic_binding, py::arg("points"),
         py::arg("triangles"), py::arg("values"),

@@ -4,8 +4,9 @@ Meshes go through meshio (``.vtu``, Gmsh ``.msh``, Medit ``.mesh``/``.meshb`` an
 other formats meshio knows), with two exceptions measured to matter:
 
 * Medit ASCII ``.mesh`` is written here: meshio 5.3 formats it one row at a time in
-  Python (9.9 s for a million triangles on the development machine, against 1.7 s here;
-  same exact round-trip of the coordinates). Reading stays meshio's (1.5 s for a million
+  Python (9.9 s for a million triangles on the development machine); the C++ core's
+  `_core.text_rows` formats each block of rows (shortest round-trip reals, as ``repr``),
+  0.25 s. Reading stays meshio's (1.5 s for a million
   triangles; a hand-written ``np.fromfile`` reader measured no faster).
 * Gmsh ``.msh`` is written as Gmsh 4.1 *binary*: meshio 5.3.5's ASCII Gmsh writers
   format point and cell data with ``repr`` and write ``np.float64(1.0)`` under numpy 2,
@@ -35,7 +36,8 @@ log = logging.getLogger("anisoadapt")
 
 __all__ = ["read_mesh", "write_mesh", "read_metric", "write_metric", "read_sol", "write_sol"]
 
-#: Rows formatted per ``%`` call by the Medit writers (bounds the temporary string size).
+#: Rows formatted per `_core.text_rows` call by the Medit writers (bounds the temporary
+#: string size).
 _ROWS_PER_BLOCK = 100_000
 
 
@@ -130,11 +132,16 @@ def write_mesh(mesh: Mesh, path) -> None:
         raise ValueError(f"cannot write {path}: {detail}") from None
 
 
-def _write_rows(fh, fmt: str, rows: np.ndarray) -> None:
-    """Rows of `rows` through the %-format `fmt` (one row), a block at a time."""
-    for start in range(0, len(rows), _ROWS_PER_BLOCK):
-        block = rows[start:start + _ROWS_PER_BLOCK]
-        fh.write((fmt * len(block)) % tuple(block.ravel().tolist()))
+def _write_rows(fh, reals: np.ndarray, integers: np.ndarray) -> None:
+    """Rows of `reals` (n, k) then `integers` (n, j) to the binary file `fh`, one line a
+    row (`_core.text_rows`), a block at a time."""
+    from anisoadapt import _core
+
+    reals = np.ascontiguousarray(reals, dtype=np.float64)
+    integers = np.ascontiguousarray(integers, dtype=np.int64)
+    for start in range(0, len(reals), _ROWS_PER_BLOCK):
+        stop = start + _ROWS_PER_BLOCK
+        fh.write(_core.text_rows(reals[start:stop], integers[start:stop]))
 
 
 def _refs(data: dict, name: str, n: int) -> np.ndarray:
@@ -147,16 +154,15 @@ def _refs(data: dict, name: str, n: int) -> np.ndarray:
 
 
 def _write_medit(path: Path, mesh: Mesh) -> None:
-    """Medit ASCII: coordinates as Python reprs (shortest exact round trip), 1-based indices."""
+    """Medit ASCII: coordinates in shortest exact round-trip form, 1-based indices."""
     n, m = mesh.n_points, mesh.n_triangles
-    vertices = np.column_stack([mesh.points, _refs(mesh.point_data, "medit:ref", n)])  # "%d" takes floats
     tris = np.column_stack([mesh.triangles + 1, _refs(mesh.cell_data, "medit:ref", m)])
-    with open(path, "w") as fh:
-        fh.write(f"MeshVersionFormatted 2\n\nDimension 2\n\nVertices\n{n}\n")
-        _write_rows(fh, "%r %r %d\n", vertices)
-        fh.write(f"\nTriangles\n{m}\n")
-        _write_rows(fh, "%d %d %d %d\n", tris)
-        fh.write("\nEnd\n")
+    with open(path, "wb") as fh:
+        fh.write(f"MeshVersionFormatted 2\n\nDimension 2\n\nVertices\n{n}\n".encode())
+        _write_rows(fh, mesh.points, _refs(mesh.point_data, "medit:ref", n)[:, None])
+        fh.write(f"\nTriangles\n{m}\n".encode())
+        _write_rows(fh, np.zeros((m, 0)), tris)
+        fh.write(b"\nEnd\n")
 
 
 # ------------------------------------------------------------------ Medit .sol
@@ -169,10 +175,10 @@ def write_sol(path, packed: np.ndarray) -> None:
     packed = np.asarray(packed, dtype=np.float64)
     if packed.ndim != 2 or packed.shape[1] != 3:
         raise ValueError(f"packed metric has shape {packed.shape}, expected (N, 3)")
-    with open(path, "w") as fh:
-        fh.write(f"MeshVersionFormatted 2\n\nDimension 2\n\nSolAtVertices\n{len(packed)}\n1 3\n\n")
-        _write_rows(fh, "%r %r %r\n", packed)
-        fh.write("\nEnd\n")
+    with open(path, "wb") as fh:
+        fh.write(f"MeshVersionFormatted 2\n\nDimension 2\n\nSolAtVertices\n{len(packed)}\n1 3\n\n".encode())
+        _write_rows(fh, packed, np.zeros((len(packed), 0), dtype=np.int64))
+        fh.write(b"\nEnd\n")
 
 
 def _tokens(fh):
