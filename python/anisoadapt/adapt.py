@@ -70,8 +70,9 @@ class MetricOptions:
     null directions: r 0.670 with it, 0.685 without, 0.853 before polishing); at 1M
     triangles it kept the settling iterations from settling. Measured
     (`benchmarks/saddle.py`, `benchmarks/scale.py`): on the paper's functions at
-    1000-16000 triangles r 0.89-0.97 against 0.91-0.98 for |H|; at 1M, f2 1.228
-    (|H| 1.232), the tanh front 1.54 (1.59); identical where H is definite.
+    1000-16000 triangles r 0.88-0.96 against 0.92-1.00 for |H|; at 1M (with the former
+    5-degree polishing floor), f2 1.228 (|H| 1.232), the tanh front 1.54 (1.59);
+    identical where H is definite.
 
     `saddle_start` (with `sign_aware`, for `adapt` given a `domain`): where the Hessian
     on the start rectangle is one nearly constant saddle with its eigenvectors along the
