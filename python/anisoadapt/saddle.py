@@ -53,8 +53,8 @@ the optimal triangles (bases along the positive eigenvector) that tile the recta
 that mesh is unit, so that the remesher keeps it. The rows cannot close the two sides
 across them with optimal triangles: a boundary edge one row high has 5/4 of the
 interior edges' |v^T H v|, so `saddle_rows` gives those sides vertices of their own,
-closer together, and `adapt` raises the metric along the boundary (`linf_metric(..., boundary_error=BOUNDARY_ERROR)`) so that the
-remesher keeps them split.
+closer together, and `adapt` raises the metric along the boundary
+(`linf_metric(..., boundary_error=BOUNDARY_ERROR)`) so that the remesher keeps them.
 """
 
 from __future__ import annotations
@@ -84,8 +84,11 @@ COHERENT_ANGLE = np.radians(2.0)
 COHERENT_SPREAD = 0.05
 #: The midpoint error (in units of the unit triangle's error gamma) that a boundary edge may
 #: reach at the remesher's split length sqrt(2), for `adapt`'s rows of saddle triangles
-#: (`linf_metric`'s `boundary_error`): below the 5/4 of a row-high edge across the rows,
-#: above the 1 of the bases along them.
+#: (`linf_metric`'s `boundary_error`). It takes the sides' edges (`SIDE_EDGE` in the
+#: optimal shape's metric) to 1.27 and the bases along the rows to 1.29, both clear of the
+#: collapse length 1/sqrt(2) and below the split length: without it the sides' edges,
+#: just above 1/sqrt(2), were collapsed in some runs (x^2 - y^2 at 16000 triangles before
+#: polishing: r 0.710 without it, 0.585 with).
 BOUNDARY_ERROR = 1.2
 #: `saddle_rows`: length (in the optimal shape's metric, where rows are sqrt(3)/2 high) of
 #: the boundary edges on the sides across the rows.
