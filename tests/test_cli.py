@@ -394,3 +394,16 @@ def test_help():
     for p, (command, flags) in zip(subs, commands.items()):
         assert p.returncode == 0 and all(f in p.stdout for f in flags), (command, p.stdout)
     assert none.returncode == 2 and len(none.stderr.strip().splitlines()) == 1
+
+
+def test_adapt_saddle_start_flag(tmp_path):
+    # x^2 - y^2: the rows of optimal saddle triangles by default, the ordinary start with
+    # --no-saddle-start (r = L-inf N / (2 I / (3 sqrt 3)), I = 8)
+    common = ["adapt", "--function", "x**2 - y**2", "--domain", -1, 1, -1, 1, "--elements", 1000,
+              "--hessian", "exact", "--no-polish"]
+    on, off = run_all([*common, "--report", "on.json"], [*common, "--no-saddle-start", "--report", "off.json"],
+                      cwd=tmp_path)
+    assert on.returncode == 0 and off.returncode == 0, (on.stderr, off.stderr)
+    r = {k: json.loads((tmp_path / f"{k}.json").read_text()) for k in ("on", "off")}
+    merit = {k: v["error"] * v["triangles"] / (2 * 8.0 / (3 * np.sqrt(3))) for k, v in r.items()}
+    assert merit["on"] <= 0.63 and merit["off"] > 0.72
