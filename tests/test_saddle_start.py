@@ -159,3 +159,19 @@ def test_saddle_start_only_with_a_domain_and_the_sign_aware_metric():
         assert _r(res, f, I_SADDLE) > 0.72
     with pytest.raises(ValueError, match="saddle_start"):
         MetricOptions(saddle_start="no")
+
+
+def test_error_target_counts_the_optimal_saddle_triangles():
+    # in error= mode the count is the one at which the rows' triangles (0.581 of the
+    # definite optimum's error per triangle) reach the target: the error lands on it, with
+    # 58% of the triangles the definite constant would ask for
+    from anisoadapt.adapt import count_for_error
+
+    f = Expression("x**2 - y**2")
+    for target in (1e-3, 1e-4):
+        res = adapt(f, domain=SQUARE, error=target, hessian=f.hessian)
+        res.mesh.check()
+        assert 0.9 * target <= res.error <= 1.15 * target
+        m = rectangle(*SQUARE, 1000, cells="equilateral")
+        definite = count_for_error(m, f.hessian(m.points[:, 0], m.points[:, 1]), target)
+        assert res.mesh.n_triangles == pytest.approx(SADDLE_DENSITY * definite, rel=0.03)

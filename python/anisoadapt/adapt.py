@@ -218,20 +218,17 @@ def _polish_stage(mesh: Mesh, f, elements: int, po: PolishOptions, order: int, t
     return _redistribute(mesh, f, elements, po, order)[:4]
 
 
-def _saddle_start(mesh: Mesh, h: np.ndarray, domain, elements: int):
-    """`anisoadapt.saddle.saddle_rows` of `elements` triangles on `domain` if the Hessian
-    `h` at the vertices of `mesh` (the start rectangle) is a `coherent_saddle`, else None."""
-    from anisoadapt.saddle import coherent_saddle, saddle_rows
+def _coherent_saddle(mesh: Mesh, h: np.ndarray):
+    """`anisoadapt.saddle.coherent_saddle` of the Hessian `h` at the vertices of `mesh`
+    (the start rectangle), each weighted by its lumped area: (axis, ratio) or None."""
+    from anisoadapt.saddle import coherent_saddle
 
-    t = mesh.triangles
-    lumped = np.bincount(t.ravel(), np.repeat(np.abs(mesh.areas) / 3.0, 3), mesh.n_points)
+    lumped = np.bincount(mesh.triangles.ravel(), np.repeat(np.abs(mesh.areas) / 3.0, 3), mesh.n_points)
     found = coherent_saddle(h, lumped)
-    if found is None:
-        return None
-    axis, ratio = found
-    log.info("the Hessian is one saddle (positive eigenvector along %s, ratio %.3g): starting from "
-             "rows of optimal saddle triangles", "xy"[axis], ratio)
-    return saddle_rows(*domain, elements, axis, ratio)
+    if found is not None:
+        log.info("the Hessian is one saddle (positive eigenvector along %s, ratio %.3g): starting from "
+                 "rows of optimal saddle triangles", "xy"[found[0]], found[1])
+    return found
 
 
 def _grown(mask, to: int, fill):
@@ -427,8 +424,11 @@ def count_for_error(mesh: Mesh, hessian: np.ndarray, error: float, max_aspect: f
     return 2.0 * integral / (3.0 * np.sqrt(3.0) * error)
 
 
-def _target_for_error(mesh, h, error, mo: MetricOptions, ro: RemeshOptions) -> int:
-    n = count_for_error(mesh, h, error, mo.max_aspect)
+def _target_for_error(mesh, h, error, mo: MetricOptions, ro: RemeshOptions, density: float = 1.0) -> int:
+    """`count_for_error` times `density` (`anisoadapt.saddle.SADDLE_DENSITY` for the rows of
+    optimal saddle triangles, whose error per triangle is that fraction of the definite
+    optimum's), rounded, within the remesher's limit."""
+    n = density * count_for_error(mesh, h, error, mo.max_aspect)
     if not n <= 2.0 * ro.max_vertices:
         raise ValueError(
             f"error={error:g} asks for about {n:.3g} triangles, more than the "
@@ -528,7 +528,9 @@ def adapt(
         near, not on, the target: gamma(N) is the continuous optimum, and a mesh's
         error is r * gamma(N) with r about 1 to 1.4 (see the README's r column).
         Without `mesh`, the start is ``rectangle(*domain, N, cells="equilateral")``
-        with N estimated on the same rectangle of 1000 triangles.
+        with N estimated on the same rectangle of 1000 triangles. From the saddle start
+        (`MetricOptions.saddle_start`) N is `anisoadapt.saddle.SADDLE_DENSITY` (0.581)
+        times that: the optimal saddle triangles reach the error with fewer.
     domain : (x0, x1, y0, y1), optional
         The rectangle meshed for the start when `mesh` is not given.
     metric_options, remesh_options : MetricOptions, RemeshOptions, optional
@@ -618,12 +620,16 @@ def adapt(
                 elements = _target_for_error(mesh, h, error, mo, ro)
         saddle_metric = {}  # linf_metric's saddle options beyond MetricOptions'
         aligned = False
+        density = 1.0  # the error per triangle of the mesh asked for, over the definite optimum's
         if domain is not None and mo.sign_aware and mo.saddle_start:
-            rows = _saddle_start(mesh, h, domain, elements)
-            if rows is not None:
-                from anisoadapt.saddle import BOUNDARY_ERROR
+            found = _coherent_saddle(mesh, h)
+            if found is not None:
+                from anisoadapt.saddle import BOUNDARY_ERROR, SADDLE_DENSITY, saddle_rows
 
-                mesh, ramp, error_correction, aligned = rows, False, False, True
+                density = SADDLE_DENSITY
+                if error is not None:  # the count at which the optimal saddle triangles reach it
+                    elements = _target_for_error(mesh, h, error, mo, ro, density)
+                mesh, ramp, error_correction, aligned = saddle_rows(*domain, elements, *found), False, False, True
                 h = _hessian(f, hessian, mesh, recovery)
                 mo = dataclasses.replace(mo, saddle_shape=1.0)
                 ro = dataclasses.replace(ro, should_smooth=False)
@@ -670,7 +676,7 @@ def adapt(
             h = _hessian(f, hessian, mesh, recovery)  # on the new mesh: for gamma and the next metric
             tic = _lap(phases, "hessian", tic)
             gamma = gamma_of_n(hessian_integral(mesh, h), target)
-            next_elements = elements if error is None else _target_for_error(mesh, h, error, mo, ro)
+            next_elements = elements if error is None else _target_for_error(mesh, h, error, mo, ro, density)
             seconds = time.perf_counter() - t_iter
             row_phases = {**phases, "other": max(0.0, seconds - sum(phases.values()))}
             row = Iteration(it, mesh.n_triangles, mesh.n_points, err, gamma, seconds, stats, row_phases, target)
