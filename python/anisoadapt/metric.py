@@ -279,17 +279,11 @@ def linf_metric(
 
 def boundary_tangents(mesh: Mesh) -> tuple[np.ndarray, np.ndarray]:
     """(indices (s,), unit tangents (s, 2)) of the vertices on straight boundary segments
-    (`Mesh.boundary_kind` 1; corners excluded): the mean direction of their two boundary
-    edges."""
-    seg = np.flatnonzero(mesh.boundary_kind == 1)
-    e = mesh.boundary_edges
-    d = mesh.points[e[:, 1]] - mesh.points[e[:, 0]]
-    d /= np.linalg.norm(d, axis=1)[:, None]
-    t = np.zeros((mesh.n_points, 2))
-    np.add.at(t, e[:, 0], d)
-    np.add.at(t, e[:, 1], d)
-    t = t[seg]
-    return seg, t / np.linalg.norm(t, axis=1)[:, None]
+    (`Mesh.boundary_kind` 1; corners excluded), from `_core.boundary_info`: the directions
+    along which the remesher slides them."""
+    kind, direction = _core.boundary_info(mesh.points, mesh.triangles)
+    seg = np.flatnonzero(kind == 1)
+    return seg, direction[seg]
 
 
 def error_correction(

@@ -147,10 +147,6 @@ def saddle_factors(
     if not 0.0 <= transition < 1.0:
         raise ValueError(f"transition must be in [0, 1), got {transition}")
     a = np.abs(lam)
-    saddle = (lam[:, 0] < 0.0) & (lam[:, 1] > 0.0)
-    big = np.maximum(a[:, 0], a[:, 1])
-    with np.errstate(invalid="ignore", divide="ignore"):
-        rho = np.where(big > 0.0, np.minimum(a[:, 0], a[:, 1]) / big, 0.0)
     if base == "dominant":
         # near-ties (|lambda_1| = |lambda_2| up to TIE, e.g. x^2 - y^2) go to the
         # positive eigenvalue, so that round-off does not pick the orientation
@@ -162,13 +158,7 @@ def saddle_factors(
     rows = np.arange(len(lam))
     log_f[rows, base_col] = np.log(BASE_FACTOR)
     log_f[rows, 1 - base_col] = np.log(other)
-    if transition > 0.0:
-        s = np.clip(rho / transition, 0.0, 1.0)
-        w = s * s * (3.0 - 2.0 * s)
-    else:
-        w = np.ones(len(lam))
-    w = np.where(saddle, w, 0.0)
-    return np.exp(w[:, None] * log_f)
+    return np.exp(transition_weight(lam, transition)[:, None] * log_f)
 
 
 def transition_weight(eigenvalues: np.ndarray, transition: float = 0.1) -> np.ndarray:
@@ -177,7 +167,6 @@ def transition_weight(eigenvalues: np.ndarray, transition: float = 0.1) -> np.nd
     in a saddle for `transition` = 0)."""
     lam = np.asarray(eigenvalues, dtype=np.float64)
     a = np.abs(lam)
-    saddle = (lam[:, 0] < 0.0) & (lam[:, 1] > 0.0)
     big = np.maximum(a[:, 0], a[:, 1])
     with np.errstate(invalid="ignore", divide="ignore"):
         rho = np.where(big > 0.0, np.minimum(a[:, 0], a[:, 1]) / big, 0.0)
@@ -186,7 +175,12 @@ def transition_weight(eigenvalues: np.ndarray, transition: float = 0.1) -> np.nd
         w = s * s * (3.0 - 2.0 * s)
     else:
         w = np.ones(len(lam))
-    return np.where(saddle, w, 0.0)
+    return np.where(_is_saddle(lam), w, 0.0)
+
+
+def _is_saddle(lam: np.ndarray) -> np.ndarray:
+    """(n,) bool: H indefinite, from its ascending eigenvalues (n, 2)."""
+    return (lam[:, 0] < 0.0) & (lam[:, 1] > 0.0)
 
 
 def implied_metric(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
@@ -301,7 +295,7 @@ def coherent_saddle(hessian: np.ndarray, weights: np.ndarray) -> tuple[int, floa
     total = w.sum()
     if not (np.isfinite(total) and total > 0.0):
         return None
-    saddle = (lam[:, 0] < 0.0) & (lam[:, 1] > 0.0)
+    saddle = _is_saddle(lam)
     positive = vec[:, :, 1]  # eigh: the positive eigenvalue's eigenvector is the second
     best = None
     for axis in (0, 1):
