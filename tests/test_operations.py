@@ -31,7 +31,7 @@ def test_split_long_edges_until_short():
     assert st["splits"] > 0 and st["collapses"] == st["swaps"] == st["smooths"] == 0
     assert st["max_length"] <= np.sqrt(2) + 1e-12
     # all four corners still there and the boundary vertices exactly on the sides
-    assert out.n_points == 4 + st["splits"]
+    assert out.n_points == 4 + st["splits"] + st["size_splits"]
 
 
 def test_split_of_boundary_edge_lands_on_boundary():

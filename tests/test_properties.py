@@ -486,27 +486,31 @@ def check_invariants(out: Mesh, dom: Domain, holes: int, what: str = "") -> None
         f"{what}{np.count_nonzero(kinds == 2)} corners, expected {len(corners)}")
 
 
-def _edge_lengths(mesh: Mesh, packed: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Metric edge lengths with the core's formula and order of operations (with aspect
-    ratios of 1e6, v^T M v loses half its digits to cancellation, so the order matters),
-    taken a -> b and b -> a: the core's formula is not symmetric (its |la / lb - 1| < 1e-3
-    switch to the mean flips with the direction, up to 1e-7 relative) and the direction its
-    report takes an edge in follows the TDS's face addresses, so either may be reported."""
+def _edge_lengths(mesh: Mesh, packed: np.ndarray, how: str = "mean") -> tuple[np.ndarray, np.ndarray]:
+    """Metric edge lengths with the core's formula (RemeshOptions.edge_length: "mean",
+    sqrt((la^2 + lb^2) / 2), or "geometric", (la - lb) / ln(la / lb)) and order of
+    operations (with aspect ratios of 1e6, v^T M v loses half its digits to cancellation, so
+    the order matters), taken a -> b and b -> a: the geometric formula is not symmetric (its
+    |la / lb - 1| < 1e-3 switch to the mean flips with the direction, up to 1e-7 relative)
+    and the direction the core's report takes an edge in follows the TDS's face addresses,
+    so either may be reported."""
     e = mesh.edges
     v = mesh.points[e[:, 1]] - mesh.points[e[:, 0]]
 
-    def length(m):
+    def length(m, v):
         q = m[:, 0] * v[:, 0] * v[:, 0] + 2.0 * m[:, 1] * v[:, 0] * v[:, 1] + m[:, 2] * v[:, 1] * v[:, 1]
         return np.sqrt(np.maximum(0.0, q))
 
     def combine(la, lb):
+        if how == "mean":
+            return np.sqrt(0.5 * (la * la + lb * lb))
         r = la / lb
         with np.errstate(divide="ignore", invalid="ignore"):
             geo = (la - lb) / np.log(r)
         return np.where(np.abs(r - 1.0) < 1e-3, 0.5 * (la + lb), geo)
 
-    la, lb = length(packed[e[:, 0]]), length(packed[e[:, 1]])
-    return combine(la, lb), combine(lb, la)
+    ma, mb = packed[e[:, 0]], packed[e[:, 1]]
+    return combine(length(ma, v), length(mb, v)), combine(length(mb, -v), length(ma, -v))
 
 
 def check_report(out: Mesh, stats: dict, opts: RemeshOptions, n_in: int, what: str = "") -> None:
@@ -534,7 +538,7 @@ def check_report(out: Mesh, stats: dict, opts: RemeshOptions, n_in: int, what: s
     packed = out.point_data["metric"]
     assert packed.shape == (out.n_points, 3)
     validate_metric(packed, out.n_points)
-    ab, ba = _edge_lengths(out, packed)
+    ab, ba = _edge_lengths(out, packed, opts.edge_length)
     lo, hi = np.minimum(ab, ba), np.maximum(ab, ba)  # each edge's reported length is one of them
     slack = 1e-9
     assert lo.min() * (1 - slack) <= stats["min_length"] <= hi.min() * (1 + slack), (

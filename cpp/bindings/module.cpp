@@ -85,6 +85,7 @@ py::dict stats_dict(const RemeshStats& s) {
   d["collapses"] = s.collapses;
   d["swaps"] = s.swaps;
   d["smooths"] = s.smooths;
+  d["size_splits"] = s.size_splits;
   d["iterations"] = s.iterations;
   d["converged"] = s.converged;
   d["stalled"] = s.stalled;
@@ -96,7 +97,8 @@ py::dict stats_dict(const RemeshStats& s) {
   d["min_quality"] = s.min_quality;
   d["fraction_lengths_in_range"] = s.fraction_lengths_in_range;
   d["seconds"] = py::dict(py::arg("split") = s.seconds_split, py::arg("collapse") = s.seconds_collapse,
-                          py::arg("swap") = s.seconds_swap, py::arg("smooth") = s.seconds_smooth);
+                          py::arg("swap") = s.seconds_swap, py::arg("smooth") = s.seconds_smooth,
+                          py::arg("size_split") = s.seconds_size_split);
   d["interrupted"] = s.interrupted;
   d["history"] = s.history;  // per iteration: [splits, collapses, swaps, smooths]
   return d;
@@ -189,6 +191,9 @@ PYBIND11_MODULE(_core, m) {
   py::enum_<MetricInterpolation>(m, "MetricInterpolation")
       .value("linear", MetricInterpolation::linear)
       .value("log", MetricInterpolation::log);
+  py::enum_<EdgeLength>(m, "EdgeLength")
+      .value("mean", EdgeLength::mean)
+      .value("geometric", EdgeLength::geometric);
 
   py::class_<RemeshOptions>(m, "RemeshOptions")
       .def(py::init<>())
@@ -206,7 +211,9 @@ PYBIND11_MODULE(_core, m) {
       .def_readwrite("min_move", &RemeshOptions::min_move)
       .def_readwrite("swap_criterion", &RemeshOptions::swap_criterion)
       .def_readwrite("metric_interpolation", &RemeshOptions::metric_interpolation)
-      .def_readwrite("max_vertices", &RemeshOptions::max_vertices);
+      .def_readwrite("max_vertices", &RemeshOptions::max_vertices)
+      .def_readwrite("max_size", &RemeshOptions::max_size)
+      .def_readwrite("edge_length", &RemeshOptions::edge_length);
 
   m.def(
       "remesh",

@@ -32,7 +32,7 @@ void fill_histograms(const Mesh& mesh, const RemeshOptions& opts, RemeshStats& s
     // edge_length's near-equal branch is not exactly symmetric: measure each edge from its
     // smaller id, not in the direction CGAL's edge iterator (face addresses) gives
     if (a->info().id > b->info().id) std::swap(a, b);
-    const double l = Mesh::edge_length(a, b);
+    const double l = mesh.edge_length(a, b);
     ++edges;
     in_range += (l >= opts.min_length_desired && l <= opts.max_length_desired);
     stats.min_length = std::min(stats.min_length, l);
@@ -66,6 +66,7 @@ void remesh_into(const MeshArrays& in, const RemeshOptions& opts, RemeshStats& s
   if (opts.max_iterations < 0 || opts.smoothing_steps < 0)
     throw std::invalid_argument("max_iterations and smoothing_steps must be >= 0");
   if (!(opts.min_move >= 0.0)) throw std::invalid_argument("min_move must be >= 0");
+  if (!(opts.max_size >= 0.0)) throw std::invalid_argument("max_size must be >= 0");
   std::unique_ptr<Mesh> built;
   try {
     built = std::make_unique<Mesh>(in, should_stop);
@@ -81,6 +82,7 @@ void remesh_into(const MeshArrays& in, const RemeshOptions& opts, RemeshStats& s
   }
   Mesh& mesh = *built;
   mesh.metric_interpolation = opts.metric_interpolation;
+  mesh.edge_formula = opts.edge_length;
   stats = RemeshStats{};
   // Each iteration looks only at what changed since the start of the previous one
   // (0: everything).
@@ -119,6 +121,8 @@ void remesh_into(const MeshArrays& in, const RemeshOptions& opts, RemeshStats& s
       }
     }
   }
+  if (opts.should_split && !mesh.stopped)
+    stats.size_splits = timed(stats.seconds_size_split, [&] { return split_large_triangles(mesh, opts); });
   stats.interrupted = mesh.stopped;
   // The change stamps are done with: freed before the output arrays are allocated (the
   // peak memory of a large call).

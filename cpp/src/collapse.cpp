@@ -56,7 +56,7 @@ double collapse_quality(const Mesh& mesh, VH gone, VH keep, const RemeshOptions&
     new_q = std::min(new_q, quality(pk, Mesh::pos(u), Mesh::pos(w),
                                     maxdet(keep->info().m, u->info().m, w->info().m)));
     for (VH x : {u, w})
-      if (!x->info().ghost && x != keep && Mesh::edge_length(keep, x) > opts.max_length_desired)
+      if (!x->info().ghost && x != keep && mesh.edge_length(keep, x) > opts.max_length_desired)
         return -1.0;
   } while (++fc != done);
   if (new_q < std::min(opts.min_quality_allowed, old_q)) return -1.0;
@@ -83,11 +83,11 @@ bool collapse_allowed(const Mesh& mesh, VH gone, VH keep, double min_angle) {
   return new_a >= std::min(min_angle, old_a);
 }
 
-void push_short_edges(std::priority_queue<Candidate>& queue, VH v, double min_length) {
+void push_short_edges(const Mesh& mesh, std::priority_queue<Candidate>& queue, VH v, double min_length) {
   TDS::Vertex_circulator vc(v), done = vc;
   do {
     if (vc->info().ghost) continue;
-    const double l = Mesh::edge_length(v, vc);
+    const double l = mesh.edge_length(v, vc);
     const int64_t a = std::min(v->info().id, vc->info().id), b = std::max(v->info().id, vc->info().id);
     if (l < min_length) queue.push({(float)l, (uint32_t)a, (uint32_t)b});
   } while (++vc != done);
@@ -99,7 +99,7 @@ long long collapse_short_edges(Mesh& mesh, const RemeshOptions& opts, long long 
   std::priority_queue<Candidate> queue;
   mesh.for_each_edge_changed_since(since, [&](VH a, VH b) {
     if (a->info().id > b->info().id) std::swap(a, b);  // keyed by ids, not face addresses
-    const double l = Mesh::edge_length(a, b);
+    const double l = mesh.edge_length(a, b);
     if (l < opts.min_length_desired) queue.push({(float)l, (uint32_t)a->info().id, (uint32_t)b->info().id});
   });
   long long count = 0;
@@ -111,14 +111,14 @@ long long collapse_short_edges(Mesh& mesh, const RemeshOptions& opts, long long 
     FH f;
     int i;
     if (!find_edge(mesh.tds, a, b, f, i)) continue;
-    if (Mesh::edge_length(a, b) >= opts.min_length_desired) continue;
+    if (mesh.edge_length(a, b) >= opts.min_length_desired) continue;
     const double qa = collapse_quality(mesh, a, b, opts);  // a goes
     const double qb = collapse_quality(mesh, b, a, opts);  // b goes
     if (qa < 0.0 && qb < 0.0) continue;
     VH gone = qa >= qb ? a : b, keep = qa >= qb ? b : a;
     mesh.collapse_edge(gone, keep);
     ++count;
-    push_short_edges(queue, keep, opts.min_length_desired);
+    push_short_edges(mesh, queue, keep, opts.min_length_desired);
   }
   return count;
 }

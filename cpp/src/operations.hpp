@@ -27,6 +27,9 @@ inline double smallest_angle(Vec2 a, Vec2 b, Vec2 c) {
 void require_edges(const Mesh& mesh, int64_t n, const std::vector<std::array<int64_t, 2>>& edges);
 
 long long split_long_edges(Mesh& mesh, const RemeshOptions& opts, long long since);
+// After the loop: splits the longest side of every triangle of size (3 rho^2 in the metric,
+// rho the radius of its smallest enclosing disc) above opts.max_size, in up to 3 waves.
+long long split_large_triangles(Mesh& mesh, const RemeshOptions& opts);
 long long collapse_short_edges(Mesh& mesh, const RemeshOptions& opts, long long since);
 long long swap_edges(Mesh& mesh, const RemeshOptions& opts, long long since);
 // Smoothing makes no move shorter than min_move (metric length); `steps` sweeps.

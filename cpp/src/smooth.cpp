@@ -54,12 +54,12 @@ Metric2 metric_in_ball(const Ball& ball, Vec2 pv, const VertexInfo& iv, Vec2 p,
 }
 
 // Sum over v's edges of (L - 1)^2 with v at p and metric m: the paper's spring energy.
-double ball_energy_at(const Ball& ball, Vec2 p, const Metric2& m) {
+double ball_energy_at(const Ball& ball, Vec2 p, const Metric2& m, EdgeLength how) {
   double e = 0.0;
   for (int k = 0; k < ball.n; ++k) {
     if (ball.info[k]->ghost) continue;
     const Vec2 d = ball.x[k] - p;
-    const double l = anisoadapt::edge_length(length(m, d), length(ball.info[k]->m, d));
+    const double l = anisoadapt::edge_length(how, length(m, d), length(ball.info[k]->m, d));
     e += (l - 1.0) * (l - 1.0);
   }
   return e;
@@ -89,7 +89,7 @@ bool smooth_vertex(Mesh& mesh, VH v, double floor_q, double min_move) {
   for (int k = 0; k < ball.n; ++k) {
     if (ball.info[k]->ghost) continue;
     const Vec2 d = ball.x[k] - p;
-    const double l = anisoadapt::edge_length(length(iv.m, d), length(ball.info[k]->m, d));
+    const double l = anisoadapt::edge_length(mesh.edge_formula, length(iv.m, d), length(ball.info[k]->m, d));
     if (!(l > 0.0)) continue;
     target = target + (ball.x[k] + (-1.0 / l) * d);
     ++n;
@@ -113,8 +113,8 @@ bool smooth_vertex(Mesh& mesh, VH v, double floor_q, double min_move) {
     // quality above the floor (so that a change of size alone moves vertices too).
     bool accept = q > old_q + kMinGain;
     if (!accept && q >= std::min(old_q, floor_q)) {
-      if (old_e < 0.0) old_e = ball_energy_at(ball, p, iv.m);
-      accept = ball_energy_at(ball, c, m) < old_e * (1.0 - kMinGain);
+      if (old_e < 0.0) old_e = ball_energy_at(ball, p, iv.m, mesh.edge_formula);
+      accept = ball_energy_at(ball, c, m, mesh.edge_formula) < old_e * (1.0 - kMinGain);
     }
     if (accept) {
       v->set_point(Point(c.x, c.y));

@@ -5,6 +5,9 @@
 // (RemeshOptions::metric_interpolation) of the end metrics; a boundary edge's midpoint is
 // put on its segment.
 // A split is skipped if a new triangle would not be positively oriented (exact predicate).
+// After the loop, split_large_triangles cuts the longest side of every triangle whose size
+// 3 rho^2 in the metric exceeds RemeshOptions::max_size (rho: radius of its smallest
+// enclosing disc), largest first, in up to 3 waves.
 // Refs: CGAL PMP split_long_edges; Alauzet & Loseille (2016) for the metric midpoint.
 #include <algorithm>
 #include <cmath>
@@ -22,9 +25,25 @@ struct Candidate {  // 12 bytes: queues hold up to about one per edge
   }
 };
 
-// Parameter t in [0, 1] at which the metric length from a is half the edge's, when the
-// unit length varies geometrically from la to lb along the edge.
-double metric_midpoint(double la, double lb) {
+// Parameter t in [0, 1] that cuts the edge into halves of equal length (edge_length) when
+// v^T M v varies linearly from la^2 to lb^2 along it (the linear interpolation of the end
+// metrics): at t it is q = la^2 + (lb^2 - la^2) t, the first half measures
+// t sqrt((la^2 + q) / 2) and the second (1 - t) sqrt((q + lb^2) / 2). Bisection: the
+// difference of the halves grows with t.
+double metric_midpoint_mean(double la, double lb) {
+  const double A = la * la, B = lb * lb;
+  if (!(A > 0.0 || B > 0.0) || std::fabs(A - B) <= 1e-12 * (A + B)) return 0.5;
+  double lo = 0.0, hi = 1.0;
+  for (int k = 0; k < 40; ++k) {
+    const double t = 0.5 * (lo + hi), q = A + (B - A) * t;
+    if (t * t * (A + q) < (1.0 - t) * (1.0 - t) * (q + B)) lo = t;
+    else hi = t;
+  }
+  return 0.5 * (lo + hi);
+}
+
+// The same for the geometric formula: the unit length varies geometrically from la to lb.
+double metric_midpoint_geometric(double la, double lb) {
   if (la <= 0.0 || lb <= 0.0) return 0.5;
   const double r = lb / la;
   if (std::fabs(r - 1.0) < 1e-6) return 0.5;
@@ -33,10 +52,10 @@ double metric_midpoint(double la, double lb) {
 
 // Candidates are keyed by (smaller id, larger id): CGAL's edge iterator picks an edge's
 // face by address, and the split point must not depend on that (determinism).
-void push_if_long(std::vector<Candidate>& queue, VH a, VH b, double max_length) {
+void push_if_long(const Mesh& mesh, std::vector<Candidate>& queue, VH a, VH b, double max_length) {
   if (a->info().ghost || b->info().ghost) return;
   if (a->info().id > b->info().id) std::swap(a, b);
-  const double l = Mesh::edge_length(a, b);
+  const double l = mesh.edge_length(a, b);
   if (l > max_length) queue.push_back({(float)l, (uint32_t)a->info().id, (uint32_t)b->info().id});
 }
 
@@ -50,7 +69,9 @@ bool try_split(Mesh& mesh, VH a, VH b, std::vector<Candidate>* next, double max_
   FH g = f->neighbor(i);
   const bool boundary = Mesh::is_ghost(f) || Mesh::is_ghost(g);
   const Vec2 pa = Mesh::pos(a), pb = Mesh::pos(b), e = pb - pa;
-  const double t = metric_midpoint(length(a->info().m, e), length(b->info().m, e));
+  const double la = length(a->info().m, e), lb = length(b->info().m, e);
+  const double t = mesh.edge_formula == EdgeLength::mean ? metric_midpoint_mean(la, lb)
+                                                         : metric_midpoint_geometric(la, lb);
   Vec2 p = pa + t * e;
   int segment = -1;
   if (boundary) {
@@ -75,7 +96,7 @@ bool try_split(Mesh& mesh, VH a, VH b, std::vector<Candidate>* next, double max_
   const VH apex_f = f->vertex(i), apex_g = g->vertex(mesh.tds.mirror_index(f, i));
   VH v = mesh.split_edge(f, i, p, interpolate_metric(mesh.metric_interpolation, ends, wts, 2), segment);
   if (next)  // the new edges that are still long, for the next wave
-    for (VH x : {a, b, apex_f, apex_g}) push_if_long(*next, v, x, max_len);
+    for (VH x : {a, b, apex_f, apex_g}) push_if_long(mesh, *next, v, x, max_len);
   return true;
 }
 
@@ -118,7 +139,7 @@ long long split_long_edges(Mesh& mesh, const RemeshOptions& opts, long long sinc
   // peak memory +209 MB; with this bound 140k and +175 MB).
   std::vector<Candidate> wave, next;
   mesh.for_each_edge_changed_since(since, [&](VH a, VH b) {
-    push_if_long(wave, a, b, opts.max_length_desired);
+    push_if_long(mesh, wave, a, b, opts.max_length_desired);
   });
   const long long bound = mesh.n_real_vertices + mesh.n_real_vertices / 2;
   long long count = 0;
@@ -131,6 +152,73 @@ long long split_long_edges(Mesh& mesh, const RemeshOptions& opts, long long sinc
     }
     wave.swap(next);
     next.clear();
+  }
+  return count;
+}
+
+namespace {
+
+// 3 rho^2 of a triangle whose sides measure la, lb, lc in the metric, rho the radius of its
+// smallest enclosing disc: the circumradius if it is acute, half its longest side if not
+// (or if the lengths make no triangle). 1 for the unit equilateral, L^2 for the
+// equilateral of side L; for M = k|H| with H constant and definite, the triangle's
+// interpolation error over that of the unit triangle.
+double size_of(double la, double lb, double lc) {
+  const double a = la * la, b = lb * lb, c = lc * lc, longest = std::max(a, std::max(b, c));
+  const double area16 = 2.0 * (a * b + b * c + c * a) - (a * a + b * b + c * c);  // 16 area^2
+  if (2.0 * longest >= a + b + c || !(area16 > 0.0)) return 0.75 * longest;
+  return 3.0 * a * b * c / area16;
+}
+
+struct Large {
+  double size;
+  uint32_t a, b;  // the longest side, smaller id first
+  bool operator<(const Large& o) const {
+    return size > o.size || (size == o.size && (a < o.a || (a == o.a && b < o.b)));
+  }
+};
+
+// The size of real face f and its longest side.
+Large face_size(const Mesh& mesh, FH f) {
+  VH v[3] = {f->vertex(0), f->vertex(1), f->vertex(2)};
+  double l[3];
+  for (int k = 0; k < 3; ++k) l[k] = mesh.edge_length(v[(k + 1) % 3], v[(k + 2) % 3]);
+  const int k = (l[0] >= l[1] && l[0] >= l[2]) ? 0 : (l[1] >= l[2] ? 1 : 2);
+  uint32_t a = (uint32_t)v[(k + 1) % 3]->info().id, b = (uint32_t)v[(k + 2) % 3]->info().id;
+  if (a > b) std::swap(a, b);
+  return {size_of(l[0], l[1], l[2]), a, b};
+}
+
+}  // namespace
+
+long long split_large_triangles(Mesh& mesh, const RemeshOptions& opts) {
+  if (!(opts.max_size > 0.0)) return 0;
+  long long count = 0;
+  std::vector<Large> large;
+  for (int wave = 0; wave < 3; ++wave) {
+    large.clear();
+    for (auto f = mesh.tds.faces_begin(); f != mesh.tds.faces_end(); ++f) {
+      if (Mesh::is_ghost(f)) continue;
+      const Large t = face_size(mesh, f);
+      if (t.size > opts.max_size) large.push_back(t);
+    }
+    if (large.empty()) break;
+    std::sort(large.begin(), large.end());  // largest first, ties by ids (determinism)
+    long long made = 0;
+    for (const Large& t : large) {
+      if (mesh.n_real_vertices >= opts.max_vertices || mesh.poll()) return count + made;
+      VH a = mesh.by_id[t.a], b = mesh.by_id[t.b];
+      // Re-check: an earlier split may have cut the edge or the triangles on it.
+      FH f;
+      int i;
+      if (!find_edge(mesh.tds, a, b, f, i)) continue;
+      FH g = f->neighbor(i);
+      const bool still = (!Mesh::is_ghost(f) && face_size(mesh, f).size > opts.max_size) ||
+                         (!Mesh::is_ghost(g) && face_size(mesh, g).size > opts.max_size);
+      if (still && try_split(mesh, a, b, nullptr)) ++made;
+    }
+    count += made;
+    if (made == 0) break;
   }
   return count;
 }

@@ -71,6 +71,9 @@ class Mesh {
   long long tick = 1;
   long long smooth_pass_start = 0;  // tick at which the last smoothing pass began
   MetricInterpolation metric_interpolation = MetricInterpolation::linear;
+  // How edges are measured: the listed-edge operations (polishing's splits and collapses)
+  // keep the geometric formula; remesh sets RemeshOptions::edge_length.
+  EdgeLength edge_formula = EdgeLength::geometric;
   void touch(VH v) { last_change[v->info().id] = ++tick; }
   bool changed_since(VH v, long long since) const { return last_change[v->info().id] > since; }
   // Calls f(fh, i) once for every real edge with an endpoint changed after `since`, the
@@ -133,9 +136,9 @@ class Mesh {
     v->info().m = m;
   }
   // Metric length of the edge between a and b.
-  static double edge_length(VH a, VH b) {
+  double edge_length(VH a, VH b) const {
     const Vec2 e = pos(b) - pos(a);
-    return anisoadapt::edge_length(length(a->info().m, e), length(b->info().m, e));
+    return anisoadapt::edge_length(edge_formula, length(a->info().m, e), length(b->info().m, e));
   }
   static double face_quality(FH f) {
     return quality(pos(f->vertex(0)), pos(f->vertex(1)), pos(f->vertex(2)),

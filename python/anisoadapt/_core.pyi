@@ -16,6 +16,10 @@ class MetricInterpolation:
     linear: MetricInterpolation
     log: MetricInterpolation
 
+class EdgeLength:
+    mean: EdgeLength
+    geometric: EdgeLength
+
 class RemeshOptions:
     min_length_desired: float
     max_length_desired: float
@@ -32,6 +36,8 @@ class RemeshOptions:
     swap_criterion: SwapCriterion
     metric_interpolation: MetricInterpolation
     max_vertices: int
+    max_size: float
+    edge_length: EdgeLength
     def __init__(self) -> None: ...
 
 def remesh(points: F64, triangles: I64, metric: F64, options: RemeshOptions) -> tuple[F64, I64, F64, dict]: ...

@@ -34,6 +34,14 @@ if TYPE_CHECKING:
 
 log = logging.getLogger("anisoadapt")
 DEFAULT_POLISH = PolishOptions()
+# adapt's remeshes keep the geometric edge length and make no size splits
+# (RemeshOptions.edge_length, max_size): its measured-error loop and polishing place the
+# triangles. Measured with them: the size splits' few percent of extra triangles added
+# noise (f2 at 1000 triangles, recovered: 0.0360 against 0.0344; x^2 - y^2's rows: 2060
+# triangles for 2000), and the mean length made the ramp's coarse iterates cost more
+# (unpolished f2 at 8000: 1.84x the error without ramp, against 1.52x) and the front's
+# polishing at 1M longer (85.5 s against 77 s in all, r 1.29 against 1.30).
+ADAPT_REMESH_OPTIONS = RemeshOptions(max_size=0.0, edge_length="geometric")
 DEFAULT_ELEMENTS = 1000
 # In error= mode without a start mesh, the count is first estimated on a grid this size.
 START_ELEMENTS = 1000
@@ -534,6 +542,8 @@ def adapt(
     domain : (x0, x1, y0, y1), optional
         The rectangle meshed for the start when `mesh` is not given.
     metric_options, remesh_options : MetricOptions, RemeshOptions, optional
+        Default remesh options: `ADAPT_REMESH_OPTIONS`, RemeshOptions() with the
+        geometric edge length and without the final size splits.
     polish_options : PolishOptions or None
         Final measured-error polishing (vertex moves, splits of the worst triangles and
         collapses in the best ones, count within 2% of the target); None skips it.
@@ -593,7 +603,7 @@ def adapt(
         if not isinstance(flag, (bool, np.bool_)):
             raise ValueError(f"{name} must be True or False, got {flag!r}")
     mo = metric_options or MetricOptions()
-    ro = remesh_options or RemeshOptions()
+    ro = remesh_options or ADAPT_REMESH_OPTIONS
     correction = 1.0
     history = []
     stats: dict = {}

@@ -109,7 +109,7 @@ def _options(args) -> dict:
 
 def _remesh_summary(stats: dict) -> dict:
     keys = ("iterations", "converged", "stalled", "interrupted", "fraction_lengths_in_range",
-            "splits", "collapses", "swaps", "smooths", "min_length", "max_length", "min_quality")
+            "splits", "collapses", "swaps", "smooths", "size_splits", "min_length", "max_length", "min_quality")
     return {k: stats[k] for k in keys if k in stats}
 
 
@@ -320,7 +320,8 @@ def _adapt(args) -> int:
 # RemeshOptions fields set by `remesh` flags: flag, type, metavar, default, help. The
 # defaults are RemeshOptions' (written out so that --help imports nothing; a test checks them).
 SWAP_CRITERIA = ("quality", "error")
-CHOICES = {"swap_criterion": SWAP_CRITERIA, "metric_interpolation": ("linear", "log")}
+CHOICES = {"swap_criterion": SWAP_CRITERIA, "metric_interpolation": ("linear", "log"),
+           "edge_length": ("mean", "geometric")}
 REMESH_FLAGS = {
     "max_iterations": ("--max-iterations", int, "K", 30, "sweeps at most"),
     "min_length_desired": ("--min-length", float, "L", 0.7071067811865475,
@@ -336,6 +337,10 @@ REMESH_FLAGS = {
     "metric_interpolation": ("--metric-interpolation", str, None, "linear",
                              "a new or moved vertex's metric: the linear or the log-Euclidean mean around it"),
     "max_vertices": ("--max-vertices", int, "N", 50_000_000, "refuse metrics that ask for more vertices"),
+    "max_size": ("--max-size", float, "S", 1.5,
+                 "at the end, split the longest side of triangles of metric size above S (0: never)"),
+    "edge_length": ("--edge-length", str, None, "mean",
+                    "measure an edge in the mean of its end metrics, or by the geometric formula"),
 }
 
 

@@ -30,6 +30,19 @@ class RemeshOptions:
     (log-Euclidean) mean of the metrics around it. The log mean underestimates a
     Hessian that grows across an element (a geometric mean of its eigenvalues): at 1M
     triangles from a 320x128 start, by up to 1.8 for f2.
+    `edge_length` "mean" (default) measures an edge in the mean of its end metrics,
+    sqrt((la^2 + lb^2) / 2) from its lengths la, lb in them: for M = k|H| that is its
+    interpolation error even where |H| vanishes at one end (on the centre line of a tanh
+    front the "geometric" formula (la - lb) / ln(la / lb) of Alauzet & Loseille, MMG's,
+    measured such edges 0.66 for 1.49 and left r 2.54 at 1M triangles). Splits cut edges
+    where the two halves measure the same in that formula.
+    After the loop, every triangle whose size 3 rho^2 (rho: radius of its smallest
+    enclosing disc in the metric) exceeds `max_size` has its longest side split (up to 3
+    waves; 0 turns this off). The unit equilateral has size 1 and the equilateral of side
+    sqrt(2), which the length band allows, size 2; for M = k|H| the size is the triangle's
+    error over the unit triangle's. The default 1.5 splits the longest side of 0.5-3% of
+    the triangles of `benchmarks/scale.py`'s 1M calls (tanh front r 2.105 -> 1.91,
+    f2 1.83 -> 1.66).
     """
 
     min_length_desired: float = 1.0 / math.sqrt(2.0)
@@ -47,6 +60,8 @@ class RemeshOptions:
     swap_criterion: str = "quality"
     metric_interpolation: str = "linear"
     max_vertices: int = 50_000_000
+    max_size: float = 1.5
+    edge_length: str = "mean"
 
     def __post_init__(self):
         if not (0.0 < self.min_length_desired < self.max_length_desired):
@@ -62,10 +77,14 @@ class RemeshOptions:
                 f"max_iterations ({self.max_iterations}) and smoothing_steps "
                 f"({self.smoothing_steps}) must be >= 0"
             )
+        if not (self.max_size >= 0.0):
+            raise ValueError(f"max_size must be >= 0 (0: no size splits), got {self.max_size}")
         if not (self.min_move >= 0.0):
             raise ValueError(f"min_move must be >= 0, got {self.min_move}")
         if not (0.0 <= self.convergence_fraction < 1.0):
             raise ValueError(f"convergence_fraction must be in [0, 1), got {self.convergence_fraction}")
+        if self.edge_length not in ("mean", "geometric"):
+            raise ValueError(f"edge_length must be 'mean' or 'geometric', got {self.edge_length!r}")
         if self.swap_criterion not in ("quality", "error"):
             raise ValueError(f"swap_criterion must be 'quality' or 'error', got {self.swap_criterion!r}")
         if self.metric_interpolation not in ("linear", "log"):
@@ -82,6 +101,8 @@ class RemeshOptions:
                 value = getattr(_core.SwapCriterion, value)
             elif name == "metric_interpolation":
                 value = getattr(_core.MetricInterpolation, value)
+            elif name == "edge_length":
+                value = getattr(_core.EdgeLength, value)
             setattr(core, name, value)
         return core
 

@@ -124,13 +124,28 @@ inline bool is_spd(const Metric2& m) {
          m.yy > 0.0 && det(m) > 0.0;
 }
 
-// Length of edge a->b when the metric varies geometrically from la = |v|_Ma to lb = |v|_Mb
-// (the usual formula of Alauzet & Loseille: (la - lb) / ln(la / lb)).
-inline double edge_length(double la, double lb) {
+// Length of edge a->b from its lengths la = |v|_Ma and lb = |v|_Mb in the end metrics: its
+// length in their mean, sqrt((la^2 + lb^2) / 2). For M = k|H| with H linear along the edge
+// that is the edge's interpolation error (h^2 / 8 times the mean second derivative, within
+// 3%: 0.0642 against 0.0625 when one end's is 0). The geometric formula of Alauzet & Loseille
+// ((la - lb) / ln(la / lb)) is for sizes that vary geometrically: where |H| vanishes at one
+// end (the centre line of a tanh front), it reports a short edge whose error is that of a
+// long one (la 0.1, lb 2.1: 0.66 against 1.49).
+inline double edge_length_mean(double la, double lb) { return std::sqrt(0.5 * (la * la + lb * lb)); }
+
+// The geometric formula, (la - lb) / ln(la / lb).
+inline double edge_length_geometric(double la, double lb) {
   if (la <= 0.0 || lb <= 0.0) return 0.5 * (la + lb);
   const double r = la / lb;
   if (std::fabs(r - 1.0) < 1e-3) return 0.5 * (la + lb);
   return (la - lb) / std::log(r);
+}
+
+// Which of the two an edge is measured with (RemeshOptions::edge_length).
+enum class EdgeLength { mean = 0, geometric = 1 };
+
+inline double edge_length(EdgeLength how, double la, double lb) {
+  return how == EdgeLength::mean ? edge_length_mean(la, lb) : edge_length_geometric(la, lb);
 }
 
 }  // namespace anisoadapt

@@ -39,12 +39,21 @@ struct RemeshOptions {
   SwapCriterion swap_criterion = SwapCriterion::quality;
   MetricInterpolation metric_interpolation = MetricInterpolation::linear;
   long long max_vertices = 50000000;
+  // After the loop, the longest side of every triangle whose size 3 rho^2 in the metric
+  // (rho: radius of its smallest enclosing disc; 1 for the unit equilateral, 2 for the
+  // equilateral of side sqrt 2 that the length band allows) exceeds this is split
+  // (0: never).
+  double max_size = 1.5;
+  // sqrt((la^2 + lb^2) / 2) (mean) or (la - lb) / ln(la / lb) (geometric), la and lb the
+  // edge's lengths in its end metrics; the split point halves the length measured so.
+  EdgeLength edge_length = EdgeLength::mean;
 };
 
 constexpr int kHistogramBins = 12;
 
 struct RemeshStats {
   long long splits = 0, collapses = 0, swaps = 0, smooths = 0;
+  long long size_splits = 0;  // by split_large_triangles, after the loop (not in history)
   int iterations = 0;
   bool converged = false;
   bool stalled = false;  // stopped because the (few) changes no longer fell
@@ -55,6 +64,7 @@ struct RemeshStats {
   double min_length = 0, max_length = 0, min_quality = 0;
   double fraction_lengths_in_range = 0;
   double seconds_split = 0, seconds_collapse = 0, seconds_swap = 0, seconds_smooth = 0;
+  double seconds_size_split = 0;
   bool interrupted = false;
   // per iteration: splits, collapses, swaps, smooths
   std::vector<std::array<long long, 4>> history;  // should_stop returned true: the mesh is valid but unfinished
