@@ -40,7 +40,7 @@ DEFAULT_POLISH = PolishOptions()
 # noise (f2 at 1000 triangles, recovered: 0.0360 against 0.0344; x^2 - y^2's rows: 2060
 # triangles for 2000), and the mean length made the ramp's coarse iterates cost more
 # (unpolished f2 at 8000: 1.84x the error without ramp, against 1.52x) and the front's
-# polishing at 1M longer (85.5 s against 77 s in all, r 1.29 against 1.30).
+# polishing at 1M longer (85.5 s in all against 66.5 s, r 1.29 against 1.30, one run each).
 ADAPT_REMESH_OPTIONS = RemeshOptions(max_size=0.0, edge_length="geometric")
 DEFAULT_ELEMENTS = 1000
 # In error= mode without a start mesh, the count is first estimated on a grid this size.
