@@ -40,7 +40,7 @@ class RemeshOptions:
     enclosing disc in the metric) exceeds `max_size` has its longest side split (up to 3
     waves; 0 turns this off). The unit equilateral has size 1 and the equilateral of side
     sqrt(2), which the length band allows, size 2; for M = k|H| the size is the triangle's
-    error over the unit triangle's. The default 1.5 splits the longest side of 0.5-3% of
+    error over the unit triangle's. The default 1.5 splits the longest side of 0.4-2% of
     the triangles of `benchmarks/scale.py`'s 1M calls (tanh front r 2.105 -> 1.91,
     f2 1.83 -> 1.66).
     """
