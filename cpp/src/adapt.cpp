@@ -29,8 +29,8 @@ void fill_histograms(const Mesh& mesh, const RemeshOptions& opts, RemeshStats& s
   for (auto e = mesh.tds.edges_begin(); e != mesh.tds.edges_end(); ++e) {
     VH a = e->first->vertex(ccw(e->second)), b = e->first->vertex(cw(e->second));
     if (a->info().ghost || b->info().ghost) continue;
-    // edge_length's near-equal branch is not exactly symmetric: measure each edge from its
-    // smaller id, not in the direction CGAL's edge iterator (face addresses) gives
+    // the geometric formula's near-equal branch is not exactly symmetric: measure each edge
+    // from its smaller id, not in the direction CGAL's edge iterator (face addresses) gives
     if (a->info().id > b->info().id) std::swap(a, b);
     const double l = mesh.edge_length(a, b);
     ++edges;

@@ -8,6 +8,14 @@ from dataclasses import asdict, dataclass
 from anisoadapt import _core
 
 
+# RemeshOptions' string fields: the core enum each selects, and its values.
+_CHOICES = {
+    "swap_criterion": ("SwapCriterion", ("quality", "error")),
+    "metric_interpolation": ("MetricInterpolation", ("linear", "log")),
+    "edge_length": ("EdgeLength", ("mean", "geometric")),
+}
+
+
 @dataclass(frozen=True)
 class RemeshOptions:
     """Options of one call of the C++ remesher.
@@ -83,26 +91,18 @@ class RemeshOptions:
             raise ValueError(f"min_move must be >= 0, got {self.min_move}")
         if not (0.0 <= self.convergence_fraction < 1.0):
             raise ValueError(f"convergence_fraction must be in [0, 1), got {self.convergence_fraction}")
-        if self.edge_length not in ("mean", "geometric"):
-            raise ValueError(f"edge_length must be 'mean' or 'geometric', got {self.edge_length!r}")
-        if self.swap_criterion not in ("quality", "error"):
-            raise ValueError(f"swap_criterion must be 'quality' or 'error', got {self.swap_criterion!r}")
-        if self.metric_interpolation not in ("linear", "log"):
-            raise ValueError(
-                f"metric_interpolation must be 'linear' or 'log', got {self.metric_interpolation!r}"
-            )
+        for name, (_, allowed) in _CHOICES.items():
+            value = getattr(self, name)
+            if value not in allowed:
+                raise ValueError(f"{name} must be {' or '.join(map(repr, allowed))}, got {value!r}")
         if self.max_vertices < 3:
             raise ValueError(f"max_vertices must be >= 3, got {self.max_vertices}")
 
     def to_core(self) -> _core.RemeshOptions:
         core = _core.RemeshOptions()
         for name, value in asdict(self).items():
-            if name == "swap_criterion":
-                value = getattr(_core.SwapCriterion, value)
-            elif name == "metric_interpolation":
-                value = getattr(_core.MetricInterpolation, value)
-            elif name == "edge_length":
-                value = getattr(_core.EdgeLength, value)
+            if name in _CHOICES:
+                value = getattr(getattr(_core, _CHOICES[name][0]), value)
             setattr(core, name, value)
         return core
 
