@@ -29,14 +29,14 @@ import importlib
 
 from anisoadapt import options
 from anisoadapt._core import MeshTopologyError
-from anisoadapt.adapt import AdaptResult, Iteration, MetricOptions, adapt
+from anisoadapt.adapt import AdaptResult, Iteration, adapt
 from anisoadapt.error import interpolation_error
 from anisoadapt.expression import Expression
 from anisoadapt.io import read_mesh, read_metric, write_mesh, write_metric
 from anisoadapt.mesh import Mesh, grid, rectangle
 from anisoadapt.metric import linf_metric
 from anisoadapt.nodal import NodalFunction
-from anisoadapt.options import PolishOptions, RemeshOptions
+from anisoadapt.options import MetricOptions, PolishOptions, RemeshOptions
 from anisoadapt.remesh import Interrupted, remesh
 
 

@@ -23,7 +23,7 @@ from anisoadapt.metric import (
     unpack,
 )
 from anisoadapt.metric import error_correction as error_factor
-from anisoadapt.options import PolishOptions, RemeshOptions
+from anisoadapt.options import MetricOptions, PolishOptions, RemeshOptions
 from anisoadapt.remesh import Interrupted, remesh
 
 if TYPE_CHECKING:
@@ -63,74 +63,6 @@ SETTLED = 1e-3
 RAMP_FLOOR = 20_000
 RAMP_RATIOS = (16.0, 4.0)
 RAMP_SECOND = 3
-
-
-@dataclass(frozen=True)
-class MetricOptions:
-    """Options of the L-infinity metric (see `linf_metric`).
-
-    `sign_aware`, `saddle_shape` and `saddle_boost` are `linf_metric`'s. By default
-    (``sign_aware=True``) where det H < 0 the unit triangle is sized for the saddle
-    (the robust shape, 3/4 of |H|'s eigenvalues); elsewhere the metric is k|H|.
-    ``sign_aware=False`` is k|H| everywhere. `saddle_boost` (off) rotates the saddle
-    metric hyperbolically towards the current mesh, so that a well-oriented mesh is kept
-    (x^2 - y^2 at 2000 triangles from a grid of right triangles, whose diagonals are
-    null directions: r 0.670 with it, 0.685 without, 0.853 before polishing); at 1M
-    triangles it kept the settling iterations from settling. Measured
-    (`benchmarks/saddle.py`, `benchmarks/scale.py`): on the paper's functions at
-    1000-16000 triangles r 0.88-0.96 against 0.92-1.00 for |H|; at 1M (with the former
-    5-degree polishing floor), f2 1.228 (|H| 1.232), the tanh front 1.54 (1.59);
-    identical where H is definite.
-
-    `saddle_start` (with `sign_aware`, for `adapt` given a `domain`): where the Hessian
-    on the start rectangle is one nearly constant saddle with its eigenvectors along the
-    axes (`anisoadapt.saddle.coherent_saddle`), start instead from rows of the optimal
-    saddle triangles (`anisoadapt.saddle.saddle_rows`, at the full count, within 2%) and
-    ask for the optimal saddle shape (`saddle_shape` 1, bases along the positive
-    eigenvector) with the boundary constraint that keeps the rows' sides as built
-    (`linf_metric`'s `boundary_error`). That mesh is then unit in the metric and the loop
-    keeps it: the metric smoothing (which would move the vertices next to the sides
-    towards metric-equilateral triangles, not least-error ones), the measured-error
-    correction, the count correction and the ramp are off for such a run, which stops
-    once an iteration changes nothing. x^2 - y^2 at
-    2000 triangles: r 0.602 (0.775 from the default start; optimum 0.581). The paper's
-    functions never meet the test (about 73% of their I in saddles), so nothing changes
-    for them.
-    """
-
-    h_min: float | None = None
-    h_max: float | None = None
-    max_aspect: float = 1.0e3
-    gradation: float | None = 1.6
-    sign_aware: bool = True
-    saddle_shape: float = 0.0
-    saddle_boost: bool = False
-    saddle_start: bool = True
-
-    def __post_init__(self):
-        for name in ("sign_aware", "saddle_boost", "saddle_start"):
-            if not isinstance(getattr(self, name), (bool, np.bool_)):
-                raise ValueError(f"{name} must be True or False, got {getattr(self, name)!r}")
-        if isinstance(self.saddle_shape, bool) or not (
-                isinstance(self.saddle_shape, (int, float, np.integer, np.floating)) and 0.0 <= self.saddle_shape <= 1.0):
-            raise ValueError(f"saddle_shape must be a number in [0, 1], got {self.saddle_shape!r}")
-        for name in ("h_min", "h_max", "max_aspect", "gradation"):
-            v = getattr(self, name)
-            optional = name != "max_aspect"
-            if (v is None and not optional) or (v is not None and (
-                    isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)))):
-                raise ValueError(f"{name} must be a number{' or None' if optional else ''}, "
-                                 f"got {type(v).__name__}")
-        if not self.max_aspect >= 1.0:
-            raise ValueError(f"max_aspect must be >= 1, got {self.max_aspect}")
-        if self.gradation is not None and not self.gradation > 1.0:
-            raise ValueError(f"gradation must be > 1 or None, got {self.gradation}")
-        for name in ("h_min", "h_max"):
-            v = getattr(self, name)
-            if v is not None and not (v > 0.0 and np.isfinite(v)):
-                raise ValueError(f"{name} must be a finite number > 0, got {v}")
-        if self.h_min is not None and self.h_max is not None and not self.h_min < self.h_max:
-            raise ValueError(f"need h_min < h_max, got h_min={self.h_min}, h_max={self.h_max}")
 
 
 #: Phases of an iteration timed in `Iteration.phases` (seconds).
