@@ -129,7 +129,7 @@ def main(argv=None) -> int:
     print(f"core: {os.path.realpath(_core.__file__)}")
     f = Expression(F1)
     mesh = rectangle(*PAPER_DOMAIN, elements=args.elements // 4)
-    metric = linf_metric(mesh, f.hessian(*mesh.points.T), args.elements)
+    metric = linf_metric(mesh, f.hessian(*mesh.points.T), args.elements, sign_aware=False)
     rss, seconds = [rss_kib()], []
     out = None
     for _ in range(args.calls):

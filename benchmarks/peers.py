@@ -80,7 +80,7 @@ def mmg_row(binary: str, name: str, n: int, iterations: int) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         for it in range(iterations + 4):
             # k|H| for `target` triangles, no gradation of ours (MMG applies its own)
-            m = linf_metric(mesh, f.hessian(*mesh.points.T), elements=target, gradation=None)
+            m = linf_metric(mesh, f.hessian(*mesh.points.T), elements=target, gradation=None, sign_aware=False)
             out, dt = run_mmg(binary, mesh, pack(m), Path(tmp))
             seconds += dt
             target *= n / out.n_triangles

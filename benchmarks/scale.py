@@ -207,7 +207,7 @@ def main(argv=None) -> int:
         h = f.hessian(start.points[:, 0], start.points[:, 1])
         for target in args.targets:
             work = Path(tempfile.mkdtemp(prefix=f"scale-{name}-{target}-"))
-            metric = linf_metric(start, h, target, gradation=GRADATION)
+            metric = linf_metric(start, h, target, gradation=GRADATION, sign_aware=False)
             write_mesh(start, work / "start.mesh")
             write_sol(work / "start.sol", pack(metric))
             # ours, the call alone in a fresh process

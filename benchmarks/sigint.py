@@ -77,7 +77,7 @@ def child(args) -> int:
     rec = dict(what=args.child, elements=args.elements)
     if args.child == "remesh":
         mesh = rectangle(*PAPER_DOMAIN, elements=args.start)
-        metric = linf_metric(mesh, f.hessian(*mesh.points.T), args.elements)
+        metric = linf_metric(mesh, f.hessian(*mesh.points.T), args.elements, sign_aware=False)
         rec["start_triangles"] = mesh.n_triangles
 
         def call():

@@ -133,7 +133,7 @@ def test_non_convex_domains_stay_valid_and_on_target(name, expr):
 
 
 def test_ramp_schedule():
-    from anisoadapt.adapt import RAMP_FLOOR, SETTLE_ITERATIONS, ramp_target
+    from anisoadapt.schedule import RAMP_FLOOR, SETTLE_ITERATIONS, ramp_target
 
     for n in (1000, RAMP_FLOOR):  # at or below the floor: every iteration at full size
         assert [ramp_target(n, k, 15) for k in range(20)] == [n] * 20
@@ -148,7 +148,7 @@ def test_ramp_schedule():
 def test_ramp_runs_coarse_then_lands_on_target(monkeypatch):
     import importlib
 
-    module = importlib.import_module("anisoadapt.adapt")
+    module = importlib.import_module("anisoadapt.schedule")
     f = Expression(F2)
     plain = adapt(f, domain=PAPER_DOMAIN, elements=8000, iterations=15, polish_options=None, ramp=False)
     monkeypatch.setattr(module, "RAMP_FLOOR", 2000)
@@ -263,14 +263,14 @@ def test_redistribution_moves_triangles_to_the_worst():
 
 
 def test_window_polish_stitches_back_conformingly():
-    from anisoadapt.adapt import _polish_stage
+    from anisoadapt.polish_stage import polish_stage
     from anisoadapt.polish import window
 
     f = Expression(F2)
     res = adapt(f, domain=PAPER_DOMAIN, elements=3000, iterations=6, hessian=f.hessian, polish_options=None)
     mesh, tri_err = res.mesh, res.triangle_error
     po = PolishOptions(window=300)
-    out, rep, err, out_err = _polish_stage(mesh, f, 3000, po, 16, tri_err)
+    out, rep, err, out_err = polish_stage(mesh, f, 3000, po, 16, tri_err)
     assert_valid_rectangle(out, *PAPER_DOMAIN)
     assert err <= res.error and err < 0.95 * res.error and rep.moves > 0
     check, per = interpolation_error(out.points, out.triangles, f, order=16)
@@ -293,7 +293,7 @@ def test_window_polish_stitches_back_conformingly():
     assert 0.98 * 3000 <= out.n_triangles <= 1.02 * 3000
     # Below the target count the window spends the rest on splits of its worst triangles,
     # the whole mesh's count staying within 2% of the target.
-    more, rep, err_more, _ = _polish_stage(mesh, f, 3100, po, 16, tri_err)
+    more, rep, err_more, _ = polish_stage(mesh, f, 3100, po, 16, tri_err)
     assert rep.spike_splits > 0 and mesh.n_triangles < more.n_triangles <= 1.02 * 3100
     assert err_more <= res.error
     assert_valid_rectangle(more, *PAPER_DOMAIN)

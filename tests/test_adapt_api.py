@@ -73,7 +73,9 @@ def test_to_meshio_and_to_pyvista(f1_error_run):
     np.testing.assert_array_equal(m.cell_data["error"][0], res.triangle_error)
     assert m.point_data["metric"].shape == (res.mesh.n_points, 3)
     pytest.importorskip("pyvista")
-    grid = res.to_pyvista()
+    from anisoadapt.plot import to_pyvista
+
+    grid = to_pyvista(res.mesh)  # pictures live in the plot layer, above adapt
     assert grid.n_cells == res.mesh.n_triangles and grid.n_points == res.mesh.n_points
     np.testing.assert_array_equal(grid.cell_data["error"], res.triangle_error)
 
@@ -248,8 +250,7 @@ def test_expression_string_and_exact_hessian():
 
 def test_package_exports_and_light_import():
     code = ("import sys, anisoadapt as a\n"
-            "heavy = sorted({m.split('.')[0] for m in sys.modules} & {'scipy', 'sympy', 'meshio', 'pyvista', "
-            "'matplotlib'})\n"
+            "heavy = sorted({m.split('.')[0] for m in sys.modules} & {'pyvista', 'matplotlib', 'vtk'})\n"
             "from anisoadapt.remesh import Interrupted, remesh\n"
             "from anisoadapt.adapt import adapt\n"
             "assert a.adapt is adapt and a.remesh is remesh and a.Interrupted is Interrupted\n"
@@ -260,7 +261,9 @@ def test_package_exports_and_light_import():
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
     assert p.returncode == 0, p.stderr
-    assert p.stdout.strip() == "[]"  # import anisoadapt loads no scipy, sympy, meshio or pyvista
+    # imports are top-level (issue 14): the package loads its dependencies, but not the
+    # optional picture libraries, which anisoadapt.plot imports when it draws
+    assert p.stdout.strip() == "[]"
 
 
 def test_sigint_while_the_core_reads_a_large_input_returns_the_input(monkeypatch):

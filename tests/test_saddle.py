@@ -6,6 +6,7 @@ import pytest
 from anisoadapt.error import interpolation_error, lattice
 from anisoadapt.mesh import grid
 from anisoadapt.metric import hessian_integral, linf_metric, predicted_triangles
+from anisoadapt.options import MetricOptions
 from anisoadapt.saddle import (
     DEFINITE_CONSTANT,
     SADDLE_CONSTANT,
@@ -302,17 +303,19 @@ def test_boost_keeps_a_good_saddle_mesh_in_adapt():
     assert rs[False] > 0.75
 
 
-def test_linf_metric_defaults_are_abs_h_and_sign_aware_is_robust_and_leaves_definite_alone():
+def test_linf_metric_defaults_are_metric_options_and_sign_aware_is_robust_and_leaves_definite_alone():
     mesh = grid(0.0, 1.0, 0.0, 1.0, 6, 6)
     # a saddle on the left half, definite on the right (a constant saddle alone would only
     # rescale the robust metric, which the count normalisation undoes)
     saddle = _rotation(0.3) @ np.diag([2.0, -1.0]) @ _rotation(0.3).T
     bowl = _rotation(0.3) @ np.diag([2.0, 1.0]) @ _rotation(0.3).T
     hs = np.where((mesh.points[:, 0] < 0.5)[:, None, None], saddle, bowl)
-    np.testing.assert_array_equal(linf_metric(mesh, hs, 400), linf_metric(mesh, hs, 400, sign_aware=False))
+    # linf_metric's defaults are MetricOptions(): the sign-aware metric adapt uses
+    np.testing.assert_array_equal(linf_metric(mesh, hs, 400), linf_metric(mesh, hs, 400, sign_aware=True))
+    np.testing.assert_array_equal(linf_metric(mesh, hs, 400), linf_metric(mesh, hs, 400, MetricOptions()))
     aware = linf_metric(mesh, hs, 400, sign_aware=True)
     np.testing.assert_array_equal(aware, linf_metric(mesh, hs, 400, sign_aware=True, saddle_shape=0.0, saddle_boost=False))
-    assert not np.allclose(aware, linf_metric(mesh, hs, 400))
+    assert not np.allclose(aware, linf_metric(mesh, hs, 400, sign_aware=False))
     assert not np.allclose(aware, linf_metric(mesh, hs, 400, sign_aware=True, saddle_boost=True))
     hd = np.tile(_rotation(0.3) @ np.diag([2.0, 1.0]) @ _rotation(0.3).T, (mesh.n_points, 1, 1))
     np.testing.assert_array_equal(linf_metric(mesh, hd, 400, sign_aware=True), linf_metric(mesh, hd, 400))

@@ -47,7 +47,8 @@ def sizes(mesh: Mesh) -> np.ndarray:
 def front_call():
     f = Expression(FRONT)
     start = grid(*DOMAIN, 320, 128)
-    metric = linf_metric(start, f.hessian(start.points[:, 0], start.points[:, 1]), 100_000, gradation=1.6)
+    metric = linf_metric(start, f.hessian(start.points[:, 0], start.points[:, 1]), 100_000, gradation=1.6,
+                         sign_aware=False)
     xs = np.linspace(0, 6.5, 2001)[:-1] + 6.5 / 4000
     ys = np.linspace(0, 2.5, 801)[:-1] + 2.5 / 1600
     X, Y = np.meshgrid(xs, ys)

@@ -239,9 +239,11 @@ def test_linf_metric_and_gradation_arguments():
     h = np.zeros((9, 2, 2))
     with pytest.raises(ValueError, match=exact("max_aspect must be >= 1, got 0.5")):
         linf_metric(mesh, h, elements=10, max_aspect=0.5)
-    message = "need 0 < h_min < h_max, got h_min=0.0, h_max=1.4142135623730951"
+    with pytest.raises(ValueError, match=exact("h_min must be a finite number > 0, got 0.0")):
+        linf_metric(mesh, h, elements=10, h_min=0.0)  # MetricOptions validates it
+    message = "need 0 < h_min < h_max, got h_min=2.0, h_max=1.4142135623730951"
     with pytest.raises(ValueError, match=exact(message)):
-        linf_metric(mesh, h, elements=10, h_min=0.0)
+        linf_metric(mesh, h, elements=10, h_min=2.0)  # h_max defaults to the diameter
     with pytest.raises(ValueError, match=exact("scale must be (9,) finite and positive")):
         linf_metric(mesh, h, elements=10, scale=-np.ones(9))
     with pytest.raises(ValueError, match=exact("gradation must be > 1")):

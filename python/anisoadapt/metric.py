@@ -17,11 +17,14 @@ error a saddle triangle really has on the remesher's meshes (`anisoadapt.saddle`
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from anisoadapt import _core
 from anisoadapt.error import gamma_continuous as gamma_of_n  # noqa: F401 (re-export)
 from anisoadapt.mesh import Mesh
+from anisoadapt.options import MetricOptions
 from anisoadapt.saddle import (
     SADDLE_DENSITY,
     boost_to_mesh,
@@ -122,38 +125,20 @@ def gradate(mesh: Mesh, metric: np.ndarray, gradation: float) -> np.ndarray:
     return unpack(out)
 
 
-def linf_metric(
-    mesh: Mesh,
-    hessian: np.ndarray,
-    elements: float,
-    h_min: float | None = None,
-    h_max: float | None = None,
-    max_aspect: float = 1.0e3,
-    gradation: float | None = 1.6,
-    normalization_steps: int = 10,
-    scale: np.ndarray | None = None,
-    sign_aware: bool = False,
-    saddle_shape: float = 0.0,
-    saddle_base: str = "dominant",
-    saddle_transition: float = 0.1,
-    saddle_boost: bool = False,
-    saddle_boost_cap: float = 3.0,
-    boundary_error: float | None = None,
-) -> np.ndarray:
-    """The L-infinity metric M = k|H| scaled for `elements` triangles (sign-aware on request;
-    `adapt` asks for it by default, see `MetricOptions`).
+# Fixed-point steps of the count normalisation (k rescaled until the predicted count of the
+# metric built, clamps, gradation and scale included, is within 0.1% of the target).
+NORMALIZATION_STEPS = 10
+# Largest stretch of the hyperbolic rotation of `MetricOptions.saddle_boost`.
+BOOST_CAP = 3.0
 
-    With `sign_aware`, where H is indefinite the eigenvalues of |H| are multiplied by the
-    factors of `anisoadapt.saddle.saddle_factors`: with `saddle_shape` = 1, 3/4 and 9/20,
-    whose unit triangle is the optimal saddle triangle (error per area 0.581 times the
-    definite one's); with the default 0, 3/4 on both (the |H|-equilateral triangle, whose
-    error per area is 0.65 to 0.75 times the definite one's whatever its rotation inside the
-    metric). The remesher picks that rotation freely, so the robust shape is the better
-    one on its meshes (measured: see `anisoadapt.saddle`). The count normalisation (ERRATA
-    item 3) integrates sqrt(det) of the metric actually built, so it accounts for the
-    factors (I_+ + 0.581 I_- for the optimal shape, I_+ + 0.75 I_- for the robust one).
-    With `saddle_boost` the saddle metric is then hyperbolically rotated towards the
-    current mesh (same error, same count). Where H is definite the metric is k|H|.
+
+def linf_metric(mesh: Mesh, hessian: np.ndarray, elements: float, options: MetricOptions | None = None, *,
+                scale: np.ndarray | None = None, normalization_steps: int = NORMALIZATION_STEPS,
+                **fields) -> np.ndarray:
+    """The L-infinity metric for `elements` triangles: k|H| where H is definite, sized for
+    the saddle's own triangle where it is not (`MetricOptions.sign_aware`), with its
+    eigenvalues clamped to [1/h_max^2, 1/h_min^2] and the aspect ratio capped (ERRATA
+    item 5), graded, and multiplied by `scale`.
 
     Parameters
     ----------
@@ -162,109 +147,50 @@ def linf_metric(
     hessian : (n, 2, 2)
         Hessian of f at the vertices (need not be definite).
     elements : float
-        Target number of triangles.
-    h_min, h_max : float, optional
-        Bounds on the edge size asked for (eigenvalues of M are clamped to
-        [1/h_max^2, 1/h_min^2], ERRATA item 5). Defaults: h_max = domain diameter,
-        h_min = 1e-7 times it.
-    max_aspect : float
-        Largest ratio of the largest to the smallest size of a unit triangle.
-    gradation : float or None
-        Size growth allowed per unit of metric length along an edge (like MMG's
-        ``hgrad``); None turns gradation off.
-    normalization_steps : int
-        Fixed-point steps that rescale k so the predicted count (after clamping and
-        gradation) is `elements`.
+        Target number of triangles. k is fixed by the count normalisation of ERRATA
+        item 3 applied to the metric actually built (clamps, saddle factors, gradation
+        and `scale` included): the predicted count (4/sqrt 3) * integral sqrt(det M) is
+        `elements` within 0.1% after at most `normalization_steps` rescalings.
+    options : MetricOptions, optional
+        Default ``MetricOptions()``; keyword `fields` override its fields
+        (``linf_metric(mesh, h, 1000, gradation=None)``).
     scale : (n,) positive, optional
-        Per-vertex factor multiplying the metric after clamping and gradation (the
-        measured-error correction of `adapt`); the count normalisation includes it.
-    sign_aware : bool
-        Size and shape the unit triangle from the optimal saddle triangle where
-        det H < 0 (see `anisoadapt.saddle`).
-    saddle_shape, saddle_base, saddle_transition
-        `shape`, `base` and `transition` of `anisoadapt.saddle.saddle_factors` (used
-        only with `sign_aware`).
-    saddle_boost : bool
-        With `sign_aware`, pick in saddle regions, among the hyperbolic rotations of the
-        metric (all give the same error), the one closest to the metric in which `mesh`
-        is already unit (`anisoadapt.saddle.boost_to_mesh`), with the boost's stretch
-        capped at `saddle_boost_cap`: the remesher then keeps the mesh's structure. Off by
-        default: in `adapt` at 1M triangles it kept the settling iterations from settling
-        (f2: 15 iterations, 69 s, r 1.296, against 61.5 s, r 1.228 without).
-    boundary_error : float, optional
-        At each vertex on a straight boundary segment (tangent t), raise the metric along
-        the segment (add a multiple of t t^T, before gradation) so that a boundary edge
-        as long as the remesher's split length sqrt(2) has a midpoint error |t^T H t| h^2 / 8
-        of at most `boundary_error` times gamma = 1 / (6 k), the error of the unit
-        triangle of k|H|: t^T M t >= 3 k |t^T H t| / (2 boundary_error). A boundary edge
-        has no neighbour across it to share its error with; `adapt` sets this for its rows
-        of saddle triangles (`anisoadapt.saddle.BOUNDARY_ERROR`), whose sides across the
-        rows need edges shorter than the unit's. None (default): no constraint.
+        Per-vertex factor applied after clamping and gradation (the measured-error
+        correction of `adapt`).
 
     Returns
     -------
     metric : (n, 2, 2)
     """
+    opts = dataclasses.replace(options or MetricOptions(), **fields)
     n = mesh.n_points
-    hessian = np.asarray(hessian, dtype=np.float64)
-    if hessian.shape != (n, 2, 2):
-        raise ValueError(f"hessian has shape {hessian.shape}, expected ({n}, 2, 2)")
-    if not np.all(np.isfinite(hessian)):
-        bad = int(np.flatnonzero(~np.isfinite(hessian).all(axis=(1, 2)))[0])
-        x, y = mesh.points[bad]
-        raise ValueError(f"hessian is not finite at point {bad} ({x:.6g}, {y:.6g})")
+    hessian = _checked_hessian(mesh, hessian)
     if not (np.isfinite(elements) and elements >= 2):
         raise ValueError(f"elements must be >= 2, got {elements}")
-    if not max_aspect >= 1.0:
-        raise ValueError(f"max_aspect must be >= 1, got {max_aspect}")
-    if gradation is not None and not gradation > 1.0:
-        raise ValueError(f"gradation must be > 1 or None, got {gradation}")
-    diameter = float(np.linalg.norm(mesh.points.max(axis=0) - mesh.points.min(axis=0)))
-    h_max = diameter if h_max is None else float(h_max)
-    h_min = 1e-7 * diameter if h_min is None else float(h_min)
-    if not (0.0 < h_min < h_max):
-        raise ValueError(f"need 0 < h_min < h_max, got h_min={h_min}, h_max={h_max}")
-
-    signed, vec = np.linalg.eigh(0.5 * (hessian + np.swapaxes(hessian, 1, 2)))
-    lam = np.abs(signed)  # |H|'s eigenvalues, as abs_eigen
-    if sign_aware:
-        factors = saddle_factors(signed, saddle_shape, saddle_base, saddle_transition)
-        if saddle_boost:
-            weight = transition_weight(signed, saddle_transition)
-            implied = implied_metric(mesh.points, mesh.triangles)
-            lam, vec = np.linalg.eigh(boost_to_mesh(signed, vec, factors, implied, weight, saddle_boost_cap))
-        else:
-            lam = lam * factors
     if scale is not None:
         scale = np.asarray(scale, dtype=np.float64)
         if scale.shape != (n,) or not np.all(np.isfinite(scale) & (scale > 0)):
             raise ValueError(f"scale must be ({n},) finite and positive")
+    lo, hi = _eigenvalue_bounds(mesh, opts)
+    lam, vec = _shaped_eigen(mesh, hessian, opts)
     # The first guess of k uses the aspect-capped eigenvalues: for a rank-one Hessian
     # (a 1D feature) the plain integral of sqrt(l1 l2) is 0 and says nothing.
-    capped = np.maximum(lam[:, 0], lam[:, 1] / max_aspect**2)
+    capped = np.maximum(lam[:, 0], lam[:, 1] / opts.max_aspect**2)
     integral = integral_sqrt_det(mesh, np.sqrt(capped * lam[:, 1]))
-    area = float(mesh.areas.sum())
     if integral > 0.0:
         k = SQRT3 * elements / (4.0 * integral)
     else:  # f is (nearly) linear or a ridge: start from a uniform size
         k = 1.0
-        lam = np.full_like(lam, SQRT3 * elements / (4.0 * area))
-    lo, hi = 1.0 / h_max**2, 1.0 / h_min**2
-    if boundary_error is not None:
-        if not (np.isfinite(boundary_error) and boundary_error > 0.0):
-            raise ValueError(f"boundary_error must be a finite number > 0 or None, got {boundary_error!r}")
-        seg, tangent = boundary_tangents(mesh)
-        h_tt = np.abs(np.einsum("ni,nij,nj->n", tangent, hessian[seg], tangent))
+        lam = np.full_like(lam, SQRT3 * elements / (4.0 * float(mesh.areas.sum())))
+    raise_along = _boundary_raise(mesh, hessian, opts)
 
     def build(k: float) -> np.ndarray:
         mu = np.clip(k * lam, lo, hi)
-        mu[:, 0] = np.maximum(mu[:, 0], mu[:, 1] / max_aspect**2)
+        mu[:, 0] = np.maximum(mu[:, 0], mu[:, 1] / opts.max_aspect**2)
         m = from_eigen(mu, vec)
-        if boundary_error is not None and len(seg):
-            raise_by = np.maximum(0.0, 1.5 * k * h_tt / boundary_error - np.einsum(
-                "ni,nij,nj->n", tangent, m[seg], tangent))
-            m[seg] += raise_by[:, None, None] * tangent[:, :, None] * tangent[:, None, :]
-        m = gradate(mesh, m, gradation) if gradation is not None else m
+        if raise_along is not None:
+            raise_along(m, k)
+        m = gradate(mesh, m, opts.gradation) if opts.gradation is not None else m
         return m if scale is None else m * scale[:, None, None]
 
     metric = build(k)
@@ -275,6 +201,65 @@ def linf_metric(
         k *= elements / count
         metric = build(k)
     return metric
+
+
+def _checked_hessian(mesh: Mesh, hessian) -> np.ndarray:
+    n = mesh.n_points
+    hessian = np.asarray(hessian, dtype=np.float64)
+    if hessian.shape != (n, 2, 2):
+        raise ValueError(f"hessian has shape {hessian.shape}, expected ({n}, 2, 2)")
+    if not np.all(np.isfinite(hessian)):
+        bad = int(np.flatnonzero(~np.isfinite(hessian).all(axis=(1, 2)))[0])
+        x, y = mesh.points[bad]
+        raise ValueError(f"hessian is not finite at point {bad} ({x:.6g}, {y:.6g})")
+    return hessian
+
+
+def _eigenvalue_bounds(mesh: Mesh, opts: MetricOptions) -> tuple[float, float]:
+    """[1/h_max^2, 1/h_min^2]; by default h_max is the domain's diameter and h_min 1e-7 of it."""
+    diameter = float(np.linalg.norm(mesh.points.max(axis=0) - mesh.points.min(axis=0)))
+    h_max = diameter if opts.h_max is None else float(opts.h_max)
+    h_min = 1e-7 * diameter if opts.h_min is None else float(opts.h_min)
+    if not (0.0 < h_min < h_max):
+        raise ValueError(f"need 0 < h_min < h_max, got h_min={h_min}, h_max={h_max}")
+    return 1.0 / h_max**2, 1.0 / h_min**2
+
+
+def _shaped_eigen(mesh: Mesh, hessian: np.ndarray, opts: MetricOptions):
+    """Eigenvalues (n, 2) and vectors (n, 2, 2) of the metric's shape before k: those of
+    |H|, times `anisoadapt.saddle.saddle_factors` where H is indefinite with
+    `sign_aware` (hyperbolically rotated towards `mesh` with `saddle_boost`)."""
+    signed, vec = np.linalg.eigh(0.5 * (hessian + np.swapaxes(hessian, 1, 2)))
+    lam = np.abs(signed)  # |H|'s eigenvalues, as abs_eigen
+    if not opts.sign_aware:
+        return lam, vec
+    factors = saddle_factors(signed, opts.saddle_shape, opts.saddle_base, opts.saddle_transition)
+    if not opts.saddle_boost:
+        return lam * factors, vec
+    weight = transition_weight(signed, opts.saddle_transition)
+    implied = implied_metric(mesh.points, mesh.triangles)
+    return np.linalg.eigh(boost_to_mesh(signed, vec, factors, implied, weight, BOOST_CAP))
+
+
+def _boundary_raise(mesh: Mesh, hessian: np.ndarray, opts: MetricOptions):
+    """With `boundary_error`: a function m, k -> None raising m in place along straight
+    boundary segments, t^T M t >= 3 k |t^T H t| / (2 boundary_error) (a boundary edge at the
+    split length sqrt(2) then has a midpoint error |t^T H t| h^2 / 8 of at most
+    boundary_error / (6 k), the unit triangle's error times boundary_error: a boundary
+    edge has no neighbour across it to share its error with). None without it."""
+    if opts.boundary_error is None:
+        return None
+    seg, tangent = boundary_tangents(mesh)
+    if not len(seg):
+        return None
+    h_tt = np.abs(np.einsum("ni,nij,nj->n", tangent, hessian[seg], tangent))
+
+    def raise_along(m: np.ndarray, k: float) -> None:
+        by = np.maximum(0.0, 1.5 * k * h_tt / opts.boundary_error - np.einsum(
+            "ni,nij,nj->n", tangent, m[seg], tangent))
+        m[seg] += by[:, None, None] * tangent[:, :, None] * tangent[:, None, :]
+
+    return raise_along
 
 
 def boundary_tangents(mesh: Mesh) -> tuple[np.ndarray, np.ndarray]:

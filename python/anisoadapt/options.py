@@ -184,35 +184,33 @@ class PolishOptions:
 
 @dataclass(frozen=True)
 class MetricOptions:
-    """Options of the L-infinity metric (see `linf_metric`).
+    """Options of the L-infinity metric (`anisoadapt.metric.linf_metric`).
 
-    `sign_aware`, `saddle_shape` and `saddle_boost` are `linf_metric`'s. By default
-    (``sign_aware=True``) where det H < 0 the unit triangle is sized for the saddle
-    (the robust shape, 3/4 of |H|'s eigenvalues); elsewhere the metric is k|H|.
-    ``sign_aware=False`` is k|H| everywhere. `saddle_boost` (off) rotates the saddle
-    metric hyperbolically towards the current mesh, so that a well-oriented mesh is kept
-    (x^2 - y^2 at 2000 triangles from a grid of right triangles, whose diagonals are
-    null directions: r 0.670 with it, 0.685 without, 0.853 before polishing); at 1M
-    triangles it kept the settling iterations from settling. Measured
-    (`benchmarks/saddle.py`, `benchmarks/scale.py`): on the paper's functions at
-    1000-16000 triangles r 0.88-0.96 against 0.92-1.00 for |H|; at 1M (with the former
-    5-degree polishing floor), f2 1.228 (|H| 1.232), the tanh front 1.54 (1.59);
-    identical where H is definite.
+    `h_min`, `h_max` bound the sizes asked for (default: 1e-7 times the domain's
+    diameter, and the diameter), `max_aspect` the ratio of a unit triangle's largest to
+    smallest size, `gradation` the growth of sizes per unit of metric length along an
+    edge (MMG's ``hgrad``; None: no gradation).
 
-    `saddle_start` (with `sign_aware`, for `adapt` given a `domain`): where the Hessian
-    on the start rectangle is one nearly constant saddle with its eigenvectors along the
-    axes (`anisoadapt.saddle.coherent_saddle`), start instead from rows of the optimal
-    saddle triangles (`anisoadapt.saddle.saddle_rows`, at the full count, within 2%) and
-    ask for the optimal saddle shape (`saddle_shape` 1, bases along the positive
-    eigenvector) with the boundary constraint that keeps the rows' sides as built
-    (`linf_metric`'s `boundary_error`). That mesh is then unit in the metric and the loop
-    keeps it: the metric smoothing (which would move the vertices next to the sides
-    towards metric-equilateral triangles, not least-error ones), the measured-error
-    correction, the count correction and the ramp are off for such a run, which stops
-    once an iteration changes nothing. x^2 - y^2 at
-    2000 triangles: r 0.602 (0.775 from the default start; optimum 0.581). The paper's
-    functions never meet the test (about 73% of their I in saddles), so nothing changes
-    for them.
+    With `sign_aware` (default), where det H < 0 the eigenvalues of |H| are multiplied
+    by `anisoadapt.saddle.saddle_factors`: `saddle_shape` 0 (default) gives the
+    rotation-robust saddle triangle (3/4 of both), 1 the optimal saddle triangle (base
+    factor 3/4, the other 9/20), whose base follows the eigenvector chosen by
+    `saddle_base` ("dominant": the larger |eigenvalue|; "positive"); the factors blend
+    in over `saddle_transition` of the eigenvalue ratio. Where H is definite the metric
+    is k|H|; ``sign_aware=False`` is k|H| everywhere. `saddle_boost` rotates the saddle
+    metric hyperbolically (same error, same count) towards the metric in which the
+    current mesh is unit, so that a well-oriented mesh is kept.
+
+    `boundary_error`: along straight boundary segments the metric is raised so that a
+    boundary edge at the split length has a midpoint error of at most that multiple of
+    the unit triangle's error (None: no constraint).
+
+    `saddle_start` (for `adapt` given a `domain`): where the Hessian on the start
+    rectangle is one nearly constant saddle with its eigenvectors along the axes
+    (`anisoadapt.saddle.coherent_saddle`), `adapt` starts from rows of optimal saddle
+    triangles (`anisoadapt.saddle.saddle_rows`) and asks for them (see
+    `anisoadapt.start`, which lists the options it overrides in
+    `AdaptResult.overrides`).
     """
 
     h_min: float | None = None
@@ -223,6 +221,9 @@ class MetricOptions:
     saddle_shape: float = 0.0
     saddle_boost: bool = False
     saddle_start: bool = True
+    saddle_base: str = "dominant"
+    saddle_transition: float = 0.1
+    boundary_error: float | None = None
 
     def __post_init__(self):
         for name in ("sign_aware", "saddle_boost", "saddle_start"):
@@ -246,5 +247,15 @@ class MetricOptions:
             v = getattr(self, name)
             if v is not None and not (v > 0.0 and np.isfinite(v)):
                 raise ValueError(f"{name} must be a finite number > 0, got {v}")
+        if self.saddle_base not in ("dominant", "positive"):
+            raise ValueError(f"saddle_base must be 'dominant' or 'positive', got {self.saddle_base!r}")
+        if isinstance(self.saddle_transition, bool) or not (
+                isinstance(self.saddle_transition, (int, float, np.integer, np.floating))
+                and 0.0 <= self.saddle_transition < 1.0):
+            raise ValueError(f"saddle_transition must be in [0, 1), got {self.saddle_transition!r}")
+        if self.boundary_error is not None and (isinstance(self.boundary_error, bool) or not (
+                isinstance(self.boundary_error, (int, float, np.integer, np.floating))
+                and np.isfinite(self.boundary_error) and self.boundary_error > 0.0)):
+            raise ValueError(f"boundary_error must be a finite number > 0 or None, got {self.boundary_error!r}")
         if self.h_min is not None and self.h_max is not None and not self.h_min < self.h_max:
             raise ValueError(f"need h_min < h_max, got h_min={self.h_min}, h_max={self.h_max}")

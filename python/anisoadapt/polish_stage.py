@@ -1,0 +1,161 @@
+"""The polishing stage of `adapt`: measured-error vertex moves (`anisoadapt.polish`), then
+splits of the worst triangles and redistribution rounds that move triangles from the best
+to the worst, each kept only if the measured maximum drops. Large meshes are polished on
+the window around their worst triangles (`anisoadapt.polish.window`), stitched back."""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import time
+
+import numpy as np
+
+from anisoadapt.error import interpolation_error
+from anisoadapt.mesh import Mesh
+from anisoadapt.options import PolishOptions
+from anisoadapt.polish import coarsen_best, neighbourhood, polish, refine_worst, window
+
+log = logging.getLogger("anisoadapt")
+# The polished count stays within this of the target (splits never go above, rounds of
+# collapses never below).
+COUNT_TOLERANCE = 0.02
+
+
+def run_polish(mesh: Mesh, f, elements: int, options: PolishOptions, order: int, err: float,
+               tri_err: np.ndarray):
+    """`polish_stage`, timed, stopped by Ctrl-C: (mesh, report, error, per-triangle error,
+    interrupted, seconds, seconds spent evaluating f). Interrupted, the input mesh is
+    returned with its error `err`, `tri_err` (`report` None)."""
+    timed, tic = Timed(f), time.perf_counter()
+    log.info("polishing %d triangles", mesh.n_triangles)
+    try:
+        mesh, report, err, tri_err = polish_stage(mesh, timed, elements, options, order, tri_err)
+        interrupted = False
+    except KeyboardInterrupt:
+        log.warning("interrupted while polishing: returning the unpolished mesh")
+        report, interrupted = None, True
+    return mesh, report, err, tri_err, interrupted, time.perf_counter() - tic, timed.seconds
+
+
+def polish_stage(mesh: Mesh, f, elements: int, po: PolishOptions, order: int, tri_err=None):
+    """Polish; then split the worst triangles' edges (spikes, and the budget left) and
+    polish around them, kept only if the maximum drops and no angle falls below the
+    floor (min_angle, or the mesh's smallest if already below); then a last global polish.
+
+    Above `po.window` triangles (with their per-triangle error `tri_err`) this is done on
+    the `anisoadapt.polish.window` of the `po.window` worst triangles, stitched back."""
+    if po.window and tri_err is not None and mesh.n_triangles > po.window:
+        # Restarts are for whole meshes: on a window they doubled the time of a 1M-triangle
+        # f2 run for r 1.232 -> 1.224.
+        po = dataclasses.replace(po, restarts=0)
+        part = window(mesh, tri_err, po.window)
+        outside = mesh.n_triangles - part.sub.n_triangles
+        level = float(np.quantile(tri_err, 0.99))  # the spikes' reference: the whole mesh's
+        sub, report, _, sub_err, origin = _redistribute(part.sub, f, elements, po, order, part.active, level,
+                                                        outside, local=True)
+        mesh, tri_err = part.stitch(sub, sub_err, origin)
+        return mesh, report, float(tri_err.max()), tri_err
+    return _redistribute(mesh, f, elements, po, order)[:4]
+
+
+def _grown(mask, to: int, fill):
+    """`mask` (a per-vertex array, or None) extended to `to` entries with `fill`: the
+    vertices that splits appended."""
+    if mask is None:
+        return None
+    return np.concatenate([mask, np.full(to - len(mask), fill, dtype=mask.dtype)])
+
+
+def _redistribute(mesh: Mesh, f, elements: int, po: PolishOptions, order: int, active=None, level=None,
+                  outside: int = 0, local: bool = False):
+    """`_polish_part`, then up to `po.redistribute` rounds, while the maximum drops, of:
+    collapse edges of the triangles whose error is lowest (`anisoadapt.polish.coarsen_best`)
+    and `_polish_part` again, whose splits spend the freed triangles on the worst ones.
+    A round is kept only if the maximum drops and the count stays within COUNT_TOLERANCE
+    of `elements` (or no further below than before the round): where the error is zero
+    (f linear on part of the domain) collapses are free and splits gain nothing.
+    With `local` (adapt's window), a round polishes only around its collapses and splits
+    (polishing a whole window every round costs several times more for little gain; on
+    whole meshes the global polish is worth it).
+    Returns `_polish_part`'s tuple and `origin`: each final vertex's index in the input
+    mesh, or -1 for a new one."""
+    origin = np.arange(mesh.n_points)
+    mesh, report, err, tri_err = _polish_part(mesh, f, elements, po, order, active, level, outside)
+    origin, active = _grown(origin, mesh.n_points, -1), _grown(active, mesh.n_points, True)
+    for _ in range(po.redistribute):
+        coarse, done, kept, keeps = coarsen_best(mesh, f, tri_err, err, min_angle=po.min_angle, order=order,
+                                                 movable=active)
+        if done == 0:
+            break
+        c_active = None if active is None else active[kept]
+        near = None  # local: polished around the collapses and the splits only
+        if local:
+            near = neighbourhood(coarse, keeps)
+            if c_active is not None:
+                near &= c_active
+        cand, rep, c_err, c_tri = _polish_part(coarse, f, elements, po, order, c_active, level, outside, near)
+        floor = min(outside + mesh.n_triangles, (1.0 - COUNT_TOLERANCE) * elements)
+        if not (c_err < err and outside + cand.n_triangles >= floor):
+            break
+        origin = _grown(origin[kept], cand.n_points, -1)
+        active = _grown(c_active, cand.n_points, True)
+        mesh, err, tri_err = cand, c_err, c_tri
+        report = report.then(rep, collapses=done)
+    return mesh, report, err, tri_err, origin
+
+
+def _polish_part(mesh: Mesh, f, elements: int, po: PolishOptions, order: int, active=None, level=None,
+                 outside: int = 0, focus=None):
+    """`polish_stage` on a mesh whose `active` vertices (default: all) may move; spikes
+    are measured against `level` (default: the 99% quantile of the mesh's errors). The
+    mesh is part of one with `outside` more triangles, whose target count is `elements`.
+    With `focus` ((n,) bool, within `active`), the first and last polish move only those
+    vertices and the ones around the splits (the splits may be anywhere in `active`)."""
+    mesh, report = polish(mesh, f, po, active=active if focus is None else focus)
+    err, tri_err = interpolation_error(mesh.points, mesh.triangles, f, order=order)
+    refined_any = False
+    for _ in range(po.spike_rounds):
+        budget = int(max(0, elements - outside - mesh.n_triangles) // 2)  # a split adds 2 triangles
+        refined, splits = refine_worst(mesh, tri_err, budget, min_angle=po.min_angle, movable=active, level=level)
+        if splits == 0 or outside + refined.n_triangles > (1.0 + COUNT_TOLERANCE) * elements:
+            break
+        # Polish only around the new vertices (appended after the old ones).
+        near = neighbourhood(refined, np.arange(mesh.n_points, refined.n_points))
+        # the new vertices may move: their balls are inside the (sub-)mesh
+        grown = _grown(active, refined.n_points, True)
+        if grown is not None:
+            near &= grown
+        candidate, rep = polish(refined, f, po, active=near)
+        cand_err, cand_tri = interpolation_error(candidate.points, candidate.triangles, f, order=order)
+        # Kept only if better and within the quality floor (splits can make small angles).
+        floor = min(po.min_angle, float(mesh.min_angles.min()))
+        if cand_err >= err or candidate.min_angles.min() < floor:
+            break
+        refined_any = True
+        active = grown
+        if focus is not None:
+            focus = _grown(focus, len(near), False) | near
+        mesh, err, tri_err = candidate, cand_err, cand_tri
+        report = report.then(rep, splits)
+    if refined_any:
+        candidate, rep = polish(mesh, f, po, active=active if focus is None else focus)
+        cand_err, cand_tri = interpolation_error(candidate.points, candidate.triangles, f, order=order)
+        if cand_err < err:
+            mesh, err, tri_err = candidate, cand_err, cand_tri
+            report = report.then(rep)
+    return mesh, report, err, tri_err
+
+
+class Timed:
+    """f, adding the wall time of its calls to `seconds`."""
+
+    def __init__(self, f):
+        self.f, self.seconds = f, 0.0
+
+    def __call__(self, x, y):
+        tic = time.perf_counter()
+        try:
+            return self.f(x, y)
+        finally:
+            self.seconds += time.perf_counter() - tic

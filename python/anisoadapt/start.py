@@ -1,0 +1,131 @@
+"""The start of `adapt`: which mesh, which budget, and which options the start overrides.
+
+Without a start mesh `adapt` meshes its rectangle `domain` with rows of near-equilateral
+triangles (`START_CELLS`; from right-triangle cells the remesher keeps right triangles
+wherever the metric is uniform enough), at the first ramp level's count.
+
+The saddle start (`MetricOptions.saddle_start`, with a `domain`): where the Hessian on the
+start rectangle is one nearly constant saddle with its eigenvectors along the axes
+(`anisoadapt.saddle.coherent_saddle`), the start is rows of the optimal saddle triangle
+(`anisoadapt.saddle.saddle_rows`) and the metric asks for that triangle (`saddle_shape`
+1, bases along the positive eigenvector, `boundary_error` keeping the rows' sides as
+built). The mesh is then unit in the metric, and the stages that would move it away from
+the optimum are off: metric smoothing (it moves vertices towards metric-equilateral
+triangles, not least-error ones), the measured-error and count corrections and the ramp;
+the loop stops at the first iteration that changes nothing. Every option it overrides
+is logged and listed in `Start.overrides` (`AdaptResult.overrides`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from anisoadapt.mesh import rectangle  # generators
+from anisoadapt.mesh import Mesh
+from anisoadapt.metric import abs_eigen, integral_sqrt_det
+from anisoadapt.options import MetricOptions, RemeshOptions
+from anisoadapt.problem import Problem
+from anisoadapt.saddle import BOUNDARY_ERROR, SADDLE_DENSITY, coherent_saddle, saddle_rows
+from anisoadapt.schedule import Schedule
+
+log = logging.getLogger("anisoadapt")
+
+# In error= mode without a start mesh, the count is first estimated on a grid this size.
+START_ELEMENTS = 1000
+START_CELLS = "equilateral"
+
+
+def count_for_error(mesh: Mesh, hessian: np.ndarray, error: float, max_aspect: float = 1.0e3) -> float:
+    """Triangle count N whose equidistributed error gamma(N) = 2 I / (3 sqrt(3) N) is `error`.
+
+    I is the integral of sqrt(lambda_1 lambda_2) of |H| on `mesh` with the smaller
+    eigenvalue raised to lambda_2 / max_aspect^2, as `linf_metric` caps it (so that a
+    rank-one Hessian, a 1D feature, does not give I = 0).
+    """
+    lam, _ = abs_eigen(hessian)
+    capped = np.maximum(lam[:, 0], lam[:, 1] / max_aspect**2)
+    integral = integral_sqrt_det(mesh, np.sqrt(capped * lam[:, 1]))
+    return 2.0 * integral / (3.0 * np.sqrt(3.0) * error)
+
+
+@dataclass(frozen=True)
+class Budget:
+    """The count asked for: `elements`, or (with `error`) the count whose equidistributed
+    error is `error`, times `density` (the error per triangle of the triangles asked for
+    over the definite optimum's), re-estimated on each mesh, within the remesher's limit."""
+
+    elements: int | None
+    error: float | None
+    max_aspect: float
+    max_vertices: int
+    density: float = 1.0
+
+    def count(self, mesh: Mesh, hessian: np.ndarray) -> int:
+        if self.error is None:
+            return self.elements
+        n = self.density * count_for_error(mesh, hessian, self.error, self.max_aspect)
+        if not n <= 2.0 * self.max_vertices:
+            raise ValueError(
+                f"error={self.error:g} asks for about {n:.3g} triangles, more than the "
+                f"{self.max_vertices} vertices allowed (RemeshOptions.max_vertices)"
+            )
+        return max(2, int(round(n)))
+
+
+@dataclass
+class Start:
+    """What the loop starts from: the mesh and its Hessian, the budget and its first
+    count, the options and schedule in force, and what the start changed."""
+
+    mesh: Mesh
+    hessian: np.ndarray
+    budget: Budget
+    elements: int
+    metric_options: MetricOptions
+    remesh_options: RemeshOptions
+    schedule: Schedule
+    error_correction: bool
+    aligned: bool = False  # rows of optimal saddle triangles: kept as built
+    overrides: dict = field(default_factory=dict)
+
+
+def choose_start(problem: Problem, mesh: Mesh | None, domain, budget: Budget, schedule: Schedule,
+                 mo: MetricOptions, ro: RemeshOptions, error_correction: bool) -> Start:
+    """The start of `adapt` (see the module's docstring)."""
+    if mesh is None:
+        first = schedule.target(budget.elements, 0) if budget.elements else START_ELEMENTS
+        mesh = rectangle(*domain, elements=first, cells=START_CELLS)
+    h = problem.hessian(mesh)
+    elements = budget.count(mesh, h)
+    if budget.error is not None and domain is not None:  # start as a count budget would
+        mesh = rectangle(*domain, elements=schedule.target(elements, 0), cells=START_CELLS)
+        h = problem.hessian(mesh)
+        elements = budget.count(mesh, h)
+    start = Start(mesh, h, budget, elements, mo, ro, schedule, error_correction)
+    if domain is not None and mo.sign_aware and mo.saddle_start:
+        lumped = np.bincount(mesh.triangles.ravel(), np.repeat(np.abs(mesh.areas) / 3.0, 3), mesh.n_points)
+        found = coherent_saddle(h, lumped)
+        if found is not None:
+            start = _saddle_start(start, problem, domain, found)
+    return start
+
+
+def _saddle_start(start: Start, problem: Problem, domain, found: tuple[int, float]) -> Start:
+    axis, ratio = found
+    log.info("the Hessian is one saddle (positive eigenvector along %s, ratio %.3g): starting from "
+             "rows of optimal saddle triangles", "xy"[axis], ratio)
+    budget = dataclasses.replace(start.budget, density=SADDLE_DENSITY)
+    elements = budget.count(start.mesh, start.hessian)  # where the optimal triangles reach the error
+    mesh = saddle_rows(*domain, elements, axis, ratio)
+    metric = {"saddle_shape": 1.0, "saddle_base": "positive", "boundary_error": BOUNDARY_ERROR}
+    overrides = {"start": "saddle rows", "ramp": False, "error_correction": False, "count_correction": False,
+                 "stop": "first unchanged iteration", "remesh_options.should_smooth": False,
+                 **{f"metric_options.{k}": v for k, v in metric.items()}}
+    log.info("the saddle start overrides: %s", ", ".join(f"{k}={v}" for k, v in overrides.items()))
+    return Start(mesh, problem.hessian(mesh), budget, elements, dataclasses.replace(start.metric_options, **metric),
+                 dataclasses.replace(start.remesh_options, should_smooth=False),
+                 dataclasses.replace(start.schedule, ramp=False), False, True, overrides)
