@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from anisoadapt.io import read_mesh, read_metric, read_sol, write_mesh, write_metric, write_sol
 from anisoadapt.mesh import Mesh, grid
-from anisoadapt.metric import pack, unpack
+from anisoadapt.tensor import pack, unpack
 
 
 def _mesh() -> Mesh:

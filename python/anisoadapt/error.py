@@ -27,6 +27,8 @@ from typing import Callable
 
 import numpy as np
 
+from anisoadapt.tensor import abs_eigen
+
 __all__ = [
     "lattice",
     "interpolation_error",
@@ -181,9 +183,21 @@ def interpolation_error(
     """
     order = _check_order(order)
     points, triangles = _check_mesh(points, triangles)
-    n = points.shape[0]
+    fvert = _vertex_values(f, points, vertex_values)
     m = triangles.shape[0]
+    per_triangle = np.zeros(m, dtype=np.float64)
+    lam = lattice(order)
+    k = lam.shape[0]
+    if m == 0 or k == 0:  # order 1: only the vertices, where the error vanishes
+        return 0.0, per_triangle
+    chunk = _chunk_size(chunk, k, m)
+    _sample_errors(points, triangles, f, fvert, lam, chunk, per_triangle)
+    return float(per_triangle.max()), per_triangle
 
+
+def _vertex_values(f, points: np.ndarray, vertex_values) -> np.ndarray:
+    """(n,) finite values of f at the points: `vertex_values` checked, or f evaluated."""
+    n = points.shape[0]
     if vertex_values is None:
         px = np.ascontiguousarray(points[:, 0])
         py = np.ascontiguousarray(points[:, 1])
@@ -199,21 +213,26 @@ def interpolation_error(
         bad = int(np.count_nonzero(~np.isfinite(fvert)))
         src = "f returned" if vertex_values is None else "vertex_values contain"
         raise ValueError(f"{src} NaN/inf at {bad} mesh vertices; finite values are required")
+    return fvert
 
-    per_triangle = np.zeros(m, dtype=np.float64)
-    lam = lattice(order)
-    k = lam.shape[0]
-    if m == 0 or k == 0:  # order 1: only the vertices, where the error vanishes
-        return 0.0, per_triangle
 
+def _chunk_size(chunk, k: int, m: int) -> int:
+    """Triangles per call of f: `chunk` checked (default: `_SAMPLES_PER_CHUNK` samples of
+    k per triangle), at most the m triangles."""
     if chunk is None:
         chunk = max(1, _SAMPLES_PER_CHUNK // k)
     elif isinstance(chunk, (bool, np.bool_)) or not isinstance(chunk, (int, np.integer)):
         raise ValueError(f"chunk must be a positive int, got {chunk!r}")
     elif chunk < 1:
         raise ValueError(f"chunk must be a positive int, got {chunk}")
-    chunk = int(min(chunk, m))
+    return int(min(chunk, m))
 
+
+def _sample_errors(points, triangles, f, fvert, lam, chunk: int, per_triangle) -> None:
+    """max |f - Pi_h f| over the lattice `lam` (k, 3) of each triangle, into `per_triangle`
+    (m,), `chunk` triangles per call of f."""
+    m = triangles.shape[0]
+    k = lam.shape[0]
     lam_t = np.ascontiguousarray(lam.T)  # (3, k)
     # Per-triangle vertex coordinates / values, gathered per chunk: (c, 3) @ (3, k) -> (c, k).
     px = np.ascontiguousarray(points[:, 0])
@@ -244,8 +263,6 @@ def interpolation_error(
             )
         per_triangle[start:stop] = err
         del fv, diff
-
-    return float(per_triangle.max()), per_triangle
 
 
 def element_error_constant(points, triangles, hessian) -> np.ndarray:
@@ -291,11 +308,14 @@ def element_error_constant(points, triangles, hessian) -> np.ndarray:
         raise ValueError(f"hessian must have shape ({m}, 2, 2), got {h.shape}")
     if m == 0:
         return np.zeros(0, dtype=np.float64)
-    h = 0.5 * (h + np.swapaxes(h, 1, 2))
-    w, r = np.linalg.eigh(h)  # w: (m, 2), r: (m, 2, 2) columns are eigenvectors
-    aw = np.abs(w)
-    det_abs = aw[:, 0] * aw[:, 1]
+    aw, r = abs_eigen(h)  # |eigenvalues| (m, 2), eigenvectors as the columns of r (m, 2, 2)
+    q, area = _edge_norms(points, triangles, aw, r)
+    return _quadratic_max(q, area, aw[:, 0] * aw[:, 1])
 
+
+def _edge_norms(points, triangles, aw, r):
+    """(q (m, 3), area (m,)): q_i = v_i^T |H| v_i for the edge v_i opposite vertex i, with
+    |H| = r diag(aw) r^T per triangle, and the Euclidean area."""
     px = points[:, 0][triangles]  # (m, 3)
     py = points[:, 1][triangles]
     # edge opposite vertex i: v_i = p[i+2] - p[i+1]  -> components (m, 3)
@@ -305,10 +325,14 @@ def element_error_constant(points, triangles, hessian) -> np.ndarray:
     c0 = ex * r[:, 0, 0:1] + ey * r[:, 1, 0:1]
     c1 = ex * r[:, 0, 1:2] + ey * r[:, 1, 1:2]
     q = aw[:, 0:1] * (c0 * c0) + aw[:, 1:2] * (c1 * c1)  # (m, 3)
-
     # Euclidean area from edges v_2 = p1 - p0 and -v_1 = p2 - p0
     area = 0.5 * np.abs(ex[:, 2] * (-ey[:, 1]) - ey[:, 2] * (-ex[:, 1]))
+    return q, area
 
+
+def _quadratic_max(q, area, det_abs):
+    """max |q - Pi_h q| per triangle from the |H|-norms q (m, 3) of its edges: half the
+    squared |H|-circumradius if the circumcentre is inside, else the longest edge's / 8."""
     qmax = q.max(axis=1)
     edge_value = qmax / 8.0
     denom = 32.0 * det_abs * area * area

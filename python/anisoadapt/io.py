@@ -30,7 +30,8 @@ from pathlib import Path
 import numpy as np
 
 from anisoadapt.mesh import Mesh
-from anisoadapt.metric import pack, validate_metric
+from anisoadapt.metric import validate_metric
+from anisoadapt.tensor import pack
 
 log = logging.getLogger("anisoadapt")
 

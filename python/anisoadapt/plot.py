@@ -18,6 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
+from anisoadapt.tensor import sym_eigen
+
 DEFAULT_WIDTH = 1200
 MAX_HEIGHT = 1200
 _MARGIN = 20  # pixels around the drawn box
@@ -274,7 +276,7 @@ def metric_ellipses(points, metric, resolution: int = 48, scale: float = 1.0):
     pv = _pyvista()
     p = np.asarray(points, dtype=np.float64)
     m = validate_metric(metric, len(p))
-    lam, vec = np.linalg.eigh(m)
+    lam, vec = sym_eigen(m)
     if not (lam > 0).all():
         raise ValueError("metric must be positive definite")
     t = np.linspace(0.0, 2.0 * np.pi, resolution, endpoint=False)

@@ -61,6 +61,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from anisoadapt.tensor import sym_eigen
+
 #: Least error per area and sqrt|det H| of q = x^T H x / 2, H definite (ERRATA item 3).
 DEFINITE_CONSTANT = 2.0 / (3.0 * np.sqrt(3.0))
 #: Least error per area and sqrt|det H| of q = x^T H x / 2, H indefinite.
@@ -290,7 +292,7 @@ def coherent_saddle(hessian: np.ndarray, weights: np.ndarray) -> tuple[int, floa
     w = np.asarray(weights, dtype=np.float64)
     if h.ndim != 3 or h.shape[1:] != (2, 2) or w.shape != (len(h),):
         raise ValueError(f"need hessian (n, 2, 2) and weights (n,), got {h.shape} and {w.shape}")
-    lam, vec = np.linalg.eigh(0.5 * (h + np.swapaxes(h, 1, 2)))
+    lam, vec = sym_eigen(h)
     w = w * np.sqrt(np.abs(lam[:, 0] * lam[:, 1]))
     total = w.sum()
     if not (np.isfinite(total) and total > 0.0):
