@@ -122,7 +122,7 @@ def main(argv=None) -> int:
     # imported here: with --lsan this process must not load a sanitized core itself
     from anisoadapt import _core
     from anisoadapt.expression import F1, PAPER_DOMAIN, Expression
-    from anisoadapt.mesh import rectangle
+    from anisoadapt.generators import rectangle
     from anisoadapt.metric import linf_metric
     from anisoadapt.remesh import remesh
 

@@ -35,7 +35,8 @@ from anisoadapt import _core
 from anisoadapt.adapt import adapt
 from anisoadapt.error import interpolation_error
 from anisoadapt.expression import F2, PAPER_DOMAIN, Expression
-from anisoadapt.mesh import Mesh, grid
+from anisoadapt.generators import grid
+from anisoadapt.mesh import Mesh
 from anisoadapt.nodal import NodalFunction
 
 ELEMENTS = 4000

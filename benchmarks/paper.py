@@ -41,7 +41,8 @@ import numpy as np
 from anisoadapt.adapt import MetricOptions, adapt
 from anisoadapt.error import figure_of_merit, interpolation_error
 from anisoadapt.expression import F1, F2, PAPER_DOMAIN, Expression
-from anisoadapt.mesh import Mesh, rectangle
+from anisoadapt.generators import rectangle
+from anisoadapt.mesh import Mesh
 from anisoadapt.saddle import SADDLE_DENSITY
 
 ORDER = 20

@@ -34,8 +34,9 @@ import numpy as np
 from anisoadapt.adapt import adapt
 from anisoadapt.error import figure_of_merit, interpolation_error
 from anisoadapt.expression import F1, F2, PAPER_DOMAIN, Expression
+from anisoadapt.generators import rectangle
 from anisoadapt.io import read_mesh, write_mesh, write_sol
-from anisoadapt.mesh import Mesh, rectangle
+from anisoadapt.mesh import Mesh
 from anisoadapt.metric import linf_metric, pack
 
 I_EXACT = {"f1": 14.74, "f2": 95.29}

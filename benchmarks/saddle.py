@@ -44,7 +44,7 @@ import numpy as np
 from anisoadapt.adapt import MetricOptions, adapt
 from anisoadapt.error import figure_of_merit, interpolation_error, lattice
 from anisoadapt.expression import F1, F2, PAPER_DOMAIN, Expression
-from anisoadapt.mesh import rectangle
+from anisoadapt.generators import rectangle
 from anisoadapt.saddle import DEFINITE_CONSTANT, SADDLE_CONSTANT, SADDLE_DENSITY
 
 ORDER = 20

@@ -85,8 +85,8 @@ import json, os, sys, time
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 from anisoadapt.adapt import adapt
 from anisoadapt.expression import Expression
+from anisoadapt.generators import grid
 from anisoadapt.io import write_mesh
-from anisoadapt.mesh import grid
 f = Expression(sys.argv[1])
 start = grid(*[float(v) for v in sys.argv[2:6]], int(sys.argv[6]), int(sys.argv[7]))
 t = time.perf_counter()
@@ -188,8 +188,8 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
 
     from anisoadapt.expression import Expression
+    from anisoadapt.generators import grid
     from anisoadapt.io import write_mesh, write_sol
-    from anisoadapt.mesh import grid
     from anisoadapt.metric import linf_metric, pack
 
     mmg = None if args.no_mmg else mmg_binary()

@@ -69,7 +69,7 @@ def child(args) -> int:
     """One interrupted run; writes its JSON record to args.result."""
     from anisoadapt.adapt import adapt
     from anisoadapt.expression import F2, PAPER_DOMAIN, Expression
-    from anisoadapt.mesh import rectangle
+    from anisoadapt.generators import rectangle
     from anisoadapt.metric import linf_metric
     from anisoadapt.remesh import Interrupted, remesh
 

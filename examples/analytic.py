@@ -24,7 +24,7 @@ from pathlib import Path
 from anisoadapt.adapt import adapt
 from anisoadapt.error import interpolation_error
 from anisoadapt.expression import F2, PAPER_DOMAIN, Expression
-from anisoadapt.mesh import rectangle
+from anisoadapt.generators import rectangle
 
 
 def main(argv=None) -> int:

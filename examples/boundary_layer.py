@@ -35,7 +35,8 @@ from pathlib import Path
 import numpy as np
 from anisoadapt.adapt import adapt
 from anisoadapt.error import lattice
-from anisoadapt.mesh import Mesh, rectangle
+from anisoadapt.generators import rectangle
+from anisoadapt.mesh import Mesh
 from anisoadapt.nodal import NodalFunction
 
 B = (1.0, 0.0)

@@ -5,7 +5,7 @@ import pytest
 from anisoadapt.adapt import MetricOptions, adapt
 from anisoadapt.error import figure_of_merit, interpolation_error
 from anisoadapt.expression import F1, F2, PAPER_DOMAIN, Expression
-from anisoadapt.mesh import rectangle
+from anisoadapt.generators import rectangle
 from anisoadapt.options import PolishOptions
 from anisoadapt.polish import polish
 from helpers import assert_valid_rectangle
@@ -116,7 +116,7 @@ def _without(mesh, drop):
     [("lshape", "(x**2 + y**2)**(1/3.)*sin(2/3.*(atan2(y, x) + pi/2))"), ("hole", "sin(3*x)*cos(2*y)")],
 )
 def test_non_convex_domains_stay_valid_and_on_target(name, expr):
-    from anisoadapt.mesh import grid
+    from anisoadapt.generators import grid
 
     if name == "lshape":  # re-entrant corner at the origin, singular solution there
         mesh = _without(grid(-1, 1, -1, 1, 16, 16), lambda x, y: (x < 0) & (y < 0))
@@ -169,7 +169,7 @@ def test_ramp_runs_coarse_then_lands_on_target(monkeypatch):
 @pytest.mark.parametrize("domain", [(0.0, 6.5, 0.0, 2.5), (-1.0, 1.0, -1.0, 1.0), (0.0, 1.0, 0.0, 10.0)])
 @pytest.mark.parametrize("n", [1000, 20000])
 def test_equilateral_rectangle(domain, n):
-    from anisoadapt.mesh import rows
+    from anisoadapt.generators import rows
 
     mesh = rectangle(*domain, n, cells="equilateral")
     assert_valid_rectangle(mesh, *domain)

@@ -16,7 +16,8 @@ import pytest
 from anisoadapt.adapt import PHASES, AdaptResult, MetricOptions, adapt, count_for_error
 from anisoadapt.error import interpolation_error
 from anisoadapt.expression import F1, PAPER_DOMAIN, Expression
-from anisoadapt.mesh import Mesh, rectangle
+from anisoadapt.generators import rectangle
+from anisoadapt.mesh import Mesh
 from anisoadapt.metric import hessian_integral
 from anisoadapt.options import PolishOptions, RemeshOptions
 from helpers import assert_valid_rectangle
@@ -268,7 +269,7 @@ def test_sigint_while_the_core_reads_a_large_input_returns_the_input(monkeypatch
     # into the C++ call lands there, before any sweep; the valid mesh to return is the
     # input itself.
     from anisoadapt import _core
-    from anisoadapt.mesh import grid
+    from anisoadapt.generators import grid
     from anisoadapt.remesh import Interrupted, remesh
 
     real = _core.remesh

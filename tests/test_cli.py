@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 from anisoadapt.error import interpolation_error
 from anisoadapt.expression import F1, Expression
+from anisoadapt.generators import grid, rectangle
 from anisoadapt.io import read_mesh, read_metric, read_sol, write_mesh, write_metric, write_sol
-from anisoadapt.mesh import grid, rectangle
 from conftest import sigint_default_in_child
 from test_io import mmg2d  # pip-installs mmgpy if missing, else skips
 

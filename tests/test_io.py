@@ -10,8 +10,9 @@ from pathlib import Path
 import meshio
 import numpy as np
 import pytest
+from anisoadapt.generators import grid
 from anisoadapt.io import read_mesh, read_metric, read_sol, write_mesh, write_metric, write_sol
-from anisoadapt.mesh import Mesh, grid
+from anisoadapt.mesh import Mesh
 from anisoadapt.tensor import pack, unpack
 
 

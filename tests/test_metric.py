@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 from anisoadapt.error import interpolation_error
 from anisoadapt.expression import Expression
-from anisoadapt.mesh import Mesh, grid, rectangle
+from anisoadapt.generators import grid, rectangle
+from anisoadapt.mesh import Mesh
 from anisoadapt.metric import (
     abs_eigen,
     gamma_of_n,

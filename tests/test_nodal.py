@@ -6,7 +6,8 @@ from anisoadapt import _core
 from anisoadapt.adapt import adapt
 from anisoadapt.error import interpolation_error
 from anisoadapt.expression import F1, PAPER_DOMAIN, Expression
-from anisoadapt.mesh import Mesh, grid, rectangle
+from anisoadapt.generators import grid, rectangle
+from anisoadapt.mesh import Mesh
 from anisoadapt.nodal import NodalFunction
 from anisoadapt.transfer import interpolate, locator, transfer
 from helpers import assert_valid_rectangle

@@ -3,7 +3,8 @@ valid TDS export, every triangle CCW by the exact predicate, area preserved, cor
 
 import numpy as np
 import pytest
-from anisoadapt.mesh import Mesh, grid
+from anisoadapt.generators import grid
+from anisoadapt.mesh import Mesh
 from anisoadapt.options import RemeshOptions
 from anisoadapt.remesh import remesh
 from helpers import assert_valid_rectangle

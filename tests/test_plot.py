@@ -8,7 +8,7 @@ pytest.importorskip("matplotlib", reason="pictures need matplotlib")
 
 from anisoadapt import plot
 from anisoadapt.adapt import Iteration
-from anisoadapt.mesh import rectangle
+from anisoadapt.generators import rectangle
 from matplotlib.image import imread
 
 SIZE = (600, 400)

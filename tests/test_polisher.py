@@ -9,7 +9,8 @@ from anisoadapt import _core
 from anisoadapt.adapt import adapt
 from anisoadapt.error import interpolation_error
 from anisoadapt.expression import F2, PAPER_DOMAIN, Expression
-from anisoadapt.mesh import Mesh, grid
+from anisoadapt.generators import grid
+from anisoadapt.mesh import Mesh
 from anisoadapt.options import PolishOptions
 from anisoadapt.polish import _step_shape, error_estimator, polish
 

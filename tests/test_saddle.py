@@ -4,7 +4,7 @@ triangle of the metric, the count normalisation, the transition, bad input."""
 import numpy as np
 import pytest
 from anisoadapt.error import interpolation_error, lattice
-from anisoadapt.mesh import grid
+from anisoadapt.generators import grid
 from anisoadapt.metric import hessian_integral, linf_metric, predicted_triangles
 from anisoadapt.saddle import (
     DEFINITE_CONSTANT,
@@ -288,7 +288,7 @@ def test_boost_keeps_a_good_saddle_mesh_in_adapt():
     from anisoadapt.error import figure_of_merit
     from anisoadapt.expression import Expression
 
-    from anisoadapt.mesh import rectangle
+    from anisoadapt.generators import rectangle
 
     f = Expression("x**2 - y**2")
     rs = {}

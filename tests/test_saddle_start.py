@@ -7,7 +7,7 @@ import pytest
 from anisoadapt.adapt import MetricOptions, adapt
 from anisoadapt.error import figure_of_merit, interpolation_error
 from anisoadapt.expression import F1, F2, PAPER_DOMAIN, Expression
-from anisoadapt.mesh import rectangle
+from anisoadapt.generators import rectangle
 from anisoadapt.metric import boundary_tangents, linf_metric
 from anisoadapt.saddle import SADDLE_DENSITY, coherent_saddle, saddle_rows
 

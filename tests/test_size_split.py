@@ -6,7 +6,8 @@ import pytest
 from anisoadapt import _core
 from anisoadapt.error import figure_of_merit, interpolation_error
 from anisoadapt.expression import Expression
-from anisoadapt.mesh import Mesh, grid
+from anisoadapt.generators import grid
+from anisoadapt.mesh import Mesh
 from anisoadapt.metric import linf_metric, pack, unpack
 from anisoadapt.options import RemeshOptions
 from anisoadapt.remesh import remesh

@@ -18,7 +18,8 @@ import numpy as np
 import pytest
 from anisoadapt import MeshTopologyError, _core
 from anisoadapt.adapt import MetricOptions, adapt
-from anisoadapt.mesh import Mesh, grid, rectangle
+from anisoadapt.generators import grid, rectangle
+from anisoadapt.mesh import Mesh
 from anisoadapt.metric import gradate, linf_metric
 from anisoadapt.nodal import NodalFunction
 from anisoadapt.options import PolishOptions, RemeshOptions
@@ -484,7 +485,7 @@ if __name__ == "__main__":
 def test_rectangle_cells_are_named():
     with pytest.raises(ValueError, match="cells must be 'right' or 'equilateral'"):
         rectangle(0, 1, 0, 1, elements=100, cells="square")
-    from anisoadapt.mesh import rows
+    from anisoadapt.generators import rows
 
     with pytest.raises(ValueError, match="nx, ny >= 1"):
         rows(0, 1, 0, 1, 0, 3)

@@ -6,7 +6,7 @@ The main API, importable from here::
     res = adapt(Expression("y*cos(x) + sin(y) + 1"), domain=(0, 6.5, 0, 2.5), elements=1000)
 
 - `adapt`, `AdaptResult`, `Iteration`, `MetricOptions` (anisoadapt.adapt)
-- `Mesh`, `rectangle`, `grid` (anisoadapt.mesh)
+- `Mesh` (anisoadapt.mesh), `rectangle`, `grid` (anisoadapt.generators)
 - `remesh`, `Interrupted` (anisoadapt.remesh); `RemeshOptions`, `PolishOptions`
   (anisoadapt.options, also reachable as the module `options`)
 - `linf_metric` (anisoadapt.metric), `interpolation_error` (anisoadapt.error)
@@ -33,7 +33,8 @@ from anisoadapt.adapt import AdaptResult, Iteration, adapt
 from anisoadapt.error import interpolation_error
 from anisoadapt.expression import Expression
 from anisoadapt.io import read_mesh, read_metric, write_mesh, write_metric
-from anisoadapt.mesh import Mesh, grid, rectangle
+from anisoadapt.generators import grid, rectangle
+from anisoadapt.mesh import Mesh
 from anisoadapt.metric import linf_metric
 from anisoadapt.nodal import NodalFunction
 from anisoadapt.options import MetricOptions, PolishOptions, RemeshOptions

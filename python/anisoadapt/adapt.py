@@ -12,7 +12,8 @@ import numpy as np
 
 from anisoadapt import _core
 from anisoadapt.error import interpolation_error
-from anisoadapt.mesh import Mesh, rectangle
+from anisoadapt.generators import rectangle
+from anisoadapt.mesh import Mesh
 from anisoadapt.metric import (
     abs_eigen,
     gamma_of_n,
