@@ -59,7 +59,7 @@ def test_to_pyvista_copies_geometry_and_data(mesh):
     metric = np.tile(np.eye(2), (mesh.n_points, 1, 1)) * 3.0
     m = mesh.replace(point_data={"metric": metric, "u": mesh.points[:, 0]},
                      cell_data={"error": np.arange(mesh.n_triangles, dtype=float)})
-    g = m.to_pyvista()
+    g = plot.to_pyvista(m)
     assert isinstance(g, pv.UnstructuredGrid)
     assert (g.n_points, g.n_cells) == (mesh.n_points, mesh.n_triangles)
     np.testing.assert_array_equal(g.points[:, :2], mesh.points)
@@ -69,7 +69,7 @@ def test_to_pyvista_copies_geometry_and_data(mesh):
     np.testing.assert_array_equal(g.point_data["u"], mesh.points[:, 0])
     np.testing.assert_array_equal(g.cell_data["error"], np.arange(mesh.n_triangles))
     with pytest.raises(ValueError, match="field 'bad' has shape"):
-        mesh.replace(cell_data={"bad": np.zeros(3)}).to_pyvista()
+        plot.to_pyvista(mesh.replace(cell_data={"bad": np.zeros(3)}))
 
 
 def test_mesh_picture_default_size_follows_aspect(mesh, tmp_path):
@@ -219,8 +219,13 @@ def test_history_picture_from_iterations_and_dicts(tmp_path):
         plot.plot_history([{"iteration": 0, "triangles": 5, "error": 0.0}], tmp_path / "c.png")
 
 
-def test_mesh_plot_screenshot(mesh, tmp_path):
+def test_show_screenshot(mesh, tmp_path):
     path = tmp_path / "shot.png"
-    mesh.replace(cell_data={"error": hot(mesh, 3)}).plot(scalars="error", screenshot=str(path),
-                                                         window_size=[500, 300])
+    plot.show(mesh.replace(cell_data={"error": hot(mesh, 3)}), scalars="error", screenshot=str(path),
+              window_size=[500, 300])
     assert_nontrivial(path, (500, 300))
+
+
+def test_the_mesh_has_no_plotting_methods(mesh):
+    # pictures are anisoadapt.plot's: the mesh is plain data, below the picture layer
+    assert not hasattr(mesh, "plot") and not hasattr(mesh, "to_pyvista")

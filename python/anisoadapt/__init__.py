@@ -25,9 +25,7 @@ the module).
 
 from __future__ import annotations
 
-import importlib
-
-from anisoadapt import options
+from anisoadapt import options, plot
 from anisoadapt._core import MeshTopologyError
 from anisoadapt.adapt import AdaptResult, Iteration, adapt
 from anisoadapt.error import interpolation_error
@@ -47,13 +45,3 @@ __all__ = [
     "interpolation_error", "linf_metric", "options", "plot", "read_mesh", "read_metric",
     "rectangle", "remesh", "write_mesh", "write_metric",
 ]
-
-
-def __getattr__(name: str):
-    if name == "plot":  # pyvista and matplotlib are imported by its functions, not by it
-        return importlib.import_module("anisoadapt.plot")
-    raise AttributeError(f"module 'anisoadapt' has no attribute {name!r}")
-
-
-def __dir__():
-    return sorted(set(globals()) | set(__all__))

@@ -1,4 +1,10 @@
-"""The Mesh data object: plain numpy arrays, validated once, connectivity cached."""
+"""The Mesh data object: plain numpy arrays, validated once, connectivity cached.
+
+The bottom of the package's layers: a mesh knows its arrays, their derived quantities
+(areas, angles, edges, boundary) and its meshio conversion, nothing else. Structured
+meshes are built in `anisoadapt.generators`, pictures drawn by `anisoadapt.plot`
+(``plot.show(mesh)``, ``plot.to_pyvista(mesh)``).
+"""
 
 from __future__ import annotations
 
@@ -159,24 +165,6 @@ class Mesh:
         import meshio
 
         return cls.from_meshio(meshio.read(path))
-
-    # ---------------------------------------------------------------- pictures
-    def to_pyvista(self):
-        """pyvista.UnstructuredGrid at z = 0 with the point and cell data (needs pyvista)."""
-        from anisoadapt.plot import to_pyvista
-
-        return to_pyvista(self)
-
-    def plot(self, scalars=None, show_edges=True, off_screen=None, screenshot=None, **kwargs):
-        """Show the mesh with pyvista (notebooks included); off-screen when `screenshot` is given.
-
-        `scalars` names a point_data/cell_data field or is an array; other keywords go to
-        pyvista's ``plot``. PNG pictures for files: see `anisoadapt.plot`.
-        """
-        from anisoadapt.plot import show
-
-        return show(self, scalars=scalars, show_edges=show_edges, off_screen=off_screen,
-                    screenshot=screenshot, **kwargs)
 
 
 def signed_areas(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:

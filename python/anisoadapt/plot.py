@@ -3,7 +3,11 @@
 Meshes are drawn with pyvista off-screen (the plane z = 0 seen from above with a
 parallel projection, no lighting so colours are exact); histories with matplotlib's
 Agg canvas. Both are optional dependencies (``pip install anisoadapt[plot]``) imported
-only when a function here is called.
+only when a function here is called, the one exception to the package's top-level
+imports, so that the rest of the package works without them.
+
+`to_pyvista(mesh)` converts a mesh and `show(mesh)` displays it interactively; they are
+functions here, not `Mesh` methods, so that the mesh stays plain data below this layer.
 
 Every ``plot_*`` function takes the mesh (or history) and a PNG path and returns the
 path. ``size=(width, height)`` in pixels; by default the width is 1200 and the height
