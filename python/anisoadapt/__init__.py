@@ -14,9 +14,11 @@ The main API, importable from here::
 - `read_mesh`, `write_mesh`, `read_metric`, `write_metric` (anisoadapt.io)
 - `MeshTopologyError` (the C++ core's invariant error)
 
-``import anisoadapt`` loads numpy and the C++ core only: sympy (for `Expression`),
-scipy (Hessian recovery, polishing), meshio (files) and pyvista/matplotlib (`plot`) are
-imported when first used; the `plot` module loads on first access.
+The modules form layers without cycles (mesh -> generators -> metric -> remesh -> adapt
+-> io / plot / cli, `tensor` at the bottom) and import each other at the top only
+(``tests/test_layers.py``). The optional picture dependencies, pyvista and matplotlib,
+are imported by the `plot` functions that need them, so ``import anisoadapt`` (which
+imports the `plot` module) works without them.
 
 The functions `adapt` and `remesh` share their names with the modules that define them;
 ``anisoadapt.adapt`` is the function (``from anisoadapt.adapt import ...`` still reaches

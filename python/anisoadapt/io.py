@@ -24,11 +24,15 @@ A metric file is one of
 
 from __future__ import annotations
 
+import contextlib
+import io as _io
 import logging
 from pathlib import Path
 
+import meshio
 import numpy as np
 
+from anisoadapt import _core
 from anisoadapt.mesh import Mesh
 from anisoadapt.metric import validate_metric
 from anisoadapt.tensor import pack
@@ -56,11 +60,6 @@ def _existing(path) -> Path:
 def _meshio_read(path):
     """meshio.read, with what meshio prints (warnings, and its reasons before it calls
     sys.exit on an unreadable file) captured: logged, or made the ValueError's message."""
-    import contextlib
-    import io as _io
-
-    import meshio
-
     p = _existing(path)
     printed = _io.StringIO()
     try:
@@ -136,8 +135,6 @@ def write_mesh(mesh: Mesh, path) -> None:
 def _write_rows(fh, reals: np.ndarray, integers: np.ndarray) -> None:
     """Rows of `reals` (n, k) then `integers` (n, j) to the binary file `fh`, one line a
     row (`_core.text_rows`), a block at a time."""
-    from anisoadapt import _core
-
     reals = np.ascontiguousarray(reals, dtype=np.float64)
     integers = np.ascontiguousarray(integers, dtype=np.int64)
     for start in range(0, len(reals), _ROWS_PER_BLOCK):

@@ -12,6 +12,7 @@ import dataclasses
 import functools
 from dataclasses import dataclass, field
 
+import meshio
 import numpy as np
 
 from anisoadapt import _core
@@ -134,8 +135,6 @@ class Mesh:
     # ---------------------------------------------------------------- I/O
     def to_meshio(self, dim: int = 2):
         """meshio.Mesh with a "triangle" block; `dim=3` pads the points with z = 0."""
-        import meshio
-
         points = self.points if dim == 2 else np.column_stack([self.points, np.zeros(self.n_points)])
         return meshio.Mesh(
             points,
@@ -162,8 +161,7 @@ class Mesh:
 
     @classmethod
     def read(cls, path) -> Mesh:
-        import meshio
-
+        """Read through meshio (see `anisoadapt.io.read_mesh` for checked reading)."""
         return cls.from_meshio(meshio.read(path))
 
 

@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from anisoadapt.metric import validate_metric
 from anisoadapt.tensor import sym_eigen
 
 DEFAULT_WIDTH = 1200
@@ -275,8 +276,6 @@ def metric_ellipses(points, metric, resolution: int = 48, scale: float = 1.0):
         1 draws the unit ellipse, whose radius in a direction is the edge length the
         metric prescribes there.
     """
-    from anisoadapt.metric import validate_metric
-
     pv = _pyvista()
     p = np.asarray(points, dtype=np.float64)
     m = validate_metric(metric, len(p))
@@ -335,8 +334,6 @@ def plot_metric(mesh, path, metric=None, *, count: int = 300, scale: float = 0.4
     window, size, title, **kwargs
         As for `plot_mesh` (kwargs go to the mesh's ``add_mesh``).
     """
-    from anisoadapt.metric import validate_metric
-
     if metric is None:
         if "metric" not in mesh.point_data:
             raise ValueError("the mesh has no point_data['metric']; pass the metric")

@@ -61,6 +61,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from anisoadapt.mesh import Mesh, signed_areas
 from anisoadapt.tensor import sym_eigen
 
 #: Least error per area and sqrt|det H| of q = x^T H x / 2, H definite (ERRATA item 3).
@@ -333,8 +334,6 @@ def saddle_rows(x0: float, x1: float, y0: float, y1: float, elements: int, axis:
     that no edge there spans more than a row. nx and ny are the pair nearest the optimal
     row shape among those within 2% of `elements` (or the nearest count).
     """
-    from anisoadapt.mesh import Mesh
-
     if axis not in (0, 1):
         raise ValueError(f"axis must be 0 or 1, got {axis!r}")
     if not (np.isfinite(ratio) and ratio > 0.0):
@@ -380,8 +379,6 @@ def _zipper(a: np.ndarray, key_a: np.ndarray, b: np.ndarray, key_b: np.ndarray) 
 
 def _rows_mesh(x0, x1, y0, y1, nx: int, ny: int):
     """`saddle_rows`' mesh of nx bases per row and ny rows."""
-    from anisoadapt.mesh import Mesh, signed_areas
-
     hx, hy = (x1 - x0) / nx, (y1 - y0) / ny
     ys = y0 + hy * np.arange(ny + 1.0)
     ys[-1] = y1
