@@ -38,9 +38,9 @@ __all__ = [
 ]
 
 #: Target number of sample points evaluated per call of ``f`` (per chunk of triangles).
-#: Chunks of a few hundred thousand samples keep the working arrays (~2 MB each) in cache;
-#: measured on 1M triangles at order 16 this is ~25% faster than 3-million-sample chunks,
-#: while the per-call overhead of ``f`` stays negligible (~600 calls for 150M samples).
+#: Chunks of a few hundred thousand samples keep the working arrays (a few MB each) in
+#: cache, faster than chunks of millions, while calls of ``f`` stay few enough for their
+#: overhead not to count.
 _SAMPLES_PER_CHUNK = 262_144
 
 

@@ -1,13 +1,12 @@
 """Mesh and metric files.
 
 Meshes go through meshio (``.vtu``, Gmsh ``.msh``, Medit ``.mesh``/``.meshb`` and the
-other formats meshio knows), with two exceptions measured to matter:
+other formats meshio knows), with two exceptions:
 
 * Medit ASCII ``.mesh`` is written here: meshio 5.3 formats it one row at a time in
-  Python (9.9 s for a million triangles on the development machine); the C++ core's
-  `_core.text_rows` formats each block of rows (shortest round-trip reals, as ``repr``),
-  0.25 s. Reading stays meshio's (1.5 s for a million
-  triangles; a hand-written ``np.fromfile`` reader measured no faster).
+  Python, far too slow for large meshes; the C++ core's `_core.text_rows` formats each
+  block of rows (shortest round-trip reals, as ``repr``). Reading stays meshio's (a
+  hand-written ``np.fromfile`` reader was no faster).
 * Gmsh ``.msh`` is written as Gmsh 4.1 *binary*: meshio 5.3.5's ASCII Gmsh writers
   format point and cell data with ``repr`` and write ``np.float64(1.0)`` under numpy 2,
   which no reader can parse back.

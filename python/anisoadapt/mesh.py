@@ -86,9 +86,10 @@ class Mesh:
         t = self.triangles
         e = np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]])
         e.sort(axis=1)
-        # One int64 key a pair, sorted, repeats dropped: np.sort takes 0.1 s where
-        # np.unique(e, axis=0) took 3.6 s at 1M triangles (and numpy 2.4's plain 1-D
-        # np.unique, hash-based, 2.5 s), each an uninterruptible C call.
+        # One int64 key a pair, sorted, repeats dropped: a plain sort of one integer
+        # array, where np.unique(e, axis=0) (a lexicographic sort of rows) and numpy 2's
+        # hash-based 1-D np.unique are many times slower on large meshes, each an
+        # uninterruptible C call.
         n = np.int64(max(self.n_points, 1))
         key = np.sort(e[:, 0] * n + e[:, 1])
         key = key[np.concatenate([[True], key[1:] != key[:-1]])] if len(key) else key

@@ -53,16 +53,11 @@ class NodalFunction:
     legs h). It adds to the adapted mesh's own error: the error against u is at most the
     error against u_h plus max |u - u_h|, and the adaptation also steers by u_h's Hessian.
 
-    Measured (benchmarks/nodal.py): f2 on [0, 6.5] x [0, 2.5] adapted to 4000 triangles
-    (recovered Hessian, 15 iterations, polishing) reaches L-inf 9.7e-3 given f2 itself.
-    Given only f2's values on uniform grids of 325,000 / 770,000 / 1,300,000 triangles,
-    whose interpolants are off by max |u - u_h| = 2.9e-3 / 1.2e-3 / 7.1e-4 (30% / 12% / 7%
-    of that error), it reaches 1.07e-2 / 9.6e-3 / 9.5e-3 against the true f2: 1.11 / 0.99 /
-    0.98 times the formula run's. Beyond that bias the outcome is sensitive to rounding:
-    a change of the locator that only changed which of two triangles sharing an edge is
-    returned once moved these ratios from 1.22 / 1.03 / 1.06 to 1.13 / 1.05 / 1.05.
-    Rule of thumb: keep max |u - u_h| below about 15% of the error aimed at, i.e. the data
-    mesh a few times finer than the adapted mesh where u varies most.
+    ``benchmarks/nodal.py`` measures that bias on data grids of several sizes; beyond it
+    the outcome is sensitive to rounding (which of two triangles sharing an edge the
+    locator returns for a point on it). Rule of thumb: keep max |u - u_h| below about 15%
+    of the error aimed at, i.e. the data mesh a few times finer than the adapted mesh
+    where u varies most.
     """
 
     def __init__(self, mesh: Mesh, values, outside: str = "raise", tolerance: float = TOLERANCE):

@@ -435,7 +435,7 @@ def _recover_hessian_quadratic_numpy(points, triangles, values):
 
     The reference the tests compare the C++ core with: same arguments, results
     (to rounding, amplified by the condition number of each local system) and
-    errors; about 30 times slower at 10^6 triangles.
+    errors; much slower on large meshes (one numpy pass per ring and fallback).
     """
     pts, tri, f = _validate(points, triangles, values)
     n = pts.shape[0]

@@ -32,14 +32,14 @@ with `shape` in [0, 1] (0: robust, 1: optimal).
 All constants are checked numerically in ``tests/test_saddle.py`` (lattice-sampled error,
 optimisation over triangle shapes) and by ``benchmarks/saddle.py``.
 
-Measured on the meshes the remesher actually makes (``benchmarks/saddle.py``, error per
-area over sqrt|det H| of each triangle in det H < 0): about 0.276 (0.72 of the definite
-constant) whatever the shape asked for. A Riemannian metric fixes a triangle's size and
-shape up to a rotation inside the metric, and the remesher picks that rotation freely:
-an |H|-equilateral triangle has 0.25 to 0.2887 depending on it (mean 0.2755), the
-optimal shape's metric 0.2236 to 0.3727 (mean 0.321). No metric does better than |H|
-(or its boosts, below) in the worst case, so `shape` = 0 is the one to use; the optimal
-0.2236 would need the remesher to control orientation. What a metric can do is to
+On the meshes the remesher makes, saddle triangles come out with about the error of an
+|H|-equilateral triangle at a random rotation, whatever shape is asked for
+(``benchmarks/saddle.py`` measures it per triangle): a Riemannian metric fixes a
+triangle's size and shape up to a rotation inside the metric, and the remesher picks
+that rotation freely. The |H|-equilateral shape is the one whose error varies least with
+that rotation and the optimal shape's the most, so no metric does better than |H| (or
+its boosts, below) in the worst case and `shape` = 0 is the one to use; the optimal
+constant would need the remesher to control orientation. What a metric can do is to
 choose, among the boosts (hyperbolic rotations, which preserve q and hence every
 triangle's error) of the saddle metric, the one in which the current mesh is already unit
 (`boost_to_mesh`): a mesh with well-oriented saddle triangles (e.g. right triangles with a
@@ -90,8 +90,7 @@ COHERENT_SPREAD = 0.05
 #: (`linf_metric`'s `boundary_error`). It takes the sides' edges (`SIDE_EDGE` in the
 #: optimal shape's metric) to 1.27 and the bases along the rows to 1.29, both clear of the
 #: collapse length 1/sqrt(2) and below the split length: without it the sides' edges,
-#: just above 1/sqrt(2), were collapsed in some runs (x^2 - y^2 at 16000 triangles before
-#: polishing: r 0.710 without it, 0.585 with).
+#: just above 1/sqrt(2), were collapsed in some runs.
 BOUNDARY_ERROR = 1.2
 #: `saddle_rows`: length (in the optimal shape's metric, where rows are sqrt(3)/2 high) of
 #: the boundary edges on the sides across the rows.
