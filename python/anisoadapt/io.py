@@ -207,6 +207,56 @@ def _read_numbers(fh, count: int) -> np.ndarray:
 _SOL_SIZE = {1: 1, 2: 2, 3: 3}  # scalar, vector, symmetric tensor (2D)
 
 
+def _sol_section(p: Path, fh):
+    """(n, values per vertex, data (n * values,)) of the open .sol file's SolAtVertices
+    section, after checking the header before it."""
+    dim = None
+    tokens = _tokens(fh)
+
+    def integer(what: str) -> int:
+        tok = next(tokens, None)
+        try:
+            return int(tok)
+        except (TypeError, ValueError):
+            raise ValueError(f"{p}: expected {what}, got {tok!r}") from None
+
+    for tok in tokens:
+        key = tok.decode(errors="replace")
+        if key == "MeshVersionFormatted":
+            integer("the format version")
+        elif key == "Dimension":
+            dim = integer("the dimension")
+            if dim != 2:
+                raise ValueError(f"{p}: dimension {dim}, only 2D solutions are supported")
+        elif key == "SolAtVertices":
+            n = integer("the number of vertices")
+            kinds = [integer("a solution type") for _ in range(integer("the number of solutions"))]
+            if len(kinds) != 1 or kinds[0] not in (1, 3):
+                raise ValueError(
+                    f"{p}: solution types {kinds}; expected one symmetric tensor (type 3) "
+                    "or one scalar size (type 1) per vertex"
+                )
+            size = _SOL_SIZE[kinds[0]]
+            data = _read_numbers(fh, n * size)
+            if data.size != n * size:
+                raise ValueError(
+                    f"{p}: SolAtVertices announces {n} vertices x {size} values, "
+                    f"found {data.size} numbers"
+                )
+            break
+        elif key == "End":
+            break
+        else:
+            raise ValueError(f"{p}: unexpected keyword {key!r} (expected SolAtVertices)")
+    else:
+        key = None
+    if key != "SolAtVertices":
+        raise ValueError(f"{p}: no SolAtVertices section")
+    if dim is None:
+        raise ValueError(f"{p}: no Dimension before SolAtVertices")
+    return n, size, data
+
+
 def read_sol(path) -> np.ndarray:
     """Read a Medit .sol file of one solution per vertex as a packed (n, 3) metric.
 
@@ -219,51 +269,8 @@ def read_sol(path) -> np.ndarray:
     and for scalar sizes that are not positive.
     """
     p = _existing(path)
-    dim = None
     with open(p, "rb") as fh:
-        tokens = _tokens(fh)
-
-        def integer(what: str) -> int:
-            tok = next(tokens, None)
-            try:
-                return int(tok)
-            except (TypeError, ValueError):
-                raise ValueError(f"{p}: expected {what}, got {tok!r}") from None
-
-        for tok in tokens:
-            key = tok.decode(errors="replace")
-            if key == "MeshVersionFormatted":
-                integer("the format version")
-            elif key == "Dimension":
-                dim = integer("the dimension")
-                if dim != 2:
-                    raise ValueError(f"{p}: dimension {dim}, only 2D solutions are supported")
-            elif key == "SolAtVertices":
-                n = integer("the number of vertices")
-                kinds = [integer("a solution type") for _ in range(integer("the number of solutions"))]
-                if len(kinds) != 1 or kinds[0] not in (1, 3):
-                    raise ValueError(
-                        f"{p}: solution types {kinds}; expected one symmetric tensor (type 3) "
-                        "or one scalar size (type 1) per vertex"
-                    )
-                size = _SOL_SIZE[kinds[0]]
-                data = _read_numbers(fh, n * size)
-                if data.size != n * size:
-                    raise ValueError(
-                        f"{p}: SolAtVertices announces {n} vertices x {size} values, "
-                        f"found {data.size} numbers"
-                    )
-                break
-            elif key == "End":
-                break
-            else:
-                raise ValueError(f"{p}: unexpected keyword {key!r} (expected SolAtVertices)")
-        else:
-            key = None
-    if key != "SolAtVertices":
-        raise ValueError(f"{p}: no SolAtVertices section")
-    if dim is None:
-        raise ValueError(f"{p}: no Dimension before SolAtVertices")
+        n, size, data = _sol_section(p, fh)
     if size == 3:
         return data.reshape(n, 3)
     h = data
