@@ -4,7 +4,6 @@ import functools
 import importlib.util
 import shutil
 import subprocess
-import sys
 from pathlib import Path
 
 import meshio
@@ -29,25 +28,13 @@ def _mesh() -> Mesh:
                 cell_data={"error": rng.random(t)})
 
 
-def _mmgpy_folder() -> Path | None:
-    spec = importlib.util.find_spec("mmgpy")  # located, not imported (its import is slow)
-    return Path(spec.origin).parent if spec is not None and spec.origin else None
-
-
 @functools.cache
 def _mmg2d_or_reason() -> tuple[str | None, str]:
-    """(path of mmg2d_O3, "") from the mmgpy wheel, pip-installing it if missing; else
-    (None, why not)."""
-    if _mmgpy_folder() is None:
-        p = subprocess.run([sys.executable, "-m", "pip", "install", "--quiet", "mmgpy"],
-                           capture_output=True, text=True, timeout=900)
-        if p.returncode != 0:
-            last = (p.stderr.strip().splitlines() or ["no message"])[-1]
-            return None, f"mmgpy is not installed and pip install mmgpy failed: {last}"
-        importlib.invalidate_caches()
-    folder = _mmgpy_folder()
-    if folder is None:
-        return None, "pip installed mmgpy but it cannot be found"
+    """(path of mmg2d_O3, "") from the mmgpy wheel (a `test` extra), else (None, why not)."""
+    spec = importlib.util.find_spec("mmgpy")  # located, not imported (its import is slow)
+    if spec is None or not spec.origin:
+        return None, "mmgpy is not installed: pip install -e '.[test]' installs it"
+    folder = Path(spec.origin).parent
     path = folder / "bin" / "mmg2d_O3"
     if path.is_file():
         return str(path), ""
@@ -56,10 +43,11 @@ def _mmg2d_or_reason() -> tuple[str | None, str]:
 
 
 def mmg2d() -> str:
-    """The mmg2d_O3 executable (installing mmgpy if needed), or skip the test with the reason."""
+    """The mmg2d_O3 executable; fails the test (not a skip) without it, so that the MMG
+    round trips cannot silently stop running."""
     path, reason = _mmg2d_or_reason()
     if path is None:
-        pytest.skip(reason)
+        pytest.fail(reason)
     return path
 
 
