@@ -106,10 +106,21 @@ class Mesh:
         return half[counts[inverse] == 1]
 
     @functools.cached_property
+    def _boundary_info(self) -> tuple[np.ndarray, np.ndarray]:
+        # The core's classification (`_core.boundary_info`), the one the remesher and the
+        # polisher use: Python classifies no boundary vertex itself.
+        return _core.boundary_info(self.points, self.triangles)
+
+    @property
     def boundary_kind(self) -> np.ndarray:
         """(n,) int8: 0 interior, 1 boundary vertex on a straight segment, 2 corner."""
-        kind, _ = _core.boundary_info(self.points, self.triangles)
-        return kind
+        return self._boundary_info[0]
+
+    @property
+    def boundary_direction(self) -> np.ndarray:
+        """(n, 2) unit tangent of the boundary at the vertices of kind 1 (the direction
+        along which they may slide), zero at the others."""
+        return self._boundary_info[1]
 
     @functools.cached_property
     def boundary_triangles(self) -> np.ndarray:
