@@ -107,8 +107,8 @@ class Mesh:
 
     @functools.cached_property
     def _boundary_info(self) -> tuple[np.ndarray, np.ndarray]:
-        # The core's classification (`_core.boundary_info`), the one the remesher and the
-        # polisher use: Python classifies no boundary vertex itself.
+        # The core's classification (`_core.boundary_info`, the polisher's): Python
+        # classifies no boundary vertex itself.
         return _core.boundary_info(self.points, self.triangles)
 
     @property
