@@ -1,13 +1,12 @@
 """Mesh and metric files.
 
 Meshes go through meshio (``.vtu``, Gmsh ``.msh``, Medit ``.mesh``/``.meshb`` and the
-other formats meshio knows), with two exceptions measured to matter:
+other formats meshio knows), with two exceptions:
 
 * Medit ASCII ``.mesh`` is written here: meshio 5.3 formats it one row at a time in
-  Python (9.9 s for a million triangles on the development machine); the C++ core's
-  `_core.text_rows` formats each block of rows (shortest round-trip reals, as ``repr``),
-  0.25 s. Reading stays meshio's (1.5 s for a million
-  triangles; a hand-written ``np.fromfile`` reader measured no faster).
+  Python, far too slow for large meshes; the C++ core's `_core.text_rows` formats each
+  block of rows (shortest round-trip reals, as ``repr``). Reading stays meshio's (a
+  hand-written ``np.fromfile`` reader was no faster).
 * Gmsh ``.msh`` is written as Gmsh 4.1 *binary*: meshio 5.3.5's ASCII Gmsh writers
   format point and cell data with ``repr`` and write ``np.float64(1.0)`` under numpy 2,
   which no reader can parse back.
@@ -24,13 +23,18 @@ A metric file is one of
 
 from __future__ import annotations
 
+import contextlib
+import io as _io
 import logging
 from pathlib import Path
 
+import meshio
 import numpy as np
 
+from anisoadapt import _core
 from anisoadapt.mesh import Mesh
-from anisoadapt.metric import pack, validate_metric
+from anisoadapt.metric import validate_metric
+from anisoadapt.tensor import pack
 
 log = logging.getLogger("anisoadapt")
 
@@ -55,11 +59,6 @@ def _existing(path) -> Path:
 def _meshio_read(path):
     """meshio.read, with what meshio prints (warnings, and its reasons before it calls
     sys.exit on an unreadable file) captured: logged, or made the ValueError's message."""
-    import contextlib
-    import io as _io
-
-    import meshio
-
     p = _existing(path)
     printed = _io.StringIO()
     try:
@@ -135,8 +134,6 @@ def write_mesh(mesh: Mesh, path) -> None:
 def _write_rows(fh, reals: np.ndarray, integers: np.ndarray) -> None:
     """Rows of `reals` (n, k) then `integers` (n, j) to the binary file `fh`, one line a
     row (`_core.text_rows`), a block at a time."""
-    from anisoadapt import _core
-
     reals = np.ascontiguousarray(reals, dtype=np.float64)
     integers = np.ascontiguousarray(integers, dtype=np.int64)
     for start in range(0, len(reals), _ROWS_PER_BLOCK):
@@ -210,6 +207,56 @@ def _read_numbers(fh, count: int) -> np.ndarray:
 _SOL_SIZE = {1: 1, 2: 2, 3: 3}  # scalar, vector, symmetric tensor (2D)
 
 
+def _sol_section(p: Path, fh):
+    """(n, values per vertex, data (n * values,)) of the open .sol file's SolAtVertices
+    section, after checking the header before it."""
+    dim = None
+    tokens = _tokens(fh)
+
+    def integer(what: str) -> int:
+        tok = next(tokens, None)
+        try:
+            return int(tok)
+        except (TypeError, ValueError):
+            raise ValueError(f"{p}: expected {what}, got {tok!r}") from None
+
+    for tok in tokens:
+        key = tok.decode(errors="replace")
+        if key == "MeshVersionFormatted":
+            integer("the format version")
+        elif key == "Dimension":
+            dim = integer("the dimension")
+            if dim != 2:
+                raise ValueError(f"{p}: dimension {dim}, only 2D solutions are supported")
+        elif key == "SolAtVertices":
+            n = integer("the number of vertices")
+            kinds = [integer("a solution type") for _ in range(integer("the number of solutions"))]
+            if len(kinds) != 1 or kinds[0] not in (1, 3):
+                raise ValueError(
+                    f"{p}: solution types {kinds}; expected one symmetric tensor (type 3) "
+                    "or one scalar size (type 1) per vertex"
+                )
+            size = _SOL_SIZE[kinds[0]]
+            data = _read_numbers(fh, n * size)
+            if data.size != n * size:
+                raise ValueError(
+                    f"{p}: SolAtVertices announces {n} vertices x {size} values, "
+                    f"found {data.size} numbers"
+                )
+            break
+        elif key == "End":
+            break
+        else:
+            raise ValueError(f"{p}: unexpected keyword {key!r} (expected SolAtVertices)")
+    else:
+        key = None
+    if key != "SolAtVertices":
+        raise ValueError(f"{p}: no SolAtVertices section")
+    if dim is None:
+        raise ValueError(f"{p}: no Dimension before SolAtVertices")
+    return n, size, data
+
+
 def read_sol(path) -> np.ndarray:
     """Read a Medit .sol file of one solution per vertex as a packed (n, 3) metric.
 
@@ -222,51 +269,8 @@ def read_sol(path) -> np.ndarray:
     and for scalar sizes that are not positive.
     """
     p = _existing(path)
-    dim = None
     with open(p, "rb") as fh:
-        tokens = _tokens(fh)
-
-        def integer(what: str) -> int:
-            tok = next(tokens, None)
-            try:
-                return int(tok)
-            except (TypeError, ValueError):
-                raise ValueError(f"{p}: expected {what}, got {tok!r}") from None
-
-        for tok in tokens:
-            key = tok.decode(errors="replace")
-            if key == "MeshVersionFormatted":
-                integer("the format version")
-            elif key == "Dimension":
-                dim = integer("the dimension")
-                if dim != 2:
-                    raise ValueError(f"{p}: dimension {dim}, only 2D solutions are supported")
-            elif key == "SolAtVertices":
-                n = integer("the number of vertices")
-                kinds = [integer("a solution type") for _ in range(integer("the number of solutions"))]
-                if len(kinds) != 1 or kinds[0] not in (1, 3):
-                    raise ValueError(
-                        f"{p}: solution types {kinds}; expected one symmetric tensor (type 3) "
-                        "or one scalar size (type 1) per vertex"
-                    )
-                size = _SOL_SIZE[kinds[0]]
-                data = _read_numbers(fh, n * size)
-                if data.size != n * size:
-                    raise ValueError(
-                        f"{p}: SolAtVertices announces {n} vertices x {size} values, "
-                        f"found {data.size} numbers"
-                    )
-                break
-            elif key == "End":
-                break
-            else:
-                raise ValueError(f"{p}: unexpected keyword {key!r} (expected SolAtVertices)")
-        else:
-            key = None
-    if key != "SolAtVertices":
-        raise ValueError(f"{p}: no SolAtVertices section")
-    if dim is None:
-        raise ValueError(f"{p}: no Dimension before SolAtVertices")
+        n, size, data = _sol_section(p, fh)
     if size == 3:
         return data.reshape(n, 3)
     h = data

@@ -1,4 +1,10 @@
-"""The Mesh data object: plain numpy arrays, validated once, connectivity cached."""
+"""The Mesh data object: plain numpy arrays, validated once, connectivity cached.
+
+The bottom of the package's layers: a mesh knows its arrays, their derived quantities
+(areas, angles, edges, boundary) and its meshio conversion, nothing else. Structured
+meshes are built in `anisoadapt.generators`, pictures drawn by `anisoadapt.plot`
+(``plot.show(mesh)``, ``plot.to_pyvista(mesh)``).
+"""
 
 from __future__ import annotations
 
@@ -6,6 +12,7 @@ import dataclasses
 import functools
 from dataclasses import dataclass, field
 
+import meshio
 import numpy as np
 
 from anisoadapt import _core
@@ -79,9 +86,10 @@ class Mesh:
         t = self.triangles
         e = np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]])
         e.sort(axis=1)
-        # One int64 key a pair, sorted, repeats dropped: np.sort takes 0.1 s where
-        # np.unique(e, axis=0) took 3.6 s at 1M triangles (and numpy 2.4's plain 1-D
-        # np.unique, hash-based, 2.5 s), each an uninterruptible C call.
+        # One int64 key a pair, sorted, repeats dropped: a plain sort of one integer
+        # array, where np.unique(e, axis=0) (a lexicographic sort of rows) and numpy 2's
+        # hash-based 1-D np.unique are many times slower on large meshes, each an
+        # uninterruptible C call.
         n = np.int64(max(self.n_points, 1))
         key = np.sort(e[:, 0] * n + e[:, 1])
         key = key[np.concatenate([[True], key[1:] != key[:-1]])] if len(key) else key
@@ -98,10 +106,21 @@ class Mesh:
         return half[counts[inverse] == 1]
 
     @functools.cached_property
+    def _boundary_info(self) -> tuple[np.ndarray, np.ndarray]:
+        # The core's classification (`_core.boundary_info`, the polisher's): Python
+        # classifies no boundary vertex itself.
+        return _core.boundary_info(self.points, self.triangles)
+
+    @property
     def boundary_kind(self) -> np.ndarray:
         """(n,) int8: 0 interior, 1 boundary vertex on a straight segment, 2 corner."""
-        kind, _ = _core.boundary_info(self.points, self.triangles)
-        return kind
+        return self._boundary_info[0]
+
+    @property
+    def boundary_direction(self) -> np.ndarray:
+        """(n, 2) unit tangent of the boundary at the vertices of kind 1 (the direction
+        along which they may slide), zero at the others."""
+        return self._boundary_info[1]
 
     @functools.cached_property
     def boundary_triangles(self) -> np.ndarray:
@@ -128,8 +147,6 @@ class Mesh:
     # ---------------------------------------------------------------- I/O
     def to_meshio(self, dim: int = 2):
         """meshio.Mesh with a "triangle" block; `dim=3` pads the points with z = 0."""
-        import meshio
-
         points = self.points if dim == 2 else np.column_stack([self.points, np.zeros(self.n_points)])
         return meshio.Mesh(
             points,
@@ -156,27 +173,8 @@ class Mesh:
 
     @classmethod
     def read(cls, path) -> Mesh:
-        import meshio
-
+        """Read through meshio (see `anisoadapt.io.read_mesh` for checked reading)."""
         return cls.from_meshio(meshio.read(path))
-
-    # ---------------------------------------------------------------- pictures
-    def to_pyvista(self):
-        """pyvista.UnstructuredGrid at z = 0 with the point and cell data (needs pyvista)."""
-        from anisoadapt.plot import to_pyvista
-
-        return to_pyvista(self)
-
-    def plot(self, scalars=None, show_edges=True, off_screen=None, screenshot=None, **kwargs):
-        """Show the mesh with pyvista (notebooks included); off-screen when `screenshot` is given.
-
-        `scalars` names a point_data/cell_data field or is an array; other keywords go to
-        pyvista's ``plot``. PNG pictures for files: see `anisoadapt.plot`.
-        """
-        from anisoadapt.plot import show
-
-        return show(self, scalars=scalars, show_edges=show_edges, off_screen=off_screen,
-                    screenshot=screenshot, **kwargs)
 
 
 def signed_areas(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
@@ -193,80 +191,3 @@ def min_angles(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
     cross = np.abs(u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0])
     dot = (u * v).sum(axis=2)
     return np.degrees(np.arctan2(cross, dot).min(axis=1))
-
-
-MAX_ELEMENTS = 100_000_000  # rectangle(): about 10 GB of arrays on the way
-
-
-def rectangle(x0: float, x1: float, y0: float, y1: float, elements: int = 1000,
-              cells: str = "right") -> Mesh:
-    """Uniform structured mesh of [x0, x1] x [y0, y1] with about `elements` triangles.
-
-    cells="right": square-ish cells (nx/ny close to the aspect ratio), each split into two
-    right triangles by one diagonal (`grid`). cells="equilateral": rows of triangles with
-    their bases along x, every other row shifted by half a base, the rows stretched to
-    fit the height (`rows`); half triangles close the rows at x0 and x1.
-    """
-    if not (np.isfinite([x0, x1, y0, y1]).all() and x1 > x0 and y1 > y0):
-        raise ValueError(f"rectangle needs x0 < x1 and y0 < y1, got {x0}, {x1}, {y0}, {y1}")
-    if not elements >= 2:
-        raise ValueError(f"elements must be >= 2, got {elements}")
-    if not elements <= MAX_ELEMENTS:
-        raise ValueError(f"elements must be <= {MAX_ELEMENTS} (memory), got {elements}")
-    if cells not in ("right", "equilateral"):
-        raise ValueError(f"cells must be 'right' or 'equilateral', got {cells!r}")
-    if cells == "equilateral":
-        base = np.sqrt(4.0 * (x1 - x0) * (y1 - y0) / (np.sqrt(3.0) * elements))
-        ny = max(1, int(round((y1 - y0) / (0.5 * np.sqrt(3.0) * base))))
-        nx = max(1, int(round((elements / ny - 1.0) / 2.0)))
-        return rows(x0, x1, y0, y1, nx, ny)
-    aspect = (x1 - x0) / (y1 - y0)
-    ny = max(1, int(round(np.sqrt(elements / (2.0 * aspect)))))
-    nx = max(1, int(round(elements / (2.0 * ny))))
-    return grid(x0, x1, y0, y1, nx, ny)
-
-
-def rows(x0: float, x1: float, y0: float, y1: float, nx: int, ny: int) -> Mesh:
-    """ny rows of triangles, nx bases along x per row: even rows of points at the nx + 1
-    base ends, odd rows at the nx base midpoints plus x0 and x1 (every other row shifted
-    by half a base); ny (2 nx + 1) triangles, equilateral when the row height is
-    sqrt(3)/2 of the base."""
-    if nx < 1 or ny < 1:
-        raise ValueError(f"rows needs nx, ny >= 1, got {nx}, {ny}")
-    hx = (x1 - x0) / nx
-    even = x0 + hx * np.arange(nx + 1)
-    odd = np.r_[x0, x0 + hx * (np.arange(nx) + 0.5), x1]
-    even[-1] = odd[-1] = x1
-    ys = y0 + (y1 - y0) * np.arange(ny + 1) / ny
-    ys[-1] = y1
-    xs = [even if j % 2 == 0 else odd for j in range(ny + 1)]
-    first = np.cumsum([0] + [len(x) for x in xs])
-    points = np.column_stack([np.concatenate(xs), np.repeat(ys, [len(x) for x in xs])])
-    i, k = np.arange(nx), np.arange(nx + 1)
-    strips = []
-    for j in range(ny):
-        lo, hi = first[j], first[j + 1]
-        if j % 2 == 0:  # even row below (a: nx + 1 points), odd above (b: nx + 2)
-            up = np.column_stack([lo + i, lo + i + 1, hi + i + 1])
-            down = np.column_stack([lo + k, hi + k + 1, hi + k])
-        else:  # odd row below (b), even above (a)
-            up = np.column_stack([lo + k, lo + k + 1, hi + k])
-            down = np.column_stack([lo + i + 1, hi + i + 1, hi + i])
-        strips += [up, down]
-    return Mesh(points, np.concatenate(strips))
-
-
-def grid(x0: float, x1: float, y0: float, y1: float, nx: int, ny: int) -> Mesh:
-    """Structured mesh of nx x ny cells, each split by its (0,0)-(1,1) diagonal."""
-    if nx < 1 or ny < 1:
-        raise ValueError(f"grid needs nx, ny >= 1, got {nx}, {ny}")
-    x = np.linspace(x0, x1, nx + 1)
-    y = np.linspace(y0, y1, ny + 1)
-    x[0], x[-1], y[0], y[-1] = x0, x1, y0, y1
-    X, Y = np.meshgrid(x, y)
-    points = np.column_stack([X.ravel(), Y.ravel()])
-    i, j = np.meshgrid(np.arange(nx), np.arange(ny))
-    v00 = (j * (nx + 1) + i).ravel()
-    v10, v01, v11 = v00 + 1, v00 + nx + 1, v00 + nx + 2
-    tris = np.concatenate([np.column_stack([v00, v10, v11]), np.column_stack([v00, v11, v01])])
-    return Mesh(points, tris)

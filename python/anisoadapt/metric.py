@@ -32,24 +32,9 @@ from anisoadapt.saddle import (
     saddle_factors,
     transition_weight,
 )
+from anisoadapt.tensor import abs_eigen, from_eigen, pack, sym_eigen, unpack  # noqa: F401 (re-export)
 
 SQRT3 = np.sqrt(3.0)
-
-
-def pack(m: np.ndarray) -> np.ndarray:
-    """(n, 2, 2) -> (n, 3) packed (xx, xy, yy)."""
-    m = np.asarray(m, dtype=np.float64)
-    return np.ascontiguousarray(np.stack([m[:, 0, 0], 0.5 * (m[:, 0, 1] + m[:, 1, 0]), m[:, 1, 1]], axis=1))
-
-
-def unpack(m: np.ndarray) -> np.ndarray:
-    """(n, 3) packed (xx, xy, yy) -> (n, 2, 2)."""
-    m = np.asarray(m, dtype=np.float64)
-    if m.ndim != 2 or m.shape[1] != 3:
-        raise ValueError(f"packed metric has shape {m.shape}, expected (N, 3)")
-    out = np.empty((len(m), 2, 2))
-    out[:, 0, 0], out[:, 0, 1], out[:, 1, 0], out[:, 1, 1] = m[:, 0], m[:, 1], m[:, 1], m[:, 2]
-    return out
 
 
 def validate_metric(m: np.ndarray, n: int) -> np.ndarray:
@@ -78,18 +63,6 @@ def validate_metric(m: np.ndarray, n: int) -> np.ndarray:
             f"metric at point {int(bad[0])} is not positive definite: {m[bad[0]].tolist()}"
         )
     return m
-
-
-def abs_eigen(h: np.ndarray):
-    """Eigen-decomposition of |H|: (lambda (n, 2) ascending >= 0, vectors (n, 2, 2))."""
-    h = np.asarray(h, dtype=np.float64)
-    lam, vec = np.linalg.eigh(0.5 * (h + np.swapaxes(h, 1, 2)))
-    return np.abs(lam), vec
-
-
-def from_eigen(lam: np.ndarray, vec: np.ndarray) -> np.ndarray:
-    """R diag(lam) R^T for lam (n, 2), R (n, 2, 2)."""
-    return np.einsum("nij,nj,nkj->nik", vec, lam, vec)
 
 
 def integral_sqrt_det(mesh: Mesh, m_det_sqrt: np.ndarray) -> float:
@@ -229,7 +202,7 @@ def _shaped_eigen(mesh: Mesh, hessian: np.ndarray, opts: MetricOptions):
     """Eigenvalues (n, 2) and vectors (n, 2, 2) of the metric's shape before k: those of
     |H|, times `anisoadapt.saddle.saddle_factors` where H is indefinite with
     `sign_aware` (hyperbolically rotated towards `mesh` with `saddle_boost`)."""
-    signed, vec = np.linalg.eigh(0.5 * (hessian + np.swapaxes(hessian, 1, 2)))
+    signed, vec = sym_eigen(hessian)
     lam = np.abs(signed)  # |H|'s eigenvalues, as abs_eigen
     if not opts.sign_aware:
         return lam, vec
@@ -266,9 +239,8 @@ def boundary_tangents(mesh: Mesh) -> tuple[np.ndarray, np.ndarray]:
     """(indices (s,), unit tangents (s, 2)) of the vertices on straight boundary segments
     (`Mesh.boundary_kind` 1; corners excluded), from `_core.boundary_info`: the directions
     along which the remesher slides them."""
-    kind, direction = _core.boundary_info(mesh.points, mesh.triangles)
-    seg = np.flatnonzero(kind == 1)
-    return seg, direction[seg]
+    seg = np.flatnonzero(mesh.boundary_kind == 1)
+    return seg, mesh.boundary_direction[seg]
 
 
 def error_correction(

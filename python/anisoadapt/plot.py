@@ -3,7 +3,11 @@
 Meshes are drawn with pyvista off-screen (the plane z = 0 seen from above with a
 parallel projection, no lighting so colours are exact); histories with matplotlib's
 Agg canvas. Both are optional dependencies (``pip install anisoadapt[plot]``) imported
-only when a function here is called.
+only when a function here is called, the one exception to the package's top-level
+imports, so that the rest of the package works without them.
+
+`to_pyvista(mesh)` converts a mesh and `show(mesh)` displays it interactively; they are
+functions here, not `Mesh` methods, so that the mesh stays plain data below this layer.
 
 Every ``plot_*`` function takes the mesh (or history) and a PNG path and returns the
 path. ``size=(width, height)`` in pixels; by default the width is 1200 and the height
@@ -17,6 +21,9 @@ import os
 from pathlib import Path
 
 import numpy as np
+
+from anisoadapt.metric import validate_metric
+from anisoadapt.tensor import sym_eigen
 
 DEFAULT_WIDTH = 1200
 MAX_HEIGHT = 1200
@@ -269,12 +276,10 @@ def metric_ellipses(points, metric, resolution: int = 48, scale: float = 1.0):
         1 draws the unit ellipse, whose radius in a direction is the edge length the
         metric prescribes there.
     """
-    from anisoadapt.metric import validate_metric
-
     pv = _pyvista()
     p = np.asarray(points, dtype=np.float64)
     m = validate_metric(metric, len(p))
-    lam, vec = np.linalg.eigh(m)
+    lam, vec = sym_eigen(m)
     if not (lam > 0).all():
         raise ValueError("metric must be positive definite")
     t = np.linspace(0.0, 2.0 * np.pi, resolution, endpoint=False)
@@ -329,8 +334,6 @@ def plot_metric(mesh, path, metric=None, *, count: int = 300, scale: float = 0.4
     window, size, title, **kwargs
         As for `plot_mesh` (kwargs go to the mesh's ``add_mesh``).
     """
-    from anisoadapt.metric import validate_metric
-
     if metric is None:
         if "metric" not in mesh.point_data:
             raise ValueError("the mesh has no point_data['metric']; pass the metric")

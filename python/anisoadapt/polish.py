@@ -22,7 +22,7 @@ import numpy as np
 from anisoadapt import _core
 from anisoadapt.error import interpolation_error, lattice
 from anisoadapt.mesh import Mesh, min_angles, signed_areas
-from anisoadapt.metric import unpack
+from anisoadapt.tensor import sym_eigen, unpack
 from anisoadapt.options import PolishOptions
 
 
@@ -50,7 +50,7 @@ def _step_shape(mesh: Mesh) -> np.ndarray:
     n = mesh.n_points
     packed = mesh.point_data.get("metric")
     if packed is not None and np.shape(packed) == (n, 3):
-        lam, vec = np.linalg.eigh(unpack(np.asarray(packed)))
+        lam, vec = sym_eigen(unpack(np.asarray(packed)))
         with np.errstate(divide="ignore", invalid="ignore"):
             shape = np.einsum("nij,nj,nkj->nik", vec, 1.0 / np.sqrt(lam), vec)
         shape[~np.isfinite(shape).all(axis=(1, 2))] = 0.0

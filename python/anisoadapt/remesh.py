@@ -6,7 +6,8 @@ import numpy as np
 
 from anisoadapt import _core
 from anisoadapt.mesh import Mesh
-from anisoadapt.metric import pack, predicted_triangles, unpack, validate_metric
+from anisoadapt.metric import predicted_triangles, validate_metric
+from anisoadapt.tensor import pack, unpack
 from anisoadapt.options import RemeshOptions
 
 

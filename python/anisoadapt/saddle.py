@@ -32,14 +32,14 @@ with `shape` in [0, 1] (0: robust, 1: optimal).
 All constants are checked numerically in ``tests/test_saddle.py`` (lattice-sampled error,
 optimisation over triangle shapes) and by ``benchmarks/saddle.py``.
 
-Measured on the meshes the remesher actually makes (``benchmarks/saddle.py``, error per
-area over sqrt|det H| of each triangle in det H < 0): about 0.276 (0.72 of the definite
-constant) whatever the shape asked for. A Riemannian metric fixes a triangle's size and
-shape up to a rotation inside the metric, and the remesher picks that rotation freely:
-an |H|-equilateral triangle has 0.25 to 0.2887 depending on it (mean 0.2755), the
-optimal shape's metric 0.2236 to 0.3727 (mean 0.321). No metric does better than |H|
-(or its boosts, below) in the worst case, so `shape` = 0 is the one to use; the optimal
-0.2236 would need the remesher to control orientation. What a metric can do is to
+On the meshes the remesher makes, saddle triangles come out with about the error of an
+|H|-equilateral triangle at a random rotation, whatever shape is asked for
+(``benchmarks/saddle.py`` measures it per triangle): a Riemannian metric fixes a
+triangle's size and shape up to a rotation inside the metric, and the remesher picks
+that rotation freely. The |H|-equilateral shape is the one whose error varies least with
+that rotation and the optimal shape's the most, so no metric does better than |H| (or
+its boosts, below) in the worst case and `shape` = 0 is the one to use; the optimal
+constant would need the remesher to control orientation. What a metric can do is to
 choose, among the boosts (hyperbolic rotations, which preserve q and hence every
 triangle's error) of the saddle metric, the one in which the current mesh is already unit
 (`boost_to_mesh`): a mesh with well-oriented saddle triangles (e.g. right triangles with a
@@ -60,6 +60,9 @@ closer together, and `adapt` raises the metric along the boundary
 from __future__ import annotations
 
 import numpy as np
+
+from anisoadapt.mesh import Mesh, signed_areas
+from anisoadapt.tensor import sym_eigen
 
 #: Least error per area and sqrt|det H| of q = x^T H x / 2, H definite (ERRATA item 3).
 DEFINITE_CONSTANT = 2.0 / (3.0 * np.sqrt(3.0))
@@ -87,8 +90,7 @@ COHERENT_SPREAD = 0.05
 #: (`linf_metric`'s `boundary_error`). It takes the sides' edges (`SIDE_EDGE` in the
 #: optimal shape's metric) to 1.27 and the bases along the rows to 1.29, both clear of the
 #: collapse length 1/sqrt(2) and below the split length: without it the sides' edges,
-#: just above 1/sqrt(2), were collapsed in some runs (x^2 - y^2 at 16000 triangles before
-#: polishing: r 0.710 without it, 0.585 with).
+#: just above 1/sqrt(2), were collapsed in some runs.
 BOUNDARY_ERROR = 1.2
 #: `saddle_rows`: length (in the optimal shape's metric, where rows are sqrt(3)/2 high) of
 #: the boundary edges on the sides across the rows.
@@ -290,7 +292,7 @@ def coherent_saddle(hessian: np.ndarray, weights: np.ndarray) -> tuple[int, floa
     w = np.asarray(weights, dtype=np.float64)
     if h.ndim != 3 or h.shape[1:] != (2, 2) or w.shape != (len(h),):
         raise ValueError(f"need hessian (n, 2, 2) and weights (n,), got {h.shape} and {w.shape}")
-    lam, vec = np.linalg.eigh(0.5 * (h + np.swapaxes(h, 1, 2)))
+    lam, vec = sym_eigen(h)
     w = w * np.sqrt(np.abs(lam[:, 0] * lam[:, 1]))
     total = w.sum()
     if not (np.isfinite(total) and total > 0.0):
@@ -331,8 +333,6 @@ def saddle_rows(x0: float, x1: float, y0: float, y1: float, elements: int, axis:
     that no edge there spans more than a row. nx and ny are the pair nearest the optimal
     row shape among those within 2% of `elements` (or the nearest count).
     """
-    from anisoadapt.mesh import Mesh
-
     if axis not in (0, 1):
         raise ValueError(f"axis must be 0 or 1, got {axis!r}")
     if not (np.isfinite(ratio) and ratio > 0.0):
@@ -378,8 +378,6 @@ def _zipper(a: np.ndarray, key_a: np.ndarray, b: np.ndarray, key_b: np.ndarray) 
 
 def _rows_mesh(x0, x1, y0, y1, nx: int, ny: int):
     """`saddle_rows`' mesh of nx bases per row and ny rows."""
-    from anisoadapt.mesh import Mesh, signed_areas
-
     hx, hy = (x1 - x0) / nx, (y1 - y0) / ny
     ys = y0 + hy * np.arange(ny + 1.0)
     ys[-1] = y1

@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from anisoadapt.mesh import rectangle  # generators
+from anisoadapt.generators import rectangle
 from anisoadapt.mesh import Mesh
 from anisoadapt.metric import abs_eigen, integral_sqrt_det
 from anisoadapt.options import MetricOptions, RemeshOptions
