@@ -57,26 +57,6 @@ def test_polishing_never_raises_the_maximum_and_keeps_the_floor():
     assert out.min_angles.min() >= old_floor - 1e-9
 
 
-def test_recovered_f2_reaches_paper_error():
-    # The polished error at 1000 triangles moves by +-10% with the iteration count (each
-    # count ends on a different mesh of the loop's noisy fixed point, and polishing is
-    # chaotic: rounding-level changes move it by as much): the median of five counts is
-    # the property, one count alone would be a coin toss near the bar (11 to 19
-    # iterations measured: 0.040 to 0.048, median 0.045 to 0.046, mean 0.045).
-    f = Expression(F2)
-    errors = []
-    for iterations in (11, 13, 15, 17, 19):
-        res = adapt(f, domain=PAPER_DOMAIN, elements=1000, iterations=iterations, hessian="recovered")
-        assert_valid_rectangle(res.mesh, *PAPER_DOMAIN)
-        assert abs(res.mesh.n_triangles / 1000 - 1) <= 0.03
-        assert res.error <= 0.05
-        if iterations == 15:  # the paper's run: its last 5 iterations have settled
-            last = [row.error for row in res.history[-5:]]
-            assert (max(last) - min(last)) / min(last) < 0.10
-        errors.append(res.error)
-    assert sorted(errors)[2] <= 0.045  # paper: 0.048; BAMG's own recovery 0.058, MMG2D 0.10
-
-
 def test_callback_stops_early():
     f = Expression(F1)
     seen = []

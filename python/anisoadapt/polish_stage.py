@@ -46,8 +46,8 @@ def polish_stage(mesh: Mesh, f, elements: int, po: PolishOptions, order: int, tr
     Above `po.window` triangles (with their per-triangle error `tri_err`) this is done on
     the `anisoadapt.polish.window` of the `po.window` worst triangles, stitched back."""
     if po.window and tri_err is not None and mesh.n_triangles > po.window:
-        # Restarts are for whole meshes: on a window they doubled the time of a 1M-triangle
-        # f2 run for r 1.232 -> 1.224.
+        # Restarts are for whole meshes: on a window they cost about as much again as the
+        # rest of the polishing for a gain under 1%.
         po = dataclasses.replace(po, restarts=0)
         part = window(mesh, tri_err, po.window)
         outside = mesh.n_triangles - part.sub.n_triangles
