@@ -498,3 +498,68 @@ def test_polish_options_integer_fields_are_checked(name, bad):
     with pytest.raises(ValueError, match=f"{name} must be an integer >= 0"):
         PolishOptions(**{name: bad})
     assert getattr(PolishOptions(**{name: 0}), name) == 0
+
+
+# ------------------------------------------------------------------ option field types
+@pytest.mark.parametrize(
+    ("kind", "kwargs", "message"),
+    [
+        (RemeshOptions, dict(max_iterations=2.5), "max_iterations must be an integer, got float 2.5"),
+        (RemeshOptions, dict(max_iterations=True), "max_iterations must be an integer, got bool True"),
+        (RemeshOptions, dict(max_vertices="1000"), "max_vertices must be an integer, got str '1000'"),
+        (RemeshOptions, dict(should_split="no"), "should_split must be True or False, got str 'no'"),
+        (RemeshOptions, dict(should_swap=1), "should_swap must be True or False, got int 1"),
+        (RemeshOptions, dict(min_move="0.1"), "min_move must be a number, got str '0.1'"),
+        (RemeshOptions, dict(max_size=None), "max_size must be a number, got NoneType None"),
+        (RemeshOptions, dict(swap_criterion=3), "swap_criterion must be 'quality' or 'error', got int 3"),
+        (PolishOptions, dict(directions=3.7), "directions must be an integer, got float 3.7"),
+        (PolishOptions, dict(min_angle=False), "min_angle must be a number, got bool False"),
+        (PolishOptions, dict(order=np.float64(12.0)), "order must be an integer, got float64 12.0"),
+        (MetricOptions, dict(gradation="1.5"), "gradation must be a number or None, got str '1.5'"),
+        (MetricOptions, dict(saddle_boost=np.int64(1)), "saddle_boost must be True or False, got int64 1"),
+        (MetricOptions, dict(max_aspect=None), "max_aspect must be a number, got NoneType None"),
+    ],
+)
+def test_option_field_types(kind, kwargs, message):
+    with pytest.raises(TypeError, match=exact(message)):
+        kind(**kwargs)
+    with pytest.raises(ValueError, match=exact(message)):  # also bad input, like a range error
+        kind(**kwargs)
+
+
+@pytest.mark.parametrize(
+    ("kind", "kwargs", "message"),
+    [
+        (RemeshOptions, dict(max_length_desired=np.inf), "max_length_desired must be finite, got inf"),
+        (RemeshOptions, dict(max_size=np.inf), "max_size must be finite, got inf"),
+        (RemeshOptions, dict(min_move=np.nan), "min_move must be >= 0, got nan"),
+        (MetricOptions, dict(gradation=np.inf), "gradation must be finite, got inf"),
+        (MetricOptions, dict(saddle_shape=np.nan), "saddle_shape must be a number in [0, 1], got nan"),
+    ],
+)
+def test_option_fields_are_finite(kind, kwargs, message):
+    with pytest.raises(ValueError, match=exact(message)):
+        kind(**kwargs)
+
+
+def test_option_fields_take_numpy_scalars_as_python_ones():
+    o = RemeshOptions(max_iterations=np.int32(5), min_move=np.float32(0.25), should_swap=np.bool_(False))
+    assert (o.max_iterations, o.min_move, o.should_swap) == (5, 0.25, False)
+    assert type(o.max_iterations) is int and type(o.min_move) is float and type(o.should_swap) is bool
+    assert o == RemeshOptions(max_iterations=5, min_move=0.25, should_swap=False)
+    o.to_core()  # pybind11 takes them
+    m = MetricOptions(h_max=2, max_aspect=np.inf)  # an int is a number; no aspect bound
+    assert type(m.h_max) is float and m.max_aspect == np.inf
+
+
+@pytest.mark.parametrize("kind", [RemeshOptions, PolishOptions, MetricOptions])
+def test_every_option_field_is_typed_and_has_one_line_of_help(kind):
+    import dataclasses
+
+    from anisoadapt.options import field_specs
+
+    specs = {s.name: s for s in field_specs(kind)}
+    assert list(specs) == [f.name for f in dataclasses.fields(kind)]
+    for spec in specs.values():
+        assert spec.help and "\n" not in spec.help, spec.name
+        assert spec.choices is None or spec.default in spec.choices

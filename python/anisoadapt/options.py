@@ -1,21 +1,141 @@
-"""Options as frozen, validated dataclasses (field names follow Omega_h's AdaptOpts)."""
+"""Options as frozen, validated dataclasses (field names follow Omega_h's AdaptOpts).
+
+Every field declares its type by its annotation (bool, int, float or str, optionally
+``| None``) and one line of help in ``field(metadata={"help": ...})``; `field_specs`
+reads both, and `check_fields` checks every value against them when an options object
+is built: a wrong type raises `OptionTypeError` naming the field and the value. Numpy
+integer and float scalars are accepted (and stored as Python ints and floats), bool is
+not an int, an int is a float, and a float field is finite unless its metadata says
+``"finite": False``. Each class's ``__post_init__`` then checks the ranges and the
+relations between fields. The command line builds its flags from the same specs
+(`anisoadapt.cli`), with the optional metadata ``"flag"`` (the flag's name when it is not
+the field's) and ``"choices"`` (the values a str field allows).
+"""
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 import math
+import typing
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
-from dataclasses import asdict, dataclass
 
 from anisoadapt import _core
 
+_SCALARS = (bool, int, float, str)
+_KINDS = {bool: "True or False", int: "an integer", float: "a number", str: "a string"}
 
-# RemeshOptions' string fields: the core enum each selects, and its values.
-_CHOICES = {
-    "swap_criterion": ("SwapCriterion", ("quality", "error")),
-    "metric_interpolation": ("MetricInterpolation", ("linear", "log")),
-    "edge_length": ("EdgeLength", ("mean", "geometric")),
-}
+
+class OptionTypeError(TypeError, ValueError):
+    """An option field given a value of the wrong type. Also a ValueError, so that it is
+    bad input like the range errors (the command line reports both in one line)."""
+
+
+@dataclass(frozen=True)
+class FieldSpec:
+    """One option field as `field_specs` reads it: `type` is bool, int, float or str,
+    `optional` whether None is allowed; the other attributes come from its metadata."""
+
+    name: str
+    type: type
+    optional: bool
+    default: object
+    help: str
+    flag: str | None = None
+    choices: tuple | None = None
+    minimum: int | None = None
+    finite: bool = True
+
+
+def _opt(default, help: str, **metadata):
+    """A dataclass field with its help line (and any other metadata of `FieldSpec`)."""
+    return field(default=default, metadata={"help": help, **metadata})
+
+
+def _scalar_type(hint) -> tuple[type, bool] | None:
+    """(bool/int/float/str, optional) for an annotation such as ``float | None``, else None."""
+    args = typing.get_args(hint) or (hint,)
+    optional = type(None) in args
+    rest = [a for a in args if a is not type(None)]
+    if len(rest) == 1 and rest[0] in _SCALARS:
+        return rest[0], optional
+    return None
+
+
+@functools.cache
+def field_specs(cls) -> tuple[FieldSpec, ...]:
+    """The `FieldSpec` of every field of an options dataclass with a scalar annotation,
+    in declaration order (a field of another type is left to its class's checks)."""
+    hints = typing.get_type_hints(cls)
+    specs = []
+    for f in dataclasses.fields(cls):
+        kind = _scalar_type(hints[f.name])
+        if kind is None:
+            continue
+        meta = f.metadata
+        specs.append(FieldSpec(f.name, kind[0], kind[1], f.default, meta.get("help", ""), meta.get("flag"),
+                               meta.get("choices"), meta.get("minimum"), meta.get("finite", True)))
+    return tuple(specs)
+
+
+def _converted(spec: FieldSpec, value):
+    """`value` as the field's type (numpy scalars to Python ones), or None if it is not one."""
+    if spec.type is bool:
+        return bool(value) if isinstance(value, (bool, np.bool_)) else None
+    if isinstance(value, (bool, np.bool_)):
+        return None  # bool is not a number here
+    if spec.type is int:
+        return int(value) if isinstance(value, (int, np.integer)) else None
+    if spec.type is float:
+        return float(value) if isinstance(value, (int, float, np.integer, np.floating)) else None
+    return value if isinstance(value, str) else None
+
+
+def _show(value) -> str:
+    """repr, but a numpy scalar as its number (numpy 2 writes np.float64(1.0))."""
+    return str(value) if isinstance(value, np.generic) else repr(value)
+
+
+def _requirement(spec: FieldSpec) -> str:
+    if spec.choices is not None:
+        text = " or ".join(map(repr, spec.choices))
+    else:
+        text = _KINDS[spec.type] + ("" if spec.minimum is None else f" >= {spec.minimum}")
+    return text + (" or None" if spec.optional else "")
+
+
+def check_fields(options) -> None:
+    """Check (and normalise in place) the type of every field of a frozen options object,
+    its `choices` and `minimum`; raise `OptionTypeError` or ValueError naming the field
+    and the value. Finiteness is checked apart, by `check_finite`, after the class's own
+    range checks (whose messages say more)."""
+    for spec in field_specs(type(options)):
+        value = getattr(options, spec.name)
+        if value is None and spec.optional:
+            continue
+        converted = _converted(spec, value)
+        if converted is None:
+            raise OptionTypeError(f"{spec.name} must be {_requirement(spec)}, "
+                                  f"got {type(value).__name__} {_show(value)}")
+        if (spec.choices is not None and converted not in spec.choices) or (
+                spec.minimum is not None and converted < spec.minimum):
+            raise ValueError(f"{spec.name} must be {_requirement(spec)}, got {_show(value)}")
+        object.__setattr__(options, spec.name, converted)
+
+
+def check_finite(options) -> None:
+    """Refuse NaN and infinity in the float fields that must be finite."""
+    for spec in field_specs(type(options)):
+        value = getattr(options, spec.name)
+        if spec.type is float and spec.finite and value is not None and not math.isfinite(value):
+            raise ValueError(f"{spec.name} must be finite, got {value}")
+
+
+# RemeshOptions' string fields: the core enum each selects (the values are the fields' choices).
+_CORE_ENUMS = {"swap_criterion": "SwapCriterion", "metric_interpolation": "MetricInterpolation",
+               "edge_length": "EdgeLength"}
 
 
 @dataclass(frozen=True)
@@ -55,25 +175,37 @@ class RemeshOptions:
     f2 1.83 -> 1.66).
     """
 
-    min_length_desired: float = 1.0 / math.sqrt(2.0)
-    max_length_desired: float = math.sqrt(2.0)
-    min_quality_allowed: float = 0.30
-    min_quality_smoothing: float = 0.50
-    should_split: bool = True
-    should_collapse: bool = True
-    should_swap: bool = True
-    should_smooth: bool = True
-    max_iterations: int = 30
-    convergence_fraction: float = 1e-3
-    smoothing_steps: int = 2
-    min_move: float = 0.02
-    swap_criterion: str = "quality"
-    metric_interpolation: str = "linear"
-    max_vertices: int = 50_000_000
-    max_size: float = 1.5
-    edge_length: str = "mean"
+    min_length_desired: float = _opt(1.0 / math.sqrt(2.0), "collapse edges shorter than this metric length",
+                                     flag="--min-length")
+    max_length_desired: float = _opt(math.sqrt(2.0), "split edges longer than this metric length",
+                                     flag="--max-length")
+    min_quality_allowed: float = _opt(0.30, "no collapse may leave a triangle below this metric quality "
+                                            "(mean ratio, 1 = equilateral)", flag="--min-quality")
+    min_quality_smoothing: float = _opt(0.50, "a smoothing move that only lowers the spring energy must keep "
+                                              "its ball's worst quality above this (or no lower than before)")
+    should_split: bool = _opt(True, "split long edges", flag="--split")
+    should_collapse: bool = _opt(True, "collapse short edges", flag="--collapse")
+    should_swap: bool = _opt(True, "swap edges", flag="--swap")
+    should_smooth: bool = _opt(True, "move vertices (smoothing)", flag="--smooth")
+    max_iterations: int = _opt(30, "sweeps at most")
+    convergence_fraction: float = _opt(1e-3, "stop after a sweep that makes at most this many topological "
+                                             "changes per vertex")
+    smoothing_steps: int = _opt(2, "smoothing passes per sweep")
+    min_move: float = _opt(0.02, "smoothing makes no move shorter than this metric length")
+    swap_criterion: str = _opt("quality", "swap to raise the worse metric quality, or to lower the larger "
+                                          "interpolation-error constant", choices=("quality", "error"))
+    metric_interpolation: str = _opt("linear", "a new or moved vertex's metric: the linear or the "
+                                               "log-Euclidean mean of the metrics around it",
+                                     choices=("linear", "log"))
+    max_vertices: int = _opt(50_000_000, "refinement stops at this many vertices; a metric that asks for "
+                                         "more than 4 times as many triangles is refused")
+    max_size: float = _opt(1.5, "after the loop, split the longest side of triangles of metric size above "
+                                "this (0: never)")
+    edge_length: str = _opt("mean", "measure an edge in the mean of its end metrics, or by the geometric "
+                                    "formula (MMG's)", choices=("mean", "geometric"))
 
     def __post_init__(self):
+        check_fields(self)
         if not (0.0 < self.min_length_desired < self.max_length_desired):
             raise ValueError(
                 "need 0 < min_length_desired < max_length_desired, got "
@@ -93,18 +225,15 @@ class RemeshOptions:
             raise ValueError(f"min_move must be >= 0, got {self.min_move}")
         if not (0.0 <= self.convergence_fraction < 1.0):
             raise ValueError(f"convergence_fraction must be in [0, 1), got {self.convergence_fraction}")
-        for name, (_, allowed) in _CHOICES.items():
-            value = getattr(self, name)
-            if value not in allowed:
-                raise ValueError(f"{name} must be {' or '.join(map(repr, allowed))}, got {value!r}")
         if self.max_vertices < 3:
             raise ValueError(f"max_vertices must be >= 3, got {self.max_vertices}")
+        check_finite(self)
 
     def to_core(self) -> _core.RemeshOptions:
         core = _core.RemeshOptions()
         for name, value in asdict(self).items():
-            if name in _CHOICES:
-                value = getattr(getattr(_core, _CHOICES[name][0]), value)
+            if name in _CORE_ENUMS:
+                value = getattr(getattr(_core, _CORE_ENUMS[name]), value)
             setattr(core, name, value)
         return core
 
@@ -144,20 +273,29 @@ class PolishOptions:
     (count within 2% of the target).
     """
 
-    iterations: int = 200
-    min_angle: float = 1.0
-    order: int = 12
-    fit_order: int = 4
-    fraction: float = 0.3
-    tail: float = 0.8
-    directions: int = 8
-    patience: int = 15
-    spike_rounds: int = 3
-    window: int = 20_000
-    restarts: int = 3
-    redistribute: int = 4
+    iterations: int = _opt(200, "relocation passes at most (per round)")
+    min_angle: float = _opt(1.0, "no move may create an angle below this, in degrees (or below its ball's "
+                                 "current worst)")
+    order: int = _opt(12, "sampling order of the error evaluation that judges moves")
+    fit_order: int = _opt(4, "interpolate f at those samples from its values on this lattice order "
+                             "(0: evaluate f at every sample)")
+    fraction: float = _opt(0.3, "move the vertices of at most this fraction of the triangles per pass")
+    tail: float = _opt(0.8, "move the vertices of the triangles whose error is at least this times the "
+                            "maximum")
+    directions: int = _opt(8, "directions tried for each vertex move")
+    patience: int = _opt(15, "stop a round once the mean of the top 1% of errors has not dropped for this "
+                             "many passes")
+    spike_rounds: int = _opt(3, "rounds of splitting the longest edges of error spikes and of the worst "
+                                "triangles")
+    window: int = _opt(20_000, "on a larger mesh, polish the balls of the vertices of this many worst "
+                               "triangles only (0: the whole mesh)", minimum=0)
+    restarts: int = _opt(3, "fresh rounds from full steps, while a round lowers the maximum by 1% or more",
+                         minimum=0)
+    redistribute: int = _opt(4, "rounds of collapsing edges of the lowest-error triangles to give the "
+                                "triangles to the worst ones, while the maximum drops", minimum=0)
 
     def __post_init__(self):
+        check_fields(self)
         if self.iterations < 0:
             raise ValueError(f"iterations must be >= 0, got {self.iterations}")
         if not (0.0 <= self.min_angle < 60.0):
@@ -172,14 +310,11 @@ class PolishOptions:
             raise ValueError(f"fraction must be in (0, 1], got {self.fraction}")
         if self.spike_rounds < 0:
             raise ValueError(f"spike_rounds must be >= 0, got {self.spike_rounds}")
-        for name in ("restarts", "redistribute", "window"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 0:
-                raise ValueError(f"{name} must be an integer >= 0, got {v!r}")
         if self.patience < 1:
             raise ValueError(f"patience must be >= 1, got {self.patience}")
         if self.directions < 2:
             raise ValueError(f"directions must be >= 2, got {self.directions}")
+        check_finite(self)
 
 
 @dataclass(frozen=True)
@@ -215,29 +350,27 @@ class MetricOptions:
     for them.
     """
 
-    h_min: float | None = None
-    h_max: float | None = None
-    max_aspect: float = 1.0e3
-    gradation: float | None = 1.6
-    sign_aware: bool = True
-    saddle_shape: float = 0.0
-    saddle_boost: bool = False
-    saddle_start: bool = True
+    h_min: float | None = _opt(None, "smallest edge size the metric asks for (None: 1e-7 times the "
+                                     "diagonal of the mesh's bounding box)")
+    h_max: float | None = _opt(None, "largest edge size the metric asks for (None: the diagonal of the "
+                                     "mesh's bounding box)")
+    max_aspect: float = _opt(1.0e3, "largest ratio of the largest to the smallest size of a unit triangle "
+                                    "(inf: no bound)", finite=False)
+    gradation: float | None = _opt(1.6, "size growth allowed per unit of metric length along an edge "
+                                        "(None: no gradation)")
+    sign_aware: bool = _opt(True, "where det H < 0, size the unit triangle for the saddle (3/4 of |H|'s "
+                                  "eigenvalues); False: k|H| everywhere")
+    saddle_shape: float = _opt(0.0, "with sign_aware, the saddle triangle's shape: 0 the robust one, 1 the "
+                                    "optimal one")
+    saddle_boost: bool = _opt(False, "with sign_aware, rotate the saddle metric hyperbolically towards the "
+                                     "current mesh")
+    saddle_start: bool = _opt(True, "with sign_aware and a domain, start a saddle with axis-aligned "
+                                    "eigenvectors from rows of optimal saddle triangles, and keep them")
 
     def __post_init__(self):
-        for name in ("sign_aware", "saddle_boost", "saddle_start"):
-            if not isinstance(getattr(self, name), (bool, np.bool_)):
-                raise ValueError(f"{name} must be True or False, got {getattr(self, name)!r}")
-        if isinstance(self.saddle_shape, bool) or not (
-                isinstance(self.saddle_shape, (int, float, np.integer, np.floating)) and 0.0 <= self.saddle_shape <= 1.0):
+        check_fields(self)
+        if not (0.0 <= self.saddle_shape <= 1.0):
             raise ValueError(f"saddle_shape must be a number in [0, 1], got {self.saddle_shape!r}")
-        for name in ("h_min", "h_max", "max_aspect", "gradation"):
-            v = getattr(self, name)
-            optional = name != "max_aspect"
-            if (v is None and not optional) or (v is not None and (
-                    isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)))):
-                raise ValueError(f"{name} must be a number{' or None' if optional else ''}, "
-                                 f"got {type(v).__name__}")
         if not self.max_aspect >= 1.0:
             raise ValueError(f"max_aspect must be >= 1, got {self.max_aspect}")
         if self.gradation is not None and not self.gradation > 1.0:
@@ -248,3 +381,4 @@ class MetricOptions:
                 raise ValueError(f"{name} must be a finite number > 0, got {v}")
         if self.h_min is not None and self.h_max is not None and not self.h_min < self.h_max:
             raise ValueError(f"need h_min < h_max, got h_min={self.h_min}, h_max={self.h_max}")
+        check_finite(self)
