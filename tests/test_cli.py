@@ -7,11 +7,13 @@ import select
 import signal
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 import meshio
 import numpy as np
 import pytest
+from anisoadapt import MeshTopologyError
 from anisoadapt.error import interpolation_error
 from anisoadapt.expression import F1, Expression
 from anisoadapt.io import read_mesh, read_metric, read_sol, write_mesh, write_metric, write_sol
@@ -322,14 +324,16 @@ def test_remesh_bad_metric_files(tmp_path):
     assert not (tmp_path / "o.mesh").exists()
 
 
-def test_remesh_path_imports_no_scipy_sympy_or_pyvista(tmp_path):
+def test_remesh_path_imports_no_scipy_or_pictures(tmp_path):
+    # the package is imported at start (numpy, sympy, meshio, the core); scipy (recovery,
+    # polishing) is not needed to remesh, nor pyvista/matplotlib (--pictures only)
     graded_pair(tmp_path)
     p = subprocess.run([*CMD[:1], "-X", "importtime", *CMD[1:], "remesh", "--mesh-in", "start.mesh",
                         "--mesh-out", "o.mesh"], capture_output=True, text=True, env=ENV, cwd=tmp_path, timeout=60)
     assert p.returncode == 0, p.stderr
     modules = {line.split("|")[-1].strip().split(".")[0] for line in p.stderr.splitlines() if "|" in line}
-    assert {"numpy", "meshio", "anisoadapt"} <= modules
-    assert not modules & {"scipy", "sympy", "pyvista", "matplotlib", "vtk"}
+    assert {"numpy", "meshio", "anisoadapt", "sympy"} <= modules
+    assert not modules & {"scipy", "pyvista", "matplotlib", "vtk"}
 
 
 # ------------------------------------------------------------------ error, paper, help
@@ -365,20 +369,50 @@ def test_flag_defaults_are_the_library_defaults():
     import inspect
 
     from anisoadapt.adapt import DEFAULT_ELEMENTS, MetricOptions, adapt
-    from anisoadapt.cli import REMESH_FLAGS, build_parser
-    from anisoadapt.options import RemeshOptions
+    from anisoadapt.cli import _options_of, build_parser
+    from anisoadapt.options import PolishOptions, RemeshOptions
 
     parser = build_parser()
     args = parser.parse_args(["remesh", "--mesh-in", "a.mesh", "--mesh-out", "b.mesh"])
-    fields = [*REMESH_FLAGS, "should_split", "should_collapse", "should_swap", "should_smooth"]
-    assert RemeshOptions(**{k: getattr(args, k) for k in fields}) == RemeshOptions()
+    assert _options_of(args, RemeshOptions) == RemeshOptions()
     args = parser.parse_args(["adapt", "--function", "x", "--domain", "0", "1", "0", "1"])
-    mo = MetricOptions()
-    assert (args.h_min, args.h_max, args.max_aspect, args.gradation) == (mo.h_min, mo.h_max, mo.max_aspect,
-                                                                         mo.gradation)
+    assert _options_of(args, MetricOptions) == MetricOptions()
+    assert _options_of(args, PolishOptions, "polish_") == PolishOptions()
     defaults = {k: v.default for k, v in inspect.signature(adapt).parameters.items()}
     assert args.elements == DEFAULT_ELEMENTS and args.iterations == defaults["iterations"]
     assert (args.hessian, args.recovery, args.order) == (defaults["hessian"], defaults["recovery"], defaults["order"])
+
+
+def test_option_flags_are_generated_from_the_fields():
+    import dataclasses
+
+    from anisoadapt.adapt import MetricOptions
+    from anisoadapt.cli import _options_of, build_parser
+    from anisoadapt.options import PolishOptions, RemeshOptions
+
+    parser = build_parser()
+    args = parser.parse_args(["remesh", "--mesh-in", "a.mesh", "--mesh-out", "b.mesh", "--max-iterations", "5",
+                              "--min-length", "0.5", "--no-swap", "--convergence-fraction", "0.01",
+                              "--edge-length", "geometric", "--min-quality-smoothing", "0.4"])
+    assert _options_of(args, RemeshOptions) == RemeshOptions(
+        max_iterations=5, min_length_desired=0.5, should_swap=False, convergence_fraction=0.01,
+        edge_length="geometric", min_quality_smoothing=0.4)
+    args = parser.parse_args(["adapt", "--function", "x", "--domain", "0", "1", "0", "1", "--gradation", "none",
+                              "--h-max", "2", "--no-sign-aware", "--saddle-shape", "1", "--polish-window", "0",
+                              "--polish-min-angle", "5"])
+    assert _options_of(args, MetricOptions) == MetricOptions(gradation=None, h_max=2.0, sign_aware=False,
+                                                             saddle_shape=1.0)
+    assert _options_of(args, PolishOptions, "polish_") == PolishOptions(window=0, min_angle=5.0)
+    # every field has its flag, with its help
+    remesh_help = parser._subparsers._group_actions[0].choices["remesh"].format_help()
+    adapt_help = parser._subparsers._group_actions[0].choices["adapt"].format_help()
+    for kind, text, prefix in ((RemeshOptions, remesh_help, ""), (MetricOptions, adapt_help, ""),
+                               (PolishOptions, adapt_help, "polish-")):
+        for f in dataclasses.fields(kind):
+            flag = f.metadata.get("flag") or "--" + prefix + f.name.replace("_", "-")
+            assert flag in text, (kind.__name__, flag)
+    h_help = " ".join(adapt_help.split("--h-min")[2].split("--max-aspect")[0].split())  # [1]: the usage line
+    assert "1e-7 times the diagonal" in h_help and "no bound" not in h_help
 
 
 def test_help():
@@ -407,3 +441,129 @@ def test_adapt_saddle_start_flag(tmp_path):
     r = {k: json.loads((tmp_path / f"{k}.json").read_text()) for k in ("on", "off")}
     merit = {k: v["error"] * v["triangles"] / (2 * 8.0 / (3 * np.sqrt(3))) for k, v in r.items()}
     assert merit["on"] <= 0.63 and merit["off"] > 0.72
+
+
+# ------------------------------------------------------------------ errors, warnings
+@pytest.fixture
+def in_process():
+    """Run `cli.main` in this process; the logger it configures is restored after."""
+    import logging
+
+    from anisoadapt import cli
+
+    logger = logging.getLogger("anisoadapt")
+    saved = (logger.handlers[:], logger.level, logger.propagate)
+    yield cli
+    logger.handlers[:], logger.propagate = saved[0], saved[2]
+    logger.setLevel(saved[1])
+
+
+def test_function_that_runs_python_is_refused_and_runs_nothing(tmp_path):
+    evil = "__import__('os').system('touch pwned')"
+    adapt_, error_ = run_all(["adapt", "--function", evil, "--domain", 0, 1, 0, 1, "--elements", 50],
+                             ["error", "--mesh", "none.vtu", "--function", evil], cwd=tmp_path)
+    assert_one_line_error(adapt_, "adapt", "only the named functions may be called")
+    assert_one_line_error(error_, "error", "only the named functions may be called")
+    assert not (tmp_path / "pwned").exists() and list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("verbose", [False, True])
+@pytest.mark.parametrize("exc", [MeshTopologyError("triangle 3 is not counter-clockwise"),
+                                 ZeroDivisionError("float division by zero")])
+def test_internal_errors_exit_1_with_the_traceback(in_process, tmp_path, monkeypatch, capsys, exc, verbose):
+    graded_pair(tmp_path)
+    monkeypatch.setenv("TMPDIR", str(tmp_path))
+    monkeypatch.setattr(tempfile, "tempdir", None)  # so that mkstemp reads TMPDIR again
+
+    def broken(*args, **kwargs):
+        raise exc
+
+    monkeypatch.setattr(in_process, "remesh", broken)
+    argv = ["remesh", "--mesh-in", str(tmp_path / "start.mesh"), "--mesh-out", str(tmp_path / "o.vtu")]
+    assert in_process.main(["-v", *argv] if verbose else argv) == 1
+    err = capsys.readouterr().err
+    lines = err.strip().splitlines()
+    name = type(exc).__name__
+    assert lines[-1].startswith(f"anisoadapt remesh: internal error: {name}: {exc}"), err
+    written = sorted(tmp_path.glob("anisoadapt-remesh-*.txt"))
+    if verbose:  # the traceback on stderr, above the line
+        assert lines[0] == "Traceback (most recent call last):" and lines[-1].endswith("(traceback above)")
+        assert f"{name}: {exc}" in lines[-2] and written == []
+    else:  # one line, naming the file that holds the traceback
+        assert len(lines) == 1 and lines[0].endswith(f"(traceback in {written[0]})")
+        text = written[0].read_text()
+        assert text.startswith("Traceback (most recent call last):") and "in broken" in text
+    assert not (tmp_path / "o.vtu").exists()
+
+
+def test_bad_option_values_are_one_line_errors(tmp_path):
+    graded_pair(tmp_path)
+    base = ["remesh", "--mesh-in", "start.mesh", "--mesh-out", "o.mesh"]
+    f = ["adapt", "--function", "x*y", "--domain", 0, 1, 0, 1]
+    cases = [
+        ([*base, "--max-iterations", "2.5"], "remesh", ["--max-iterations: invalid int value: '2.5'"]),
+        ([*base, "--min-move", "nan"], "remesh", ["min_move must be >= 0, got nan"]),
+        ([*base, "--max-size", "inf"], "remesh", ["max_size must be finite, got inf"]),
+        ([*base, "--swap-criterion", "angle"], "remesh", ["invalid choice: 'angle'"]),
+        ([*f, "--polish-directions", 1], "adapt", ["directions must be >= 2, got 1"]),
+        ([*f, "--max-aspect", 0.5], "adapt", ["max_aspect must be >= 1, got 0.5"]),
+        ([*f, "--gradation", "1"], "adapt", ["gradation must be > 1 or None, got 1.0"]),
+        ([*f, "--h-min", "0"], "adapt", ["h_min must be a finite number > 0, got 0.0"]),
+    ]
+    for p, (_, command, needles) in zip(run_all(*(c for c, _, _ in cases), cwd=tmp_path), cases):
+        assert_one_line_error(p, command, *needles)
+    assert not (tmp_path / "o.mesh").exists()
+
+
+def test_capped_remesh_warns_and_is_reported(in_process, tmp_path, monkeypatch, capsys):
+    graded_pair(tmp_path)
+    real = in_process.remesh
+
+    def capped(mesh, metric, options):  # the stats of a core that stopped at its vertex cap
+        out, stats = real(mesh, metric, options)
+        return out, {**stats, "capped": True, "converged": False}
+
+    monkeypatch.setattr(in_process, "remesh", capped)
+    report = tmp_path / "r.json"
+    argv = ["remesh", "--mesh-in", str(tmp_path / "start.mesh"), "--mesh-out", str(tmp_path / "o.vtu"),
+            "--report", str(report)]
+    assert in_process.main(argv) == 0
+    out = capsys.readouterr()
+    warning = out.err.strip().splitlines()
+    assert len(warning) == 1 and warning[0].startswith("anisoadapt remesh: warning: the remesher stopped "
+                                                       "refining at its vertex cap"), out.err
+    r = json.loads(report.read_text())
+    assert r["capped"] is True and r["stats"]["capped"] is True and "not converged" in out.out
+    monkeypatch.setattr(in_process, "remesh", real)  # an uncapped run: no warning
+    assert in_process.main(argv) == 0
+    assert capsys.readouterr().err == "" and json.loads(report.read_text())["capped"] is False
+
+
+def test_capped_adapt_warns_and_is_reported(in_process, tmp_path, monkeypatch, capsys):
+    real = in_process.adapt
+
+    def capped(*args, **kwargs):
+        res = real(*args, **kwargs)
+        res.stats["capped"] = True
+        return res
+
+    monkeypatch.setattr(in_process, "adapt", capped)
+    report = tmp_path / "r.json"
+    assert in_process.main(["adapt", "--function", "x**2 + y**2", "--domain", "0", "1", "0", "1", "--elements",
+                            "100", "--iterations", "1", "--no-polish", "--report", str(report)]) == 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("anisoadapt adapt: warning: the remesher stopped refining")
+    r = json.loads(report.read_text())
+    assert r["capped"] is True and r["remesh"]["capped"] is True
+
+
+def test_floating_point_warnings_are_not_hidden(tmp_path):
+    # a RuntimeWarning raised by numpy inside a command reaches stderr (no global errstate)
+    graded_pair(tmp_path)
+    script = ("import sys, numpy as np; from anisoadapt import cli; real = cli.remesh\n"
+              "def remesh(*a):\n    np.log(np.zeros(1))\n    return real(*a)\n"
+              "cli.remesh = remesh; sys.exit(cli.main(sys.argv[1:]))")
+    p = subprocess.run([sys.executable, "-c", script, "remesh", "--mesh-in", "start.mesh", "--mesh-out", "o.vtu"],
+                       capture_output=True, text=True, env=ENV, cwd=tmp_path, timeout=120)
+    assert p.returncode == 0, p.stderr
+    assert "RuntimeWarning: divide by zero encountered in log" in p.stderr

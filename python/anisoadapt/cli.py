@@ -1,26 +1,64 @@
 """Command line: ``anisoadapt {adapt,remesh,error,paper} ...`` (``anisoadapt --help``).
 
 It only wires the library together. Exit status: 0 on success; 2 on bad input, with one
-line ``anisoadapt <command>: error: <problem>`` on stderr and no traceback; 130 after
-Ctrl-C, once what was reached has been written (``adapt`` and ``remesh``).
+line ``anisoadapt <command>: error: <problem>`` on stderr and no traceback; 1 on an
+internal error (a bug, or an invariant of the C++ core that broke: `MeshTopologyError`),
+with one line ``anisoadapt <command>: internal error: <problem>`` that says where the
+traceback was written (a temporary file; with ``-v`` it is printed above the line); 130
+after Ctrl-C, once what was reached has been written (``adapt`` and ``remesh``). A
+remesh that stopped at its vertex cap (stats ``capped``) is reported by a one-line
+warning and in ``--report``.
 
-Imports are lazy: ``remesh`` loads numpy, meshio and the C++ core only (no scipy, sympy
-or pyvista), and ``--help`` loads nothing of the package.
+The options of `RemeshOptions` (``remesh``), `MetricOptions` and `PolishOptions`
+(``adapt``, the latter as ``--polish-*``) are flags generated from the dataclasses'
+fields (`anisoadapt.options.field_specs`): names, defaults, types and help come from
+there. Floating-point warnings are not silenced here (`Expression` computes its values
+with them off: a point where f is undefined is reported as bad input instead).
+
+The package is imported at start (numpy, sympy, meshio and the C++ core, also for
+``--help``); scipy when a command needs it, pyvista and matplotlib only for
+``--pictures``.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import importlib.util
+import json
 import logging
 import math
+import os
+import subprocess
 import sys
+import tempfile
 import time
+import traceback
 from pathlib import Path
+
+import meshio
+import numpy as np
+
+from anisoadapt import _core, plot
+from anisoadapt.adapt import DEFAULT_ELEMENTS, adapt
+from anisoadapt.error import interpolation_error
+from anisoadapt.expression import Expression
+from anisoadapt.io import read_mesh, read_metric, write_mesh, write_metric
+from anisoadapt.metric import validate_metric
+from anisoadapt.nodal import NodalFunction
+from anisoadapt.options import MetricOptions, PolishOptions, RemeshOptions, field_specs
+from anisoadapt.remesh import Interrupted, remesh
 
 log = logging.getLogger("anisoadapt")
 
+EXIT_INTERNAL = 1
 EXIT_USAGE = 2
 EXIT_INTERRUPTED = 130
+
+# Errors that are the input's fault (exit 2). LinAlgError is a ValueError but a numerical
+# failure inside the library; MeshTopologyError (a RuntimeError) is a broken invariant.
+INTERNAL_ERRORS = (np.linalg.LinAlgError, _core.MeshTopologyError)
+BAD_INPUT = (ValueError, OSError)
 
 
 class UsageError(ValueError):
@@ -35,12 +73,6 @@ class _Parser(argparse.ArgumentParser):
 
 
 # ------------------------------------------------------------------ helpers
-def _gradation(text: str):
-    if text.lower() == "none":
-        return None
-    return float(text)
-
-
 def _check(condition: bool, message: str) -> None:
     if not condition:
         raise UsageError(message)
@@ -48,10 +80,6 @@ def _check(condition: bool, message: str) -> None:
 
 def _jsonable(obj):
     """Plain JSON types from numpy scalars/arrays, dataclasses, paths, tuples."""
-    import dataclasses
-
-    import numpy as np
-
     if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
         return _jsonable(dataclasses.asdict(obj))
     if isinstance(obj, dict):
@@ -70,16 +98,12 @@ def _jsonable(obj):
 
 
 def _write_json(path, data) -> None:
-    import json
-
     Path(path).write_text(json.dumps(_jsonable(data), indent=1) + "\n")
 
 
 def _mesh_suffix_known(path) -> bool:
     """Whether `write_mesh` can deduce a format from the file name (as meshio does, with
     multi-part suffixes such as .vol.gz)."""
-    import meshio
-
     suffixes = Path(path).suffixes
     return any("".join(suffixes[k:]).lower() in meshio.extension_to_filetypes for k in range(len(suffixes)))
 
@@ -108,9 +132,62 @@ def _options(args) -> dict:
 
 
 def _remesh_summary(stats: dict) -> dict:
-    keys = ("iterations", "converged", "stalled", "interrupted", "fraction_lengths_in_range",
+    keys = ("iterations", "converged", "capped", "stalled", "interrupted", "fraction_lengths_in_range",
             "splits", "collapses", "swaps", "smooths", "size_splits", "min_length", "max_length", "min_quality")
     return {k: stats[k] for k in keys if k in stats}
+
+
+def _warn_if_capped(command: str, stats: dict) -> bool:
+    """One warning line when the remesher stopped refining at its vertex cap (stats
+    "capped"; a core without that key never warns). Returns whether it was capped."""
+    capped = bool(stats.get("capped", False))
+    if capped:
+        log.warning("anisoadapt %s: warning: the remesher stopped refining at its vertex cap "
+                    "(RemeshOptions.max_vertices): the mesh is coarser than the metric asks "
+                    "(%.1f%% of edge lengths in range)",
+                    command, 100 * stats.get("fraction_lengths_in_range", math.nan))
+    return capped
+
+
+# ------------------------------------------------------------------ option flags
+_METAVARS = {int: "N", float: "X", str: "TEXT"}
+
+
+def _or_none(kind):
+    """An argparse type: `kind`, or None for the text 'none'."""
+    def parse(text: str):
+        return None if text.strip().lower() == "none" else kind(text)
+
+    parse.__name__ = kind.__name__  # argparse's message: "invalid float value: ..."
+    return parse
+
+
+def _shown(value) -> str:
+    return "none" if value is None else str(value)
+
+
+def _add_option_flags(group, cls, prefix: str = "") -> None:
+    """One flag per field of the options dataclass `cls` (`field_specs`): --NAME (the
+    field's name with dashes, after `prefix`, unless its metadata names the flag), dest
+    prefix + name, its default, type and help; a bool is --NAME/--no-NAME."""
+    dash = prefix.replace("_", "-")
+    for spec in field_specs(cls):
+        flag = f"--{dash}{spec.flag[2:]}" if spec.flag else "--" + (dash + spec.name).replace("_", "-")
+        text = spec.help.replace("%", "%%")
+        if spec.type is bool:
+            group.add_argument(flag, dest=prefix + spec.name, action=argparse.BooleanOptionalAction,
+                               default=spec.default, help=f"{text} (default: {'on' if spec.default else 'off'})")
+            continue
+        kind = _or_none(spec.type) if spec.optional else spec.type
+        shape = ({"choices": spec.choices} if spec.choices else
+                 {"metavar": _METAVARS[spec.type] + ("|none" if spec.optional else "")})
+        group.add_argument(flag, dest=prefix + spec.name, type=kind, default=spec.default,
+                           help=f"{text} (default: {_shown(spec.default)})", **shape)
+
+
+def _options_of(args, cls, prefix: str = ""):
+    """The `cls` options set by the flags of `_add_option_flags`."""
+    return cls(**{spec.name: getattr(args, prefix + spec.name) for spec in field_specs(cls)})
 
 
 class _Progress(logging.Handler):
@@ -159,73 +236,56 @@ class _Progress(logging.Handler):
 # ------------------------------------------------------------------ adapt
 def _adapt_function(args):
     """(f, start mesh or None, description) from --function/--field and --mesh-in."""
-    mesh = None
-    if args.mesh_in is not None:
-        from anisoadapt.io import read_mesh
-
-        mesh = read_mesh(args.mesh_in)
-    if args.field is not None:
-        _check(mesh is not None, "--field needs --mesh-in (the mesh that carries the field)")
-        _check(args.hessian == "recovered", "--hessian exact needs --function (a field has no formula)")
-        import numpy as np
-
-        if args.field not in mesh.point_data:
-            fields = ", ".join(mesh.point_data) or "none"
-            raise UsageError(f"no point-data field {args.field!r} in {args.mesh_in} (point data: {fields})")
-        values = np.asarray(mesh.point_data[args.field])
-        if values.ndim == 2 and values.shape[1] == 1:
-            values = values[:, 0]
-        _check(values.shape == (mesh.n_points,),
-               f"field {args.field!r} has shape {values.shape}; --field needs one value per vertex")
-        from anisoadapt.nodal import NodalFunction
-
-        return NodalFunction(mesh, values), mesh, f"field {args.field} of {args.mesh_in}"
-    from anisoadapt.expression import Expression
-
-    return Expression(args.function), mesh, args.function
+    mesh = read_mesh(args.mesh_in) if args.mesh_in is not None else None
+    if args.field is None:
+        return Expression(args.function), mesh, args.function
+    _check(mesh is not None, "--field needs --mesh-in (the mesh that carries the field)")
+    _check(args.hessian == "recovered", "--hessian exact needs --function (a field has no formula)")
+    if args.field not in mesh.point_data:
+        fields = ", ".join(mesh.point_data) or "none"
+        raise UsageError(f"no point-data field {args.field!r} in {args.mesh_in} (point data: {fields})")
+    values = np.asarray(mesh.point_data[args.field])
+    if values.ndim == 2 and values.shape[1] == 1:
+        values = values[:, 0]
+    _check(values.shape == (mesh.n_points,),
+           f"field {args.field!r} has shape {values.shape}; --field needs one value per vertex")
+    return NodalFunction(mesh, values), mesh, f"field {args.field} of {args.mesh_in}"
 
 
-def _adapt(args) -> int:
-    t_start = time.perf_counter()
+def _check_adapt_args(args):
+    """Refuse bad flags before any work; returns (MetricOptions, PolishOptions or None)."""
     _check(args.iterations >= 1, f"--iterations must be >= 1, got {args.iterations}")
     _check(args.order >= 1, f"--order must be >= 1, got {args.order}")
     if args.error is None:
         _check(args.elements >= 2, f"--elements must be >= 2, got {args.elements}")
     else:
         _check(args.error > 0, f"--error must be > 0, got {args.error}")
-    for flag, value in (("--h-min", args.h_min), ("--h-max", args.h_max)):
-        _check(value is None or value > 0, f"{flag} must be > 0, got {value}")
-    _check(args.max_aspect >= 1, f"--max-aspect must be >= 1, got {args.max_aspect}")
-    _check(args.gradation is None or args.gradation > 1,
-           f"--gradation must be > 1 or 'none', got {args.gradation}")
     if args.domain is not None:
         x0, x1, y0, y1 = args.domain
         _check(x1 > x0 and y1 > y0, f"--domain needs X0 < X1 and Y0 < Y1, got {x0:g} {x1:g} {y0:g} {y1:g}")
+    metric_options = _options_of(args, MetricOptions)
+    polish_options = None if args.no_polish else _options_of(args, PolishOptions, "polish_")
     _check_output(args.output, "mesh")
     if args.metric_out is None and args.output and Path(args.output).suffix.lower() == ".mesh":
         args.metric_out = str(Path(args.output).with_suffix(".sol"))  # the pair mmg2d reads
     _check_output(args.metric_out, "metric")
     _check_output(args.report, "report")
     if args.pictures is not None:
-        import importlib.util
-
         pictures = Path(args.pictures)
         _check(not pictures.exists() or pictures.is_dir(), f"--pictures {pictures}: not a folder")
-
         missing = [m for m in ("pyvista", "matplotlib") if importlib.util.find_spec(m) is None]
         _check(not missing, f"--pictures needs {' and '.join(missing)} (pip install 'anisoadapt[plot]')")
+    return metric_options, polish_options
 
-    from anisoadapt.adapt import MetricOptions, adapt
-    from anisoadapt.options import PolishOptions
 
-    f, mesh, what = _adapt_function(args)
-    t_read = time.perf_counter() - t_start
+def _run_adapt(args, f, mesh, metric_options, polish_options):
+    """`adapt` with the progress line (on a terminal) as its callback."""
     progress = _Progress(args.iterations, sys.stderr.isatty() and not args.quiet and not args.verbose)
     log.handlers.insert(0, progress)  # before the stderr handler, so that it can clear the line
     if progress.enabled and log.getEffectiveLevel() > logging.INFO:
         log.setLevel(logging.INFO)  # the stderr handler keeps its own level
     try:
-        res = adapt(
+        return adapt(
             f,
             mesh=mesh,
             domain=None if mesh is not None else tuple(args.domain),
@@ -235,22 +295,18 @@ def _adapt(args) -> int:
             hessian=args.hessian,
             recovery=args.recovery,
             order=args.order,
-            metric_options=MetricOptions(
-                h_min=args.h_min, h_max=args.h_max, max_aspect=args.max_aspect, gradation=args.gradation,
-                sign_aware=args.sign_aware, saddle_start=args.saddle_start,
-            ),
-            polish_options=None if args.no_polish else PolishOptions(),
+            metric_options=metric_options,
+            polish_options=polish_options,
             ramp=not args.no_ramp,
             callback=progress,
         )
     finally:
         progress.close()
         log.removeHandler(progress)
-    t_adapt = time.perf_counter() - t_start - t_read
 
-    from anisoadapt.io import write_mesh, write_metric
 
-    t0 = time.perf_counter()
+def _write_adapt_outputs(args, res) -> list:
+    """Write the mesh and the metric asked for; the paths written."""
     written = []
     if args.output:
         write_mesh(res.mesh, args.output)
@@ -258,130 +314,141 @@ def _adapt(args) -> int:
     if args.metric_out:
         write_metric(args.metric_out, res.mesh.point_data["metric"], res.mesh)
         written.append(args.metric_out)
+    return written
+
+
+def _adapt_pictures(args, res) -> list:
+    """The pictures of --pictures (none after Ctrl-C)."""
+    if args.pictures is None or res.interrupted:
+        return []
+    folder = Path(args.pictures)
+    folder.mkdir(parents=True, exist_ok=True)
+    return [
+        plot.plot_mesh(res.mesh, folder / "mesh.png"),
+        plot.plot_error(res.mesh, folder / "error.png"),
+        plot.plot_metric(res.mesh, folder / "metric.png"),
+        plot.plot_history(res.history, folder / "history.png",
+                          final=None if res.polish is None else (res.mesh.n_triangles, res.error)),
+    ]
+
+
+def _adapt_report(args, res, what: str, capped: bool, timings: dict, pictures: list) -> dict:
+    unpolished = res.unpolished
+    return {
+        "command": "adapt",
+        "options": _options(args),
+        "function": what,
+        "interrupted": res.interrupted,
+        "capped": capped,
+        "triangles": res.mesh.n_triangles,
+        "vertices": res.mesh.n_points,
+        "error": res.error,
+        "elements": res.elements,
+        "error_target": args.error,
+        "unpolished": {"triangles": unpolished.n_triangles,
+                       "error": float(unpolished.cell_data["error"].max()) if unpolished.n_triangles else 0.0},
+        "polish": res.polish,
+        "remesh": _remesh_summary(res.stats),
+        "history": [
+            {"iteration": r.iteration, "target": r.target, "triangles": r.triangles,
+             "vertices": r.vertices, "error": r.error, "gamma": r.gamma, "seconds": r.seconds,
+             "phases": r.phases, "remesh": _remesh_summary(r.stats)}
+            for r in res.history
+        ],
+        "phases": res.phases,
+        "timings": timings,
+        "pictures": [str(p) for p in pictures],
+    }
+
+
+def _print_adapt_summary(args, res, written: list) -> None:
+    target = f", target {args.error:g}" if args.error is not None else ""
+    state = f"interrupted after {len(res.history)} iterations: " if res.interrupted else ""
+    print(f"{state}{res.mesh.n_triangles} triangles, {res.mesh.n_points} vertices, "
+          f"L-inf error {res.error:.4g}{target}"
+          + (f", written to {', '.join(map(str, written))}" if written else ""))
+    ph = res.phases
+    print(f"{len(res.history)} iterations in {ph['total']:.3g} s: "
+          + ", ".join(f"{k} {ph[k]:.3g} s" for k in ("hessian", "metric", "remesh", "error",
+                                                     "transfer", "other", "polish")))
+
+
+def _adapt(args) -> int:
+    t_start = time.perf_counter()
+    metric_options, polish_options = _check_adapt_args(args)
+    f, mesh, what = _adapt_function(args)
+    t_read = time.perf_counter() - t_start
+    res = _run_adapt(args, f, mesh, metric_options, polish_options)
+    t_adapt = time.perf_counter() - t_start - t_read
+    capped = _warn_if_capped("adapt", res.stats)
+    t0 = time.perf_counter()
+    written = _write_adapt_outputs(args, res)
     t_write = time.perf_counter() - t0
     t0 = time.perf_counter()
-    pictures = []
-    if args.pictures is not None and not res.interrupted:
-        from anisoadapt import plot
-
-        folder = Path(args.pictures)
-        folder.mkdir(parents=True, exist_ok=True)
-        pictures = [
-            plot.plot_mesh(res.mesh, folder / "mesh.png"),
-            plot.plot_error(res.mesh, folder / "error.png"),
-            plot.plot_metric(res.mesh, folder / "metric.png"),
-            plot.plot_history(res.history, folder / "history.png",
-                              final=None if res.polish is None else (res.mesh.n_triangles, res.error)),
-        ]
-        written.append(str(folder))
+    pictures = _adapt_pictures(args, res)
     t_pictures = time.perf_counter() - t0
+    if pictures:
+        written.append(str(args.pictures))
     if args.report:
-        _write_json(args.report, {
-            "command": "adapt",
-            "options": _options(args),
-            "function": what,
-            "interrupted": res.interrupted,
-            "triangles": res.mesh.n_triangles,
-            "vertices": res.mesh.n_points,
-            "error": res.error,
-            "elements": res.elements,
-            "error_target": args.error,
-            "unpolished": {"triangles": res.unpolished.n_triangles,
-                           "error": float(res.unpolished.cell_data["error"].max())
-                           if res.unpolished.n_triangles else 0.0},
-            "polish": res.polish,
-            "remesh": _remesh_summary(res.stats),
-            "history": [
-                {"iteration": r.iteration, "target": r.target, "triangles": r.triangles,
-                 "vertices": r.vertices, "error": r.error, "gamma": r.gamma, "seconds": r.seconds,
-                 "phases": r.phases, "remesh": _remesh_summary(r.stats)}
-                for r in res.history
-            ],
-            "phases": res.phases,
-            "timings": {"read": t_read, "adapt": t_adapt, "write": t_write, "pictures": t_pictures,
-                        "total": time.perf_counter() - t_start},
-            "pictures": [str(p) for p in pictures],
-        })
+        timings = {"read": t_read, "adapt": t_adapt, "write": t_write, "pictures": t_pictures,
+                   "total": time.perf_counter() - t_start}
+        _write_json(args.report, _adapt_report(args, res, what, capped, timings, pictures))
         written.append(args.report)
     if not args.quiet:
-        target = f", target {args.error:g}" if args.error is not None else ""
-        state = f"interrupted after {len(res.history)} iterations: " if res.interrupted else ""
-        print(f"{state}{res.mesh.n_triangles} triangles, {res.mesh.n_points} vertices, "
-              f"L-inf error {res.error:.4g}{target}"
-              + (f", written to {', '.join(map(str, written))}" if written else ""))
-        ph = res.phases
-        print(f"{len(res.history)} iterations in {ph['total']:.3g} s: "
-              + ", ".join(f"{k} {ph[k]:.3g} s" for k in ("hessian", "metric", "remesh", "error",
-                                                         "transfer", "other", "polish")))
+        _print_adapt_summary(args, res, written)
     return EXIT_INTERRUPTED if res.interrupted else 0
 
 
 # ------------------------------------------------------------------ remesh
-# RemeshOptions fields set by `remesh` flags: flag, type, metavar, default, help. The
-# defaults are RemeshOptions' (written out so that --help imports nothing; a test checks them).
-SWAP_CRITERIA = ("quality", "error")
-CHOICES = {"swap_criterion": SWAP_CRITERIA, "metric_interpolation": ("linear", "log"),
-           "edge_length": ("mean", "geometric")}
-REMESH_FLAGS = {
-    "max_iterations": ("--max-iterations", int, "K", 30, "sweeps at most"),
-    "min_length_desired": ("--min-length", float, "L", 0.7071067811865475,
-                           "collapse edges shorter than this metric length"),
-    "max_length_desired": ("--max-length", float, "L", 1.4142135623730951,
-                           "split edges longer than this metric length"),
-    "min_quality_allowed": ("--min-quality", float, "Q", 0.30,
-                            "no collapse may leave a triangle below this quality"),
-    "smoothing_steps": ("--smoothing-steps", int, "S", 2, "smoothing passes per sweep"),
-    "min_move": ("--min-move", float, "D", 0.02, "smoothing makes no move shorter than this metric length"),
-    "swap_criterion": ("--swap-criterion", str, None, "quality",
-                       "swap to raise the worse metric quality, or to lower the error constant"),
-    "metric_interpolation": ("--metric-interpolation", str, None, "linear",
-                             "a new or moved vertex's metric: the linear or the log-Euclidean mean around it"),
-    "max_vertices": ("--max-vertices", int, "N", 50_000_000, "refuse metrics that ask for more vertices"),
-    "max_size": ("--max-size", float, "S", 1.5,
-                 "at the end, split the longest side of triangles of metric size above S (0: never)"),
-    "edge_length": ("--edge-length", str, None, "mean",
-                    "measure an edge in the mean of its end metrics, or by the geometric formula"),
-}
+def _remesh_input(args):
+    """(mesh, metric) from --mesh-in and --metric-in (default: the .sol beside a .mesh,
+    else the input's point data 'metric')."""
+    mesh = read_mesh(args.mesh_in)
+    medit = Path(args.mesh_in).suffix.lower() == ".mesh"
+    metric_in = args.metric_in
+    if metric_in is None and medit:
+        sol = Path(args.mesh_in).with_suffix(".sol")
+        metric_in = sol if sol.is_file() else None
+    if metric_in is not None:
+        return mesh, read_metric(metric_in, mesh.n_points)
+    if "metric" not in mesh.point_data:
+        raise UsageError(f"no metric: give --metric-in (no point data 'metric' in {args.mesh_in}"
+                         + (", no .sol beside it)" if medit else ")"))
+    try:
+        return mesh, validate_metric(mesh.point_data["metric"], mesh.n_points)
+    except ValueError as exc:
+        raise ValueError(f"{args.mesh_in}: {exc}") from None
+
+
+def _print_remesh_summary(mesh, out, stats, options, interrupted, written, timings) -> None:
+    state = "interrupted: " if interrupted else ""
+    print(f"{state}{mesh.n_triangles} -> {out.n_triangles} triangles, {out.n_points} vertices, "
+          f"written to {', '.join(map(str, written))}")
+    conv = "converged" if stats["converged"] else "not converged"
+    print(f"remesh {timings['remesh']:.3g} s ({stats['iterations']} iterations, {conv}, "
+          f"{100 * stats['fraction_lengths_in_range']:.1f}% of edge lengths in "
+          f"[{options.min_length_desired:.3g}, {options.max_length_desired:.3g}]); "
+          f"read {timings['read']:.3g} s, write {timings['write']:.3g} s, total {timings['total']:.3g} s")
 
 
 def _remesh(args) -> int:
     t_start = time.perf_counter()
-    from anisoadapt.io import read_mesh, read_metric, write_mesh, write_metric
-    from anisoadapt.options import RemeshOptions
-    from anisoadapt.remesh import Interrupted, remesh
-
-    fields = [*REMESH_FLAGS, "should_split", "should_collapse", "should_swap", "should_smooth"]
-    options = RemeshOptions(**{name: getattr(args, name) for name in fields})
+    options = _options_of(args, RemeshOptions)
     _check_output(args.mesh_out, "mesh")
     _check_output(args.metric_out, "metric")
     _check_output(args.report, "report")
-    mesh = read_mesh(args.mesh_in)
-    metric_in = args.metric_in
-    if metric_in is None and Path(args.mesh_in).suffix.lower() == ".mesh":
-        sol = Path(args.mesh_in).with_suffix(".sol")
-        metric_in = sol if sol.is_file() else None
-    if metric_in is not None:
-        metric = read_metric(metric_in, mesh.n_points)
-    elif "metric" in mesh.point_data:
-        from anisoadapt.metric import validate_metric
-
-        try:
-            metric = validate_metric(mesh.point_data["metric"], mesh.n_points)
-        except ValueError as exc:
-            raise ValueError(f"{args.mesh_in}: {exc}") from None
-    else:
-        raise UsageError(f"no metric: give --metric-in (no point data 'metric' in {args.mesh_in}"
-                         + (", no .sol beside it)" if Path(args.mesh_in).suffix.lower() == ".mesh" else ")"))
-    t_read = time.perf_counter() - t_start
+    mesh, metric = _remesh_input(args)
+    timings = {"read": time.perf_counter() - t_start}
     t0 = time.perf_counter()
     interrupted = False
     try:
         out, stats = remesh(mesh, metric, options)
     except Interrupted as exc:
         out, stats, interrupted = exc.mesh, exc.stats, True
-    t_remesh = time.perf_counter() - t0
+    timings["remesh"] = time.perf_counter() - t0
     for k, (splits, collapses, swaps, smooths) in enumerate(stats.get("history", [])):
         log.info("sweep %d: %d splits, %d collapses, %d swaps, %d smooths", k, splits, collapses, swaps, smooths)
+    capped = _warn_if_capped("remesh", stats)
     t0 = time.perf_counter()
     metric_out = args.metric_out
     if metric_out is None and Path(args.mesh_out).suffix.lower() == ".mesh":
@@ -389,25 +456,17 @@ def _remesh(args) -> int:
     write_mesh(out, args.mesh_out)
     if metric_out is not None:
         write_metric(metric_out, out.point_data["metric"], out)
-    t_write = time.perf_counter() - t0
-    total = time.perf_counter() - t_start
+    timings["write"] = time.perf_counter() - t0
+    timings["total"] = time.perf_counter() - t_start
     if args.report:
         _write_json(args.report, {
-            "command": "remesh", "options": _options(args), "interrupted": interrupted,
+            "command": "remesh", "options": _options(args), "interrupted": interrupted, "capped": capped,
             "triangles_in": mesh.n_triangles, "vertices_in": mesh.n_points,
-            "triangles": out.n_triangles, "vertices": out.n_points, "stats": stats,
-            "timings": {"read": t_read, "remesh": t_remesh, "write": t_write, "total": total},
+            "triangles": out.n_triangles, "vertices": out.n_points, "stats": stats, "timings": timings,
         })
     if not args.quiet:
-        state = "interrupted: " if interrupted else ""
-        written = ", ".join(str(p) for p in (args.mesh_out, metric_out) if p is not None)
-        print(f"{state}{mesh.n_triangles} -> {out.n_triangles} triangles, {out.n_points} vertices, "
-              f"written to {written}")
-        conv = "converged" if stats["converged"] else "not converged"
-        print(f"remesh {t_remesh:.3g} s ({stats['iterations']} iterations, {conv}, "
-              f"{100 * stats['fraction_lengths_in_range']:.1f}% of edge lengths in "
-              f"[{options.min_length_desired:.3g}, {options.max_length_desired:.3g}]); "
-              f"read {t_read:.3g} s, write {t_write:.3g} s, total {total:.3g} s")
+        written = [p for p in (args.mesh_out, metric_out) if p is not None]
+        _print_remesh_summary(mesh, out, stats, options, interrupted, written, timings)
     return EXIT_INTERRUPTED if interrupted else 0
 
 
@@ -415,10 +474,6 @@ def _remesh(args) -> int:
 def _error(args) -> int:
     _check(args.order >= 1, f"--order must be >= 1, got {args.order}")
     _check_output(args.output, "mesh")
-    from anisoadapt.error import interpolation_error
-    from anisoadapt.expression import Expression
-    from anisoadapt.io import read_mesh, write_mesh
-
     f = Expression(args.function)
     mesh = read_mesh(args.mesh)
     err, tri_err = interpolation_error(mesh.points, mesh.triangles, f, order=args.order)
@@ -446,9 +501,6 @@ def _paper_script() -> Path | None:
 
 
 def _paper(args) -> int:
-    import os
-    import subprocess
-
     script = _paper_script()
     if script is None:
         raise UsageError("benchmarks/paper.py is not part of the installed package; "
@@ -472,19 +524,11 @@ def _common(verbose: str = "more messages on stderr",
     return common
 
 
-def _add_adapt(sub) -> None:
-    a = sub.add_parser(
-        "adapt", parents=[_common("log each iteration on stderr instead of the progress line "
-                                  "(-vv: also the time of each phase)")],
-        help="adapt a mesh to a function (expression, or nodal data of a mesh file)",
-        description="Adapt a mesh to f(x, y) for the L-infinity norm of its P1 interpolation error: "
-                    "Hessian -> metric -> remesh, iterated, then polished against the measured error. "
-                    "f is an expression in x and y (--function) or a point-data field of --mesh-in "
-                    "(--field); the start is a uniform mesh of --domain or the --mesh-in mesh.",
-    )
+def _add_adapt_inputs(a) -> None:
     what = a.add_mutually_exclusive_group(required=True)
     what.add_argument("--function", "--expression", dest="function", metavar="EXPR",
-                      help='f as an expression in x, y (sympy syntax), e.g. "y*cos(x)+sin(y)+1"')
+                      help='f as an expression in x, y, e.g. "y*cos(x)+sin(y)+1" (numbers, x, y, pi, E, '
+                           "+ - * / ** ^, and functions such as sin, exp, log, sqrt, tanh, atan2, abs)")
     what.add_argument("--field", metavar="NAME",
                       help="adapt to the point-data field NAME of --mesh-in (nodal values, no formula; "
                            "evaluated as their P1 interpolant)")
@@ -494,39 +538,15 @@ def _add_adapt(sub) -> None:
     start.add_argument("--mesh-in", metavar="FILE",
                        help="start from this mesh (.vtu, .msh, .mesh, ... any meshio format)")
     budget = a.add_mutually_exclusive_group()
-    budget.add_argument("--elements", type=int, default=1000, metavar="N",
-                        help="target number of triangles (default 1000)")
+    budget.add_argument("--elements", type=int, default=DEFAULT_ELEMENTS, metavar="N",
+                        help=f"target number of triangles (default {DEFAULT_ELEMENTS})")
     budget.add_argument("--error", type=float, metavar="GAMMA",
                         help="target L-infinity error instead of --elements: the count N = 2I/(3 sqrt(3) GAMMA) "
                              "whose continuous optimum is GAMMA (I = integral of sqrt|det H|, re-estimated "
                              "each iteration); the result's error lands near GAMMA, usually somewhat above")
-    a.add_argument("--iterations", type=int, default=15, metavar="K", help="adaptation iterations (default 15)")
-    a.add_argument("--hessian", choices=["recovered", "exact"], default="recovered",
-                   help="recovered from nodal values (default), or exact (symbolic differentiation "
-                        "of --function)")
-    a.add_argument("--recovery", choices=["quadratic", "lsq"], default="quadratic",
-                   help="Hessian recovery: 2-ring quadratic fit (default) or the paper's two-step "
-                        "least squares")
-    a.add_argument("--h-min", type=float, default=None, metavar="H",
-                   help="smallest edge size the metric asks for (default: no bound)")
-    a.add_argument("--h-max", type=float, default=None, metavar="H",
-                   help="largest edge size the metric asks for (default: no bound)")
-    a.add_argument("--max-aspect", type=float, default=1.0e3, metavar="A", help="largest anisotropy ratio (default 1000)")
-    a.add_argument("--sign-aware", action=argparse.BooleanOptionalAction, default=True,
-                   help="size saddles (det H < 0) for their own optimal triangle; --no-sign-aware: "
-                        "by |H| everywhere (MetricOptions.sign_aware; default: on)")
-    a.add_argument("--saddle-start", action=argparse.BooleanOptionalAction, default=True,
-                   help="with --domain, when the Hessian is one saddle with its eigenvectors along "
-                        "the axes (e.g. x^2 - y^2), start from rows of optimal saddle triangles and "
-                        "keep them (MetricOptions.saddle_start; default: on)")
-    a.add_argument("--gradation", type=_gradation, default=1.6, metavar="G",
-                   help="metric gradation, > 1 (default 1.6), or 'none'")
-    a.add_argument("--no-polish", action="store_true", help="skip the measured-error polishing")
-    a.add_argument("--no-ramp", action="store_true",
-                   help="above 20,000 triangles, run every iteration at the full count instead of "
-                        "the coarse ones at 1/16 and 1/4 of it first")
-    a.add_argument("--order", type=int, default=16, metavar="P",
-                   help="sampling order of the L-infinity error evaluation (default 16)")
+
+
+def _add_adapt_outputs(a) -> None:
     a.add_argument("--output", "-o", metavar="FILE",
                    help="mesh file to write, with point data 'metric' and cell data 'error' "
                         "(.vtu, .msh = Gmsh 4.1 binary, ...); a .mesh is Medit, which holds no data: "
@@ -537,6 +557,35 @@ def _add_adapt(sub) -> None:
                    help="JSON report: options, history, final error and counts, phase timings")
     a.add_argument("--pictures", metavar="DIR",
                    help="write mesh.png, error.png, metric.png and history.png in DIR (needs pyvista, matplotlib)")
+
+
+def _add_adapt(sub) -> None:
+    a = sub.add_parser(
+        "adapt", parents=[_common("log each iteration on stderr instead of the progress line "
+                                  "(-vv: also the time of each phase)")],
+        help="adapt a mesh to a function (expression, or nodal data of a mesh file)",
+        description="Adapt a mesh to f(x, y) for the L-infinity norm of its P1 interpolation error: "
+                    "Hessian -> metric -> remesh, iterated, then polished against the measured error. "
+                    "f is an expression in x and y (--function) or a point-data field of --mesh-in "
+                    "(--field); the start is a uniform mesh of --domain or the --mesh-in mesh.",
+    )
+    _add_adapt_inputs(a)
+    a.add_argument("--iterations", type=int, default=15, metavar="K", help="adaptation iterations (default 15)")
+    a.add_argument("--hessian", choices=["recovered", "exact"], default="recovered",
+                   help="recovered from nodal values (default), or exact (symbolic differentiation "
+                        "of --function)")
+    a.add_argument("--recovery", choices=["quadratic", "lsq"], default="quadratic",
+                   help="Hessian recovery: 2-ring quadratic fit (default) or the paper's two-step "
+                        "least squares")
+    a.add_argument("--no-polish", action="store_true", help="skip the measured-error polishing")
+    a.add_argument("--no-ramp", action="store_true",
+                   help="above 20,000 triangles, run every iteration at the full count instead of "
+                        "the coarse ones at 1/16 and 1/4 of it first")
+    a.add_argument("--order", type=int, default=16, metavar="P",
+                   help="sampling order of the L-infinity error evaluation (default 16)")
+    _add_adapt_outputs(a)
+    _add_option_flags(a.add_argument_group("metric options (MetricOptions; 'none' for None)"), MetricOptions)
+    _add_option_flags(a.add_argument_group("polishing options (PolishOptions)"), PolishOptions, "polish_")
     a.set_defaults(run=_adapt)
 
 
@@ -559,12 +608,7 @@ def _add_remesh(sub) -> None:
                    help="the metric at the output vertices (default for a .mesh output: the .sol of "
                         "the same name; other formats carry it as point data 'metric')")
     r.add_argument("--report", metavar="FILE.json", help="JSON report: counts, remesher stats, timings")
-    o = r.add_argument_group("remesher options (RemeshOptions)")
-    for field, (flag, kind, metavar, default, text) in REMESH_FLAGS.items():
-        extra = {"choices": CHOICES[field]} if field in CHOICES else {"metavar": metavar}
-        o.add_argument(flag, dest=field, type=kind, default=default, help=f"{text} (default %(default)s)", **extra)
-    for op in ("split", "collapse", "swap", "smooth"):
-        o.add_argument(f"--no-{op}", dest=f"should_{op}", action="store_false", help=f"do not {op}")
+    _add_option_flags(r.add_argument_group("remesher options (RemeshOptions)"), RemeshOptions)
     r.set_defaults(run=_remesh)
 
 
@@ -578,7 +622,7 @@ def _add_error(sub) -> None:
     e.add_argument("--mesh", "--mesh-in", dest="mesh", required=True, metavar="FILE",
                    help="mesh file (.vtu, .msh, .mesh, ... any meshio format)")
     e.add_argument("--function", "--expression", dest="function", required=True, metavar="EXPR",
-                   help="f as an expression in x, y (sympy syntax)")
+                   help="f as an expression in x, y (as for adapt --function)")
     e.add_argument("--order", type=int, default=16, metavar="P", help="sampling order (default 16)")
     e.add_argument("--output", "-o", metavar="FILE", help="write the mesh with cell data 'error' (per triangle)")
     e.set_defaults(run=_error)
@@ -604,7 +648,8 @@ def build_parser() -> argparse.ArgumentParser:
         prog="anisoadapt", parents=[_common("more messages on stderr (-vv: more still)")],
         description="Anisotropic mesh adaptation for L-infinity optimal P1 interpolation. "
                     "'anisoadapt COMMAND --help' describes each command.",
-        epilog="Exit status: 0 on success, 2 on bad input (one line on stderr), 130 after Ctrl-C.",
+        epilog="Exit status: 0 on success, 2 on bad input (one line on stderr), 1 on an internal error "
+               "(one line; the traceback in a temporary file, or on stderr with -v), 130 after Ctrl-C.",
     )
     sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
     _add_adapt(sub)
@@ -625,6 +670,31 @@ def _configure_logging(verbose: int, quiet: bool) -> None:
     log.propagate = False
 
 
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split()) or type(exc).__name__
+
+
+def _internal_error(command: str, exc: BaseException, verbose: int) -> int:
+    """Report an exception that is not the input's fault: one line, and the traceback
+    on stderr (-v) or in a temporary file."""
+    text = "".join(traceback.format_exception(exc))
+    where = "traceback above"
+    if verbose:
+        sys.stderr.write(text)
+    else:
+        try:
+            fd, path = tempfile.mkstemp(prefix=f"anisoadapt-{command}-", suffix=".txt")
+            with os.fdopen(fd, "w") as out:
+                out.write(text)
+            where = f"traceback in {path}"
+        except OSError as failed:  # no temporary folder: show it after all
+            sys.stderr.write(text)
+            where = f"traceback above; it could not be written to a file: {_one_line(failed)}"
+    print(f"anisoadapt {command}: internal error: {type(exc).__name__}: {_one_line(exc)} ({where})",
+          file=sys.stderr)
+    return EXIT_INTERNAL
+
+
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -632,17 +702,17 @@ def main(argv=None) -> int:
     args.quiet = getattr(args, "quiet", False)
     _configure_logging(args.verbose, args.quiet)
     try:
-        import numpy as np
-
-        with np.errstate(all="ignore"):
-            return args.run(args)
+        return args.run(args)
     except KeyboardInterrupt:
         print(f"anisoadapt {args.command}: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
-    except (ValueError, OSError, RuntimeError, ImportError) as exc:  # RuntimeError: MeshTopologyError
-        message = " ".join(str(exc).split())
-        print(f"anisoadapt {args.command}: error: {message}", file=sys.stderr)
+    except INTERNAL_ERRORS as exc:
+        return _internal_error(args.command, exc, args.verbose)
+    except BAD_INPUT as exc:
+        print(f"anisoadapt {args.command}: error: {_one_line(exc)}", file=sys.stderr)
         return EXIT_USAGE
+    except Exception as exc:  # noqa: BLE001 - any other exception is a bug: say so, keep the traceback
+        return _internal_error(args.command, exc, args.verbose)
 
 
 if __name__ == "__main__":
