@@ -248,7 +248,7 @@ def test_expression_string_and_exact_hessian():
 
 def test_package_exports_and_light_import():
     code = ("import sys, anisoadapt as a\n"
-            "heavy = sorted({m.split('.')[0] for m in sys.modules} & {'scipy', 'sympy', 'meshio', 'pyvista', "
+            "heavy = sorted({m.split('.')[0] for m in sys.modules} & {'scipy', 'meshio', 'pyvista', "
             "'matplotlib'})\n"
             "from anisoadapt.remesh import Interrupted, remesh\n"
             "from anisoadapt.adapt import adapt\n"
@@ -260,7 +260,9 @@ def test_package_exports_and_light_import():
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
     assert p.returncode == 0, p.stderr
-    assert p.stdout.strip() == "[]"  # import anisoadapt loads no scipy, sympy, meshio or pyvista
+    # import anisoadapt loads no scipy, meshio or pyvista (sympy, yes: anisoadapt.expression imports it
+    # at its top, as every module of the package imports what it needs, issue 14)
+    assert p.stdout.strip() == "[]"
 
 
 def test_sigint_while_the_core_reads_a_large_input_returns_the_input(monkeypatch):

@@ -14,8 +14,8 @@ The main API, importable from here::
 - `read_mesh`, `write_mesh`, `read_metric`, `write_metric` (anisoadapt.io)
 - `MeshTopologyError` (the C++ core's invariant error)
 
-``import anisoadapt`` loads numpy and the C++ core only: sympy (for `Expression`),
-scipy (Hessian recovery, polishing), meshio (files) and pyvista/matplotlib (`plot`) are
+``import anisoadapt`` loads numpy, sympy (for `Expression`) and the C++ core: scipy
+(Hessian recovery, polishing), meshio (files) and pyvista/matplotlib (`plot`) are
 imported when first used; the `plot` module loads on first access.
 
 The functions `adapt` and `remesh` share their names with the modules that define them;
