@@ -277,8 +277,8 @@ class PolishOptions:
     min_angle: float = _opt(1.0, "no move may create an angle below this, in degrees (or below its ball's "
                                  "current worst)")
     order: int = _opt(12, "sampling order of the error evaluation that judges moves")
-    fit_order: int = _opt(4, "interpolate f at those samples from its values on this lattice order "
-                             "(0: evaluate f at every sample)")
+    fit_order: int = _opt(4, "judge moves on f interpolated from its values on this lattice order "
+                             "(0: f evaluated at every sample)")
     fraction: float = _opt(0.3, "move the vertices of at most this fraction of the triangles per pass")
     tail: float = _opt(0.8, "move the vertices of the triangles whose error is at least this times the "
                             "maximum")
