@@ -137,15 +137,14 @@ def _remesh_summary(stats: dict) -> dict:
     return {k: stats[k] for k in keys if k in stats}
 
 
-def _warn_if_capped(command: str, stats: dict) -> bool:
+def _warn_if_capped(command: str, stats: dict, cap: str = "RemeshOptions.max_vertices") -> bool:
     """One warning line when the remesher stopped refining at its vertex cap (stats
     "capped"; a core without that key never warns). Returns whether it was capped."""
     capped = bool(stats.get("capped", False))
     if capped:
-        log.warning("anisoadapt %s: warning: the remesher stopped refining at its vertex cap "
-                    "(RemeshOptions.max_vertices): the mesh is coarser than the metric asks "
-                    "(%.1f%% of edge lengths in range)",
-                    command, 100 * stats.get("fraction_lengths_in_range", math.nan))
+        log.warning("anisoadapt %s: warning: the remesher stopped refining at its vertex cap (%s): "
+                    "the mesh is coarser than the metric asks (%.1f%% of edge lengths in range)",
+                    command, cap, 100 * stats.get("fraction_lengths_in_range", math.nan))
     return capped
 
 
@@ -448,7 +447,7 @@ def _remesh(args) -> int:
     timings["remesh"] = time.perf_counter() - t0
     for k, (splits, collapses, swaps, smooths) in enumerate(stats.get("history", [])):
         log.info("sweep %d: %d splits, %d collapses, %d swaps, %d smooths", k, splits, collapses, swaps, smooths)
-    capped = _warn_if_capped("remesh", stats)
+    capped = _warn_if_capped("remesh", stats, f"--max-vertices {options.max_vertices}")
     t0 = time.perf_counter()
     metric_out = args.metric_out
     if metric_out is None and Path(args.mesh_out).suffix.lower() == ".mesh":
