@@ -158,21 +158,19 @@ class RemeshOptions:
     `metric_interpolation` gives a new or moved vertex the "linear" (default: the P1
     interpolant of the tensors, that of the Hessian for M = k|H|) or the "log"
     (log-Euclidean) mean of the metrics around it. The log mean underestimates a
-    Hessian that grows across an element (a geometric mean of its eigenvalues): at 1M
-    triangles from a 320x128 start, by up to 1.8 for f2.
+    Hessian that grows across an element (a geometric mean of its eigenvalues).
     `edge_length` "mean" (default) measures an edge in the mean of its end metrics,
     sqrt((la^2 + lb^2) / 2) from its lengths la, lb in them: for M = k|H| that is its
     interpolation error even where |H| vanishes at one end (on the centre line of a tanh
     front the "geometric" formula (la - lb) / ln(la / lb) of Alauzet & Loseille, MMG's,
-    measured such edges 0.66 for 1.49 and left r 2.54 at 1M triangles). Splits cut edges
-    where the two halves measure the same in that formula.
+    measures an edge of end lengths 0.1 and 2.1 as 0.66 when its error is that of a
+    length 1.49). Splits cut edges where the two halves measure the same in that formula.
     After the loop, every triangle whose size 3 rho^2 (rho: radius of its smallest
     enclosing disc in the metric) exceeds `max_size` has its longest side split (up to 3
     waves; 0 turns this off). The unit equilateral has size 1 and the equilateral of side
     sqrt(2), which the length band allows, size 2; for M = k|H| the size is the triangle's
-    error over the unit triangle's. The default 1.5 splits the longest side of 0.4-2% of
-    the triangles of `benchmarks/scale.py`'s 1M calls (tanh front r 2.105 -> 1.91,
-    f2 1.83 -> 1.66).
+    error over the unit triangle's, so the default 1.5 splits only the triangles whose
+    error is well above the unit triangle's (a few percent of them).
     """
 
     min_length_desired: float = _opt(1.0 / math.sqrt(2.0), "collapse edges shorter than this metric length",
@@ -245,9 +243,8 @@ class PolishOptions:
 
     `min_angle` (degrees) is the quality floor: no move may create an angle below it
     (or below the ball's current worst, if already smaller). It is 1 degree because
-    anisotropic meshes need thin triangles: with 5 degrees the tanh front of
-    `benchmarks/scale.py` at 1M triangles kept its worst triangles (r 1.54, against 1.30
-    with 1 degree), and at 100k 1.52 against 1.15-1.21. `order` is the sampling
+    anisotropic meshes need thin triangles: with a higher floor the worst triangles of
+    a sharp front can be neither moved nor split. `order` is the sampling
     order of the error evaluation used to judge moves; with `fit_order` > 0 the error
     there is interpolated from f at the `fit_order` lattice (12 evaluations per triangle
     for 4) instead of evaluating f at every sample. Each pass moves vertices of the
@@ -264,9 +261,7 @@ class PolishOptions:
     On a mesh of more than `window` triangles all this is done on the sub-mesh of the
     balls of the vertices of its `window` worst triangles (0: the whole mesh always), so
     that polishing costs the same at any size: the maximum can then fall to about the
-    level of the window's best triangles (20,000: at 1M triangles f2 r 1.228 and the front
-    1.300 as with 40,000, in half the polishing time; at 100k 1.107 and 1.21 against
-    1.052 and 1.15). Then up to `redistribute` times, while the
+    level of the window's best triangles. Then up to `redistribute` times, while the
     maximum drops, edges of the triangles whose error is lowest (below 0.9 of the
     maximum) are collapsed where the triangles they make stay below 0.95 of it, and the
     splits and polishing above are run again: the freed triangles go to the worst ones
