@@ -6,7 +6,7 @@ r = L-inf * N / (2 I / (3 sqrt 3)) with the order-20 lattice error, as `benchmar
 measures it.
 """
 
-import re
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -18,29 +18,15 @@ from anisoadapt.generators import rectangle
 from anisoadapt.saddle import SADDLE_DENSITY
 from helpers import assert_valid_rectangle
 
-README = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+sys.path.append(str(Path(__file__).resolve().parents[1] / "benchmarks"))
+from published import figure  # noqa: E402 - benchmarks/published.py, the one README parser
+
 FUNCTIONS = {"f1": F1, "f2": F2}
 MARGIN = 1.05  # the published figure may be missed by at most 5%
-
-
-def published(pattern: str, group: int = 1) -> float:
-    """The number the README publishes where `pattern` (a regex) matches."""
-    found = re.search(pattern, README)
-    assert found, f"README no longer states {pattern!r}: update the README and this gate together"
-    return float(found.group(group))
-
-
-def exact_table_r(name: str, column: int) -> float:
-    """r of the 'Exact Hessian' table, row `name`, column `column` (0: N = 500)."""
-    row = re.search(rf"^\| {name} \|(.*)\|$", README, re.MULTILINE)
-    assert row, f"README has no exact-Hessian row for {name}"
-    return float(row.group(1).split("|")[column].split()[0])
-
-
-I = {"f1": published(r"I = ([\d.]+) for f1"), "f2": published(r"I = [\d.]+ for f1 and ([\d.]+) for f2")}
-COUNT = published(r"the count is within ([\d.]+)% of the target") / 100
-IN_RANGE = published(r"at least ([\d.]+)% of edges have metric length") / 100
-BOUNDARY = published(r"the worst boundary triangle's error is at most ([\d.]+)×")
+I = {name: figure(f"I {name}") for name in FUNCTIONS}
+COUNT = figure("count tolerance %") / 100
+IN_RANGE = figure("edges in range %") / 100
+BOUNDARY = figure("boundary/interior exact")
 
 
 def _integrals(text: str, n: int = 1200):
@@ -57,18 +43,17 @@ def _integrals(text: str, n: int = 1200):
 def test_integral_and_saddle_optimum(name):
     plus, minus = _integrals(FUNCTIONS[name])
     assert plus + minus == pytest.approx(I[name], rel=1e-3)
-    r_star = published(r"r\* = ([\d.]+) \(f1\)") if name == "f1" else published(r"and ([\d.]+) \(f2\)")
+    r_star = figure(f"r* {name}")
     assert (plus + SADDLE_DENSITY * minus) / (plus + minus) == pytest.approx(r_star, abs=1e-3)
 
 
-@pytest.mark.parametrize(("name", "n", "pattern"), [
-    ("f1", 500, r"^\| 500 \| ([\d.e-]+) \|"), ("f1", 1000, r"^\| 1000 \| ([\d.e-]+) \|"),
-    ("f1", 2000, r"^\| 2000 \| ([\d.e-]+) \|"), ("f2", 1000, r"^\| ours \| ([\d.]+) \|")])
-def test_uniform_column(name, n, pattern):
+@pytest.mark.parametrize(("name", "n", "key"), [
+    ("f1", 500, "fig1 uniform 500"), ("f1", 1000, "fig1 uniform 1000"), ("f1", 2000, "fig1 uniform 2000"),
+    ("f2", 1000, "f2 uniform")])
+def test_uniform_column(name, n, key):
     mesh = rectangle(*PAPER_DOMAIN, elements=n)
     err, _ = interpolation_error(mesh.points, mesh.triangles, Expression(FUNCTIONS[name]), order=20)
-    expected = float(re.search(pattern, README, re.MULTILINE).group(1))
-    assert err == pytest.approx(expected, rel=5e-3)
+    assert err == pytest.approx(figure(key), rel=5e-3)
 
 
 @pytest.mark.parametrize("name", FUNCTIONS)
@@ -80,7 +65,7 @@ def test_exact_hessian_at_1000_meets_the_readme(name):
     assert abs(mesh.n_triangles / 1000 - 1) <= COUNT
     err, tri_err = interpolation_error(mesh.points, mesh.triangles, f, order=20)
     r = figure_of_merit(err, mesh.n_triangles, I[name])
-    assert r <= MARGIN * exact_table_r(name, 1), r
+    assert r <= MARGIN * figure(f"exact r {name} 1000"), r
     assert res.stats["fraction_lengths_in_range"] >= IN_RANGE
     bt = mesh.boundary_triangles
     assert tri_err[bt].max() <= BOUNDARY * tri_err[~bt].max()
@@ -91,8 +76,8 @@ def test_recovered_f2_at_1000_meets_the_readme():
     # (each count ends on another mesh of the loop's noisy fixed point, and polishing is
     # chaotic): the median of five counts is the property the README's figure states.
     f = Expression(F2)
-    figure = published(r"\*\*([\d.]+)\*\* \(1000 triangles, r = [\d.]+\)")
-    variation = published(r"Over the last 5 iterations the error varies by [\d.]+–([\d.]+)%") / 100
+    published = figure("f2 recovered error")
+    variation = figure("last-5 variation %") / 100
     errors = []
     for iterations in (11, 13, 15, 17, 19):
         res = adapt(f, domain=PAPER_DOMAIN, elements=1000, iterations=iterations, hessian="recovered")
@@ -102,4 +87,4 @@ def test_recovered_f2_at_1000_meets_the_readme():
             last = [row.error for row in res.history[-5:]]
             assert (max(last) - min(last)) / min(last) <= MARGIN * variation
         errors.append(res.error)
-    assert sorted(errors)[2] <= MARGIN * figure, errors  # the paper: 0.048
+    assert sorted(errors)[2] <= MARGIN * published, errors  # the paper: 0.048
