@@ -35,7 +35,7 @@ class Checks:
         published = figure(key)
         value = factor * published + offset
         if factor != 1:
-            return value, f"{_fmt(value)} ({factor:g} x {_fmt(published)})"
+            return value, f"{_fmt(value)} ({factor:.3g} x {_fmt(published)})"
         return value, _fmt(value) if offset == 0 else f"{_fmt(value)} ({_fmt(published)} {offset:+g})"
 
     def _check(self, name, measured, key, factor, bar, op, test, offset=0.0) -> None:
