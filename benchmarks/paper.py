@@ -20,6 +20,10 @@ r* = (I_+ + 0.581 I_-) / I, the continuous optimum once saddles are known (0.692
 
 r = L-inf * N / (2 I / (3 sqrt 3)) as in ERRATA.md (1 = continuous optimum for an SPD
 Hessian). Errors are measured by order-20 lattice sampling of every triangle.
+
+Ends with a "checks" table of the README's Results figures against this run (`check`):
+exit status 1 when one fails; the figures of runs not made (``--quick``, ``--metrics``)
+are "not run".
 """
 
 from __future__ import annotations
@@ -44,6 +48,9 @@ from anisoadapt.expression import F1, F2, PAPER_DOMAIN, Expression
 from anisoadapt.generators import rectangle
 from anisoadapt.mesh import Mesh
 from anisoadapt.saddle import SADDLE_DENSITY
+from checks import MARGIN, Checks  # benchmarks/checks.py, beside this script
+from published import figure  # benchmarks/published.py
+from saddle import integrals  # benchmarks/saddle.py
 
 ORDER = 20
 I_EXACT = {"f1": 14.74, "f2": 95.29}  # ERRATA.md, fine quadrature of the exact Hessian
@@ -53,15 +60,10 @@ PAPER_F2 = (1.292, 0.048)
 METRICS = ("sign-aware", "|H|")  # the default (issue 6's sign-aware metric) and k|H|
 
 
-def r_star(name: str, n: int = 1200) -> float:
+def r_star(name: str) -> float:
     """(I_+ + 0.581 I_-) / I by the midpoint rule of sqrt|det H| of the exact Hessian."""
-    x0, x1, y0, y1 = PAPER_DOMAIN
-    hx, hy = (x1 - x0) / n, (y1 - y0) / n
-    x, y = np.meshgrid(x0 + hx * (np.arange(n) + 0.5), y0 + hy * (np.arange(n) + 0.5))
-    h = Expression(FUNCTIONS[name]).hessian(x, y)
-    det = h[:, 0, 0] * h[:, 1, 1] - h[:, 0, 1] ** 2
-    root = np.sqrt(np.abs(det))
-    return float((root[det > 0].sum() + SADDLE_DENSITY * root[det < 0].sum()) / root.sum())
+    plus, minus = integrals(FUNCTIONS[name], PAPER_DOMAIN)
+    return (plus + SADDLE_DENSITY * minus) / (plus + minus)
 
 
 def r_of(err: float, n: int, name: str) -> float:
@@ -300,7 +302,67 @@ def main(argv=None) -> int:
     results["seconds"] = time.perf_counter() - t_start
     (out / "results.json").write_text(json.dumps(results, indent=1, default=float))
     print(f"\nwrote {out / 'results.json'} ({results['seconds']:.0f} s)")
-    return 0
+    return check(done, metrics).report()
+
+
+def check(done: dict, metrics) -> Checks:
+    """The README's Results figures against this run (`done`: the adapt runs by
+    (function, N, hessian, iterations, metric)); a run not made is "not run"."""
+    c = Checks()
+    for name in FUNCTIONS:
+        plus, minus = integrals(FUNCTIONS[name], PAPER_DOMAIN)
+        c.within(f"I {name} (midpoint quadrature)", plus + minus, f"I {name}", rel=1e-3)
+        c.within(f"r* {name}", (plus + SADDLE_DENSITY * minus) / (plus + minus), f"r* {name}", rel=1.5e-3)
+        share = 100 * minus / (plus + minus)  # the README rounds to whole percent
+        c.at_least(f"{name}: % of I where det H < 0", share, "saddle share low %", offset=-0.5)
+        c.at_most(f"{name}: % of I where det H < 0", share, "saddle share high %", offset=0.5)
+    for n in (500, 1000, 2000):  # deterministic: within the README's rounding
+        c.within(f"Figure 1: uniform f1 {n}, L-inf", uniform("f1", n)["error"], f"fig1 uniform {n}", rel=5e-3)
+    u2 = uniform("f2", 1000)
+    c.within("f2 uniform (1000): L-inf", u2["error"], "f2 uniform", rel=5e-3)
+    c.within("f2 uniform (1000): triangles", float(u2["triangles"]), "f2 uniform triangles", rel=0.0)
+
+    def get(name, n, hessian, metric="sign-aware"):
+        return done.get((name, n, hessian, 15, metric), {})
+
+    for n in (500, 1000, 2000):
+        a = get("f1", n, "exact")
+        c.at_most(f"Figure 1: f1 exact {n}, L-inf", a.get("error"), f"fig1 adapted {n}", MARGIN)
+        c.within(f"Figure 1: f1 exact {n}, triangles", a.get("triangles"), f"fig1 triangles {n}",
+                 rel=figure("count tolerance %") / 100)
+    for name in FUNCTIONS:
+        for n in (500, 1000, 2000, 4000, 16000):
+            for metric, key in (("sign-aware", "exact r"), ("|H|", "exact |H| r")):
+                c.at_most(f"exact {name} {n} {metric}: r", get(name, n, "exact", metric).get("r"),
+                          f"{key} {name} {n}", MARGIN)
+    rec = get("f2", 1000, "recovered")
+    c.at_most("f2 recovered 1000: L-inf", rec.get("error"), "f2 recovered error", MARGIN)
+    for name in ("f2", "f1"):
+        for n in (1000, 4000):
+            for metric, key in (("sign-aware", "recovered r"), ("|H|", "recovered |H| r")):
+                c.at_most(f"recovered {name} {n} {metric}: r", get(name, n, "recovered", metric).get("r"),
+                          f"{key} {name} {n}", MARGIN)
+        variation = get(name, 1000, "recovered").get("last5_variation")
+        c.at_most(f"recovered {name} 1000: last-5 variation %", None if variation is None else 100 * variation,
+                  "last-5 variation %", MARGIN)
+    runs = list(done.values())
+    c.at_least("meshes valid (fraction of the runs)", float(np.mean([r["valid"] for r in runs])), bar=1.0)
+    for metric, key in (("sign-aware", "count tolerance %"), ("|H|", "count tolerance |H| %")):
+        worst = max((r for r in runs if r["metric"] == metric), key=lambda r: abs(r["count_deviation"]), default=None)
+        c.at_most(f"count deviation % ({metric}, worst: {label(worst)})",
+                  None if worst is None else 100 * abs(worst["count_deviation"]), key)
+    worst = min(runs, key=lambda r: r["lengths_in_range"])
+    c.at_least(f"% of edges in range (worst: {label(worst)})", 100 * worst["lengths_in_range"], "edges in range %")
+    for hessian, key in (("exact", "boundary/interior exact"), ("recovered", "boundary/interior recovered")):
+        worst = max((r for r in runs if r["hessian"] == hessian), key=lambda r: r["boundary_over_interior"],
+                    default=None)
+        c.at_most(f"worst boundary / interior error ({hessian}, worst: {label(worst)})",
+                  None if worst is None else worst["boundary_over_interior"], key)
+    return c
+
+
+def label(run: dict | None) -> str:
+    return "none" if run is None else f"{run['function']} {run['target']} {run['hessian']} {run['metric']}"
 
 
 if __name__ == "__main__":
