@@ -5,7 +5,9 @@ Every run is `anisoadapt.adapt.adapt` (15 iterations, its measured-error correct
 polishing), once with the |H| metric (``MetricOptions(sign_aware=False)``) and once with
 the defaults (``MetricOptions()``: the sign-aware metric, robust saddle shape; where the
 Hessian is one saddle along the axes, x^2 - y^2 here, the start of rows of optimal saddle
-triangles, `MetricOptions.saddle_start`). Prints a table and writes ``saddle.json``.
+triangles, `MetricOptions.saddle_start`). Prints a table and writes ``saddle.json``, and
+ends with a "checks" table of the README's figures of these runs and issue 6's acceptance
+bars (on the sign-aware metric's rows): exit status 1 when one fails.
 
     r = L-inf * N / ((2 / (3 sqrt 3)) I),  I = integral of sqrt|det H|     (ERRATA)
 
@@ -36,6 +38,7 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 
 import argparse
 import json
+import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
@@ -46,6 +49,7 @@ from anisoadapt.error import figure_of_merit, interpolation_error, lattice
 from anisoadapt.expression import F1, F2, PAPER_DOMAIN, Expression
 from anisoadapt.generators import rectangle
 from anisoadapt.saddle import DEFINITE_CONSTANT, SADDLE_CONSTANT, SADDLE_DENSITY
+from checks import MARGIN, Checks  # benchmarks/checks.py, beside this script
 
 ORDER = 20
 SQUARE = (-1.0, 1.0, -1.0, 1.0)
@@ -57,11 +61,11 @@ FUNCTIONS = {
     "bowl": ("x**2 + y**2", SQUARE, None),
     "quartic": ("(x**2 + y**2)**2 + x", SQUARE, None),
 }
-# (function, N, hessian, acceptance item, bar on r or None)
+# (function, N, hessian, acceptance item of issue 6, bar on the sign-aware metric's r or None)
 SWEEP = (
     [(f, n, "exact", 1, 0.95) for f in ("f1", "f2") for n in (1000, 2000, 4000, 16000)]
     + [(f, n, "recovered", 2, 1.0) for f in ("f1", "f2") for n in (1000, 4000)]
-    + [("saddle", 2000, "exact", 3, 0.68), ("bowl", 2000, "exact", 3, 1.1)]
+    + [("saddle", 2000, "exact", 3, 0.68), ("saddle", 2000, "recovered", 3, 0.68), ("bowl", 2000, "exact", 3, 1.1)]
     + [(f, n, "exact", 4, None) for f in ("bowl", "quartic") for n in (2000, 8000)]
 )
 METRICS = ("|H|", "new")
@@ -184,7 +188,7 @@ def run(name: str, n: int, hessian: str, metric: str, iterations: int, start: st
             "regions": triangle_efficiency(mesh, f, tri_err, err)}
 
 
-def main(argv=None):
+def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="N <= 2000 only")
     ap.add_argument("--functions", nargs="+", choices=list(FUNCTIONS), default=list(FUNCTIONS))
@@ -230,7 +234,7 @@ def main(argv=None):
         ref = by[(r["function"], r["n"], r["hessian"], "|H|")]["r"]
         r["r_over_absH"] = r["r"] / ref
         ok = r["valid"] and abs(r["count_deviation"]) <= 0.03
-        if r["bar"] is not None:
+        if r["bar"] is not None and r["metric"] == "new":  # the bars are the sign-aware metric's
             ok = ok and r["r"] <= r["bar"]
         if r["item"] == 4:
             ok = ok and r["r_over_absH"] <= 1.05
@@ -257,7 +261,37 @@ def main(argv=None):
     path = args.out / "saddle.json"
     path.write_text(json.dumps(result, indent=1))
     print(f"wrote {path} ({result['seconds']:.0f} s)")
+    return check(by, rows).report()
+
+
+# README figures of this script: key -> (function, N, hessian, metric)
+README_RUNS = {
+    "saddle r": ("saddle", 2000, "exact", "new"),
+    "saddle rows r": ("saddle", 2000, "recovered", "new"),
+    "saddle |H| r": ("saddle", 2000, "exact", "|H|"),
+    "bowl r": ("bowl", 2000, "exact", "new"),
+    "quartic r 2000": ("quartic", 2000, "exact", "new"),
+    "quartic r 8000": ("quartic", 8000, "exact", "new"),
+}
+
+
+def check(by: dict, rows: list) -> Checks:
+    """The README's saddle figures and issue 6's acceptance bars against this run's `rows`
+    (`by`: (function, N, hessian, metric) -> row); a row not run is "not run"."""
+    c = Checks()
+    for key, run in README_RUNS.items():
+        c.at_most(f"{' '.join(map(str, run))}: r", by.get(run, {}).get("r"), key, MARGIN)
+    for metric, key in (("new", "paper functions r high"), ("|H|", "paper functions |H| r high")):
+        paper = [r for k, r in by.items() if k[0] in ("f1", "f2") and k[3] == metric]
+        worst = max(paper, key=lambda r: r["r"], default=None)
+        name = "none" if worst is None else f"{worst['function']} {worst['n']} {worst['hessian']}"
+        c.at_most(f"paper functions, {metric}: largest r ({name})", worst and worst["r"], key, MARGIN)
+    for r in rows:
+        if r["metric"] == "new" and (r["bar"] is not None or r["item"] == 4):
+            c.at_least(f"issue 6 item {r['item']}: {r['function']} {r['n']} {r['hessian']} (valid, count, bar)",
+                       float(r["pass"]), bar=1.0)
+    return c
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())
