@@ -14,6 +14,9 @@ Prints tables and writes ``results.json`` in the output folder:
    (``interpolation_error``); ``data_error`` is max |f2 - P1 interpolant of the data|
    (order 8). The acceptance grid is the 1000 x 385 one (770,000 triangles): the error
    must be within 1.25x of the formula run's.
+
+Ends with a "checks" table of the README's figures of the acceptance run (exit status 1
+when one fails; "not run" with ``--quick``, which does not make it).
 """
 
 from __future__ import annotations
@@ -38,12 +41,13 @@ from anisoadapt.expression import F2, PAPER_DOMAIN, Expression
 from anisoadapt.generators import grid
 from anisoadapt.mesh import Mesh
 from anisoadapt.nodal import NodalFunction
+from checks import MARGIN, Checks  # benchmarks/checks.py, beside this script
 
 ELEMENTS = 4000
 ACCEPTANCE_GRID = (1000, 385)
 DATA_GRIDS = [(650, 250), ACCEPTANCE_GRID, (1300, 500)]
 QUICK_GRIDS = [(325, 125), (650, 250)]
-RATIO = 1.25
+RATIO = 1.25  # issue 4's acceptance bar, as the README states it (checked against it below)
 
 
 def _best_of(fn, repeat=3):
@@ -177,7 +181,20 @@ def main(argv=None) -> int:
     results["seconds"] = time.perf_counter() - t_start
     (out / "results.json").write_text(json.dumps(results, indent=1, default=float))
     print(f"\nwrote {out / 'results.json'} ({results['seconds']:.0f} s)")
-    return 0
+    return check(rows if elements == ELEMENTS else []).report()
+
+
+def check(rows: list) -> Checks:
+    """The README's nodal-data figures against the acceptance run (not run without it)."""
+    c = Checks()
+    acc = next((r for r in rows if r["data"] == "{}x{} grid".format(*ACCEPTANCE_GRID)), {})
+    grid_name = "{} x {} data".format(*ACCEPTANCE_GRID)
+    c.within(f"{grid_name}: triangles", acc.get("data_triangles"), "nodal data triangles", rel=0.0)
+    # deterministic; the README gives two digits
+    c.within(f"{grid_name}: max |u - u_h|", acc.get("data_error"), "nodal data error", rel=0.05)
+    c.at_most(f"{grid_name}: error / formula run's (acceptance)", acc.get("ratio"), "nodal acceptance")
+    c.at_most(f"{grid_name}: error / formula run's", acc.get("ratio"), "nodal ratio", MARGIN)
+    return c
 
 
 if __name__ == "__main__":
