@@ -27,8 +27,11 @@ r = L-inf * N / (2 I / (3 sqrt 3)) (ERRATA.md), I = integral of sqrt|det H|. Pea
 memory is each child process's (``os.wait4`` in a small launcher process). Ratios are ours / MMG from the same run.
 Prints tables and writes ``scale.json`` in the output folder.
 
-Long: the full default run (remesh and adapt rows up to 4M, both functions) takes the
-best part of an hour on a 2-core machine; ``--targets 10000 100000`` is a quick look.
+Ends with a "checks" table of the README's scale figures (exit status 1 when one fails;
+figures of targets not run, or of MMG2D when it is not installed, are "not run").
+
+Long: the full default run (remesh and adapt rows up to 4M, both functions) takes 20-30
+minutes on a 2-core machine; ``--targets 10000 100000`` is a quick look.
 """
 
 from __future__ import annotations
@@ -47,7 +50,9 @@ import time
 from pathlib import Path
 
 import numpy as np
+from checks import MARGIN, SPEED_MARGIN, Checks  # benchmarks/checks.py, beside this script
 from peers import mmg_binary  # benchmarks/peers.py, beside this script
+from published import scale_rows, target
 
 FUNCTIONS = {
     "f2": "((x - 3.25)**2 + 100*(y - 1.25)**2) * exp(-5*((x - 3.25)**2 + (y - 1.25)**2))",
@@ -262,7 +267,7 @@ def main(argv=None) -> int:
     (args.output / "scale.json").write_text(json.dumps(out, indent=1))
     print(f"\nwrote {args.output / 'scale.json'} ({out['seconds']:.0f} s; load average "
           f"{out['load_average'][0]:.1f})")
-    return 0
+    return check(rows, ratios, linear).report()
 
 
 def print_table(rows) -> None:
@@ -320,17 +325,26 @@ def phase_split(ph: dict) -> dict:
     return out
 
 
+PYTHON_SHARE = 25.0  # % of adapt's total: the bar on the largest Python phase (above)
+
+
+def largest_python_phase(r: dict) -> tuple[str | None, float, dict, float]:
+    """(name, % of the total) of an adapt row's largest Python phase, its phases, the total."""
+    ph = r["phases"]
+    total = ph.get("total", r["seconds"]) or r["seconds"]
+    split = phase_split(ph)
+    py = {k: v for k, v in split.items() if PHASE_KIND.get(k) == "Python"}
+    worst = max(py, key=py.get) if py else None
+    return worst, (100 * py[worst] / total if worst else 0.0), split, total
+
+
 def print_phases(rows) -> None:
     for r in rows:
-        ph = r["phases"]
-        total = ph.get("total", r["seconds"]) or r["seconds"]
-        split = phase_split(ph)
+        worst, share, split, total = largest_python_phase(r)
         parts = ", ".join(f"{k} [{PHASE_KIND.get(k, '?')}] {v:.1f} ({100 * v / total:.0f}%)" for k, v in split.items())
-        py = {k: v for k, v in split.items() if PHASE_KIND.get(k) == "Python"}
-        worst = max(py, key=py.get) if py else None
         print(f"  {r['function']} {r['target']}: total {total:.1f} s: {parts}")
         if worst:
-            print(f"    largest Python phase: {worst}, {100 * py[worst] / total:.0f}% of the total")
+            print(f"    largest Python phase: {worst}, {share:.0f}% of the total")
 
 
 def scaling(rows) -> list:
@@ -346,6 +360,80 @@ def scaling(rows) -> list:
         text = f"{kind:>6} {tool:>12} {name:>6}: " + ", ".join(f"{n}: {v:.2f}" for n, v in rel.items())
         out.append({"tool": tool, "kind": kind, "function": name, "relative": rel, "text": text})
     return out
+
+
+TOOLS = {"CLI": ("ours (CLI)", "remesh"), "call": ("ours (call)", "remesh"), "adapt": ("ours", "adapt")}
+LARGE = (1_000_000, 4_000_000)  # the README's "at 1M and 4M" ratios
+SMALL = (10_000, 100_000)  # its "at 10k-100k" ones
+LINEAR_COST = 1.3  # cost per triangle at N over that at 100k: linear growth is 1
+
+
+def check(rows: list, ratios: list, linear: list) -> Checks:
+    """The README's scale figures against this run. Seconds are compared only as ratios
+    within the run (MMG2D's time over ours, cost per triangle over that at 100k), with
+    SPEED_MARGIN: timings on this shared machine vary by 20% from run to run. A figure of a
+    target, tool or function this run did not produce is "not run"."""
+    c = Checks()
+    ok = [r for r in rows if "failed" not in r]
+
+    def find(tool, kind, name, n):
+        return next((r for r in ok if (r["tool"], r["kind"], r["function"], r["target"]) == (tool, kind, name, n)),
+                    {})
+
+    for name, size, tool in scale_rows():
+        if tool not in TOOLS:
+            continue  # MMG2D's rows: an external tool's figures, information only
+        n = target(size)
+        r = find(*TOOLS[tool], name, n)
+        tri = r.get("triangles")
+        if tool == "adapt":
+            c.at_most(f"{name} {size} adapt: count deviation %", None if tri is None else 100 * abs(tri / n - 1),
+                      "scale adapt count %")
+        else:
+            c.at_most(f"{name} {size} remesh ({tool}): % above the target", None if tri is None else 100 * (tri / n - 1),
+                      "scale remesh count %")
+        if tool != "call":  # the call's mesh is the CLI's: the table gives its r once
+            c.at_most(f"{name} {size} {tool}: r", r.get("r"), f"scale {name} {size} {tool} r", MARGIN)
+        c.at_most(f"{name} {size} {tool}: peak RSS MB", r.get("rss_mb"), f"scale {name} {size} {tool} peak RSS", MARGIN)
+    for sizes, label, cli_key, call_key in ((LARGE, "1M-4M", "scale speedup CLI low", "scale speedup call low"),
+                                            (SMALL, "10k-100k", "scale small speedup CLI low",
+                                             "scale small speedup call low")):
+        for ours, key in (("ours (CLI)", cli_key), ("ours (call)", call_key)):
+            qs = [q for q in ratios if q["ours"] == ours and q["target"] in sizes]
+            worst = min(qs, key=lambda q: q["speedup"], default=None)
+            where = f", {worst['function']} {worst['target']}" if worst else ""
+            c.at_least(f"MMG2D time / {ours}, {label}: lowest{where}", worst and worst["speedup"], key, SPEED_MARGIN)
+    large = [q for q in ratios if q["target"] in LARGE]
+    worst = max(large, key=lambda q: q["memory"], default=None)
+    c.at_most("our RSS / MMG2D's, 1M-4M: highest", worst and worst["memory"], "scale memory high", MARGIN)
+    worst = min(large, key=lambda q: q["r_mmg"] / q["r_ours"], default=None)
+    c.at_least("MMG2D's r / ours, 1M-4M: lowest", worst and worst["r_mmg"] / worst["r_ours"], "scale r gain low",
+               1 / MARGIN)
+    at_1m = [r["eval_seconds"] for r in ok if r["target"] == 1_000_000]
+    c.at_most("L-inf evaluation at 1M, seconds: longest", max(at_1m, default=None), "scale eval seconds high",
+              1 / SPEED_MARGIN)
+    calls = [r["r"] for r in ok if r["tool"] == "ours (call)" and r["target"] >= 100_000]
+    c.at_most("one call from 100k on: highest r", max(calls, default=None), "scale call r bound")
+    for line in linear:
+        if line["tool"] == "mmg2d":
+            continue
+        for n, rel in line["relative"].items():
+            if n <= 100_000:
+                continue
+            name = f"{line['kind']} {line['tool']} {line['function']} {n}: cost per triangle / 100k's"
+            if line["kind"] == "adapt" and n in LARGE:  # the README's figures, timing ratios
+                size = f"{n // 1_000_000}M"
+                c.at_most(name, rel, f"scale adapt cost {line['function']} {size}", 1 / SPEED_MARGIN)
+            else:
+                c.at_most(name, rel, bar=LINEAR_COST)
+    for r in ok:
+        if r["kind"] == "adapt" and r["target"] in LARGE and "phases" in r:
+            phase, share = largest_python_phase(r)[:2]
+            c.at_most(f"adapt {r['function']} {r['target']}: largest Python phase % ({phase})", share,
+                      bar=PYTHON_SHARE)
+    if not any(r["kind"] == "adapt" and r["target"] in LARGE for r in ok):
+        c.not_run("adapt at 1M-4M: largest Python phase %", "no adapt row at 1M or 4M")
+    return c
 
 
 if __name__ == "__main__":
