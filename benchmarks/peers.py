@@ -11,8 +11,9 @@ the vertices of MMG's output and MMG is rerun on it, 5 times (its adaptation loo
 default options. Both meshes are evaluated by the same order-20 lattice sampler and r =
 L-inf * N / (2I/(3 sqrt 3)) (ERRATA.md).
 
-Prints a table and writes ``peers.json`` in the output folder. Skips MMG (and says so)
-when mmgpy is not installed.
+Prints a table and writes ``peers.json`` in the output folder, and ends with a "checks"
+table of the README's figures (exit status 1 when one fails). Skips MMG (and says so, and
+its checks are "not run") when mmgpy is not installed.
 """
 
 from __future__ import annotations
@@ -38,6 +39,7 @@ from anisoadapt.generators import rectangle
 from anisoadapt.io import read_mesh, write_mesh, write_sol
 from anisoadapt.mesh import Mesh
 from anisoadapt.metric import linf_metric, pack
+from checks import MARGIN, Checks  # benchmarks/checks.py, beside this script
 
 I_EXACT = {"f1": 14.74, "f2": 95.29}
 FUNCTIONS = {"f1": F1, "f2": F2}
@@ -51,6 +53,9 @@ def mmg_binary() -> str | None:
         return None
     path = Path(mmgpy.__file__).parent / "bin" / "mmg2d_O3"
     return str(path) if path.exists() else shutil.which("mmg2d_O3")
+
+
+MMG_ONE = "mmg2d 5.8, 1 call"
 
 
 def run_mmg(binary: str, start: Mesh, packed: np.ndarray, workdir: Path) -> tuple[Mesh, float]:
@@ -90,7 +95,7 @@ def mmg_row(binary: str, name: str, n: int, iterations: int) -> dict:
             if it + 1 >= iterations and abs(out.n_triangles / n - 1.0) <= 0.03:
                 break
     err, _ = interpolation_error(out.points, out.triangles, f, order=ORDER)
-    tool = "mmg2d 5.8, 1 call" if iterations == 1 else f"mmg2d 5.8, {iterations} iterations"
+    tool = MMG_ONE if iterations == 1 else f"mmg2d 5.8, {iterations} iterations"
     return {"tool": tool, "function": name, "target": n, "triangles": out.n_triangles,
             "error": err, "r": r_of(err, out.n_triangles, name), "seconds": seconds}
 
@@ -131,7 +136,29 @@ def main(argv=None) -> int:
             for c in cols))
     (out / "peers.json").write_text(json.dumps(rows, indent=1))
     print(f"wrote {out / 'peers.json'}")
-    return 0
+    return check(rows).report()
+
+
+def check(rows: list) -> Checks:
+    """The README's MMG2D table against this run: ours within 5% (r <= 1.05x), MMG2D's r
+    reproduced within 5% either way (its output is deterministic, so a change means the
+    comparison changed), its count within the README's tolerance, our error's share of MMG's."""
+    c = Checks()
+    by = {(r["tool"], r["function"], r["target"]): r for r in rows}
+    for name in FUNCTIONS:
+        for n in (1000, 4000):
+            ours = by.get(("anisoadapt (adapt, defaults)", name, n), {})
+            c.at_most(f"ours {name} {n}: L-inf", ours.get("error"), f"peers adapt error {name} {n}", MARGIN)
+            c.at_most(f"ours {name} {n}: r", ours.get("r"), f"peers adapt r {name} {n}", MARGIN)
+            for tool, row in ((MMG_ONE, "mmg2d one call"), ("mmg2d 5.8, 5 iterations", "mmg2d iterated")):
+                mmg = by.get((tool, name, n), {})
+                c.within(f"{row} {name} {n}: r", mmg.get("r"), f"peers {row} r {name} {n}", rel=0.05)
+                c.at_most(f"{row} {name} {n}: count deviation %",
+                          100 * abs(mmg["triangles"] / n - 1) if mmg else None, "peers mmg count %")
+                c.at_most(f"{row} {name} {n}: our error / MMG's %",
+                          100 * ours["error"] / mmg["error"] if mmg and ours else None, "peers error share high %",
+                          MARGIN)
+    return c
 
 
 if __name__ == "__main__":
