@@ -42,7 +42,7 @@ class Checks:
         try:
             value, text = self._bar(key, factor, offset, bar)
         except MissingFigure as e:
-            self.rows.append((name, "" if measured is None else _fmt(measured), "", f"FAIL: {e}"))
+            self.fail(name, str(e))
             return
         if measured is None or (isinstance(measured, float) and math.isnan(measured)):
             self.rows.append((name, "", f"{op} {text}", "not run"))
@@ -66,6 +66,9 @@ class Checks:
 
     def not_run(self, name: str, why: str) -> None:
         self.rows.append((name, "", "", f"not run ({why})"))
+
+    def fail(self, name: str, why: str) -> None:
+        self.rows.append((name, "", "", f"FAIL: {why}"))
 
     @property
     def failed(self) -> list[str]:

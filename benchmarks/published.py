@@ -141,9 +141,10 @@ def _scale_cell(key: str, name: str, size: str, tool: str, column: str, text: st
     block = re.search(rf"^\| {re.escape(name)}, {size} \|.*\n(?:\| \|.*\n?)*", text, re.MULTILINE)
     row = block and re.search(rf"^\|(?: {re.escape(name)}, {size})? \| {SCALE_TOOLS[tool]} \|(.*)\|$",
                               block.group(0), re.MULTILINE)
-    if not row:
+    cell = row and row.group(1).split("|")[SCALE_COLUMNS.index(column)]
+    if not cell or not cell.strip(" *"):
         raise MissingFigure(f"README.md no longer states {key!r} (scale table, {name}, {size}, {tool})")
-    return row.group(1).split("|")[SCALE_COLUMNS.index(column)]
+    return cell
 
 
 def figure(key: str, text: str | None = None) -> float:
@@ -203,4 +204,6 @@ def scale_rows(text: str | None = None) -> list[tuple[str, str, str]]:
             tool = next((t for t, p in SCALE_TOOLS.items() if re.fullmatch(p, cell)), None)
             if tool:
                 out.append((*block, tool))
+    if not out:
+        raise MissingFigure("README.md has no scale table (rows '| f2, 1M | anisoadapt remesh (CLI) | ...')")
     return out

@@ -52,7 +52,7 @@ from pathlib import Path
 import numpy as np
 from checks import MARGIN, SPEED_MARGIN, Checks  # benchmarks/checks.py, beside this script
 from peers import mmg_binary  # benchmarks/peers.py, beside this script
-from published import scale_rows, target
+from published import MissingFigure, scale_rows, target
 
 FUNCTIONS = {
     "f2": "((x - 3.25)**2 + 100*(y - 1.25)**2) * exp(-5*((x - 3.25)**2 + (y - 1.25)**2))",
@@ -380,7 +380,12 @@ def check(rows: list, ratios: list, linear: list) -> Checks:
         return next((r for r in ok if (r["tool"], r["kind"], r["function"], r["target"]) == (tool, kind, name, n)),
                     {})
 
-    for name, size, tool in scale_rows():
+    try:
+        published_rows = scale_rows()
+    except MissingFigure as e:
+        published_rows = []
+        c.fail("the scale table's rows", str(e))
+    for name, size, tool in published_rows:
         if tool not in TOOLS:
             continue  # MMG2D's rows: an external tool's figures, information only
         n = target(size)
