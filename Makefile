@@ -1,8 +1,9 @@
 # Quick start on a fresh Debian machine: `make demo` (the paper's experiments) and
 # `make test` (the whole test suite). Both install what is missing first.
 PYTHON ?= python3
+# freefem++: BAMG (ffbamg), the second peer of the tests and benchmarks beside MMG2D.
 APT_PACKAGES := build-essential cmake libcgal-dev libgmp-dev libmpfr-dev libboost-dev \
-                libegl1 libegl-mesa0 libgl1-mesa-dri
+                libegl1 libegl-mesa0 libgl1-mesa-dri freefem++
 OUT ?= out
 
 .PHONY: all deps install dev demo test test-fast bench clean
