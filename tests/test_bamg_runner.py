@@ -5,7 +5,6 @@ import importlib.util
 from pathlib import Path
 
 import numpy as np
-import pytest
 from anisoadapt.expression import F2, PAPER_DOMAIN, Expression
 from anisoadapt.generators import rectangle
 from anisoadapt.metric import linf_metric
