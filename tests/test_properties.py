@@ -717,8 +717,9 @@ def _growth(mesh: Mesh, g: np.ndarray, beta: float):
 
 
 def run_gradate_case(p: dict) -> dict:
-    """Gradation only refines; on isotropic metrics it bounds the growth along every edge
-    (anisotropic: see test_gradation_bound_holds_for_anisotropic_metrics)."""
+    """Gradation only refines, and bounds the growth along every edge (beta per unit
+    length, up to gradation.cpp's tolerance of 1e-3 per eigen-direction; tests/test_gradation.py
+    checks it direction by direction)."""
     dom = build_domain(p)
     mesh = dom.mesh
     m = metric_field(mesh, dom, p)
@@ -733,12 +734,14 @@ def run_gradate_case(p: dict) -> dict:
     ok = refine >= -(1e-9 + 1e-14 * lam[:, 1] / lam[:, 0])
     assert ok.all(), (f"gradation coarsened the metric at point {np.flatnonzero(~ok)[0]}: "
                       f"{refine[~ok].min():.3g}")
-    # the same sizes, isotropic: sizes grow by at most beta per unit length
+    # sizes grow by at most beta per unit length, in every direction, for the metric and
+    # for the same sizes made isotropic; the sweeps stop once no metric is refined by
+    # more than 1e-3 in any direction (plus round-off)
     iso = np.sqrt(np.linalg.det(m))[:, None, None] * np.eye(2)
-    gi = gradate(mesh, iso, beta)
-    ab, growth = _growth(mesh, gi, beta)
-    ok = growth >= 0.97  # 3% slack: the sweeps stop once nothing changes by more than 1e-3
-    assert ok.all(), f"growth along edge {ab[~ok][0].tolist()} exceeds beta = {beta}: {growth[~ok].min():.3g}"
+    for graded in (g, gradate(mesh, iso, beta)):
+        ab, growth = _growth(mesh, graded, beta)
+        ok = growth >= (1.0 - 1e-6) / (1.0 + 1e-3)
+        assert ok.all(), f"growth along edge {ab[~ok][0].tolist()} exceeds beta = {beta}: {growth[~ok].min():.6g}"
     return {}
 
 
@@ -748,11 +751,9 @@ def test_gradate_refines_and_bounds_growth(p):
     run_gradate_case(p)
 
 
-@pytest.mark.xfail(strict=True, reason="gradation.cpp stops on changes below 1e-3 of the trace, "
-                   "so the fine direction of an anisotropic metric is not graded (reported)")
 def test_gradation_bound_holds_for_anisotropic_metrics():
     # a asks for size 0.1 along x, b (a unit away along x) for 100: b must be refined to
-    # about 0.1 (1 + ln 2) along x, but its yy = 1e6 hides the change from the stop test
+    # about 0.1 (1 + 10 ln 2) along x, though its yy = 1e6 dwarfs the change of xx
     mesh = Mesh(np.array([[0.0, 0.0], [1.0, 0.0], [0.5, 1.0]]), np.array([[0, 1, 2]]))
     m = unpack(np.array([[100.0, 0.0, 1e6], [1e-4, 0.0, 1e6], [1e-4, 0.0, 1e6]]))
     _, growth = _growth(mesh, gradate(mesh, m, 2.0), 2.0)

@@ -1,10 +1,12 @@
 // Gradation: bounds how fast the metric may coarsen along edges, like MMG's hgrad and
-// BAMG's ratio. Vertex a's metric, carried to b along edge e, is scaled by
-// (1 + l_a(e) ln beta)^-2 (sizes grow by at most beta per unit of metric length), and b's
-// metric becomes its intersection with it. A worklist of the vertices whose metric
-// changed (by more than 1e-3), finest first, runs until it is empty; each vertex
-// propagates at most max_sweeps times.
-// Ref: Alauzet, "Size gradation control of anisotropic meshes", FEAD 46 (2010).
+// BAMG's ratio, in Alauzet's metric-space form (Ref: Alauzet, "Size gradation control of
+// anisotropic meshes", FEAD 46 (2010), section 3). Vertex a's metric, carried to b along
+// edge e, is scaled by eta = (1 + l_a(e) ln beta)^-2 (sizes grow by at most a factor beta
+// per unit of metric length), and b's metric becomes its intersection with it. The bound
+// it enforces, along every edge a -> b and in every direction u:
+//   u^T M_b u >= eta u^T M_a u / (1 + kTolerance),  l_a(e) = sqrt(e^T M_a e).
+// A worklist of the vertices whose metric changed, finest first, runs until it is empty;
+// each vertex propagates at most max_sweeps times (only then can the bound fail).
 #include <cmath>
 #include <queue>
 #include <vector>
@@ -14,16 +16,21 @@
 namespace anisoadapt {
 namespace {
 
+// A vertex's metric is replaced only when the spread metric is finer by more than this
+// factor in some direction: the largest eigenvalue of M_to^{-1/2} grown M_to^{-1/2}, per
+// eigen-direction and scale-free. (A test on the change of the entries, relative to the
+// trace, misses the fine direction of an anisotropic metric: xx = 1e-4 stays beside
+// xx = 100 when yy = 1e6.) For an isotropic metric it is the relative change of its size.
+constexpr double kTolerance = 1e-3;
+
 // Intersects metric[to] with metric[from] grown along e; true if metric[to] changed.
 bool propagate(std::vector<Metric2>& metric, int64_t from, int64_t to, Vec2 e, double log_beta) {
   const double l = length(metric[from], e);
   const double eta = 1.0 / ((1.0 + l * log_beta) * (1.0 + l * log_beta));
-  const Metric2 grown = eta * metric[from];
-  const Metric2& m = metric[to];
-  const Metric2 r = intersect(m, grown);
-  const double change = std::fabs(r.xx - m.xx) + std::fabs(r.yy - m.yy) + 2.0 * std::fabs(r.xy - m.xy);
-  if (change <= 1e-3 * (std::fabs(m.xx) + std::fabs(m.yy))) return false;
-  metric[to] = r;
+  const Reduced r = reduce(metric[to], eta * metric[from]);
+  const Eigen2 mu = eigen(r.b_in_a);
+  if (mu.l1 <= 1.0 + kTolerance) return false;
+  metric[to] = intersect_reduced(r, mu);
   return true;
 }
 

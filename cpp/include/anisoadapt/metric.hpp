@@ -102,21 +102,37 @@ inline Metric2 interpolate_metric(How how, const Metric2* m, const double* w, in
   return interpolate_log(logs, w, n);
 }
 
-// Largest metric contained in both (the intersection of their unit balls' dual):
-// with S = A^{-1/2}, B = S M2 S = R diag(mu) R^T, A cap M2 = A^{1/2} R diag(max(1, mu)) R^T A^{1/2}.
-inline Metric2 intersect(const Metric2& a, const Metric2& b) {
-  const Eigen2 ea = eigen(a);
-  const Metric2 s = from_eigen(1.0 / std::sqrt(ea.l1), 1.0 / std::sqrt(ea.l2), ea.c, ea.s);
-  const Metric2 h = from_eigen(std::sqrt(ea.l1), std::sqrt(ea.l2), ea.c, ea.s);
-  // B = S b S
-  const double t_xx = s.xx * b.xx + s.xy * b.xy, t_xy = s.xx * b.xy + s.xy * b.yy;
-  const double t_yx = s.xy * b.xx + s.yy * b.xy, t_yy = s.xy * b.xy + s.yy * b.yy;
-  const Metric2 bb{t_xx * s.xx + t_xy * s.xy, t_xx * s.xy + t_xy * s.yy, t_yx * s.xy + t_yy * s.yy};
-  const Metric2 c = map_eigenvalues(bb, [](double mu) { return std::max(1.0, mu); });
-  // H c H
+// Simultaneous reduction of b against a (Frey & George, ch. 10): with S = a^{-1/2},
+// b_in_a = S b S, whose eigenvalues mu are b's sizes relative to a's along the common
+// eigenvectors (b contains a, in every direction, iff all mu >= 1); half = a^{1/2}, to go back.
+struct Reduced {
+  Metric2 half;    // a^{1/2}
+  Metric2 b_in_a;  // a^{-1/2} b a^{-1/2}
+};
+
+// h c h, for symmetric h and c.
+inline Metric2 congruence(const Metric2& h, const Metric2& c) {
   const double u_xx = h.xx * c.xx + h.xy * c.xy, u_xy = h.xx * c.xy + h.xy * c.yy;
   const double u_yx = h.xy * c.xx + h.yy * c.xy, u_yy = h.xy * c.xy + h.yy * c.yy;
   return {u_xx * h.xx + u_xy * h.xy, u_xx * h.xy + u_xy * h.yy, u_yx * h.xy + u_yy * h.yy};
+}
+
+inline Reduced reduce(const Metric2& a, const Metric2& b) {
+  const Eigen2 ea = eigen(a);
+  const Metric2 s = from_eigen(1.0 / std::sqrt(ea.l1), 1.0 / std::sqrt(ea.l2), ea.c, ea.s);
+  return {from_eigen(std::sqrt(ea.l1), std::sqrt(ea.l2), ea.c, ea.s), congruence(s, b)};
+}
+
+// The intersection of a and b from their reduction r = reduce(a, b) and the eigen
+// decomposition e of r.b_in_a: a^{1/2} R diag(max(1, mu)) R^T a^{1/2}.
+inline Metric2 intersect_reduced(const Reduced& r, const Eigen2& e) {
+  return congruence(r.half, from_eigen(std::max(1.0, e.l1), std::max(1.0, e.l2), e.c, e.s));
+}
+
+// Largest metric contained in both (the intersection of their unit balls' dual).
+inline Metric2 intersect(const Metric2& a, const Metric2& b) {
+  const Reduced r = reduce(a, b);
+  return intersect_reduced(r, eigen(r.b_in_a));
 }
 
 inline bool is_spd(const Metric2& m) {

@@ -118,7 +118,8 @@ MeshArrays collapse_edges(const MeshArrays& in, const std::vector<std::array<int
 
 // Bounds the growth of the metric along edges (anisotropic gradation, Alauzet 2010,
 // "Size gradation control of anisotropic meshes"): sizes may grow by at most `beta`
-// per unit of metric length.
+// per unit of metric length, in every direction, up to a relative 1e-3 (gradation.cpp
+// states the bound), unless a vertex reaches max_sweeps propagations.
 std::vector<Metric2> gradate(const std::vector<Vec2>& points,
                              const std::vector<std::array<int64_t, 2>>& edges,
                              std::vector<Metric2> metric, double beta, int max_sweeps);
