@@ -89,6 +89,7 @@ py::dict stats_dict(const RemeshStats& s) {
   d["iterations"] = s.iterations;
   d["converged"] = s.converged;
   d["stalled"] = s.stalled;
+  d["capped"] = s.capped;
   d["length_histogram"] = std::vector<long long>(s.length_histogram.begin(), s.length_histogram.end());
   d["quality_histogram"] =
       std::vector<long long>(s.quality_histogram.begin(), s.quality_histogram.begin() + 10);

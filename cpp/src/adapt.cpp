@@ -1,7 +1,8 @@
 // The remeshing loop: split -> collapse -> swap -> smooth, until an iteration makes no
 // topological change (smoothing alone does not count; up to convergence_fraction of the
 // vertex count is tolerated) or max_iterations is reached,
-// then the metric edge-length and quality histograms of the result.
+// then the metric edge-length and quality histograms of the result. A run that met the
+// vertex cap (stats.capped) is never reported converged.
 // Refs: Omega_h adapt()/satisfy_lengths(); CGAL isotropic_remeshing's iteration loop.
 #include <algorithm>
 #include <chrono>
@@ -124,6 +125,10 @@ void remesh_into(const MeshArrays& in, const RemeshOptions& opts, RemeshStats& s
   if (opts.should_split && !mesh.stopped)
     stats.size_splits = timed(stats.seconds_size_split, [&] { return split_large_triangles(mesh, opts); });
   stats.interrupted = mesh.stopped;
+  stats.capped = mesh.capped;
+  // At the vertex cap the splits stop, so an iteration without change does not mean done
+  // (in the loop or in the size splits).
+  stats.converged = stats.converged && !mesh.capped;
   // The change stamps are done with: freed before the output arrays are allocated (the
   // peak memory of a large call).
   std::vector<long long>().swap(mesh.last_change);

@@ -145,7 +145,7 @@ long long split_long_edges(Mesh& mesh, const RemeshOptions& opts, long long sinc
   long long count = 0;
   while (!wave.empty() && mesh.n_real_vertices < bound) {
     for (const Candidate& c : wave) {
-      if (mesh.n_real_vertices >= opts.max_vertices || mesh.poll()) return count;
+      if (mesh.at_vertex_cap(opts) || mesh.poll()) return count;
       VH a = mesh.by_id[c.a], b = mesh.by_id[c.b];
       // Re-check: the edge may have been split already.
       if (try_split(mesh, a, b, &next, opts.max_length_desired)) ++count;
@@ -206,7 +206,7 @@ long long split_large_triangles(Mesh& mesh, const RemeshOptions& opts) {
     std::sort(large.begin(), large.end());  // largest first, ties by ids (determinism)
     long long made = 0;
     for (const Large& t : large) {
-      if (mesh.n_real_vertices >= opts.max_vertices || mesh.poll()) return count + made;
+      if (mesh.at_vertex_cap(opts) || mesh.poll()) return count + made;
       VH a = mesh.by_id[t.a], b = mesh.by_id[t.b];
       // Re-check: an earlier split may have cut the edge or the triangles on it.
       FH f;

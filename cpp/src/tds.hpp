@@ -105,6 +105,12 @@ class Mesh {
   // returns true, `stopped` stays true and the operations return at the next safe point.
   std::function<bool()> should_stop;
   bool stopped = false;
+  // Set by the splits that found a candidate with the vertex count at max_vertices.
+  bool capped = false;
+  bool at_vertex_cap(const RemeshOptions& opts) {
+    capped |= n_real_vertices >= opts.max_vertices;
+    return n_real_vertices >= opts.max_vertices;
+  }
   bool poll() {
     if (stopped || !should_stop) return stopped;
     if (++polls_ % 1024 != 0) return false;

@@ -37,10 +37,13 @@ def remesh(mesh: Mesh, metric: np.ndarray, options: RemeshOptions | None = None)
     -------
     mesh : Mesh
         The new mesh; ``point_data["metric"]`` holds the packed (n, 3) metric carried
-        by its vertices (log-Euclidean interpolation at new vertices).
+        by its vertices (interpolated at new vertices as options.metric_interpolation
+        says: linear by default).
     stats : dict
         Operation counts (and "history": per iteration [splits, collapses, swaps,
-        smooths]), seconds per operation, iterations, "converged", metric edge-length
+        smooths]), seconds per operation, iterations, "converged", "stalled", "capped"
+        (True when the vertex cap, options.max_vertices, stopped a split: the mesh may be
+        coarser than the metric asks, and "converged" is then False), metric edge-length
         histogram (bins of 0.25 over [0, 3)), quality histogram (bins of 0.1), fraction
         of lengths in range.
     """

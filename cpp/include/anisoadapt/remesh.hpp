@@ -38,7 +38,7 @@ struct RemeshOptions {
   double min_move = 0.02;  // smallest smoothing move (metric length) worth making
   SwapCriterion swap_criterion = SwapCriterion::quality;
   MetricInterpolation metric_interpolation = MetricInterpolation::linear;
-  long long max_vertices = 50000000;
+  long long max_vertices = 50000000;  // no split once reached (RemeshStats::capped)
   // After the loop, the longest side of every triangle whose size 3 rho^2 in the metric
   // (rho: radius of its smallest enclosing disc; 1 for the unit equilateral, 2 for the
   // equilateral of side sqrt 2 that the length band allows) exceeds this is split
@@ -55,8 +55,11 @@ struct RemeshStats {
   long long splits = 0, collapses = 0, swaps = 0, smooths = 0;
   long long size_splits = 0;  // by split_large_triangles, after the loop (not in history)
   int iterations = 0;
-  bool converged = false;
+  bool converged = false;  // never when capped or interrupted
   bool stalled = false;  // stopped because the (few) changes no longer fell
+  // The vertex cap (max_vertices) stopped a split at some point of the call (in the loop
+  // or in the size splits after it): the mesh may be coarser than the metric asks.
+  bool capped = false;
   // edge lengths in the metric, bins of width 0.25 over [0, 3) (last bin: >= 2.75)
   std::array<long long, kHistogramBins> length_histogram{};
   // element qualities, bins of width 0.1 over [0, 1] (last two bins unused)
