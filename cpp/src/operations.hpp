@@ -13,15 +13,6 @@
 
 namespace anisoadapt {
 
-// The smallest angle of triangle (a, b, c), radians.
-inline double smallest_angle(Vec2 a, Vec2 b, Vec2 c) {
-  auto angle = [](Vec2 p, Vec2 q, Vec2 r) {
-    const Vec2 u = q - p, v = r - p;
-    return std::atan2(std::fabs(cross(u, v)), dot(u, v));
-  };
-  return std::min(angle(a, b, c), std::min(angle(b, c, a), angle(c, a, b)));
-}
-
 // Throws std::invalid_argument unless every pair holds two indices below n joined by an
 // edge of `mesh` (the listed-edge operations split_edges and collapse_edges).
 void require_edges(const Mesh& mesh, int64_t n, const std::vector<std::array<int64_t, 2>>& edges);

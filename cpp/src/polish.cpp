@@ -77,7 +77,7 @@ void check_estimator(const ErrorEstimator& e) {
 Vec2 unit_slide(const std::array<double, 4>& s, Vec2 u) {
   const double a = s[0] * s[0] + s[1] * s[1], b = s[0] * s[2] + s[1] * s[3];
   const double c = s[2] * s[2] + s[3] * s[3], d = a * c - b * b;
-  const double q = (c * u.x * u.x - 2.0 * b * u.x * u.y + a * u.y * u.y) / d;  // u^T (S S^T)^-1 u
+  const double q = quad(Metric2{c, -b, a}, u) / d;  // u^T (S S^T)^-1 u: adj(S S^T) / det
   if (!(d > 0.0) || !(q > 0.0) || !std::isfinite(q)) return Vec2{0.0, 0.0};
   return (1.0 / std::sqrt(q)) * u;
 }

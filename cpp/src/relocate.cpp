@@ -23,14 +23,6 @@ CGAL::Orientation orient(Vec2 a, Vec2 b, Vec2 c) {
   return CGAL::orientation(Point(a.x, a.y), Point(b.x, b.y), Point(c.x, c.y));
 }
 
-double min_angle(Vec2 a, Vec2 b, Vec2 c) {
-  auto angle = [](Vec2 p, Vec2 q, Vec2 r) {
-    const Vec2 u = q - p, v = r - p;
-    return std::atan2(std::fabs(cross(u, v)), dot(u, v));
-  };
-  return std::min(angle(a, b, c), std::min(angle(b, c, a), angle(c, a, b)));
-}
-
 void check_input(const std::vector<Vec2>& points,
                  const std::vector<std::array<int64_t, 3>>& triangles) {
   const size_t n = points.size();
@@ -67,7 +59,7 @@ double ball_min_angle(const std::vector<Vec2>& points,
   double smallest = 1e300;
   for (size_t j = 0; j < count; ++j) {
     const auto& t = triangles[ball[j]];
-    smallest = std::min(smallest, min_angle(points[t[0]], points[t[1]], points[t[2]]));
+    smallest = std::min(smallest, smallest_angle(points[t[0]], points[t[1]], points[t[2]]));
   }
   return smallest;
 }

@@ -59,7 +59,7 @@ double ball_energy_at(const Ball& ball, Vec2 p, const Metric2& m, EdgeLength how
   for (int k = 0; k < ball.n; ++k) {
     if (ball.info[k]->ghost) continue;
     const Vec2 d = ball.x[k] - p;
-    const double l = anisoadapt::edge_length(how, length(m, d), length(ball.info[k]->m, d));
+    const double l = anisoadapt::edge_length(how, m, ball.info[k]->m, d);
     e += (l - 1.0) * (l - 1.0);
   }
   return e;
@@ -89,7 +89,7 @@ bool smooth_vertex(Mesh& mesh, VH v, double floor_q, double min_move) {
   for (int k = 0; k < ball.n; ++k) {
     if (ball.info[k]->ghost) continue;
     const Vec2 d = ball.x[k] - p;
-    const double l = anisoadapt::edge_length(mesh.edge_formula, length(iv.m, d), length(ball.info[k]->m, d));
+    const double l = anisoadapt::edge_length(mesh.edge_formula, iv.m, ball.info[k]->m, d);
     if (!(l > 0.0)) continue;
     target = target + (ball.x[k] + (-1.0 / l) * d);
     ++n;

@@ -144,7 +144,7 @@ class Mesh {
   // Metric length of the edge between a and b.
   double edge_length(VH a, VH b) const {
     const Vec2 e = pos(b) - pos(a);
-    return anisoadapt::edge_length(edge_formula, length(a->info().m, e), length(b->info().m, e));
+    return anisoadapt::edge_length(edge_formula, a->info().m, b->info().m, e);
   }
   static double face_quality(FH f) {
     return quality(pos(f->vertex(0)), pos(f->vertex(1)), pos(f->vertex(2)),

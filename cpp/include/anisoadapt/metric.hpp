@@ -32,11 +32,17 @@ inline Metric2 operator*(double s, Metric2 a) { return {s * a.xx, s * a.xy, s * 
 
 inline double det(const Metric2& m) { return m.xx * m.yy - m.xy * m.xy; }
 
-// v^T M v
+// v^T M v, the squared length of v in M (the one formula for it in the core)
 inline double quad(const Metric2& m, Vec2 v) {
   return m.xx * v.x * v.x + 2.0 * m.xy * v.x * v.y + m.yy * v.y * v.y;
 }
 
+// a^T M b (quad(m, v) is inner(m, v, v) up to the rounding of the cross term)
+inline double inner(const Metric2& m, Vec2 a, Vec2 b) {
+  return m.xx * a.x * b.x + m.xy * (a.x * b.y + a.y * b.x) + m.yy * a.y * b.y;
+}
+
+// |v|_M, the length of v in the constant metric M
 inline double length(const Metric2& m, Vec2 v) { return std::sqrt(std::max(0.0, quad(m, v))); }
 
 // Eigen decomposition M = R diag(l1, l2) R^T, l1 >= l2, R = [[c, -s], [s, c]].
@@ -162,6 +168,12 @@ enum class EdgeLength { mean = 0, geometric = 1 };
 
 inline double edge_length(EdgeLength how, double la, double lb) {
   return how == EdgeLength::mean ? edge_length_mean(la, lb) : edge_length_geometric(la, lb);
+}
+
+// The metric length of edge e = b - a whose ends carry metrics ma and mb: every edge
+// length of the remesher (Mesh::edge_length, smoothing's trial positions) is this.
+inline double edge_length(EdgeLength how, const Metric2& ma, const Metric2& mb, Vec2 e) {
+  return edge_length(how, length(ma, e), length(mb, e));
 }
 
 }  // namespace anisoadapt

@@ -7,6 +7,7 @@
 // log/exp per evaluation.
 #pragma once
 
+#include <algorithm>
 #include <cmath>
 
 #include "anisoadapt/metric.hpp"
@@ -35,17 +36,24 @@ inline double quality(Vec2 p0, Vec2 p1, Vec2 p2, const Metric2& m) {
 inline double element_error(Vec2 p0, Vec2 p1, Vec2 p2, const Metric2& m) {
   const Vec2 e0 = p2 - p1, e1 = p0 - p2, e2 = p1 - p0;
   const double q0 = quad(m, e0), q1 = quad(m, e1), q2 = quad(m, e2);
-  auto mdot = [&m](Vec2 a, Vec2 b) {
-    return m.xx * a.x * b.x + m.xy * (a.x * b.y + a.y * b.x) + m.yy * a.y * b.y;
-  };
   // The circumcentre is inside iff no angle is obtuse in the metric.
-  const bool acute = mdot(e2, -1.0 * e1) >= 0.0 && mdot(e0, -1.0 * e2) >= 0.0 &&
-                     mdot(e1, -1.0 * e0) >= 0.0;
+  const bool acute = inner(m, e2, -1.0 * e1) >= 0.0 && inner(m, e0, -1.0 * e2) >= 0.0 &&
+                     inner(m, e1, -1.0 * e0) >= 0.0;
   if (!acute) return 0.125 * std::max(q0, std::max(q1, q2));
   const double area = 0.5 * cross(e2, p2 - p0);
   const double d = det(m) * area * area;
   if (d <= 0.0) return 0.125 * std::max(q0, std::max(q1, q2));
   return q0 * q1 * q2 / (32.0 * d);
+}
+
+// The smallest angle of triangle (a, b, c), radians (Euclidean: the floor of the
+// operations that must not make slivers, whatever the metric).
+inline double smallest_angle(Vec2 a, Vec2 b, Vec2 c) {
+  auto angle = [](Vec2 p, Vec2 q, Vec2 r) {
+    const Vec2 u = q - p, v = r - p;
+    return std::atan2(std::fabs(cross(u, v)), dot(u, v));
+  };
+  return std::min(angle(a, b, c), std::min(angle(b, c, a), angle(c, a, b)));
 }
 
 // True where the boundary turns at b (a -> b -> c): a corner. Straight up to a relative
