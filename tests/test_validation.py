@@ -100,9 +100,10 @@ TOPOLOGY = [
     # the same triangle twice
     (SQUARE_POINTS, np.array([[0, 1, 2], [0, 1, 2], [0, 2, 3]]),
      "edge (1, 2) is used twice in the same direction"),
-    # T-junction: vertex 4 hangs on the diagonal 0-2 of the square
+    # T-junction: vertex 4 hangs on the diagonal 0-2 of the square (0 and 2 both start two
+    # boundary half-edges: the smallest is named)
     (np.array([[0, 0], [1, 0], [1, 1], [0, 1], [0.5, 0.5]]), np.array([[0, 1, 2], [0, 4, 3], [4, 2, 3]]),
-     "point 2 is a non-manifold boundary vertex (two boundary fans meet)"),
+     "point 0 is a non-manifold boundary vertex (two boundary fans meet)"),
     (*_two_fans(), "point 0 is a non-manifold vertex (its triangles form several fans)"),
 ]
 
@@ -385,7 +386,7 @@ BAD_INPUTS = [
      ValueError, "point 4 is in no triangle"),
     ("non-conforming", "T-junction: vertex 4 on the diagonal 0-2",
      lambda: _remesh([[0, 0], [1, 0], [1, 1], [0, 1], [0.5, 0.5]], [[0, 1, 2], [0, 4, 3], [4, 2, 3]]),
-     ValueError, "point 2 is a non-manifold boundary vertex (two boundary fans meet)"),
+     ValueError, "point 0 is a non-manifold boundary vertex (two boundary fans meet)"),
     ("non-conforming", "overlap: a closed fan winding twice around vertex 0",
      lambda: remesh(_fan(7, 720 / 7, True), iso(8)),
      ValueError, "point 0: its triangles wind 2 times around it: the mesh overlaps itself there"),

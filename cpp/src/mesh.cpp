@@ -7,6 +7,7 @@
 #include <sstream>
 #include <unordered_map>
 
+#include "boundary.hpp"
 #include "tds.hpp"
 
 namespace anisoadapt {
@@ -69,146 +70,6 @@ void validate_input(const MeshArrays& in, Poll&& poll) {
 
 }  // namespace
 
-// Local injectivity: the triangles around each vertex v cover each direction from v at
-// most once (all are counter-clockwise already, so an overlap shows as a fan that winds
-// twice or more around an inner vertex, or by 2 pi or more around a boundary vertex,
-// which the topology checks accept). Counts the triangles (v, a, b) whose half-open
-// angular sector [a, b) holds a reference direction r(v) from v: the first boundary
-// edge v -> next[v] at a boundary vertex, any neighbour at an inner one; exactly one
-// must. Exact: orientation predicates and coordinate comparisons only.
-void check_fan_windings(const std::vector<Vec2>& points, const std::vector<std::array<int64_t, 3>>& triangles,
-                        const std::unordered_map<int64_t, int64_t>& next) {
-  const int64_t n = (int64_t)points.size();
-  std::vector<int64_t> ref(n, -1);
-  for (const auto& tri : triangles)
-    for (int k = 0; k < 3; ++k)
-      if (ref[tri[k]] < 0) ref[tri[k]] = tri[(k + 1) % 3];
-  for (const auto& [a, b] : next) ref[a] = b;
-  auto orient = [&](int64_t a, int64_t b, int64_t c) {
-    const Vec2 p = points[a], q = points[b], r = points[c];
-    return CGAL::orientation(Point(p.x, p.y), Point(q.x, q.y), Point(r.x, r.y));
-  };
-  auto sign = [](double d) { return (d > 0.0) - (d < 0.0); };
-  std::vector<int> count(n, 0);
-  for (const auto& tri : triangles)
-    for (int k = 0; k < 3; ++k) {
-      const int64_t v = tri[k], a = tri[(k + 1) % 3], b = tri[(k + 2) % 3], w = ref[v];
-      const auto s1 = orient(v, a, w);
-      bool holds = s1 == CGAL::LEFT_TURN && orient(v, w, b) == CGAL::LEFT_TURN;
-      if (s1 == CGAL::COLLINEAR) {  // along a: counted if on the same side of v as a
-        const Vec2 pv = points[v], pa = points[a], pw = points[w];
-        holds = sign(pa.x - pv.x) == sign(pw.x - pv.x) && sign(pa.y - pv.y) == sign(pw.y - pv.y);
-      }
-      count[v] += holds;
-    }
-  for (int64_t v = 0; v < n; ++v) {
-    if (count[v] == 1) continue;
-    if (next.count(v))
-      throw std::invalid_argument("point " + std::to_string(v) +
-                                  " is a boundary vertex whose triangles turn around it by 360 "
-                                  "degrees or more: the mesh overlaps itself there");
-    throw std::invalid_argument("point " + std::to_string(v) + ": its triangles wind " +
-                                std::to_string(count[v]) +
-                                " times around it: the mesh overlaps itself there");
-  }
-}
-
-// Global injectivity: the number of triangles over a point x is the winding number of
-// the boundary chain around x (interior half-edges cancel in pairs), so the mesh covers
-// no point twice iff (1) boundary edges sharing no vertex do not meet and (2) next to
-// each loop, on the mesh side, the other loops wind 0 times around it (outer loops,
-// counter-clockwise) or once (holes, clockwise). Stacked meshes and strips that curl
-// over themselves fail one of them. Exact predicates; a bucket grid of about one
-// boundary edge a cell keeps both tests local.
-void check_boundary_embedding(const std::vector<Vec2>& P, const std::unordered_map<int64_t, int64_t>& next) {
-  std::vector<std::pair<int64_t, int64_t>> edges(next.begin(), next.end());
-  std::sort(edges.begin(), edges.end());
-  const size_t ne = edges.size();
-  if (ne == 0) return;
-  double x0 = P[edges[0].first].x, x1 = x0, y0 = P[edges[0].first].y, y1 = y0;
-  for (const auto& e : edges) {
-    x0 = std::min(x0, P[e.first].x), x1 = std::max(x1, P[e.first].x);
-    y0 = std::min(y0, P[e.first].y), y1 = std::max(y1, P[e.first].y);
-  }
-  const int g = std::max(1, (int)std::ceil(std::sqrt((double)ne)));
-  auto cell = [&](double v, double lo, double hi) {
-    const double t = hi > lo ? (v - lo) / (hi - lo) * g : 0.0;
-    return std::min(g - 1, std::max(0, (int)t));
-  };
-  std::vector<std::vector<int64_t>> grid((size_t)g * g);
-  for (size_t k = 0; k < ne; ++k) {
-    const Vec2 a = P[edges[k].first], b = P[edges[k].second];
-    const int i0 = cell(std::min(a.x, b.x), x0, x1), i1 = cell(std::max(a.x, b.x), x0, x1);
-    const int j0 = cell(std::min(a.y, b.y), y0, y1), j1 = cell(std::max(a.y, b.y), y0, y1);
-    for (int j = j0; j <= j1; ++j)
-      for (int i = i0; i <= i1; ++i) grid[(size_t)j * g + i].push_back((int64_t)k);
-  }
-  auto pt = [&](int64_t v) { return Point(P[v].x, P[v].y); };
-  const auto meet = Kernel().do_intersect_2_object();
-  for (const auto& bucket : grid)
-    for (size_t u = 0; u < bucket.size(); ++u)
-      for (size_t w = u + 1; w < bucket.size(); ++w) {
-        const auto &e = edges[bucket[u]], &f = edges[bucket[w]];
-        if (e.first == f.first || e.first == f.second || e.second == f.first || e.second == f.second)
-          continue;  // neighbours along the boundary: check_fan_windings covers them
-        if (meet(Kernel::Segment_2(pt(e.first), pt(e.second)), Kernel::Segment_2(pt(f.first), pt(f.second))))
-          throw std::invalid_argument("boundary edges (" + std::to_string(e.first) + ", " +
-                                      std::to_string(e.second) + ") and (" + std::to_string(f.first) +
-                                      ", " + std::to_string(f.second) +
-                                      ") meet: the mesh overlaps itself");
-      }
-  // Loops: the label of each boundary vertex, and per loop its vertex with the smallest
-  // id, and its lowest (then leftmost) vertex, where it turns the way it is oriented.
-  std::unordered_map<int64_t, int64_t> loop_of;
-  std::vector<int64_t> first, lowest;
-  for (const auto& e : edges) {
-    if (loop_of.count(e.first)) continue;
-    const int64_t id = (int64_t)first.size();
-    first.push_back(e.first);
-    lowest.push_back(e.first);
-    for (int64_t a = e.first; !loop_of.count(a); a = next.at(a)) {
-      loop_of[a] = id;
-      const Vec2 p = P[a], q = P[lowest[id]];
-      if (p.y < q.y || (p.y == q.y && p.x < q.x)) lowest[id] = a;
-    }
-  }
-  std::unordered_map<int64_t, int64_t> prev;
-  for (const auto& e : edges) prev[e.second] = e.first;
-  std::vector<int64_t> stamp(ne, -1);
-  for (int64_t l = 0; l < (int64_t)first.size(); ++l) {
-    const int64_t v = lowest[l];
-    const auto turn = CGAL::orientation(pt(prev.at(v)), pt(v), pt(next.at(v)));
-    const int expected = turn == CGAL::LEFT_TURN ? 0 : 1;  // outer loop : hole
-    // winding of the other loops around p = first[l]: Sunday's crossing rule along the
-    // ray from p towards +x, over the edges in p's row of cells, right of p
-    const Point p = pt(first[l]);
-    const int j = cell(p.y(), y0, y1);
-    int wind = 0;
-    for (int i = cell(p.x(), x0, x1); i < g; ++i)
-      for (int64_t k : grid[(size_t)j * g + i]) {
-        if (stamp[k] == l || loop_of.at(edges[k].first) == l) continue;
-        stamp[k] = l;
-        const Point a = pt(edges[k].first), b = pt(edges[k].second);
-        if (a.y() <= p.y()) {
-          if (b.y() > p.y() && CGAL::orientation(a, b, p) == CGAL::LEFT_TURN) ++wind;
-        } else if (b.y() <= p.y() && CGAL::orientation(a, b, p) == CGAL::RIGHT_TURN) {
-          --wind;
-        }
-      }
-    if (wind != expected)
-      throw std::invalid_argument("the boundary loop through point " + std::to_string(first[l]) +
-                                  " lies inside another part of the mesh: the mesh overlaps itself");
-  }
-}
-
-// Both overlap checks (for a mesh that passed the topology checks; `next` maps each
-// boundary half-edge's tail to its head). Throws std::invalid_argument.
-void check_no_overlap(const std::vector<Vec2>& points, const std::vector<std::array<int64_t, 3>>& triangles,
-                      const std::unordered_map<int64_t, int64_t>& next) {
-  check_fan_windings(points, triangles, next);
-  check_boundary_embedding(points, next);
-}
-
 Mesh::Mesh(const MeshArrays& in, std::function<bool()> stop) {
   should_stop = std::move(stop);
   validate_input(in, [this](int64_t i) { construction_poll(i); });
@@ -242,52 +103,42 @@ Mesh::Mesh(const MeshArrays& in, std::function<bool()> stop) {
                                     "non-manifold or not consistently oriented");
     }
   }
-  // Boundary half-edges: those without a twin. next[a] = b for boundary edge a -> b.
-  std::unordered_map<int64_t, int64_t> next;
-  int64_t visited = 0;
-  for (const auto& [key, fi] : half) {
-    construction_poll(++visited);
-    if (half.count({key.second, key.first})) continue;
-    if (!next.emplace(key.first, key.second).second)
-      throw std::invalid_argument("point " + std::to_string(key.first) +
-                                  " is a non-manifold boundary vertex (two boundary fans meet)");
-  }
+  // Boundary half-edges, corners and sliding vertices: boundary.cpp's classification.
+  const Boundary boundary = classify_boundary(in.points, in.triangles, [this](int64_t i) { construction_poll(i); });
+  if (boundary.non_manifold >= 0)
+    throw std::invalid_argument("point " + std::to_string(boundary.non_manifold) +
+                                " is a non-manifold boundary vertex (two boundary fans meet)");
+  const std::vector<int64_t>& next = boundary.next;  // next[a] = b for boundary edge a -> b
   // Trace the loops; one ghost vertex per loop, one ghost face per boundary edge.
   std::vector<char> seen(n, 0);
-  std::vector<int64_t> starts;
-  for (const auto& [a, b] : next) starts.push_back(a);
-  std::sort(starts.begin(), starts.end());
-  for (int64_t start : starts) {
-    if (seen[start]) continue;
+  for (int64_t start = 0; start < n; ++start) {
+    if (next[start] < 0 || seen[start]) continue;
     std::vector<int64_t> loop;
-    for (int64_t a = start; !seen[a]; a = next.at(a)) {
+    for (int64_t a = start; !seen[a]; a = next[a]) {
       seen[a] = 1;
       loop.push_back(a);
-      if (!next.count(next.at(a))) throw std::invalid_argument("boundary is not closed");
+      if (next[next[a]] < 0) throw std::invalid_argument("boundary is not closed");
     }
     VH g = tds.create_vertex();
     g->info().ghost = true;
     g->info().id = (int64_t)by_id.size();
     by_id.push_back(g);
     for (size_t k = 0; k < loop.size(); ++k) {
-      const int64_t a = loop[k], b = next.at(a);
+      const int64_t a = loop[k], b = next[a];
       FH f = tds.create_face(by_id[b], by_id[a], g);
       g->set_face(f);
       half.emplace(std::make_pair(b, a), std::make_pair(f, 2));
       half.emplace(std::make_pair(a, g->info().id), std::make_pair(f, 0));
       half.emplace(std::make_pair(g->info().id, b), std::make_pair(f, 1));
     }
-    // Corners: boundary vertices where the boundary turns (exact predicate).
+    // Corners: boundary vertices where the boundary turns.
     const size_t m = loop.size();
     std::vector<size_t> corner_pos;
-    for (size_t k = 0; k < m; ++k) {
-      const Vec2 p = in.points[loop[(k + m - 1) % m]], q = in.points[loop[k]],
-                 r = in.points[loop[(k + 1) % m]];
-      if (boundary_turns(p, q, r)) {
+    for (size_t k = 0; k < m; ++k)
+      if (boundary.kind[loop[k]] == 2) {
         by_id[loop[k]]->info().corner = true;
         corner_pos.push_back(k);
       }
-    }
     if (corner_pos.empty()) throw std::invalid_argument("boundary loop has no corner");
     for (size_t c = 0; c < corner_pos.size(); ++c) {
       const size_t k0 = corner_pos[c], k1 = corner_pos[(c + 1) % corner_pos.size()];
@@ -298,6 +149,7 @@ Mesh::Mesh(const MeshArrays& in, std::function<bool()> stop) {
     }
   }
   // Adjacency across every half-edge.
+  int64_t visited = 0;
   for (const auto& [key, fi] : half) {
     construction_poll(++visited);
     auto it = half.find({key.second, key.first});

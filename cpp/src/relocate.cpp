@@ -1,17 +1,16 @@
-// Bookkeeping for the measured-error polishing stage: boundary classification, a
-// greedy independent set of the vertices to move (so each triangle has at most one
+// Bookkeeping for the measured-error polishing stage: a greedy independent set of the vertices to move (so each triangle has at most one
 // moving vertex and ball errors can be evaluated independently), and validation of
 // candidate moves with the exact orientation predicate and a minimum-angle floor
 // (move_is_valid, shared with the Polisher of polish.cpp). Also the exact mesh checker.
 #include <algorithm>
 #include <cmath>
 #include <map>
-#include <unordered_map>
 
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
 
 #include "anisoadapt/quality.hpp"
 #include "anisoadapt/remesh.hpp"
+#include "boundary.hpp"
 #include "relocate.hpp"
 
 namespace anisoadapt {
@@ -23,8 +22,10 @@ CGAL::Orientation orient(Vec2 a, Vec2 b, Vec2 c) {
   return CGAL::orientation(Point(a.x, a.y), Point(b.x, b.y), Point(c.x, c.y));
 }
 
-void check_input(const std::vector<Vec2>& points,
-                 const std::vector<std::array<int64_t, 3>>& triangles) {
+}  // namespace
+
+void check_points_and_indices(const std::vector<Vec2>& points,
+                              const std::vector<std::array<int64_t, 3>>& triangles) {
   const size_t n = points.size();
   for (size_t i = 0; i < n; ++i)
     if (!std::isfinite(points[i].x) || !std::isfinite(points[i].y))
@@ -40,7 +41,6 @@ void check_input(const std::vector<Vec2>& points,
   }
 }
 
-}  // namespace
 
 Incidence::Incidence(size_t n, const std::vector<std::array<int64_t, 3>>& triangles)
     : start(n + 1, 0) {
@@ -85,53 +85,6 @@ bool move_is_valid(const std::vector<Vec2>& points,
   return true;
 }
 
-void boundary_info(const std::vector<Vec2>& points,
-                   const std::vector<std::array<int64_t, 3>>& triangles,
-                   std::vector<int8_t>& kind, std::vector<Vec2>& direction) {
-  const size_t n = points.size();
-  check_input(points, triangles);
-  // Boundary half-edges are those without a twin. Each distinct half-edge a -> b is
-  // visited once, in increasing (a, b) order; the twin is looked up in the ball of b.
-  const Incidence inc(n, triangles);
-  auto head = [&](int64_t j, int64_t from) {  // the half-edge leaving `from` in ball triangle j
-    const auto& t = triangles[inc.tri[j]];
-    return t[0] == from ? t[1] : t[1] == from ? t[2] : t[0];
-  };
-  std::vector<int64_t> next(n, -1), prev(n, -1), out;
-  std::vector<int> count(n, 0);
-  for (size_t a = 0; a < n; ++a) {
-    out.clear();
-    for (int64_t j = inc.start[a]; j < inc.start[a + 1]; ++j) out.push_back(head(j, (int64_t)a));
-    std::sort(out.begin(), out.end());
-    out.erase(std::unique(out.begin(), out.end()), out.end());
-    for (int64_t b : out) {
-      bool twin = false;
-      for (int64_t j = inc.start[b]; j < inc.start[b + 1] && !twin; ++j) twin = head(j, b) == (int64_t)a;
-      if (twin) continue;
-      next[a] = b;
-      prev[b] = (int64_t)a;
-      ++count[a];
-    }
-  }
-  kind.assign(n, 0);
-  direction.assign(n, Vec2{0.0, 0.0});
-  for (size_t v = 0; v < n; ++v) {
-    if (next[v] < 0) continue;
-    if (prev[v] < 0 || count[v] > 1) {  // not a simple boundary vertex
-      kind[v] = 2;
-      continue;
-    }
-    const Vec2 a = points[prev[v]], b = points[v], c = points[next[v]];
-    if (boundary_turns(a, b, c)) {
-      kind[v] = 2;
-      continue;
-    }
-    kind[v] = 1;
-    const Vec2 d = c - a;
-    direction[v] = (1.0 / norm(d)) * d;
-  }
-}
-
 std::vector<int64_t> independent_vertices(size_t n,
                                           const std::vector<std::array<int64_t, 3>>& triangles,
                                           const std::vector<int8_t>& kind,
@@ -162,7 +115,7 @@ std::vector<uint8_t> check_moves(const std::vector<Vec2>& points,
                                  const std::vector<int64_t>& vertices,
                                  const std::vector<Vec2>& candidates, double min_angle_deg) {
   const size_t n = points.size();
-  check_input(points, triangles);
+  check_points_and_indices(points, triangles);
   if (vertices.size() != candidates.size())
     throw std::invalid_argument("vertices and candidates differ in length");
   const Incidence inc(n, triangles);
@@ -224,14 +177,13 @@ std::vector<std::string> check_mesh(const std::vector<Vec2>& points,
   if (!problems.empty()) return problems;
   // Overlaps (a fan winding twice, boundary edges that meet, stacked parts): the checks
   // the remesher runs on its input, on the boundary half-edges (those without a twin).
-  std::unordered_map<int64_t, int64_t> next;
-  for (const auto& [e, count] : half)
-    if (!half.count({e.second, e.first}) && !next.emplace(e.first, e.second).second) {
-      problems.push_back("point " + std::to_string(e.first) + " is a non-manifold boundary vertex");
-      return problems;
-    }
+  const Boundary boundary = classify_boundary(points, triangles);
+  if (boundary.non_manifold >= 0) {
+    problems.push_back("point " + std::to_string(boundary.non_manifold) + " is a non-manifold boundary vertex");
+    return problems;
+  }
   try {
-    check_no_overlap(points, triangles, next);
+    check_no_overlap(points, triangles, boundary.next);
   } catch (const std::invalid_argument& e) {
     problems.push_back(e.what());
   }

@@ -17,6 +17,11 @@ struct Incidence {
   Incidence(size_t n, const std::vector<std::array<int64_t, 3>>& triangles);
 };
 
+// Throws std::invalid_argument unless every point is finite and every triangle has
+// three distinct vertex indices in range.
+void check_points_and_indices(const std::vector<Vec2>& points,
+                              const std::vector<std::array<int64_t, 3>>& triangles);
+
 // Smallest angle (radians) of the triangles ball[0 .. count).
 double ball_min_angle(const std::vector<Vec2>& points,
                       const std::vector<std::array<int64_t, 3>>& triangles, const int64_t* ball,

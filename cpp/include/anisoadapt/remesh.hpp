@@ -6,7 +6,6 @@
 #include <functional>
 #include <stdexcept>
 #include <string>
-#include <unordered_map>
 #include <vector>
 
 #include "anisoadapt/metric.hpp"
@@ -128,7 +127,8 @@ std::vector<Metric2> gradate(const std::vector<Vec2>& points,
                              std::vector<Metric2> metric, double beta, int max_sweeps);
 
 // Boundary classification of a triangle mesh: kind 0 interior, 1 boundary vertex that
-// may slide along its straight boundary segment (direction returned), 2 corner.
+// may slide along its straight boundary segment (direction returned), 2 corner. The
+// remesher's TDS takes its corners and segments from the same classification.
 void boundary_info(const std::vector<Vec2>& points,
                    const std::vector<std::array<int64_t, 3>>& triangles,
                    std::vector<int8_t>& kind, std::vector<Vec2>& direction);
@@ -147,11 +147,6 @@ std::vector<uint8_t> check_moves(const std::vector<Vec2>& points,
                                  const std::vector<std::array<int64_t, 3>>& triangles,
                                  const std::vector<int64_t>& vertices,
                                  const std::vector<Vec2>& candidates, double min_angle_deg);
-
-// Overlap checks of mesh.cpp, for a mesh that passed the topology checks (`next`: tail
-// -> head of each boundary half-edge); throw std::invalid_argument naming the problem.
-void check_no_overlap(const std::vector<Vec2>& points, const std::vector<std::array<int64_t, 3>>& triangles,
-                      const std::unordered_map<int64_t, int64_t>& next);
 
 // Exact validity report of a triangle mesh; returns a list of problems (empty if valid).
 std::vector<std::string> check_mesh(const std::vector<Vec2>& points,
