@@ -13,7 +13,7 @@ left alone when the spread one is finer by at most 1e-3 in every direction).
 from __future__ import annotations
 
 import numpy as np
-from anisoadapt.mesh import rectangle
+from anisoadapt.mesh import Mesh, rectangle
 from anisoadapt.metric import gradate
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -69,7 +69,6 @@ def test_graded_metric_satisfies_the_bound_in_every_direction(seed, elements, be
 def test_fine_direction_of_an_anisotropic_metric_is_graded():
     # The case: b, a unit from a along x, asks for size 100 along x beside a's 0.1;
     # its yy = 1e6 used to hide the change from the stop test.
-    from anisoadapt.mesh import Mesh
     mesh = Mesh(np.array([[0.0, 0.0], [1.0, 0.0], [0.5, 1.0]]), np.array([[0, 1, 2]]))
     m = np.zeros((3, 2, 2))
     m[:, 1, 1] = 1e6

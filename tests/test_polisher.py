@@ -2,6 +2,8 @@
 replaced, the invariants (valid mesh, angle floor, inactive vertices and corners fixed,
 boundary vertices on their segment), the propose/accept protocol and input validation."""
 
+import re
+
 import numpy as np
 import pytest
 import scipy.sparse as sp
@@ -332,3 +334,13 @@ def test_empty_mesh_stops_at_once():
     p = _core.Polisher(np.zeros((0, 2)), np.zeros((0, 3), dtype=np.int64), np.zeros(0), np.zeros(0),
                        np.zeros((0, 2, 2)), *error_estimator(12, 4))
     assert p.propose(0.0)[0].size == 0 and p.passes == 0 and p.moves == 0
+
+
+def test_binding_defaults_are_polish_options_defaults():
+    # the keyword defaults of _core.Polisher come from the C++ PolishSettings, which mirror
+    # PolishOptions (min_angle was 5.0 in the binding, 1.0 everywhere else)
+    doc = _core.Polisher.__init__.__doc__
+    opts = PolishOptions()
+    for name in ("min_angle", "fraction", "tail", "directions", "iterations", "patience"):
+        found = re.search(rf"{name}: [^=]*= ([0-9.]+)", doc)
+        assert found and float(found.group(1)) == getattr(opts, name), name

@@ -119,6 +119,7 @@ py::array_t<T> copy_of(const std::vector<T>& v) {
 
 void bind_polish(py::module_& m) {
   static_assert(sizeof(Vec2) == 2 * sizeof(double));
+  const PolishSettings defaults{};  // the keyword defaults are PolishSettings' (min_angle 1.0)
   py::class_<Polisher>(m, "Polisher",
                        "The pass loop of measured-error polishing (anisoadapt.polish.polish); the\n"
                        "caller evaluates f at the points each pass proposes.\n\n"
@@ -135,9 +136,10 @@ void bind_polish(py::module_& m) {
            }),
            py::arg("points"), py::arg("triangles"), py::arg("vertex_values"), py::arg("errors"),
            py::arg("shapes"), py::arg("nodes"), py::arg("fit") = py::none(),
-           py::arg("active") = py::none(), py::kw_only(), py::arg("min_angle") = 5.0,
-           py::arg("fraction") = 0.3, py::arg("tail") = 0.8, py::arg("directions") = 8,
-           py::arg("iterations") = 200, py::arg("patience") = 15)
+           py::arg("active") = py::none(), py::kw_only(), py::arg("min_angle") = defaults.min_angle,
+           py::arg("fraction") = defaults.fraction, py::arg("tail") = defaults.tail,
+           py::arg("directions") = defaults.directions, py::arg("iterations") = defaults.iterations,
+           py::arg("patience") = defaults.patience)
       .def("propose", &propose, py::arg("theta_offset"),
            "propose(theta_offset) -> (x (q,), y (q,)): where f is needed for the next pass, its\n"
            "directions rotated by theta_offset (in [0, 1): a fraction of the angle between two):\n"

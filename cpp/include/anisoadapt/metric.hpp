@@ -2,9 +2,10 @@
 //
 // A metric is a 2x2 symmetric positive definite matrix stored as (xx, xy, yy):
 // this packed order is the one of MMG/medit `.sol` files (m11 m12 m22), so metric
-// files compare directly. Interpolation is log-Euclidean (Arsigny et al. 2006;
-// Alauzet & Loseille, "A decade of progress on anisotropic mesh adaptation",
-// 2016), intersection by simultaneous reduction (Frey & George, ch. 10).
+// files compare directly. Interpolation is linear by default (the P1 interpolant of the
+// tensor field, RemeshOptions::metric_interpolation) or log-Euclidean (Arsigny et al.
+// 2006; Alauzet & Loseille, "A decade of progress on anisotropic mesh adaptation", 2016);
+// intersection by simultaneous reduction (Frey & George, ch. 10).
 #pragma once
 
 #include <algorithm>
