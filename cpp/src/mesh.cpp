@@ -13,13 +13,6 @@
 namespace anisoadapt {
 namespace {
 
-struct HalfEdgeKey {
-  size_t operator()(const std::pair<int64_t, int64_t>& k) const {
-    return std::hash<int64_t>()(k.first * 0x9E3779B97F4A7C15LL ^ k.second);
-  }
-};
-using HalfEdgeMap = std::unordered_map<std::pair<int64_t, int64_t>, std::pair<FH, int>, HalfEdgeKey>;
-
 template <class Poll>
 void validate_input(const MeshArrays& in, Poll&& poll) {
   const int64_t n = (int64_t)in.points.size();
@@ -76,16 +69,49 @@ Mesh::Mesh(const MeshArrays& in, std::function<bool()> stop) {
   poll_now();  // the duplicate-point sort
   if (stopped) throw ConstructionInterrupted{};
   const int64_t n = (int64_t)in.points.size();
+  HalfEdgeMap half = create_faces(in);
+  // Boundary half-edges, corners and sliding vertices: boundary.cpp's classification.
+  const Boundary boundary = classify_boundary(in.points, in.triangles, [this](int64_t i) { construction_poll(i); });
+  if (boundary.non_manifold >= 0)
+    throw std::invalid_argument("point " + std::to_string(boundary.non_manifold) +
+                                " is a non-manifold boundary vertex (two boundary fans meet)");
+  const std::vector<int64_t>& next = boundary.next;  // next[a] = b for boundary edge a -> b
+  // Trace the loops, from their smallest vertex, in increasing order (determinism).
+  std::vector<char> seen(n, 0);
+  for (int64_t start = 0; start < n; ++start) {
+    if (next[start] < 0 || seen[start]) continue;
+    std::vector<int64_t> loop;
+    for (int64_t a = start; !seen[a]; a = next[a]) {
+      seen[a] = 1;
+      loop.push_back(a);
+      if (next[next[a]] < 0) throw std::invalid_argument("boundary is not closed");
+    }
+    close_loop(loop, boundary, in.points, half);
+  }
+  // Adjacency across every half-edge.
+  int64_t visited = 0;
+  for (const auto& [key, fi] : half) {
+    construction_poll(++visited);
+    auto it = half.find({key.second, key.first});
+    if (it == half.end()) throw MeshTopologyError("internal: unmatched half-edge");
+    fi.first->set_neighbor(fi.second, it->second.first);
+  }
+  alive.assign(by_id.size(), 1);
+  last_change.assign(by_id.size(), tick);
+  check_single_fans(n);
+  check_no_overlap(in.points, in.triangles, next);
+}
+
+HalfEdgeMap Mesh::create_faces(const MeshArrays& in) {
   tds.set_dimension(2);
-  for (int64_t i = 0; i < n; ++i) {
+  for (int64_t i = 0; i < (int64_t)in.points.size(); ++i) {
     VH v = tds.create_vertex();
     v->set_point(Point(in.points[i].x, in.points[i].y));
     v->info().id = i;
     set_metric(v, in.metric[i]);
     by_id.push_back(v);
   }
-  n_real_vertices = n;
-  // Real faces and their half-edges.
+  n_real_vertices = (int64_t)in.points.size();
   HalfEdgeMap half;
   half.reserve(in.triangles.size() * 4);
   for (size_t t = 0; t < in.triangles.size(); ++t) {
@@ -103,62 +129,42 @@ Mesh::Mesh(const MeshArrays& in, std::function<bool()> stop) {
                                     "non-manifold or not consistently oriented");
     }
   }
-  // Boundary half-edges, corners and sliding vertices: boundary.cpp's classification.
-  const Boundary boundary = classify_boundary(in.points, in.triangles, [this](int64_t i) { construction_poll(i); });
-  if (boundary.non_manifold >= 0)
-    throw std::invalid_argument("point " + std::to_string(boundary.non_manifold) +
-                                " is a non-manifold boundary vertex (two boundary fans meet)");
-  const std::vector<int64_t>& next = boundary.next;  // next[a] = b for boundary edge a -> b
-  // Trace the loops; one ghost vertex per loop, one ghost face per boundary edge.
-  std::vector<char> seen(n, 0);
-  for (int64_t start = 0; start < n; ++start) {
-    if (next[start] < 0 || seen[start]) continue;
-    std::vector<int64_t> loop;
-    for (int64_t a = start; !seen[a]; a = next[a]) {
-      seen[a] = 1;
-      loop.push_back(a);
-      if (next[next[a]] < 0) throw std::invalid_argument("boundary is not closed");
-    }
-    VH g = tds.create_vertex();
-    g->info().ghost = true;
-    g->info().id = (int64_t)by_id.size();
-    by_id.push_back(g);
-    for (size_t k = 0; k < loop.size(); ++k) {
-      const int64_t a = loop[k], b = next[a];
-      FH f = tds.create_face(by_id[b], by_id[a], g);
-      g->set_face(f);
-      half.emplace(std::make_pair(b, a), std::make_pair(f, 2));
-      half.emplace(std::make_pair(a, g->info().id), std::make_pair(f, 0));
-      half.emplace(std::make_pair(g->info().id, b), std::make_pair(f, 1));
-    }
-    // Corners: boundary vertices where the boundary turns.
-    const size_t m = loop.size();
-    std::vector<size_t> corner_pos;
-    for (size_t k = 0; k < m; ++k)
-      if (boundary.kind[loop[k]] == 2) {
-        by_id[loop[k]]->info().corner = true;
-        corner_pos.push_back(k);
-      }
-    if (corner_pos.empty()) throw std::invalid_argument("boundary loop has no corner");
-    for (size_t c = 0; c < corner_pos.size(); ++c) {
-      const size_t k0 = corner_pos[c], k1 = corner_pos[(c + 1) % corner_pos.size()];
-      const int seg = (int)segments.size();
-      segments.push_back({in.points[loop[k0]], in.points[loop[k1]]});
-      corner_pairs_.push_back({loop[k0], loop[k1]});
-      for (size_t k = (k0 + 1) % m; k != k1; k = (k + 1) % m) by_id[loop[k]]->info().segment = seg;
-    }
+  return half;
+}
+
+void Mesh::close_loop(const std::vector<int64_t>& loop, const Boundary& boundary,
+                      const std::vector<Vec2>& points, HalfEdgeMap& half) {
+  VH g = tds.create_vertex();
+  g->info().ghost = true;
+  g->info().id = (int64_t)by_id.size();
+  by_id.push_back(g);
+  for (size_t k = 0; k < loop.size(); ++k) {
+    const int64_t a = loop[k], b = boundary.next[a];
+    FH f = tds.create_face(by_id[b], by_id[a], g);
+    g->set_face(f);
+    half.emplace(std::make_pair(b, a), std::make_pair(f, 2));
+    half.emplace(std::make_pair(a, g->info().id), std::make_pair(f, 0));
+    half.emplace(std::make_pair(g->info().id, b), std::make_pair(f, 1));
   }
-  // Adjacency across every half-edge.
-  int64_t visited = 0;
-  for (const auto& [key, fi] : half) {
-    construction_poll(++visited);
-    auto it = half.find({key.second, key.first});
-    if (it == half.end()) throw MeshTopologyError("internal: unmatched half-edge");
-    fi.first->set_neighbor(fi.second, it->second.first);
+  // Corners: boundary vertices where the boundary turns; the segments run between them.
+  const size_t m = loop.size();
+  std::vector<size_t> corner_pos;
+  for (size_t k = 0; k < m; ++k)
+    if (boundary.kind[loop[k]] == 2) {
+      by_id[loop[k]]->info().corner = true;
+      corner_pos.push_back(k);
+    }
+  if (corner_pos.empty()) throw std::invalid_argument("boundary loop has no corner");
+  for (size_t c = 0; c < corner_pos.size(); ++c) {
+    const size_t k0 = corner_pos[c], k1 = corner_pos[(c + 1) % corner_pos.size()];
+    const int seg = (int)segments.size();
+    segments.push_back({points[loop[k0]], points[loop[k1]]});
+    corner_pairs_.push_back({loop[k0], loop[k1]});
+    for (size_t k = (k0 + 1) % m; k != k1; k = (k + 1) % m) by_id[loop[k]]->info().segment = seg;
   }
-  alive.assign(by_id.size(), 1);
-  last_change.assign(by_id.size(), tick);
-  // Every vertex must have a single fan of faces.
+}
+
+void Mesh::check_single_fans(int64_t n) {
   std::vector<int> count(by_id.size(), 0);
   for (auto f = tds.faces_begin(); f != tds.faces_end(); ++f)
     for (int k = 0; k < 3; ++k) ++count[f->vertex(k)->info().id];
@@ -173,7 +179,6 @@ Mesh::Mesh(const MeshArrays& in, std::function<bool()> stop) {
       throw std::invalid_argument("point " + std::to_string(i) +
                                   " is a non-manifold vertex (its triangles form several fans)");
   }
-  check_no_overlap(in.points, in.triangles, next);
 }
 
 void Mesh::export_to(const OutputAllocator& allocate) const {

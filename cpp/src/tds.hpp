@@ -15,6 +15,7 @@
 
 #include <chrono>
 #include <functional>
+#include <unordered_map>
 #include <vector>
 
 #include "anisoadapt/metric.hpp"
@@ -45,6 +46,17 @@ struct Segment {
 
 inline int ccw(int i) { return (i + 1) % 3; }
 inline int cw(int i) { return (i + 2) % 3; }
+
+// Half-edge (tail id, head id) -> (face, index of the vertex opposite to it), while the
+// TDS is built.
+struct HalfEdgeKey {
+  size_t operator()(const std::pair<int64_t, int64_t>& k) const {
+    return std::hash<int64_t>()(k.first * 0x9E3779B97F4A7C15LL ^ k.second);
+  }
+};
+using HalfEdgeMap = std::unordered_map<std::pair<int64_t, int64_t>, std::pair<FH, int>, HalfEdgeKey>;
+
+struct Boundary;  // boundary.hpp
 
 // Thrown by the Mesh constructor when its should_stop callback asks to stop (Ctrl-C while a
 // large input is being read): no mesh was built.
@@ -164,6 +176,14 @@ class Mesh {
   static double ball_min_quality(VH v);
 
  private:
+  // The constructor's steps: the vertices and real faces (their half-edges returned), one
+  // boundary loop closed by a ghost vertex (corners and segments marked), and the check
+  // that each of the n real vertices has a single fan of faces.
+  HalfEdgeMap create_faces(const MeshArrays& in);
+  void close_loop(const std::vector<int64_t>& loop, const Boundary& boundary,
+                  const std::vector<Vec2>& points, HalfEdgeMap& half);
+  void check_single_fans(int64_t n);
+
   std::vector<std::pair<int64_t, int64_t>> corner_pairs_;  // segment endpoints (corner ids)
   long long polls_ = 0;
   std::chrono::steady_clock::time_point last_poll_ = std::chrono::steady_clock::now();
