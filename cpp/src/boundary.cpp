@@ -115,51 +115,59 @@ void check_fan_windings(const std::vector<Vec2>& points, const std::vector<std::
   }
 }
 
-// Global injectivity: the number of triangles over a point x is the winding number of
-// the boundary chain around x (interior half-edges cancel in pairs), so the mesh covers
-// no point twice iff (1) boundary edges sharing no vertex do not meet and (2) next to
-// each loop, on the mesh side, the other loops wind 0 times around it (outer loops,
-// counter-clockwise) or once (holes, clockwise). Stacked meshes and strips that curl
-// over themselves fail one of them. Exact predicates; a bucket grid of about one
-// boundary edge a cell keeps both tests local.
-void check_boundary_embedding(const std::vector<Vec2>& P, const std::vector<int64_t>& next) {
-  std::vector<std::pair<int64_t, int64_t>> edges;  // in increasing order
-  for (int64_t a = 0; a < (int64_t)next.size(); ++a)
-    if (next[a] >= 0) edges.push_back({a, next[a]});
-  const size_t ne = edges.size();
-  if (ne == 0) return;
-  double x0 = P[edges[0].first].x, x1 = x0, y0 = P[edges[0].first].y, y1 = y0;
-  for (const auto& e : edges) {
-    x0 = std::min(x0, P[e.first].x), x1 = std::max(x1, P[e.first].x);
-    y0 = std::min(y0, P[e.first].y), y1 = std::max(y1, P[e.first].y);
+// A bucket grid of about one boundary edge per cell over the boundary's bounding box:
+// cells(i, j) lists the edges (indices into `edges`) whose bounding boxes meet cell (i, j).
+struct EdgeGrid {
+  double x0, x1, y0, y1;
+  int g;
+  std::vector<std::vector<int64_t>> cells;
+
+  EdgeGrid(const std::vector<Vec2>& P, const std::vector<std::pair<int64_t, int64_t>>& edges) {
+    x0 = x1 = P[edges[0].first].x, y0 = y1 = P[edges[0].first].y;
+    for (const auto& e : edges) {
+      x0 = std::min(x0, P[e.first].x), x1 = std::max(x1, P[e.first].x);
+      y0 = std::min(y0, P[e.first].y), y1 = std::max(y1, P[e.first].y);
+    }
+    g = std::max(1, (int)std::ceil(std::sqrt((double)edges.size())));
+    cells.resize((size_t)g * g);
+    for (size_t k = 0; k < edges.size(); ++k) {
+      const Vec2 a = P[edges[k].first], b = P[edges[k].second];
+      const int i0 = cell(std::min(a.x, b.x), x0, x1), i1 = cell(std::max(a.x, b.x), x0, x1);
+      const int j0 = cell(std::min(a.y, b.y), y0, y1), j1 = cell(std::max(a.y, b.y), y0, y1);
+      for (int j = j0; j <= j1; ++j)
+        for (int i = i0; i <= i1; ++i) cells[(size_t)j * g + i].push_back((int64_t)k);
+    }
   }
-  const int g = std::max(1, (int)std::ceil(std::sqrt((double)ne)));
-  auto cell = [&](double v, double lo, double hi) {
+  int cell(double v, double lo, double hi) const {
     const double t = hi > lo ? (v - lo) / (hi - lo) * g : 0.0;
     return std::min(g - 1, std::max(0, (int)t));
-  };
-  std::vector<std::vector<int64_t>> grid((size_t)g * g);
-  for (size_t k = 0; k < ne; ++k) {
-    const Vec2 a = P[edges[k].first], b = P[edges[k].second];
-    const int i0 = cell(std::min(a.x, b.x), x0, x1), i1 = cell(std::max(a.x, b.x), x0, x1);
-    const int j0 = cell(std::min(a.y, b.y), y0, y1), j1 = cell(std::max(a.y, b.y), y0, y1);
-    for (int j = j0; j <= j1; ++j)
-      for (int i = i0; i <= i1; ++i) grid[(size_t)j * g + i].push_back((int64_t)k);
   }
-  auto pt = [&](int64_t v) { return Point(P[v].x, P[v].y); };
+};
+
+Point point(const std::vector<Vec2>& P, int64_t v) { return Point(P[v].x, P[v].y); }
+
+// (1): boundary edges that share no vertex do not meet (exact).
+void check_edges_disjoint(const std::vector<Vec2>& P, const std::vector<std::pair<int64_t, int64_t>>& edges,
+                          const EdgeGrid& grid) {
   const auto meet = Kernel().do_intersect_2_object();
-  for (const auto& bucket : grid)
+  for (const auto& bucket : grid.cells)
     for (size_t u = 0; u < bucket.size(); ++u)
       for (size_t w = u + 1; w < bucket.size(); ++w) {
         const auto &e = edges[bucket[u]], &f = edges[bucket[w]];
         if (e.first == f.first || e.first == f.second || e.second == f.first || e.second == f.second)
           continue;  // neighbours along the boundary: check_fan_windings covers them
-        if (meet(Kernel::Segment_2(pt(e.first), pt(e.second)), Kernel::Segment_2(pt(f.first), pt(f.second))))
+        if (meet(Kernel::Segment_2(point(P, e.first), point(P, e.second)),
+                 Kernel::Segment_2(point(P, f.first), point(P, f.second))))
           throw std::invalid_argument("boundary edges (" + std::to_string(e.first) + ", " +
                                       std::to_string(e.second) + ") and (" + std::to_string(f.first) +
                                       ", " + std::to_string(f.second) +
                                       ") meet: the mesh overlaps itself");
       }
+}
+
+// (2): the other loops wind 0 times (outer loop) or once (hole) around each loop.
+void check_loop_windings(const std::vector<Vec2>& P, const std::vector<int64_t>& next,
+                         const std::vector<std::pair<int64_t, int64_t>>& edges, const EdgeGrid& grid) {
   // Loops: the label of each boundary vertex, and per loop its vertex with the smallest
   // id, and its lowest (then leftmost) vertex, where it turns the way it is oriented.
   std::vector<int64_t> loop_of(next.size(), -1), first, lowest;
@@ -176,21 +184,21 @@ void check_boundary_embedding(const std::vector<Vec2>& P, const std::vector<int6
   }
   std::vector<int64_t> prev(next.size(), -1);
   for (const auto& e : edges) prev[e.second] = e.first;
-  std::vector<int64_t> stamp(ne, -1);
+  std::vector<int64_t> stamp(edges.size(), -1);
   for (int64_t l = 0; l < (int64_t)first.size(); ++l) {
     const int64_t v = lowest[l];
-    const auto turn = CGAL::orientation(pt(prev[v]), pt(v), pt(next[v]));
+    const auto turn = CGAL::orientation(point(P, prev[v]), point(P, v), point(P, next[v]));
     const int expected = turn == CGAL::LEFT_TURN ? 0 : 1;  // outer loop : hole
     // winding of the other loops around p = first[l]: Sunday's crossing rule along the
     // ray from p towards +x, over the edges in p's row of cells, right of p
-    const Point p = pt(first[l]);
-    const int j = cell(p.y(), y0, y1);
+    const Point p = point(P, first[l]);
+    const int j = grid.cell(p.y(), grid.y0, grid.y1);
     int wind = 0;
-    for (int i = cell(p.x(), x0, x1); i < g; ++i)
-      for (int64_t k : grid[(size_t)j * g + i]) {
+    for (int i = grid.cell(p.x(), grid.x0, grid.x1); i < grid.g; ++i)
+      for (int64_t k : grid.cells[(size_t)j * grid.g + i]) {
         if (stamp[k] == l || loop_of[edges[k].first] == l) continue;
         stamp[k] = l;
-        const Point a = pt(edges[k].first), b = pt(edges[k].second);
+        const Point a = point(P, edges[k].first), b = point(P, edges[k].second);
         if (a.y() <= p.y()) {
           if (b.y() > p.y() && CGAL::orientation(a, b, p) == CGAL::LEFT_TURN) ++wind;
         } else if (b.y() <= p.y() && CGAL::orientation(a, b, p) == CGAL::RIGHT_TURN) {
@@ -203,6 +211,23 @@ void check_boundary_embedding(const std::vector<Vec2>& P, const std::vector<int6
   }
 }
 
+// Global injectivity: the number of triangles over a point x is the winding number of
+// the boundary chain around x (interior half-edges cancel in pairs), so the mesh covers
+// no point twice iff (1) boundary edges sharing no vertex do not meet and (2) next to
+// each loop, on the mesh side, the other loops wind 0 times around it (outer loops,
+// counter-clockwise) or once (holes, clockwise). Stacked meshes and strips that curl
+// over themselves fail one of them. Exact predicates; a bucket grid of about one
+// boundary edge a cell keeps both tests local.
+void check_boundary_embedding(const std::vector<Vec2>& P, const std::vector<int64_t>& next) {
+  std::vector<std::pair<int64_t, int64_t>> edges;  // in increasing order
+  for (int64_t a = 0; a < (int64_t)next.size(); ++a)
+    if (next[a] >= 0) edges.push_back({a, next[a]});
+  if (edges.empty()) return;
+  const EdgeGrid grid(P, edges);
+  check_edges_disjoint(P, edges, grid);
+  check_loop_windings(P, next, edges, grid);
+}
+
 }  // namespace
 
 void check_no_overlap(const std::vector<Vec2>& points, const std::vector<std::array<int64_t, 3>>& triangles,
@@ -210,6 +235,5 @@ void check_no_overlap(const std::vector<Vec2>& points, const std::vector<std::ar
   check_fan_windings(points, triangles, next);
   check_boundary_embedding(points, next);
 }
-
 
 }  // namespace anisoadapt
