@@ -521,8 +521,10 @@ def check_report(out: Mesh, stats: dict, opts: RemeshOptions, n_in: int, what: s
         assert stats["iterations"] >= 4, f"{what}stalled after {stats['iterations']}"
         changes = sum(stats["history"][-1][:3])  # splits + collapses + swaps of the last one
         assert changes <= 0.01 * out.n_points, f"{what}stalled with {changes} changes"
-    elif not stats["converged"]:
+    elif not stats["converged"] and not stats["capped"]:
         assert stats["iterations"] == opts.max_iterations, f"{what}stopped unconverged before max_iterations"
+    if stats["capped"]:  # the vertex cap stopped a split: the loop may end early, never converged
+        assert not stats["converged"], f"{what}capped and converged"
     assert out.n_points <= max(opts.max_vertices, n_in), (
         f"{what}{out.n_points} points > cap {opts.max_vertices}")
     assert not stats["interrupted"]

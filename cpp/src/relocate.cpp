@@ -1,7 +1,8 @@
-// Bookkeeping for the measured-error polishing stage: a greedy independent set of the vertices to move (so each triangle has at most one
-// moving vertex and ball errors can be evaluated independently), and validation of
-// candidate moves with the exact orientation predicate and a minimum-angle floor
-// (move_is_valid, shared with the Polisher of polish.cpp). Also the exact mesh checker.
+// Bookkeeping for the measured-error polishing stage: a greedy independent set of the
+// vertices to move (so each triangle has at most one moving vertex and ball errors can be
+// evaluated independently), and validation of candidate moves with the exact orientation
+// predicate and a minimum-angle floor (move_is_valid, shared with the Polisher of
+// polish.cpp). Also the exact mesh checker.
 #include <algorithm>
 #include <cmath>
 #include <map>
@@ -40,7 +41,6 @@ void check_points_and_indices(const std::vector<Vec2>& points,
       throw std::invalid_argument("triangle " + std::to_string(t) + " repeats a vertex");
   }
 }
-
 
 Incidence::Incidence(size_t n, const std::vector<std::array<int64_t, 3>>& triangles)
     : start(n + 1, 0) {
