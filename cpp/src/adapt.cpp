@@ -58,27 +58,35 @@ long long timed(double& seconds, F&& f) {
   return n;
 }
 
-}  // namespace
-
-void remesh_into(const MeshArrays& in, const RemeshOptions& opts, RemeshStats& stats,
-                 const std::function<bool()>& should_stop, const OutputAllocator& allocate) {
+void check_options(const RemeshOptions& opts) {
   if (!(opts.min_length_desired > 0.0 && opts.min_length_desired < opts.max_length_desired))
     throw std::invalid_argument("need 0 < min_length_desired < max_length_desired");
   if (opts.max_iterations < 0 || opts.smoothing_steps < 0)
     throw std::invalid_argument("max_iterations and smoothing_steps must be >= 0");
   if (!(opts.min_move >= 0.0)) throw std::invalid_argument("min_move must be >= 0");
   if (!(opts.max_size >= 0.0)) throw std::invalid_argument("max_size must be >= 0");
+}
+
+// Stopped while reading the input: the valid mesh to return is the input itself.
+void return_input(const MeshArrays& in, RemeshStats& stats, const OutputAllocator& allocate) {
+  stats = RemeshStats{};
+  stats.interrupted = true;
+  const OutputBuffers out = allocate(in.points.size(), in.triangles.size());
+  std::memcpy(out.points, in.points.data(), in.points.size() * sizeof(Vec2));
+  std::memcpy(out.triangles, in.triangles.data(), in.triangles.size() * 3 * sizeof(int64_t));
+  std::memcpy(out.metric, in.metric.data(), in.metric.size() * sizeof(Metric2));
+}
+
+}  // namespace
+
+void remesh_into(const MeshArrays& in, const RemeshOptions& opts, RemeshStats& stats,
+                 const std::function<bool()>& should_stop, const OutputAllocator& allocate) {
+  check_options(opts);
   std::unique_ptr<Mesh> built;
   try {
     built = std::make_unique<Mesh>(in, should_stop);
   } catch (const ConstructionInterrupted&) {
-    // Stopped while reading the input: the valid mesh to return is the input itself.
-    stats = RemeshStats{};
-    stats.interrupted = true;
-    const OutputBuffers out = allocate(in.points.size(), in.triangles.size());
-    std::memcpy(out.points, in.points.data(), in.points.size() * sizeof(Vec2));
-    std::memcpy(out.triangles, in.triangles.data(), in.triangles.size() * 3 * sizeof(int64_t));
-    std::memcpy(out.metric, in.metric.data(), in.metric.size() * sizeof(Metric2));
+    return_input(in, stats, allocate);
     return;
   }
   Mesh& mesh = *built;
