@@ -1,7 +1,8 @@
 // The remeshing loop: split -> collapse -> swap -> smooth, until an iteration makes no
 // topological change (smoothing alone does not count; up to convergence_fraction of the
 // vertex count is tolerated) or max_iterations is reached,
-// then the metric edge-length and quality histograms of the result.
+// then the metric edge-length and quality histograms of the result. A run that met the
+// vertex cap (stats.capped) is never reported converged.
 // Refs: Omega_h adapt()/satisfy_lengths(); CGAL isotropic_remeshing's iteration loop.
 #include <algorithm>
 #include <chrono>
@@ -57,27 +58,35 @@ long long timed(double& seconds, F&& f) {
   return n;
 }
 
-}  // namespace
-
-void remesh_into(const MeshArrays& in, const RemeshOptions& opts, RemeshStats& stats,
-                 const std::function<bool()>& should_stop, const OutputAllocator& allocate) {
+void check_options(const RemeshOptions& opts) {
   if (!(opts.min_length_desired > 0.0 && opts.min_length_desired < opts.max_length_desired))
     throw std::invalid_argument("need 0 < min_length_desired < max_length_desired");
   if (opts.max_iterations < 0 || opts.smoothing_steps < 0)
     throw std::invalid_argument("max_iterations and smoothing_steps must be >= 0");
   if (!(opts.min_move >= 0.0)) throw std::invalid_argument("min_move must be >= 0");
   if (!(opts.max_size >= 0.0)) throw std::invalid_argument("max_size must be >= 0");
+}
+
+// Stopped while reading the input: the valid mesh to return is the input itself.
+void return_input(const MeshArrays& in, RemeshStats& stats, const OutputAllocator& allocate) {
+  stats = RemeshStats{};
+  stats.interrupted = true;
+  const OutputBuffers out = allocate(in.points.size(), in.triangles.size());
+  std::memcpy(out.points, in.points.data(), in.points.size() * sizeof(Vec2));
+  std::memcpy(out.triangles, in.triangles.data(), in.triangles.size() * 3 * sizeof(int64_t));
+  std::memcpy(out.metric, in.metric.data(), in.metric.size() * sizeof(Metric2));
+}
+
+}  // namespace
+
+void remesh_into(const MeshArrays& in, const RemeshOptions& opts, RemeshStats& stats,
+                 const std::function<bool()>& should_stop, const OutputAllocator& allocate) {
+  check_options(opts);
   std::unique_ptr<Mesh> built;
   try {
     built = std::make_unique<Mesh>(in, should_stop);
   } catch (const ConstructionInterrupted&) {
-    // Stopped while reading the input: the valid mesh to return is the input itself.
-    stats = RemeshStats{};
-    stats.interrupted = true;
-    const OutputBuffers out = allocate(in.points.size(), in.triangles.size());
-    std::memcpy(out.points, in.points.data(), in.points.size() * sizeof(Vec2));
-    std::memcpy(out.triangles, in.triangles.data(), in.triangles.size() * 3 * sizeof(int64_t));
-    std::memcpy(out.metric, in.metric.data(), in.metric.size() * sizeof(Metric2));
+    return_input(in, stats, allocate);
     return;
   }
   Mesh& mesh = *built;
@@ -124,6 +133,10 @@ void remesh_into(const MeshArrays& in, const RemeshOptions& opts, RemeshStats& s
   if (opts.should_split && !mesh.stopped)
     stats.size_splits = timed(stats.seconds_size_split, [&] { return split_large_triangles(mesh, opts); });
   stats.interrupted = mesh.stopped;
+  stats.capped = mesh.capped;
+  // At the vertex cap the splits stop, so an iteration without change does not mean done
+  // (in the loop or in the size splits).
+  stats.converged = stats.converged && !mesh.capped;
   // The change stamps are done with: freed before the output arrays are allocated (the
   // peak memory of a large call).
   std::vector<long long>().swap(mesh.last_change);

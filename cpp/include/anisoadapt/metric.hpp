@@ -2,9 +2,10 @@
 //
 // A metric is a 2x2 symmetric positive definite matrix stored as (xx, xy, yy):
 // this packed order is the one of MMG/medit `.sol` files (m11 m12 m22), so metric
-// files compare directly. Interpolation is log-Euclidean (Arsigny et al. 2006;
-// Alauzet & Loseille, "A decade of progress on anisotropic mesh adaptation",
-// 2016), intersection by simultaneous reduction (Frey & George, ch. 10).
+// files compare directly. Interpolation is linear by default (the P1 interpolant of the
+// tensor field, RemeshOptions::metric_interpolation) or log-Euclidean (Arsigny et al.
+// 2006; Alauzet & Loseille, "A decade of progress on anisotropic mesh adaptation", 2016);
+// intersection by simultaneous reduction (Frey & George, ch. 10).
 #pragma once
 
 #include <algorithm>
@@ -32,11 +33,17 @@ inline Metric2 operator*(double s, Metric2 a) { return {s * a.xx, s * a.xy, s * 
 
 inline double det(const Metric2& m) { return m.xx * m.yy - m.xy * m.xy; }
 
-// v^T M v
+// v^T M v, the squared length of v in M (the one formula for it in the core)
 inline double quad(const Metric2& m, Vec2 v) {
   return m.xx * v.x * v.x + 2.0 * m.xy * v.x * v.y + m.yy * v.y * v.y;
 }
 
+// a^T M b (quad(m, v) is inner(m, v, v) up to the rounding of the cross term)
+inline double inner(const Metric2& m, Vec2 a, Vec2 b) {
+  return m.xx * a.x * b.x + m.xy * (a.x * b.y + a.y * b.x) + m.yy * a.y * b.y;
+}
+
+// |v|_M, the length of v in the constant metric M
 inline double length(const Metric2& m, Vec2 v) { return std::sqrt(std::max(0.0, quad(m, v))); }
 
 // Eigen decomposition M = R diag(l1, l2) R^T, l1 >= l2, R = [[c, -s], [s, c]].
@@ -102,21 +109,37 @@ inline Metric2 interpolate_metric(How how, const Metric2* m, const double* w, in
   return interpolate_log(logs, w, n);
 }
 
-// Largest metric contained in both (the intersection of their unit balls' dual):
-// with S = A^{-1/2}, B = S M2 S = R diag(mu) R^T, A cap M2 = A^{1/2} R diag(max(1, mu)) R^T A^{1/2}.
-inline Metric2 intersect(const Metric2& a, const Metric2& b) {
-  const Eigen2 ea = eigen(a);
-  const Metric2 s = from_eigen(1.0 / std::sqrt(ea.l1), 1.0 / std::sqrt(ea.l2), ea.c, ea.s);
-  const Metric2 h = from_eigen(std::sqrt(ea.l1), std::sqrt(ea.l2), ea.c, ea.s);
-  // B = S b S
-  const double t_xx = s.xx * b.xx + s.xy * b.xy, t_xy = s.xx * b.xy + s.xy * b.yy;
-  const double t_yx = s.xy * b.xx + s.yy * b.xy, t_yy = s.xy * b.xy + s.yy * b.yy;
-  const Metric2 bb{t_xx * s.xx + t_xy * s.xy, t_xx * s.xy + t_xy * s.yy, t_yx * s.xy + t_yy * s.yy};
-  const Metric2 c = map_eigenvalues(bb, [](double mu) { return std::max(1.0, mu); });
-  // H c H
+// Simultaneous reduction of b against a (Frey & George, ch. 10): with S = a^{-1/2},
+// b_in_a = S b S, whose eigenvalues mu are b's sizes relative to a's along the common
+// eigenvectors (b contains a, in every direction, iff all mu >= 1); half = a^{1/2}, to go back.
+struct Reduced {
+  Metric2 half;    // a^{1/2}
+  Metric2 b_in_a;  // a^{-1/2} b a^{-1/2}
+};
+
+// h c h, for symmetric h and c.
+inline Metric2 congruence(const Metric2& h, const Metric2& c) {
   const double u_xx = h.xx * c.xx + h.xy * c.xy, u_xy = h.xx * c.xy + h.xy * c.yy;
   const double u_yx = h.xy * c.xx + h.yy * c.xy, u_yy = h.xy * c.xy + h.yy * c.yy;
   return {u_xx * h.xx + u_xy * h.xy, u_xx * h.xy + u_xy * h.yy, u_yx * h.xy + u_yy * h.yy};
+}
+
+inline Reduced reduce(const Metric2& a, const Metric2& b) {
+  const Eigen2 ea = eigen(a);
+  const Metric2 s = from_eigen(1.0 / std::sqrt(ea.l1), 1.0 / std::sqrt(ea.l2), ea.c, ea.s);
+  return {from_eigen(std::sqrt(ea.l1), std::sqrt(ea.l2), ea.c, ea.s), congruence(s, b)};
+}
+
+// The intersection of a and b from their reduction r = reduce(a, b) and the eigen
+// decomposition e of r.b_in_a: a^{1/2} R diag(max(1, mu)) R^T a^{1/2}.
+inline Metric2 intersect_reduced(const Reduced& r, const Eigen2& e) {
+  return congruence(r.half, from_eigen(std::max(1.0, e.l1), std::max(1.0, e.l2), e.c, e.s));
+}
+
+// Largest metric contained in both (the intersection of their unit balls' dual).
+inline Metric2 intersect(const Metric2& a, const Metric2& b) {
+  const Reduced r = reduce(a, b);
+  return intersect_reduced(r, eigen(r.b_in_a));
 }
 
 inline bool is_spd(const Metric2& m) {
@@ -146,6 +169,12 @@ enum class EdgeLength { mean = 0, geometric = 1 };
 
 inline double edge_length(EdgeLength how, double la, double lb) {
   return how == EdgeLength::mean ? edge_length_mean(la, lb) : edge_length_geometric(la, lb);
+}
+
+// The metric length of edge e = b - a whose ends carry metrics ma and mb: every edge
+// length of the remesher (Mesh::edge_length, smoothing's trial positions) is this.
+inline double edge_length(EdgeLength how, const Metric2& ma, const Metric2& mb, Vec2 e) {
+  return edge_length(how, length(ma, e), length(mb, e));
 }
 
 }  // namespace anisoadapt

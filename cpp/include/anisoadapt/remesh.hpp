@@ -6,7 +6,6 @@
 #include <functional>
 #include <stdexcept>
 #include <string>
-#include <unordered_map>
 #include <vector>
 
 #include "anisoadapt/metric.hpp"
@@ -38,7 +37,7 @@ struct RemeshOptions {
   double min_move = 0.02;  // smallest smoothing move (metric length) worth making
   SwapCriterion swap_criterion = SwapCriterion::quality;
   MetricInterpolation metric_interpolation = MetricInterpolation::linear;
-  long long max_vertices = 50000000;
+  long long max_vertices = 50000000;  // no split once reached (RemeshStats::capped)
   // After the loop, the longest side of every triangle whose size 3 rho^2 in the metric
   // (rho: radius of its smallest enclosing disc; 1 for the unit equilateral, 2 for the
   // equilateral of side sqrt 2 that the length band allows) exceeds this is split
@@ -55,8 +54,11 @@ struct RemeshStats {
   long long splits = 0, collapses = 0, swaps = 0, smooths = 0;
   long long size_splits = 0;  // by split_large_triangles, after the loop (not in history)
   int iterations = 0;
-  bool converged = false;
+  bool converged = false;  // never when capped or interrupted
   bool stalled = false;  // stopped because the (few) changes no longer fell
+  // The vertex cap (max_vertices) stopped a split at some point of the call (in the loop
+  // or in the size splits after it): the mesh may be coarser than the metric asks.
+  bool capped = false;
   // edge lengths in the metric, bins of width 0.25 over [0, 3) (last bin: >= 2.75)
   std::array<long long, kHistogramBins> length_histogram{};
   // element qualities, bins of width 0.1 over [0, 1] (last two bins unused)
@@ -118,13 +120,15 @@ MeshArrays collapse_edges(const MeshArrays& in, const std::vector<std::array<int
 
 // Bounds the growth of the metric along edges (anisotropic gradation, Alauzet 2010,
 // "Size gradation control of anisotropic meshes"): sizes may grow by at most `beta`
-// per unit of metric length.
+// per unit of metric length, in every direction, up to a relative 1e-3 (gradation.cpp
+// states the bound), unless a vertex reaches max_sweeps propagations.
 std::vector<Metric2> gradate(const std::vector<Vec2>& points,
                              const std::vector<std::array<int64_t, 2>>& edges,
                              std::vector<Metric2> metric, double beta, int max_sweeps);
 
 // Boundary classification of a triangle mesh: kind 0 interior, 1 boundary vertex that
-// may slide along its straight boundary segment (direction returned), 2 corner.
+// may slide along its straight boundary segment (direction returned), 2 corner. The
+// remesher's TDS takes its corners and segments from the same classification.
 void boundary_info(const std::vector<Vec2>& points,
                    const std::vector<std::array<int64_t, 3>>& triangles,
                    std::vector<int8_t>& kind, std::vector<Vec2>& direction);
@@ -143,11 +147,6 @@ std::vector<uint8_t> check_moves(const std::vector<Vec2>& points,
                                  const std::vector<std::array<int64_t, 3>>& triangles,
                                  const std::vector<int64_t>& vertices,
                                  const std::vector<Vec2>& candidates, double min_angle_deg);
-
-// Overlap checks of mesh.cpp, for a mesh that passed the topology checks (`next`: tail
-// -> head of each boundary half-edge); throw std::invalid_argument naming the problem.
-void check_no_overlap(const std::vector<Vec2>& points, const std::vector<std::array<int64_t, 3>>& triangles,
-                      const std::unordered_map<int64_t, int64_t>& next);
 
 // Exact validity report of a triangle mesh; returns a list of problems (empty if valid).
 std::vector<std::string> check_mesh(const std::vector<Vec2>& points,
