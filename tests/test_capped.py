@@ -2,7 +2,7 @@
 then the run is never reported converged (issue 14, acceptance item 2)."""
 
 import numpy as np
-from anisoadapt.mesh import rectangle
+from anisoadapt.generators import rectangle
 from anisoadapt.metric import predicted_triangles
 from anisoadapt.options import RemeshOptions
 from anisoadapt.remesh import remesh

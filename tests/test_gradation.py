@@ -13,7 +13,8 @@ left alone when the spread one is finer by at most 1e-3 in every direction).
 from __future__ import annotations
 
 import numpy as np
-from anisoadapt.mesh import Mesh, rectangle
+from anisoadapt.generators import rectangle
+from anisoadapt.mesh import Mesh
 from anisoadapt.metric import gradate
 from hypothesis import given, settings
 from hypothesis import strategies as st

@@ -22,7 +22,7 @@ import numpy as np
 
 from anisoadapt import _core
 from anisoadapt.mesh import Mesh
-from anisoadapt.metric import error_correction, linf_metric, pack, unpack
+from anisoadapt.metric import error_correction, linf_metric, pack, predicted_triangles, unpack
 from anisoadapt.options import MetricOptions
 from anisoadapt.schedule import SETTLE_WEIGHT, Schedule
 from anisoadapt.transfer import transfer
@@ -49,7 +49,8 @@ class MetricStep:
         if self.schedule.new_level(elements, it):
             self.correction = 1.0  # learnt at another ramp level: does not carry over
         # (a count correction learnt on a noise Hessian may ask for less than a triangle or two)
-        m = linf_metric(mesh, hessian, max(2.0, target * self.correction), self.options, scale=self.scale)
+        asked = max(2.0, target * self.correction)
+        m = linf_metric(mesh, hessian, asked, self.options, scale=self.scale)
         carried = mesh.point_data.get("metric")  # the previous metric, carried by remesh
         if self.schedule.settling(it) and it > 0 and carried is not None:
             # The previous metric is rescaled to this target first (a metric's count is
@@ -58,6 +59,11 @@ class MetricStep:
             mean_log = SETTLE_WEIGHT * _core.metric_map(pack(m), "log") + (
                 1.0 - SETTLE_WEIGHT) * _core.metric_map(carried * grow, "log")
             m = unpack(_core.metric_map(mean_log, "exp"))
+            # The mean keeps the new metric's count: relaxation changes the shape and the
+            # distribution of sizes, not how many triangles are asked for (the carried
+            # metric's count lags the count correction, and the lag made the count oscillate
+            # where f is linear on part of the domain).
+            m *= asked / predicted_triangles(mesh, m)
         self.previous = target
         return m
 
