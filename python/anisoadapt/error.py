@@ -27,6 +27,7 @@ from typing import Callable
 
 import numpy as np
 
+from anisoadapt.sampling import call_f, check_mesh, checked_vertex_values, chunk_size
 from anisoadapt.tensor import abs_eigen
 
 __all__ = [
@@ -36,13 +37,6 @@ __all__ = [
     "gamma_continuous",
     "figure_of_merit",
 ]
-
-#: Target number of sample points evaluated per call of ``f`` (per chunk of triangles).
-#: Chunks of a few hundred thousand samples keep the working arrays (a few MB each) in
-#: cache, faster than chunks of millions, while calls of ``f`` stay few enough for their
-#: overhead not to count.
-_SAMPLES_PER_CHUNK = 262_144
-
 
 def _check_order(order) -> int:
     if isinstance(order, (bool, np.bool_)) or not isinstance(order, (int, np.integer)):
@@ -98,38 +92,6 @@ def lattice(order: int) -> np.ndarray:
     return _lattice_cached(_check_order(order))
 
 
-def _check_mesh(points, triangles) -> tuple[np.ndarray, np.ndarray]:
-    points = np.asarray(points, dtype=np.float64)
-    triangles = np.asarray(triangles)
-    if points.ndim != 2 or points.shape[1] != 2:
-        raise ValueError(f"points must have shape (n, 2), got {points.shape}")
-    if triangles.ndim != 2 or triangles.shape[1] != 3:
-        raise ValueError(f"triangles must have shape (m, 3), got {triangles.shape}")
-    if triangles.size and not np.issubdtype(triangles.dtype, np.integer):
-        raise ValueError(f"triangles must be an integer array, got dtype {triangles.dtype}")
-    triangles = triangles.astype(np.int64, copy=False)
-    if triangles.size:
-        lo, hi = int(triangles.min()), int(triangles.max())
-        if lo < 0 or hi >= points.shape[0]:
-            raise ValueError(
-                f"triangle vertex indices must lie in [0, {points.shape[0] - 1}], "
-                f"got range [{lo}, {hi}]"
-            )
-    return points, triangles
-
-
-def _call_f(f, x, y, what: str) -> np.ndarray:
-    out = np.asarray(f(x, y))
-    if out.shape != x.shape:
-        raise ValueError(
-            f"f returned an array of shape {out.shape} when evaluated at {what} "
-            f"of shape {x.shape}; f(x, y) must return an array of the same shape as x"
-        )
-    if np.iscomplexobj(out):
-        raise ValueError(f"f returned complex values at {what}; real values are required")
-    return out.astype(np.float64, copy=False)
-
-
 def interpolation_error(
     points,
     triangles,
@@ -182,50 +144,17 @@ def interpolation_error(
         non-finite entries, or ``f`` returns an array of the wrong shape or NaN/inf values.
     """
     order = _check_order(order)
-    points, triangles = _check_mesh(points, triangles)
-    fvert = _vertex_values(f, points, vertex_values)
+    points, triangles = check_mesh(points, triangles)
+    fvert = checked_vertex_values(f, points, vertex_values)
     m = triangles.shape[0]
     per_triangle = np.zeros(m, dtype=np.float64)
     lam = lattice(order)
     k = lam.shape[0]
     if m == 0 or k == 0:  # order 1: only the vertices, where the error vanishes
         return 0.0, per_triangle
-    chunk = _chunk_size(chunk, k, m)
+    chunk = chunk_size(chunk, k, m)
     _sample_errors(points, triangles, f, fvert, lam, chunk, per_triangle)
     return float(per_triangle.max()), per_triangle
-
-
-def _vertex_values(f, points: np.ndarray, vertex_values) -> np.ndarray:
-    """(n,) finite values of f at the points: `vertex_values` checked, or f evaluated."""
-    n = points.shape[0]
-    if vertex_values is None:
-        px = np.ascontiguousarray(points[:, 0])
-        py = np.ascontiguousarray(points[:, 1])
-        fvert = _call_f(f, px, py, "the mesh vertices")
-    else:
-        fvert = np.asarray(vertex_values)
-        if fvert.shape != (n,):
-            raise ValueError(f"vertex_values must have shape ({n},), got {fvert.shape}")
-        if np.iscomplexobj(fvert):
-            raise ValueError("vertex_values must be real")
-        fvert = fvert.astype(np.float64, copy=False)
-    if not np.all(np.isfinite(fvert)):
-        bad = int(np.count_nonzero(~np.isfinite(fvert)))
-        src = "f returned" if vertex_values is None else "vertex_values contain"
-        raise ValueError(f"{src} NaN/inf at {bad} mesh vertices; finite values are required")
-    return fvert
-
-
-def _chunk_size(chunk, k: int, m: int) -> int:
-    """Triangles per call of f: `chunk` checked (default: `_SAMPLES_PER_CHUNK` samples of
-    k per triangle), at most the m triangles."""
-    if chunk is None:
-        chunk = max(1, _SAMPLES_PER_CHUNK // k)
-    elif isinstance(chunk, (bool, np.bool_)) or not isinstance(chunk, (int, np.integer)):
-        raise ValueError(f"chunk must be a positive int, got {chunk!r}")
-    elif chunk < 1:
-        raise ValueError(f"chunk must be a positive int, got {chunk}")
-    return int(min(chunk, m))
 
 
 def _sample_errors(points, triangles, f, fvert, lam, chunk: int, per_triangle) -> None:
@@ -249,7 +178,7 @@ def _sample_errors(points, triangles, f, fvert, lam, chunk: int, per_triangle) -
         y = ybuf[:c]
         np.matmul(px[tri], lam_t, out=x)
         np.matmul(py[tri], lam_t, out=y)
-        fv = _call_f(f, x, y, "the lattice sample points")
+        fv = call_f(f, x, y, "the lattice sample points")
         # Interpolant in a fresh array we own, then |f - Pi f| in place.
         diff = np.matmul(fvert[tri], lam_t)
         np.subtract(fv, diff, out=diff)
@@ -301,7 +230,7 @@ def element_error_constant(points, triangles, hessian) -> np.ndarray:
     ValueError
         If the array shapes do not match.
     """
-    points, triangles = _check_mesh(points, triangles)
+    points, triangles = check_mesh(points, triangles)
     m = triangles.shape[0]
     h = np.asarray(hessian, dtype=np.float64)
     if h.shape != (m, 2, 2):
