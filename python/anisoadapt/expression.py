@@ -1,4 +1,4 @@
-"""Functions given as expression strings in x and y, with their exact Hessian (sympy).
+"""Functions given as expression strings in x and y, with their exact gradient and Hessian (sympy).
 
 The text is parsed by Python's own parser (``ast.parse`` in "eval" mode) and the tree is
 turned into a sympy expression node by node; nothing in it is ever evaluated as Python
@@ -137,7 +137,7 @@ def parse(text: str) -> sympy.Expr:
 @dataclass(frozen=True)
 class Expression:
     """f(x, y) parsed from text (see the module docstring for what it may contain),
-    callable on numpy arrays, with `hessian(x, y)` (n, 2, 2).
+    callable on numpy arrays, with `gradient(x, y)` (n, 2) and `hessian(x, y)` (n, 2, 2).
 
     Example: ``Expression("y*cos(x) + sin(y) + 1")``.
 
@@ -153,6 +153,7 @@ class Expression:
         hxx, hxy, hyy = (sympy.diff(expr, *v) for v in ((X, X), (X, Y), (Y, Y)))
         mods = ["numpy"]
         object.__setattr__(self, "_f", sympy.lambdify((X, Y), expr, mods))
+        object.__setattr__(self, "_g", [sympy.lambdify((X, Y), sympy.diff(expr, v), mods) for v in (X, Y)])
         object.__setattr__(self, "_h", [sympy.lambdify((X, Y), e, mods) for e in (hxx, hxy, hyy)])
 
     def __call__(self, x, y):
@@ -163,7 +164,16 @@ class Expression:
         shape = np.broadcast(x, y).shape
         return out if out.shape == shape else np.broadcast_to(out, shape).copy()
 
+    def gradient(self, x, y) -> np.ndarray:
+        """Exact (df/dx, df/dy), shape (n, 2), at the n points of x and y (raveled)."""
+        x = np.asarray(x, dtype=np.float64).ravel()
+        y = np.asarray(y, dtype=np.float64).ravel()
+        with np.errstate(all="ignore"):
+            gx, gy = (np.broadcast_to(np.asarray(g(x, y), dtype=np.float64), x.shape) for g in self._g)
+        return np.column_stack([gx, gy])
+
     def hessian(self, x, y) -> np.ndarray:
+        """Exact Hessian, shape (n, 2, 2), at the n points of x and y (raveled)."""
         x = np.asarray(x, dtype=np.float64).ravel()
         y = np.asarray(y, dtype=np.float64).ravel()
         out = np.empty((len(x), 2, 2))
