@@ -9,7 +9,8 @@ The main API, importable from here::
 - `Mesh` (anisoadapt.mesh), `rectangle`, `grid` (anisoadapt.generators)
 - `remesh`, `Interrupted` (anisoadapt.remesh); `RemeshOptions`, `PolishOptions`
   (anisoadapt.options, also reachable as the module `options`)
-- `linf_metric` (anisoadapt.metric), `interpolation_error` (anisoadapt.error)
+- `linf_metric` (anisoadapt.metric), `interpolation_error` (anisoadapt.error: the error in the
+  L-infinity, Lp or H1 norm, ``norm=``), `error_norm` (anisoadapt.error_norms)
 - `Expression` (anisoadapt.expression), `NodalFunction` (anisoadapt.nodal)
 - `read_mesh`, `write_mesh`, `read_metric`, `write_metric` (anisoadapt.io)
 - `MeshTopologyError` (the C++ core's invariant error)
@@ -31,6 +32,7 @@ from anisoadapt import options, plot
 from anisoadapt._core import MeshTopologyError
 from anisoadapt.adapt import AdaptResult, Iteration, adapt
 from anisoadapt.error import interpolation_error
+from anisoadapt.error_norms import error_norm
 from anisoadapt.expression import Expression
 from anisoadapt.io import read_mesh, read_metric, write_mesh, write_metric
 from anisoadapt.generators import grid, rectangle
@@ -43,7 +45,7 @@ from anisoadapt.remesh import Interrupted, remesh
 
 __all__ = [
     "AdaptResult", "Expression", "Interrupted", "Iteration", "Mesh", "MeshTopologyError",
-    "MetricOptions", "NodalFunction", "PolishOptions", "RemeshOptions", "adapt", "grid",
+    "MetricOptions", "NodalFunction", "PolishOptions", "RemeshOptions", "adapt", "error_norm", "grid",
     "interpolation_error", "linf_metric", "options", "plot", "read_mesh", "read_metric",
     "rectangle", "remesh", "write_mesh", "write_metric",
 ]

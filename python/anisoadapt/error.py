@@ -1,10 +1,11 @@
-"""L-infinity interpolation error of P1 (piecewise-linear) interpolation on triangle meshes.
+"""Interpolation error of P1 (piecewise-linear) interpolation on triangle meshes.
 
 This module measures and predicts the error ``f - Pi_h f`` of the piecewise-linear
 interpolant ``Pi_h f`` on a triangulation:
 
 * :func:`interpolation_error` samples the error on a barycentric lattice of every triangle
-  (vectorised, chunked over triangles);
+  (vectorised, chunked over triangles) for the L-infinity norm, and integrates it by
+  quadrature for the Lp norms and the H1 seminorm (`anisoadapt.error_norms`);
 * :func:`element_error_constant` gives the exact maximum of ``|q - Pi_h q|`` on each triangle
   for the quadratic ``q = 1/2 x^T |H| x`` (the per-element error predicted by the Hessian);
 * :func:`gamma_continuous` and :func:`figure_of_merit` relate a mesh's error to the
@@ -27,6 +28,7 @@ from typing import Callable
 
 import numpy as np
 
+from anisoadapt.error_norms import check_norm, integral_error
 from anisoadapt.sampling import call_f, check_mesh, checked_vertex_values, chunk_size
 from anisoadapt.tensor import abs_eigen
 
@@ -99,16 +101,30 @@ def interpolation_error(
     order: int = 16,
     chunk: int | None = None,
     vertex_values=None,
+    norm: float | str = np.inf,
+    gradient: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
+    subdivisions: int | None = None,
 ) -> tuple[float, np.ndarray]:
-    """Sampled L-infinity norm of the P1 interpolation error ``f - Pi_h f``.
+    """Norm of the P1 interpolation error ``f - Pi_h f``: L-infinity (sampled), Lp or H1.
 
-    On every triangle, ``f`` is evaluated at the points of the barycentric lattice of
-    order ``order`` (see :func:`lattice`) and compared with the linear interpolant
-    ``sum_i lambda_i f(v_i)`` of its vertex values. The per-triangle maximum of the absolute
-    difference is returned, together with its maximum over the mesh.
+    ``norm=np.inf`` (default): on every triangle, ``f`` is evaluated at the points of the
+    barycentric lattice of order ``order`` (see :func:`lattice`) and compared with the
+    linear interpolant ``sum_i lambda_i f(v_i)`` of its vertex values. The per-triangle
+    maximum of the absolute difference is returned, together with its maximum over the mesh.
+
+    ``norm=p`` (a number ``p >= 1``, e.g. 2) and ``norm="h1"``: integrals by the composite
+    degree-5 rule on ``subdivisions^2`` sub-triangles of every triangle
+    (`anisoadapt.error_norms`); the per-triangle contributions are ``int_K |f - Pi_h f|^p``
+    (resp. ``int_K |grad f - grad Pi_h f|^2``) and the global error is their sum to the power
+    ``1/p`` (resp. its square root); `anisoadapt.error_norms.error_norm` gives the global
+    error of any set of contributions. For H1, ``grad f`` is ``gradient`` if given, else
+    ``f.gradient`` if f has one (an `Expression` has the exact gradient), else the gradient of
+    the quadratic through f at the 6 P2 nodes of each sub-triangle (exact for quadratics).
 
     ``f`` is called once at the mesh vertices (unless ``vertex_values`` is given) and once
-    per chunk of triangles, with arrays of shape ``(triangles in chunk, k)``.
+    per chunk of triangles, with arrays of shape ``(triangles in chunk, k)``: the lattice
+    points (L-infinity), the quadrature points (Lp) or the P2 nodes (H1 by the fit;
+    ``gradient`` is called instead at the quadrature points when there is one).
 
     Parameters
     ----------
@@ -128,24 +144,42 @@ def interpolation_error(
     vertex_values : array_like, shape (n,), optional
         Values of ``f`` at the vertices, used for the interpolant instead of evaluating
         ``f(points[:, 0], points[:, 1])``.
+    norm : float or str, optional
+        ``np.inf`` (default), a number ``p >= 1`` (Lp) or ``"h1"`` (H1 seminorm); see
+        `anisoadapt.error_norms.check_norm`.
+    gradient : callable, optional
+        ``gradient(x, y) -> (n, 2)`` array of ``(df/dx, df/dy)`` at the ``n`` points of the
+        1-D float64 arrays ``x``, ``y``. Used for ``norm="h1"`` only.
+    subdivisions : int, optional
+        Sub-triangles per edge of the composite rule (``>= 1``; ``7 subdivisions^2`` points
+        per triangle), for the integral norms only. Default
+        `anisoadapt.error_norms.DEFAULT_SUBDIVISIONS` (4).
 
     Returns
     -------
-    max_error : float
-        ``max(per_triangle)`` (0.0 for an empty mesh).
+    error : float
+        The global error: ``max(per_triangle)`` (L-infinity), ``sum(per_triangle)^(1/p)``
+        (Lp) or ``sqrt(sum(per_triangle))`` (H1), in the units of f (of f / length for H1);
+        0.0 for an empty mesh.
     per_triangle : ndarray, shape (m,), float64
-        Sampled ``max |f - Pi_h f|`` on each triangle.
+        Per triangle: the sampled ``max |f - Pi_h f|`` (L-infinity), ``int_K |f - Pi_h f|^p dx``
+        (Lp, units of f^p times area) or ``int_K |grad(f - Pi_h f)|^2 dx`` (H1).
 
     Raises
     ------
     ValueError
-        If ``order`` is not an int ``>= 1``, ``chunk`` is not a positive int, the mesh arrays
-        have wrong shapes or out-of-range indices, ``vertex_values`` has the wrong shape or
-        non-finite entries, or ``f`` returns an array of the wrong shape or NaN/inf values.
+        If ``order`` is not an int ``>= 1``, ``chunk`` or ``subdivisions`` is not a positive
+        int, ``norm`` is not a valid norm, the mesh arrays have wrong shapes or out-of-range
+        indices, ``vertex_values`` has the wrong shape or non-finite entries, ``f`` (or
+        ``gradient``) returns an array of the wrong shape or NaN/inf values, or ``gradient``
+        is not callable.
     """
     order = _check_order(order)
+    norm = check_norm(norm)
     points, triangles = check_mesh(points, triangles)
     fvert = checked_vertex_values(f, points, vertex_values)
+    if norm != math.inf:
+        return integral_error(points, triangles, f, fvert, norm, subdivisions, chunk, gradient)
     m = triangles.shape[0]
     per_triangle = np.zeros(m, dtype=np.float64)
     lam = lattice(order)
