@@ -27,10 +27,11 @@ from anisoadapt.sampling import call_f, chunk_size
 __all__ = ["DEFAULT_SUBDIVISIONS", "check_norm", "error_norm", "integral_error"]
 
 #: Sub-triangles per edge of the composite rule by default (``4^2 = 16`` sub-triangles, 112
-#: points per triangle, as many as the L-infinity lattice of order 16 has): on the triangles
-#: of an adapted mesh a smooth f's error is nearly quadratic, integrated exactly for p = 2;
-#: for other p and for saddles (where |e|^p has kinks) the composite rule converges as s^-2,
-#: and s = 4 brings it to about 1e-3 relative (tests/test_norms_error.py measures it).
+#: points per triangle, about as many as the L-infinity lattice of order 16): on the
+#: triangles of an adapted mesh a smooth f's error is nearly quadratic, integrated exactly
+#: for p = 2; for other p (|e|^p has kinks where e changes sign) the composite rule
+#: converges as s^-2 or faster. Chosen for 1e-3 relative on smooth f; the measurements are
+#: in docs/norms.md ("Measuring the error").
 DEFAULT_SUBDIVISIONS = 4
 
 
