@@ -200,12 +200,15 @@ def _h1_contributions(points, triangles, f, fvert, s, chunk, gradient, out) -> N
         e1, e2, det = _frames(points, tri)
         fv = fvert[tri]
         d1, d2 = (fv[:, 1] - fv[:, 0])[:, None], (fv[:, 2] - fv[:, 0])[:, None]  # grad Pi_h f, reference
-        with np.errstate(divide="ignore", invalid="ignore"):
+        if gradient is None:
+            fn = call_f(f, x, y, "the P2 nodes of the sub-triangles")
+            g_xi, g_eta = fn @ d_xi.T - d1, fn @ d_eta.T - d2
+        else:
+            gfx, gfy = _call_gradient(gradient, x, y)
+        with np.errstate(divide="ignore", invalid="ignore"):  # degenerate triangles: zeroed below
             if gradient is None:
-                fn = call_f(f, x, y, "the P2 nodes of the sub-triangles")
-                gx, gy = _physical(fn @ d_xi.T - d1, fn @ d_eta.T - d2, e1, e2, det)
+                gx, gy = _physical(g_xi, g_eta, e1, e2, det)
             else:
-                gfx, gfy = _call_gradient(gradient, x, y)
                 ix, iy = _physical(d1, d2, e1, e2, det)
                 gx, gy = gfx - ix, gfy - iy
             contrib = ((gx * gx + gy * gy) @ w) * (0.5 * np.abs(det))
