@@ -1,10 +1,11 @@
-"""L-infinity interpolation error of P1 (piecewise-linear) interpolation on triangle meshes.
+"""Interpolation error of P1 (piecewise-linear) interpolation on triangle meshes.
 
 This module measures and predicts the error ``f - Pi_h f`` of the piecewise-linear
 interpolant ``Pi_h f`` on a triangulation:
 
 * :func:`interpolation_error` samples the error on a barycentric lattice of every triangle
-  (vectorised, chunked over triangles);
+  (vectorised, chunked over triangles) for the L-infinity norm, and integrates it by
+  quadrature for the Lp norms and the H1 seminorm (`anisoadapt.error_norms`);
 * :func:`element_error_constant` gives the exact maximum of ``|q - Pi_h q|`` on each triangle
   for the quadratic ``q = 1/2 x^T |H| x`` (the per-element error predicted by the Hessian);
 * :func:`gamma_continuous` and :func:`figure_of_merit` relate a mesh's error to the
@@ -27,6 +28,8 @@ from typing import Callable
 
 import numpy as np
 
+from anisoadapt.error_norms import check_norm, integral_error
+from anisoadapt.sampling import call_f, check_mesh, checked_vertex_values, chunk_size
 from anisoadapt.tensor import abs_eigen
 
 __all__ = [
@@ -36,13 +39,6 @@ __all__ = [
     "gamma_continuous",
     "figure_of_merit",
 ]
-
-#: Target number of sample points evaluated per call of ``f`` (per chunk of triangles).
-#: Chunks of a few hundred thousand samples keep the working arrays (a few MB each) in
-#: cache, faster than chunks of millions, while calls of ``f`` stay few enough for their
-#: overhead not to count.
-_SAMPLES_PER_CHUNK = 262_144
-
 
 def _check_order(order) -> int:
     if isinstance(order, (bool, np.bool_)) or not isinstance(order, (int, np.integer)):
@@ -98,38 +94,6 @@ def lattice(order: int) -> np.ndarray:
     return _lattice_cached(_check_order(order))
 
 
-def _check_mesh(points, triangles) -> tuple[np.ndarray, np.ndarray]:
-    points = np.asarray(points, dtype=np.float64)
-    triangles = np.asarray(triangles)
-    if points.ndim != 2 or points.shape[1] != 2:
-        raise ValueError(f"points must have shape (n, 2), got {points.shape}")
-    if triangles.ndim != 2 or triangles.shape[1] != 3:
-        raise ValueError(f"triangles must have shape (m, 3), got {triangles.shape}")
-    if triangles.size and not np.issubdtype(triangles.dtype, np.integer):
-        raise ValueError(f"triangles must be an integer array, got dtype {triangles.dtype}")
-    triangles = triangles.astype(np.int64, copy=False)
-    if triangles.size:
-        lo, hi = int(triangles.min()), int(triangles.max())
-        if lo < 0 or hi >= points.shape[0]:
-            raise ValueError(
-                f"triangle vertex indices must lie in [0, {points.shape[0] - 1}], "
-                f"got range [{lo}, {hi}]"
-            )
-    return points, triangles
-
-
-def _call_f(f, x, y, what: str) -> np.ndarray:
-    out = np.asarray(f(x, y))
-    if out.shape != x.shape:
-        raise ValueError(
-            f"f returned an array of shape {out.shape} when evaluated at {what} "
-            f"of shape {x.shape}; f(x, y) must return an array of the same shape as x"
-        )
-    if np.iscomplexobj(out):
-        raise ValueError(f"f returned complex values at {what}; real values are required")
-    return out.astype(np.float64, copy=False)
-
-
 def interpolation_error(
     points,
     triangles,
@@ -137,16 +101,30 @@ def interpolation_error(
     order: int = 16,
     chunk: int | None = None,
     vertex_values=None,
+    norm: float | str = np.inf,
+    gradient: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
+    subdivisions: int | None = None,
 ) -> tuple[float, np.ndarray]:
-    """Sampled L-infinity norm of the P1 interpolation error ``f - Pi_h f``.
+    """Norm of the P1 interpolation error ``f - Pi_h f``: L-infinity (sampled), Lp or H1.
 
-    On every triangle, ``f`` is evaluated at the points of the barycentric lattice of
-    order ``order`` (see :func:`lattice`) and compared with the linear interpolant
-    ``sum_i lambda_i f(v_i)`` of its vertex values. The per-triangle maximum of the absolute
-    difference is returned, together with its maximum over the mesh.
+    ``norm=np.inf`` (default): on every triangle, ``f`` is evaluated at the points of the
+    barycentric lattice of order ``order`` (see :func:`lattice`) and compared with the
+    linear interpolant ``sum_i lambda_i f(v_i)`` of its vertex values. The per-triangle
+    maximum of the absolute difference is returned, together with its maximum over the mesh.
+
+    ``norm=p`` (a number ``p >= 1``, e.g. 2) and ``norm="h1"``: integrals by the composite
+    degree-5 rule on ``subdivisions^2`` sub-triangles of every triangle
+    (`anisoadapt.error_norms`); the per-triangle contributions are ``int_K |f - Pi_h f|^p``
+    (resp. ``int_K |grad f - grad Pi_h f|^2``) and the global error is their sum to the power
+    ``1/p`` (resp. its square root); `anisoadapt.error_norms.error_norm` gives the global
+    error of any set of contributions. For H1, ``grad f`` is ``gradient`` if given, else
+    ``f.gradient`` if f has one (an `Expression` has the exact gradient), else the gradient of
+    the quadratic through f at the 6 P2 nodes of each sub-triangle (exact for quadratics).
 
     ``f`` is called once at the mesh vertices (unless ``vertex_values`` is given) and once
-    per chunk of triangles, with arrays of shape ``(triangles in chunk, k)``.
+    per chunk of triangles, with arrays of shape ``(triangles in chunk, k)``: the lattice
+    points (L-infinity), the quadrature points (Lp) or the P2 nodes (H1 by the fit;
+    ``gradient`` is called instead at the quadrature points when there is one).
 
     Parameters
     ----------
@@ -166,66 +144,51 @@ def interpolation_error(
     vertex_values : array_like, shape (n,), optional
         Values of ``f`` at the vertices, used for the interpolant instead of evaluating
         ``f(points[:, 0], points[:, 1])``.
+    norm : float or str, optional
+        ``np.inf`` (default), a number ``p >= 1`` (Lp) or ``"h1"`` (H1 seminorm); see
+        `anisoadapt.error_norms.check_norm`.
+    gradient : callable, optional
+        ``gradient(x, y) -> (n, 2)`` array of ``(df/dx, df/dy)`` at the ``n`` points of the
+        1-D float64 arrays ``x``, ``y``. Used for ``norm="h1"`` only.
+    subdivisions : int, optional
+        Sub-triangles per edge of the composite rule (``>= 1``; ``7 subdivisions^2`` points
+        per triangle), for the integral norms only. Default
+        `anisoadapt.error_norms.DEFAULT_SUBDIVISIONS` (4).
 
     Returns
     -------
-    max_error : float
-        ``max(per_triangle)`` (0.0 for an empty mesh).
+    error : float
+        The global error: ``max(per_triangle)`` (L-infinity), ``sum(per_triangle)^(1/p)``
+        (Lp) or ``sqrt(sum(per_triangle))`` (H1), in the units of f (of f / length for H1);
+        0.0 for an empty mesh.
     per_triangle : ndarray, shape (m,), float64
-        Sampled ``max |f - Pi_h f|`` on each triangle.
+        Per triangle: the sampled ``max |f - Pi_h f|`` (L-infinity), ``int_K |f - Pi_h f|^p dx``
+        (Lp, units of f^p times area) or ``int_K |grad(f - Pi_h f)|^2 dx`` (H1).
 
     Raises
     ------
     ValueError
-        If ``order`` is not an int ``>= 1``, ``chunk`` is not a positive int, the mesh arrays
-        have wrong shapes or out-of-range indices, ``vertex_values`` has the wrong shape or
-        non-finite entries, or ``f`` returns an array of the wrong shape or NaN/inf values.
+        If ``order`` is not an int ``>= 1``, ``chunk`` or ``subdivisions`` is not a positive
+        int, ``norm`` is not a valid norm, the mesh arrays have wrong shapes or out-of-range
+        indices, ``vertex_values`` has the wrong shape or non-finite entries, ``f`` (or
+        ``gradient``) returns an array of the wrong shape or NaN/inf values, or ``gradient``
+        is not callable.
     """
     order = _check_order(order)
-    points, triangles = _check_mesh(points, triangles)
-    fvert = _vertex_values(f, points, vertex_values)
+    norm = check_norm(norm)
+    points, triangles = check_mesh(points, triangles)
+    fvert = checked_vertex_values(f, points, vertex_values)
+    if norm != math.inf:
+        return integral_error(points, triangles, f, fvert, norm, subdivisions, chunk, gradient)
     m = triangles.shape[0]
     per_triangle = np.zeros(m, dtype=np.float64)
     lam = lattice(order)
     k = lam.shape[0]
     if m == 0 or k == 0:  # order 1: only the vertices, where the error vanishes
         return 0.0, per_triangle
-    chunk = _chunk_size(chunk, k, m)
+    chunk = chunk_size(chunk, k, m)
     _sample_errors(points, triangles, f, fvert, lam, chunk, per_triangle)
     return float(per_triangle.max()), per_triangle
-
-
-def _vertex_values(f, points: np.ndarray, vertex_values) -> np.ndarray:
-    """(n,) finite values of f at the points: `vertex_values` checked, or f evaluated."""
-    n = points.shape[0]
-    if vertex_values is None:
-        px = np.ascontiguousarray(points[:, 0])
-        py = np.ascontiguousarray(points[:, 1])
-        fvert = _call_f(f, px, py, "the mesh vertices")
-    else:
-        fvert = np.asarray(vertex_values)
-        if fvert.shape != (n,):
-            raise ValueError(f"vertex_values must have shape ({n},), got {fvert.shape}")
-        if np.iscomplexobj(fvert):
-            raise ValueError("vertex_values must be real")
-        fvert = fvert.astype(np.float64, copy=False)
-    if not np.all(np.isfinite(fvert)):
-        bad = int(np.count_nonzero(~np.isfinite(fvert)))
-        src = "f returned" if vertex_values is None else "vertex_values contain"
-        raise ValueError(f"{src} NaN/inf at {bad} mesh vertices; finite values are required")
-    return fvert
-
-
-def _chunk_size(chunk, k: int, m: int) -> int:
-    """Triangles per call of f: `chunk` checked (default: `_SAMPLES_PER_CHUNK` samples of
-    k per triangle), at most the m triangles."""
-    if chunk is None:
-        chunk = max(1, _SAMPLES_PER_CHUNK // k)
-    elif isinstance(chunk, (bool, np.bool_)) or not isinstance(chunk, (int, np.integer)):
-        raise ValueError(f"chunk must be a positive int, got {chunk!r}")
-    elif chunk < 1:
-        raise ValueError(f"chunk must be a positive int, got {chunk}")
-    return int(min(chunk, m))
 
 
 def _sample_errors(points, triangles, f, fvert, lam, chunk: int, per_triangle) -> None:
@@ -249,7 +212,7 @@ def _sample_errors(points, triangles, f, fvert, lam, chunk: int, per_triangle) -
         y = ybuf[:c]
         np.matmul(px[tri], lam_t, out=x)
         np.matmul(py[tri], lam_t, out=y)
-        fv = _call_f(f, x, y, "the lattice sample points")
+        fv = call_f(f, x, y, "the lattice sample points")
         # Interpolant in a fresh array we own, then |f - Pi f| in place.
         diff = np.matmul(fvert[tri], lam_t)
         np.subtract(fv, diff, out=diff)
@@ -301,7 +264,7 @@ def element_error_constant(points, triangles, hessian) -> np.ndarray:
     ValueError
         If the array shapes do not match.
     """
-    points, triangles = _check_mesh(points, triangles)
+    points, triangles = check_mesh(points, triangles)
     m = triangles.shape[0]
     h = np.asarray(hessian, dtype=np.float64)
     if h.shape != (m, 2, 2):
