@@ -161,6 +161,21 @@ def _or_none(kind):
     return parse
 
 
+def _converter(spec):
+    """An argparse type for a field with a `convert` function: its value for the text, or
+    an error naming what the field accepts (and 'none' for None if it is optional)."""
+    def parse(text: str):
+        if spec.optional and text.strip().lower() == "none":
+            return None
+        value = spec.convert(text)
+        if value is None:
+            raise argparse.ArgumentTypeError(f"{spec.requirement or 'a valid value'} expected, got {text!r}")
+        return value
+
+    parse.__name__ = spec.name
+    return parse
+
+
 def _shown(value) -> str:
     return "none" if value is None else str(value)
 
@@ -177,9 +192,13 @@ def _add_option_flags(group, cls, prefix: str = "") -> None:
             group.add_argument(flag, dest=prefix + spec.name, action=argparse.BooleanOptionalAction,
                                default=spec.default, help=f"{text} (default: {'on' if spec.default else 'off'})")
             continue
-        kind = _or_none(spec.type) if spec.optional else spec.type
-        shape = ({"choices": spec.choices} if spec.choices else
-                 {"metavar": _METAVARS[spec.type] + ("|none" if spec.optional else "")})
+        if spec.convert is not None:
+            kind = _converter(spec)
+            shape = {"metavar": spec.metavar or "VALUE"}
+        else:
+            kind = _or_none(spec.type) if spec.optional else spec.type
+            shape = ({"choices": spec.choices} if spec.choices else
+                     {"metavar": _METAVARS[spec.type] + ("|none" if spec.optional else "")})
         group.add_argument(flag, dest=prefix + spec.name, type=kind, default=spec.default,
                            help=f"{text} (default: {_shown(spec.default)})", **shape)
 

@@ -10,6 +10,11 @@ not an int, an int is a float, and a float field is finite unless its metadata s
 relations between fields. The command line builds its flags from the same specs
 (`anisoadapt.cli`), with the optional metadata ``"flag"`` (the flag's name when it is not
 the field's) and ``"choices"`` (the values a str field allows).
+
+A field may also be a union of scalars (``float | str``) if its metadata gives a
+``"convert"`` function: it maps an accepted value (or its text, for the command line) to
+the stored one and returns None for anything else, and ``"requirement"`` says what is
+accepted (for the messages). `MetricOptions.norm` is one.
 """
 
 from __future__ import annotations
@@ -23,6 +28,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from anisoadapt import _core
+from anisoadapt.norms import H1, parse_norm
 
 _SCALARS = (bool, int, float, str)
 _KINDS = {bool: "True or False", int: "an integer", float: "a number", str: "a string"}
@@ -39,7 +45,7 @@ class FieldSpec:
     `optional` whether None is allowed; the other attributes come from its metadata."""
 
     name: str
-    type: type
+    type: type | tuple[type, ...]
     optional: bool
     default: object
     help: str
@@ -47,6 +53,9 @@ class FieldSpec:
     choices: tuple | None = None
     minimum: int | None = None
     finite: bool = True
+    convert: typing.Callable | None = None
+    requirement: str | None = None
+    metavar: str | None = None
 
 
 def _opt(default, help: str, **metadata):
@@ -54,13 +63,14 @@ def _opt(default, help: str, **metadata):
     return field(default=default, metadata={"help": help, **metadata})
 
 
-def _scalar_type(hint) -> tuple[type, bool] | None:
-    """(bool/int/float/str, optional) for an annotation such as ``float | None``, else None."""
+def _scalar_type(hint) -> tuple[type | tuple[type, ...], bool] | None:
+    """(bool/int/float/str, optional) for an annotation such as ``float | None``, a tuple of
+    them for a union of scalars (``float | str``), else None."""
     args = typing.get_args(hint) or (hint,)
     optional = type(None) in args
-    rest = [a for a in args if a is not type(None)]
-    if len(rest) == 1 and rest[0] in _SCALARS:
-        return rest[0], optional
+    rest = tuple(a for a in args if a is not type(None))
+    if rest and all(a in _SCALARS for a in rest):
+        return (rest[0] if len(rest) == 1 else rest), optional
     return None
 
 
@@ -75,13 +85,18 @@ def field_specs(cls) -> tuple[FieldSpec, ...]:
         if kind is None:
             continue
         meta = f.metadata
+        if isinstance(kind[0], tuple) and "convert" not in meta:
+            raise TypeError(f"{cls.__name__}.{f.name}: a union of scalars needs a 'convert' function")
         specs.append(FieldSpec(f.name, kind[0], kind[1], f.default, meta.get("help", ""), meta.get("flag"),
-                               meta.get("choices"), meta.get("minimum"), meta.get("finite", True)))
+                               meta.get("choices"), meta.get("minimum"), meta.get("finite", True),
+                               meta.get("convert"), meta.get("requirement"), meta.get("metavar")))
     return tuple(specs)
 
 
 def _converted(spec: FieldSpec, value):
     """`value` as the field's type (numpy scalars to Python ones), or None if it is not one."""
+    if spec.convert is not None:
+        return spec.convert(value)
     if spec.type is bool:
         return bool(value) if isinstance(value, (bool, np.bool_)) else None
     if isinstance(value, (bool, np.bool_)):
@@ -99,11 +114,20 @@ def _show(value) -> str:
 
 
 def _requirement(spec: FieldSpec) -> str:
-    if spec.choices is not None:
+    if spec.requirement is not None:
+        text = spec.requirement
+    elif spec.choices is not None:
         text = " or ".join(map(repr, spec.choices))
     else:
         text = _KINDS[spec.type] + ("" if spec.minimum is None else f" >= {spec.minimum}")
     return text + (" or None" if spec.optional else "")
+
+
+def _of_types(spec: FieldSpec, value) -> bool:
+    """Whether `value` is of one of a union field's types (a numpy number counts as one)."""
+    kinds = spec.type if isinstance(spec.type, tuple) else (spec.type,)
+    numeric = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
+    return (numeric and (float in kinds or int in kinds)) or (str in kinds and isinstance(value, str))
 
 
 def check_fields(options) -> None:
@@ -116,6 +140,8 @@ def check_fields(options) -> None:
         if value is None and spec.optional:
             continue
         converted = _converted(spec, value)
+        if converted is None and spec.convert is not None and _of_types(spec, value):
+            raise ValueError(f"{spec.name} must be {_requirement(spec)}, got {_show(value)}")
         if converted is None:
             raise OptionTypeError(f"{spec.name} must be {_requirement(spec)}, "
                                   f"got {type(value).__name__} {_show(value)}")
@@ -319,7 +345,12 @@ class PolishOptions:
 
 @dataclass(frozen=True)
 class MetricOptions:
-    """Options of the L-infinity metric (`anisoadapt.metric.linf_metric`).
+    """Options of the metric (`anisoadapt.metric.linf_metric`).
+
+    `norm` is the norm of the interpolation error the metric minimises for its count:
+    inf (default, L-infinity: k|H|), a number p >= 1 (Lp: D det|H|^(-1/(2p+2)) |H|) or
+    "h1" (the H1 seminorm: D (tr|H| / (2 sqrt det|H|))^(1/2) |H|); see docs/norms.md. It
+    is stored as a float (inf included) or "h1"; the text of a number is accepted.
 
     `h_min`, `h_max` bound the sizes asked for (default: 1e-7 times the domain's
     diameter, and the diameter), `max_aspect` the ratio of a unit triangle's largest to
@@ -334,7 +365,11 @@ class MetricOptions:
     in over `saddle_transition` of the eigenvalue ratio. Where H is definite the metric
     is k|H|; ``sign_aware=False`` is k|H| everywhere. `saddle_boost` rotates the saddle
     metric hyperbolically (same error, same count) towards the metric in which the
-    current mesh is unit, so that a well-oriented mesh is kept.
+    current mesh is unit, so that a well-oriented mesh is kept. For a finite p the
+    sign-aware saddle metric is the Lp one times `anisoadapt.norms.saddle_weight` (1/2 for
+    L2; the L-infinity shape factors and `saddle_shape`, `saddle_base` do not apply); for
+    "h1" sign_aware changes nothing (measured: no factor helps) and `saddle_boost` is
+    refused (a boost does not preserve the gradient error).
 
     `boundary_error`: along straight boundary segments the metric is raised so that a
     boundary edge at the split length has a midpoint error of at most that multiple of
@@ -348,6 +383,9 @@ class MetricOptions:
     `AdaptResult.overrides`).
     """
 
+    norm: float | str = _opt(math.inf, "the norm of the interpolation error to minimise: inf, a number p >= 1 "
+                                       "(Lp) or h1 (the H1 seminorm)", convert=parse_norm,
+                             requirement="inf, a number p >= 1 or 'h1'", metavar="inf|P|h1")
     h_min: float | None = _opt(None, "smallest edge size the metric asks for (None: 1e-7 times the "
                                      "diagonal of the mesh's bounding box)")
     h_max: float | None = _opt(None, "largest edge size the metric asks for (None: the diagonal of the "
@@ -391,4 +429,7 @@ class MetricOptions:
             raise ValueError(f"boundary_error must be a finite number > 0 or None, got {self.boundary_error!r}")
         if self.h_min is not None and self.h_max is not None and not self.h_min < self.h_max:
             raise ValueError(f"need h_min < h_max, got h_min={self.h_min}, h_max={self.h_max}")
+        if self.norm == H1 and self.sign_aware and self.saddle_boost:
+            raise ValueError("saddle_boost does not apply to norm='h1' (a boost does not preserve the "
+                             "gradient error), got saddle_boost=True")
         check_finite(self)
