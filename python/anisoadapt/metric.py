@@ -1,4 +1,4 @@
-"""The L-infinity metric M = k|H| and its helpers.
+"""The metric M = k(x)|H| for a norm of the interpolation error, and its helpers.
 
 Metrics are (n, 2, 2) symmetric positive definite arrays in the Python API and are
 packed as (n, 3) in the order (xx, xy, yy) only at the C++/file boundary (the order of
@@ -13,17 +13,24 @@ equidistributed error is gamma(N) = 2 I / (3 sqrt(3) N).
 Where H is indefinite (a saddle) `linf_metric` by default sizes the unit triangle for the
 error a saddle triangle really has on the remesher's meshes (`anisoadapt.saddle`), and
 `error_correction` turns measured per-triangle errors into a metric factor.
+
+`MetricOptions.norm` chooses the norm (`anisoadapt.norms`; docs/norms.md): the metric is
+D w(x) |H| with the norm's density w (1 for L-infinity, det|H|^(-1/(2p+2)) for Lp), through
+the same clamps, aspect cap, gradation, scale and count normalisation for every norm;
+`predicted_error` is the continuous model's global error for a count.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 
 from anisoadapt import _core
 from anisoadapt.error import gamma_continuous as gamma_of_n  # noqa: F401 (re-export)
 from anisoadapt.mesh import Mesh
+from anisoadapt.norms import H1, SADDLE_H1, check_norm, density, saddle_weight, unit_error
 from anisoadapt.options import MetricOptions
 from anisoadapt.saddle import (
     SADDLE_DENSITY,
@@ -108,10 +115,12 @@ BOOST_CAP = 3.0
 def linf_metric(mesh: Mesh, hessian: np.ndarray, elements: float, options: MetricOptions | None = None, *,
                 scale: np.ndarray | None = None, normalization_steps: int = NORMALIZATION_STEPS,
                 **fields) -> np.ndarray:
-    """The L-infinity metric for `elements` triangles: k|H| where H is definite, sized for
-    the saddle's own triangle where it is not (`MetricOptions.sign_aware`), with its
-    eigenvalues clamped to [1/h_max^2, 1/h_min^2] and the aspect ratio capped (ERRATA
-    item 5), graded, and multiplied by `scale`.
+    """The metric for `elements` triangles in the norm `MetricOptions.norm`: for L-infinity
+    (the default) k|H| where H is definite, sized for the saddle's own triangle where it is
+    not (`MetricOptions.sign_aware`); for Lp and H1 k w(x) |H| with the norm's density w
+    (`anisoadapt.norms.density`); in every norm with its eigenvalues clamped to
+    [1/h_max^2, 1/h_min^2] and the aspect ratio capped (ERRATA item 5), graded, and
+    multiplied by `scale`. (The name is from before the other norms.)
 
     Parameters
     ----------
@@ -156,6 +165,14 @@ def linf_metric(mesh: Mesh, hessian: np.ndarray, elements: float, options: Metri
         k = 1.0
         lam = np.full_like(lam, SQRT3 * elements / (4.0 * float(mesh.areas.sum())))
     raise_along = _boundary_raise(mesh, hessian, opts)
+    return _normalised(mesh, lam, vec, k, elements, opts, (lo, hi), raise_along, scale, normalization_steps)
+
+
+def _normalised(mesh: Mesh, lam, vec, k: float, elements: float, opts: MetricOptions, bounds, raise_along,
+                scale, normalization_steps: int) -> np.ndarray:
+    """The metric from the shaped eigenvalues (n, 2) and vectors (n, 2, 2), k rescaled until
+    its predicted count is `elements` within 0.1% (`linf_metric`)."""
+    lo, hi = bounds
 
     def build(k: float) -> np.ndarray:
         mu = np.clip(k * lam, lo, hi)
@@ -174,6 +191,69 @@ def linf_metric(mesh: Mesh, hessian: np.ndarray, elements: float, options: Metri
         k *= elements / count
         metric = build(k)
     return metric
+
+
+#: The general name: `linf_metric` builds the metric of every norm.
+metric_for = linf_metric
+
+
+def predicted_error(mesh: Mesh, hessian: np.ndarray, elements: float, norm=None,
+                    options: MetricOptions | None = None) -> float:
+    """The continuous model's global interpolation error in `norm` of a mesh of `elements`
+    triangles unit in the norm's metric (docs/norms.md, "The metric for each norm").
+
+    With J_p = integral of s det|H|^(p / (2p + 2)) (s: `anisoadapt.norms.saddle_weight`
+    where det H < 0 with `sign_aware`, else 1), D = sqrt(3) N / (4 J_p) and the unit
+    triangle's constants e_p (`anisoadapt.norms.unit_error`):
+
+    * inf: gamma(N) = 2 I / (3 sqrt(3) N), I = integral sqrt det|H| (ERRATA item 3);
+    * Lp: (integral of c s^-p det|H|^(p / (2p + 2)))^(1/p) e_p / D, c = (e_p,saddle /
+      e_p)^p where det H < 0, else 1; (4 e_p / sqrt 3) J_p^((p + 1) / p) / N if s is optimal;
+    * h1: (J c' / (3 sqrt(3) N))^(1/2) with J = integral of ((tr|H| / 2)^(1/2) det|H|^(1/4))
+      and J c' the same integral with the factor `anisoadapt.norms.SADDLE_H1` where
+      det H < 0 (the mean over the rotations of a saddle triangle's error).
+
+    The smaller eigenvalue of |H| is raised to the larger / max_aspect^2 first, as the metric
+    caps it (a rank-one Hessian then has a finite error); the h_min, h_max clamps and the
+    gradation are not modelled.
+
+    Parameters
+    ----------
+    mesh : Mesh
+    hessian : (n, 2, 2) at the vertices
+    elements : float > 0
+        The count N.
+    norm : inf, p >= 1 or "h1", optional
+        Default `options.norm`.
+    options : MetricOptions, optional
+        Its max_aspect, sign_aware and saddle_transition are used (default ``MetricOptions()``).
+
+    Returns
+    -------
+    error : float
+    """
+    opts = options or MetricOptions()
+    norm = opts.norm if norm is None else check_norm(norm)
+    if not (np.isfinite(elements) and elements > 0):
+        raise ValueError(f"elements must be a finite number > 0, got {elements}")
+    signed, _ = sym_eigen(_checked_hessian(mesh, hessian))
+    lam = np.abs(signed)
+    big = lam.max(axis=1)
+    root = np.sqrt(big * np.maximum(lam.min(axis=1), big / opts.max_aspect**2))  # capped sqrt det
+    saddle = (signed[:, 0] < 0.0) & (signed[:, 1] > 0.0)
+    if norm == math.inf:
+        return 2.0 * integral_sqrt_det(mesh, root) / (3.0 * SQRT3 * elements)
+    w = density(lam, norm, opts.max_aspect)
+    if integral_sqrt_det(mesh, w * root) == 0.0:
+        return 0.0  # f is linear: no error
+    if norm == H1:
+        j = integral_sqrt_det(mesh, w * root)
+        return math.sqrt(j * integral_sqrt_det(mesh, np.where(saddle, SADDLE_H1, 1.0) * w * root)
+                         / (3.0 * SQRT3 * elements))
+    s = saddle_weight(norm) ** transition_weight(signed, opts.saddle_transition) if opts.sign_aware else 1.0
+    c = np.where(saddle, (unit_error(norm, saddle=True) / unit_error(norm)) ** norm, 1.0)
+    d = SQRT3 * elements / (4.0 * integral_sqrt_det(mesh, s * w * root))
+    return unit_error(norm) / d * integral_sqrt_det(mesh, c * s ** -norm * w * root) ** (1.0 / norm)
 
 
 def _checked_hessian(mesh: Mesh, hessian) -> np.ndarray:
@@ -199,11 +279,14 @@ def _eigenvalue_bounds(mesh: Mesh, opts: MetricOptions) -> tuple[float, float]:
 
 
 def _shaped_eigen(mesh: Mesh, hessian: np.ndarray, opts: MetricOptions):
-    """Eigenvalues (n, 2) and vectors (n, 2, 2) of the metric's shape before k: those of
-    |H|, times `anisoadapt.saddle.saddle_factors` where H is indefinite with
-    `sign_aware` (hyperbolically rotated towards `mesh` with `saddle_boost`)."""
+    """Eigenvalues (n, 2) and vectors (n, 2, 2) of the metric's shape before k: for
+    L-infinity those of |H|, times `anisoadapt.saddle.saddle_factors` where H is indefinite
+    with `sign_aware` (hyperbolically rotated towards `mesh` with `saddle_boost`); for the
+    other norms `_norm_shaped`'s."""
     signed, vec = sym_eigen(hessian)
     lam = np.abs(signed)  # |H|'s eigenvalues, as abs_eigen
+    if opts.norm != math.inf:
+        return _norm_shaped(mesh, signed, vec, opts)
     if not opts.sign_aware:
         return lam, vec
     factors = saddle_factors(signed, opts.saddle_shape, opts.saddle_base, opts.saddle_transition)
@@ -212,6 +295,23 @@ def _shaped_eigen(mesh: Mesh, hessian: np.ndarray, opts: MetricOptions):
     weight = transition_weight(signed, opts.saddle_transition)
     implied = implied_metric(mesh.points, mesh.triangles)
     return np.linalg.eigh(boost_to_mesh(signed, vec, factors, implied, weight, BOOST_CAP))
+
+
+def _norm_shaped(mesh: Mesh, signed: np.ndarray, vec: np.ndarray, opts: MetricOptions):
+    """`_shaped_eigen` for Lp and H1: |H|'s eigenvalues times the norm's density
+    (`anisoadapt.norms.density`) and, for Lp with `sign_aware`, times
+    `anisoadapt.norms.saddle_weight` where H is indefinite (blended in over
+    `saddle_transition`, hyperbolically rotated towards `mesh` with `saddle_boost`)."""
+    lam = np.abs(signed)
+    w = density(lam, opts.norm, opts.max_aspect)
+    if opts.norm == H1 or not opts.sign_aware:
+        return lam * w[:, None], vec
+    blend = transition_weight(signed, opts.saddle_transition)
+    w = w * saddle_weight(opts.norm) ** blend
+    if not opts.saddle_boost:
+        return lam * w[:, None], vec
+    implied = implied_metric(mesh.points, mesh.triangles)
+    return np.linalg.eigh(boost_to_mesh(signed, vec, np.column_stack([w, w]), implied, blend, BOOST_CAP))
 
 
 def _boundary_raise(mesh: Mesh, hessian: np.ndarray, opts: MetricOptions):
@@ -226,6 +326,8 @@ def _boundary_raise(mesh: Mesh, hessian: np.ndarray, opts: MetricOptions):
     if not len(seg):
         return None
     h_tt = np.abs(np.einsum("ni,nij,nj->n", tangent, hessian[seg], tangent))
+    if opts.norm != math.inf:  # relative to the local unit triangle, k w(x) |H|
+        h_tt = h_tt * density(abs_eigen(hessian[seg])[0], opts.norm, opts.max_aspect)
 
     def raise_along(m: np.ndarray, k: float) -> None:
         by = np.maximum(0.0, 1.5 * k * h_tt / opts.boundary_error - np.einsum(

@@ -20,13 +20,15 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from anisoadapt.generators import rectangle
 from anisoadapt.mesh import Mesh
-from anisoadapt.metric import abs_eigen, integral_sqrt_det
+from anisoadapt.metric import abs_eigen, integral_sqrt_det, predicted_error
+from anisoadapt.norms import H1, check_norm
 from anisoadapt.options import MetricOptions, RemeshOptions
 from anisoadapt.problem import Problem
 from anisoadapt.saddle import BOUNDARY_ERROR, SADDLE_DENSITY, coherent_saddle, saddle_rows
@@ -39,13 +41,27 @@ START_ELEMENTS = 1000
 START_CELLS = "equilateral"
 
 
-def count_for_error(mesh: Mesh, hessian: np.ndarray, error: float, max_aspect: float = 1.0e3) -> float:
-    """Triangle count N whose equidistributed error gamma(N) = 2 I / (3 sqrt(3) N) is `error`.
+def count_for_error(mesh: Mesh, hessian: np.ndarray, error: float, max_aspect: float | None = None, *,
+                    norm=None, options: MetricOptions | None = None) -> float:
+    """Triangle count N whose predicted error in `norm` is `error`.
 
-    I is the integral of sqrt(lambda_1 lambda_2) of |H| on `mesh` with the smaller
-    eigenvalue raised to lambda_2 / max_aspect^2, as `linf_metric` caps it (so that a
-    rank-one Hessian, a 1D feature, does not give I = 0).
+    For L-infinity (the default, or `options.norm`) the equidistributed error
+    gamma(N) = 2 I / (3 sqrt(3) N), with I the integral of sqrt(lambda_1 lambda_2) of |H| on
+    `mesh` with the smaller eigenvalue raised to lambda_2 / max_aspect^2, as `linf_metric`
+    caps it (so that a rank-one Hessian, a 1D feature, does not give I = 0). For Lp and H1,
+    `anisoadapt.metric.predicted_error`, which falls as 1/N (Lp) and 1/sqrt(N) (H1).
+    `max_aspect` (default `options.max_aspect`, 1e3) overrides the options'.
     """
+    opts = options or MetricOptions()
+    if max_aspect is not None:
+        opts = dataclasses.replace(opts, max_aspect=max_aspect)
+    norm = opts.norm if norm is None else check_norm(norm)
+    if not (np.isfinite(error) and error > 0.0):
+        raise ValueError(f"error must be a finite number > 0, got {error}")
+    if norm != math.inf:
+        at_one = predicted_error(mesh, hessian, 1.0, norm, opts)
+        return (at_one / error) ** 2 if norm == H1 else at_one / error
+    max_aspect = opts.max_aspect
     lam, _ = abs_eigen(hessian)
     capped = np.maximum(lam[:, 0], lam[:, 1] / max_aspect**2)
     integral = integral_sqrt_det(mesh, np.sqrt(capped * lam[:, 1]))
