@@ -28,7 +28,8 @@ ROTATIONS = np.linspace(0.0, 2.0 * np.pi / 3.0, 48, endpoint=False)
 def _bary(n: int = 120) -> np.ndarray:
     i, j = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
     up, down = i + j < n, i + j < n - 1
-    b = np.concatenate([np.stack([i[up] + 1 / 3, j[up] + 1 / 3], 1), np.stack([i[down] + 2 / 3, j[down] + 2 / 3], 1)]) / n
+    b = np.concatenate([np.stack([i[up] + 1 / 3, j[up] + 1 / 3], 1),
+                        np.stack([i[down] + 2 / 3, j[down] + 2 / 3], 1)]) / n
     return np.column_stack([b, 1.0 - b.sum(1)])
 
 
@@ -89,10 +90,11 @@ def h1_table() -> None:
         h = np.diag([a, 1.0])
         abs_h = _h1_mean(a, np.sqrt(a))
         sq = _h1_mean(a, a)
-        best = minimize_scalar(lambda lt: _h1_mean(a, np.exp(lt))[1], bounds=(-1, np.log(a) + 2), method="bounded")
+        best = minimize_scalar(lambda lt: _h1_mean(a, np.exp(lt))[1], bounds=(-1, np.log(a) + 2),  # noqa: B023
+                               method="bounded")
         v = over_rotations(np.diag([a, 1.0 / a]), h, 2.0)[:, 1]  # the H^2 shape, by quadrature
-        print(f"   a={a:<5g} |H|: {abs_h[1]:.4g} (any rotation; formula sqrt(a)(a+1)/24 = {np.sqrt(a) * (a + 1) / 24:.4g})"
-              f"  H^2: {sq[0]:.4g} / {sq[1]:.4g} / {sq[2]:.4g} (quadrature {v.min():.4g} / {v.mean():.4g} / {v.max():.4g})"
+        print(f"   a={a:<5g} |H|: {abs_h[1]:.4g} (any rotation; formula sqrt(a)(a+1)/24 = "
+              f"{np.sqrt(a) * (a + 1) / 24:.4g})  H^2: {sq[0]:.4g} / {sq[1]:.4g} / {sq[2]:.4g} (quadrature {v.min():.4g} / {v.mean():.4g} / {v.max():.4g})"
               f"  best mean: t = a^{best.x / np.log(a) if a > 1 else 0.5:.3f}, {best.fun:.4g}")
     for name, h in (("1:-1", np.diag([1.0, -1.0])), ("4:-1", np.diag([4.0, -1.0]))):
         m = np.abs(h) / np.sqrt(abs(np.linalg.det(h)))
