@@ -120,15 +120,25 @@ def saddle_weight(p: float) -> float:
 
 
 def density(lam: np.ndarray, norm: float | str, max_aspect: float) -> np.ndarray:
-    """The norm's density w (n,) of k(x) = D w(x) for the metric k |H|, from |H|'s
-    eigenvalues `lam` (n, 2) with the smaller raised to the larger / max_aspect^2 (as the
-    metric caps them, so that a rank-one Hessian has a finite density):
+    """The norm's density w of k(x) = D w(x) for the metric k |H|:
 
     * inf: 1;
     * Lp: det|H|^(-1 / (2p + 2));
-    * h1: (tr|H| / (2 sqrt det|H|))^(1/2) (1 for an isotropic H).
+    * h1: (tr|H| / (2 sqrt det|H|))^(1/2) (1 for an isotropic H);
 
-    Where |H| = 0 the density is 1.
+    computed with the smaller eigenvalue raised to the larger / max_aspect^2 (as the metric
+    caps them, so that a rank-one Hessian has a finite density); 1 where |H| = 0.
+
+    Parameters
+    ----------
+    lam : (n, 2) non-negative
+        Eigenvalues of |H|, in any order.
+    norm : inf, p >= 1 or "h1"
+    max_aspect : float >= 1 (inf: no cap)
+
+    Returns
+    -------
+    w : (n,) positive
     """
     norm = check_norm(norm)
     if norm == math.inf:

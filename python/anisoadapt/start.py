@@ -50,7 +50,23 @@ def count_for_error(mesh: Mesh, hessian: np.ndarray, error: float, max_aspect: f
     `mesh` with the smaller eigenvalue raised to lambda_2 / max_aspect^2, as `linf_metric`
     caps it (so that a rank-one Hessian, a 1D feature, does not give I = 0). For Lp and H1,
     `anisoadapt.metric.predicted_error`, which falls as 1/N (Lp) and 1/sqrt(N) (H1).
-    `max_aspect` (default `options.max_aspect`, 1e3) overrides the options'.
+
+    Parameters
+    ----------
+    mesh : Mesh
+    hessian : (n, 2, 2) at the vertices
+    error : float > 0
+        The target, in `norm`.
+    max_aspect : float, optional
+        Overrides `options.max_aspect` (default 1e3).
+    norm : inf, p >= 1 or "h1", optional
+        Default `options.norm`.
+    options : MetricOptions, optional
+        Default ``MetricOptions()``.
+
+    Returns
+    -------
+    count : float
     """
     opts = options or MetricOptions()
     if max_aspect is not None:
