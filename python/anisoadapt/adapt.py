@@ -9,6 +9,7 @@ remesher (`anisoadapt.remesh`) and the polishing stage (`anisoadapt.polish_stage
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import logging
 import time
@@ -16,10 +17,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from anisoadapt.error import interpolation_error
 from anisoadapt.mesh import Mesh
-from anisoadapt.metric import gamma_of_n, hessian_integral
 from anisoadapt.metric_step import MetricStep
+from anisoadapt.norms import count_rate, label
 from anisoadapt.options import MetricOptions, PolishOptions, RemeshOptions
 from anisoadapt.polish import PolishReport
 from anisoadapt.polish_stage import run_polish
@@ -130,7 +130,7 @@ def adapt(f, mesh: Mesh | None = None, elements: int | None = None, iterations: 
           *, error: float | None = None, domain=None, recovery: str = "quadratic",
           metric_options: MetricOptions | None = None, remesh_options: RemeshOptions | None = None,
           polish_options: PolishOptions | None = DEFAULT_POLISH, order: int = 16, error_correction: bool = True,
-          ramp: bool = True, callback=None) -> AdaptResult:
+          ramp: bool = True, callback=None, norm=None) -> AdaptResult:
     """Adapt a mesh to f for the L-infinity norm of its P1 interpolation error.
 
     Parameters
@@ -150,18 +150,21 @@ def adapt(f, mesh: Mesh | None = None, elements: int | None = None, iterations: 
     error_correction : the measured-error correction of the metric (`anisoadapt.metric_step`).
     ramp : above 20,000 triangles, iterate at coarser counts first (`anisoadapt.schedule`).
     callback : called with each `Iteration`; returning True stops the loop.
+    norm : the norm of the error controlled (default ``metric_options.norm``, L-infinity):
+        ``np.inf``, p >= 1 (Lp) or "h1"; its metric, measured error, error target and
+        correction (docs/norms.md). The polishing judges the maximum: L-infinity only.
 
     Returns an `AdaptResult`; after Ctrl-C (``interrupted=True``) the last measured iterate,
     unpolished. Raises ValueError for a bad argument, named in the message.
     """
     clock = _Clock()
-    problem = Problem(f, hessian, recovery)
-    f = problem.f
     elements = _check_arguments(elements, error, iterations, mesh, domain, order, callback, metric_options,
                                 remesh_options, polish_options, error_correction, ramp)
     mo, ro = metric_options or MetricOptions(), remesh_options or ADAPT_REMESH_OPTIONS
-    budget = Budget(elements, error, mo.max_aspect, ro.max_vertices)
-    history, best, last, stopped, overrides = [], BestIterate(), None, "callback", {}
+    mo = mo if norm is None else dataclasses.replace(mo, norm=norm)
+    problem = Problem(f, hessian, recovery, mo.norm, order)
+    budget = Budget(elements, error, mo, ro.max_vertices)
+    history, best, last, stopped, overrides = [], BestIterate(count_rate(mo.norm)), None, "callback", {}
     try:
         start = choose_start(problem, mesh, domain, budget, Schedule(iterations, ramp), mo, ro, error_correction)
         mesh, h, elements, schedule = start.mesh, start.hessian, start.elements, start.schedule
@@ -174,15 +177,15 @@ def adapt(f, mesh: Mesh | None = None, elements: int | None = None, iterations: 
             old, (mesh, stats) = mesh, remesh(mesh, m, start.remesh_options)
             clock.lap("remesh")
             step.count_feedback(target, mesh.n_triangles)
-            err, tri_err = clock.timed("error", interpolation_error, mesh.points, mesh.triangles, f, order)
+            err, tri_err = clock.timed("error", problem.error, mesh)
             clock.timed("transfer", step.error_feedback, old, mesh, tri_err, it)
             h = clock.timed("hessian", problem.hessian, mesh)  # for gamma and the next metric
-            gamma, next_elements = gamma_of_n(hessian_integral(mesh, h), target), start.budget.count(mesh, h)
+            gamma, next_elements = step.predicted_error(mesh, h, target), start.budget.count(mesh, h)
             seconds, phases = clock.row()
             history.append(row := Iteration(it, mesh.n_triangles, mesh.n_points, err, gamma, seconds, stats, phases,
                                             target))
             last = (mesh, err, tri_err, stats)
-            _log_row(row)
+            _log_row(row, problem.norm)
             best.offer(last, err, mesh.n_triangles, target, elements)
             if callback is not None and callback(row):
                 break
@@ -191,14 +194,24 @@ def adapt(f, mesh: Mesh | None = None, elements: int | None = None, iterations: 
                 break
             elements = next_elements
     except KeyboardInterrupt as exc:
-        mesh, err, tri_err, stats = _reached(exc, last, mesh)
-        stopped = "interrupted"
+        (mesh, err, tri_err, stats), stopped = _reached(exc, last, mesh), "interrupted"
     if stopped != "interrupted":
         mesh, err, tri_err, stats = best.pick(last, err, mesh.n_triangles, elements)
+    return _finish(problem, mesh, err, tri_err, stats, history, elements, polish_options, overrides, stopped,
+                   clock)
+
+
+def _finish(problem: Problem, mesh: Mesh, err: float, tri_err: np.ndarray, stats: dict, history: list,
+            elements: int, polish_options: PolishOptions | None, overrides: dict, stopped: str,
+            clock: _Clock) -> AdaptResult:
+    """The polishing stage (L-infinity only: it judges the maximum error), then the result."""
     unpolished, report, seconds, seconds_f = _with_error(mesh, tri_err), None, 0.0, 0.0
+    if polish_options is not None and problem.norm != np.inf:
+        log.info("no polishing: it judges the maximum error, not the %s norm", problem.norm)
+        polish_options, overrides = None, {**overrides, "polish_options": None}
     if polish_options is not None and stopped != "interrupted":
         mesh, report, err, tri_err, interrupted, seconds, seconds_f = run_polish(
-            mesh, f, elements, polish_options, order, err, tri_err)
+            mesh, problem.f, elements, polish_options, problem.order, err, tri_err)
         stopped = "interrupted" if interrupted else stopped
     summary = {k: float(sum(row.phases[k] for row in history)) for k in PHASES}
     summary.update(polish=seconds, polish_f=seconds_f, total=time.perf_counter() - clock.start)
@@ -206,9 +219,9 @@ def adapt(f, mesh: Mesh | None = None, elements: int | None = None, iterations: 
                        elements, summary, stopped == "interrupted", overrides, stopped)
 
 
-def _log_row(row: Iteration) -> None:
-    log.info("iteration %d: %d triangles (target %d), L-inf %.4g, %.3g s", row.iteration, row.triangles,
-             row.target, row.error, row.seconds)
+def _log_row(row: Iteration, norm) -> None:
+    log.info("iteration %d: %d triangles (target %d), %s %.4g, %.3g s", row.iteration, row.triangles,
+             row.target, label(norm), row.error, row.seconds)
     log.debug("iteration %d phases: %s", row.iteration, ", ".join(f"{k} {v:.3g} s" for k, v in row.phases.items()))
 
 

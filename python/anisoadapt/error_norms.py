@@ -21,6 +21,7 @@ import math
 
 import numpy as np
 
+from anisoadapt.norms import check_norm  # noqa: F401 (re-export)
 from anisoadapt.quadrature import p2_gradient_operator, subdivided_rule
 from anisoadapt.sampling import call_f, chunk_size
 
@@ -33,36 +34,6 @@ __all__ = ["DEFAULT_SUBDIVISIONS", "check_norm", "error_norm", "integral_error"]
 #: converges as s^-2 or faster. Chosen for 1e-3 relative on smooth f; the measurements are
 #: in docs/norms.md ("Measuring the error").
 DEFAULT_SUBDIVISIONS = 4
-
-
-def check_norm(norm) -> float | str:
-    """The norm in canonical form: ``math.inf``, a float ``p >= 1``, or ``"h1"``.
-
-    Parameters
-    ----------
-    norm : float, int or str
-        ``np.inf`` (or ``"inf"``), a finite number ``p >= 1`` or ``"h1"`` (any case).
-
-    Returns
-    -------
-    norm : float or str
-        ``math.inf``, ``float(p)`` or ``"h1"``.
-
-    Raises
-    ------
-    ValueError
-        If ``norm`` is none of these (e.g. ``0.5``, ``"h2"``, NaN, a bool).
-    """
-    if isinstance(norm, str):
-        key = norm.strip().lower()
-        if key == "h1":
-            return "h1"
-        if key in ("inf", "linf"):
-            return math.inf
-    elif isinstance(norm, (int, float, np.integer, np.floating)) and not isinstance(norm, (bool, np.bool_)):
-        if float(norm) >= 1.0:  # NaN fails too
-            return float(norm)
-    raise ValueError(f"norm must be np.inf, a number p >= 1 or 'h1', got {norm!r}")
 
 
 def error_norm(per_triangle, norm) -> float:

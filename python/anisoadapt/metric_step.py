@@ -22,7 +22,17 @@ import numpy as np
 
 from anisoadapt import _core
 from anisoadapt.mesh import Mesh
-from anisoadapt.metric import error_correction, linf_metric, pack, predicted_triangles, unpack
+from anisoadapt.metric import (
+    error_correction,
+    gamma_of_n,
+    hessian_integral,
+    linf_metric,
+    pack,
+    predicted_error,
+    predicted_triangles,
+    unpack,
+)
+from anisoadapt.norms import size_error
 from anisoadapt.options import MetricOptions
 from anisoadapt.schedule import SETTLE_WEIGHT, Schedule
 from anisoadapt.transfer import transfer
@@ -67,6 +77,12 @@ class MetricStep:
         self.previous = target
         return m
 
+    def predicted_error(self, mesh: Mesh, hessian: np.ndarray, target: int) -> float:
+        """The continuous model's error for `target` triangles (gamma(target) for L-infinity)."""
+        if self.options.norm == np.inf:
+            return gamma_of_n(hessian_integral(mesh, hessian), target)
+        return predicted_error(mesh, hessian, target, options=self.options)
+
     def count_feedback(self, target: int, triangles: int) -> None:
         """The remesh made `triangles` for `target`."""
         if self.count_correction:
@@ -74,9 +90,11 @@ class MetricStep:
 
     def error_feedback(self, old: Mesh, mesh: Mesh, triangle_error: np.ndarray, it: int) -> None:
         """Iteration `it` remeshed `old` into `mesh`, whose measured error per triangle is
-        `triangle_error`: update the measured-error correction and carry it to `mesh`."""
+        `triangle_error` (contributions, for an integral norm): update the measured-error
+        correction and carry it to `mesh`."""
         if self.error_correction and it >= 1 and not self.schedule.settling(it):
             carried = np.ones(mesh.n_points) if self.scale is None else transfer(old, self.scale, mesh.points)
-            self.scale = np.clip(carried * error_correction(mesh, triangle_error), *SCALE_BOUNDS)
+            factor = error_correction(mesh, size_error(triangle_error, self.options.norm))
+            self.scale = np.clip(carried * factor, *SCALE_BOUNDS)
         elif self.scale is not None:
             self.scale = transfer(old, self.scale, mesh.points)

@@ -24,7 +24,8 @@ import math
 
 import numpy as np
 
-__all__ = ["H1", "parse_norm", "check_norm", "unit_error", "saddle_weight", "density", "SADDLE_H1"]
+__all__ = ["H1", "SADDLE_H1", "check_norm", "count_rate", "density", "label", "parse_norm", "saddle_weight",
+           "size_error", "unit_error"]
 
 #: The H1 seminorm's name.
 H1 = "h1"
@@ -46,6 +47,8 @@ def parse_norm(value) -> float | str | None:
         text = value.strip().lower()
         if text == H1:
             return H1
+        if text == "linf":
+            return math.inf
         try:
             value = float(text)
         except ValueError:
@@ -153,3 +156,27 @@ def density(lam: np.ndarray, norm: float | str, max_aspect: float) -> np.ndarray
     else:
         w = safe ** (-1.0 / (2.0 * norm + 2.0))
     return np.where(ok, w, 1.0)
+
+
+def size_error(per_triangle: np.ndarray, norm: float | str) -> np.ndarray:
+    """(m,) per-triangle error on the scale of the L-infinity one (proportional to the
+    triangle's size squared, so to the inverse of the metric) from the contributions that
+    `anisoadapt.interpolation_error` returns for `norm`: ∫_K |e|^p ~ h^(2p + 2) for Lp,
+    ∫_K |grad e|^2 ~ h^4 for H1; the maximum itself for L-infinity. The measured-error
+    correction of the metric equalises it."""
+    if norm == math.inf:
+        return per_triangle
+    power = 0.5 if norm == H1 else 1.0 / (norm + 1.0)
+    return np.asarray(per_triangle, dtype=np.float64) ** power
+
+
+def count_rate(norm: float | str) -> float:
+    """a in error ~ N^-a of an optimal mesh: 1 for L-infinity and Lp, 1/2 for H1."""
+    return 0.5 if norm == H1 else 1.0
+
+
+def label(norm: float | str) -> str:
+    """"L-inf", "L2", "L2.5", "H1": the norm's name in messages and tables."""
+    if norm == H1:
+        return "H1"
+    return "L-inf" if norm == math.inf else f"L{norm:g}"

@@ -4,18 +4,21 @@ from __future__ import annotations
 
 import numpy as np
 
+from anisoadapt.error import interpolation_error
 from anisoadapt.expression import Expression
 from anisoadapt.mesh import Mesh
+from anisoadapt.norms import check_norm
 from anisoadapt.recovery import METHODS, recover_hessian
 
 
 class Problem:
     """f(x, y) (a callable, or an expression string parsed as an `Expression`) with its
     Hessian: "recovered" from the nodal values of f (`recovery` method), "exact" (the
-    `hessian` method of f, e.g. an `Expression`), or a callable hessian(x, y) -> (n, 2, 2).
-    Raises ValueError for a bad argument."""
+    `hessian` method of f, e.g. an `Expression`), or a callable hessian(x, y) -> (n, 2, 2);
+    its interpolation error is measured in `norm` (`anisoadapt.interpolation_error`, sampling
+    order `order` for L-infinity). Raises ValueError for a bad argument."""
 
-    def __init__(self, f, hessian="recovered", recovery: str = "quadratic"):
+    def __init__(self, f, hessian="recovered", recovery: str = "quadratic", norm=np.inf, order: int = 16):
         if isinstance(f, str):
             f = Expression(f)
         if not callable(f):
@@ -33,6 +36,11 @@ class Problem:
         if recovery not in METHODS:
             raise ValueError(f"recovery must be one of {', '.join(map(repr, METHODS))}, got {recovery!r}")
         self.f, self.exact, self.recovery = f, hessian if callable(hessian) else None, recovery
+        self.norm, self.order = check_norm(norm), order
+
+    def error(self, mesh: Mesh) -> tuple[float, np.ndarray]:
+        """(global error, (m,) per-triangle contributions) of f's interpolant on `mesh`."""
+        return interpolation_error(mesh.points, mesh.triangles, self.f, self.order, norm=self.norm)
 
     def values(self, mesh: Mesh) -> np.ndarray:
         """(n,) float64 values of f at the vertices; ValueError where they are not real and finite."""

@@ -113,20 +113,21 @@ class StopRule:
 
 class BestIterate:
     """The full-size iterate with the count within BEST_COUNT and the least error times
-    count: returned instead of the last iterate when that one is off the count, or when
-    it beats the last's by the BEST_MARGIN factor."""
+    count^rate (the invariant of an optimal mesh: `anisoadapt.norms.count_rate`): returned
+    instead of the last iterate when that one is off the count, or when it beats the
+    last's by the BEST_MARGIN factor."""
 
-    def __init__(self):
-        self.score, self.iterate = math.inf, None
+    def __init__(self, rate: float = 1.0):
+        self.score, self.iterate, self.rate = math.inf, None, rate
 
     def offer(self, iterate: tuple, error: float, triangles: int, target: int, elements: int) -> None:
-        score = error * triangles
+        score = error * triangles**self.rate
         if target == elements and count_off(triangles, target) <= BEST_COUNT and \
                 (self.iterate is None or score < self.score):
             self.score, self.iterate = score, iterate
 
     def pick(self, last: tuple, error: float, triangles: int, elements: int) -> tuple:
-        last_score = error * triangles if count_off(triangles, elements) <= BEST_COUNT else math.inf
+        last_score = error * triangles**self.rate if count_off(triangles, elements) <= BEST_COUNT else math.inf
         if self.iterate is not None and self.iterate[0] is not last[0] and self.score < BEST_MARGIN * last_score:
             log.info("keeping the best iterate: %d triangles, L-inf %.4g", self.iterate[0].n_triangles,
                      self.iterate[1])

@@ -86,20 +86,21 @@ def count_for_error(mesh: Mesh, hessian: np.ndarray, error: float, max_aspect: f
 
 @dataclass(frozen=True)
 class Budget:
-    """The count asked for: `elements`, or (with `error`) the count whose equidistributed
-    error is `error`, times `density` (the error per triangle of the triangles asked for
-    over the definite optimum's), re-estimated on each mesh, within the remesher's limit."""
+    """The count asked for: `elements`, or (with `error`) the count whose predicted error in
+    the norm of `options` is `error` (`count_for_error`), times `density` (the error per
+    triangle of the triangles asked for over the definite optimum's), re-estimated on each
+    mesh, within the remesher's limit."""
 
     elements: int | None
     error: float | None
-    max_aspect: float
+    options: MetricOptions
     max_vertices: int
     density: float = 1.0
 
     def count(self, mesh: Mesh, hessian: np.ndarray) -> int:
         if self.error is None:
             return self.elements
-        n = self.density * count_for_error(mesh, hessian, self.error, self.max_aspect)
+        n = self.density * count_for_error(mesh, hessian, self.error, options=self.options)
         if not n <= 2.0 * self.max_vertices:
             raise ValueError(
                 f"error={self.error:g} asks for about {n:.3g} triangles, more than the "
