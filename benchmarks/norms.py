@@ -23,7 +23,6 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import argparse
 import json
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -34,10 +33,9 @@ from anisoadapt.expression import F1, F2, PAPER_DOMAIN, Expression
 from anisoadapt.generators import rectangle
 from anisoadapt.metric import linf_metric, predicted_error
 from anisoadapt.norms import label
-from anisoadapt.tensor import pack
 from bamg import bamg_binary, run_bamg
 from checks import Checks
-from peers import mmg_binary, run_mmg
+from peers import count_loop, mmg_binary, run_mmg
 
 CASES = {
     "f1": (F1, PAPER_DOMAIN),
@@ -71,17 +69,9 @@ def peer(tool: str, binary: str, name: str, n: int, norm, calls: int) -> dict:
     text, domain = CASES[name]
     f = Expression(text)
     run = run_mmg if tool == "mmg2d" else run_bamg
-    mesh, target, seconds = rectangle(*domain, elements=n), float(n), 0.0
-    with tempfile.TemporaryDirectory() as tmp:
-        for call in range(calls + 4):  # as peers.py's MMG2D rows: iterated calls restart from the output
-            m = linf_metric(mesh, f.hessian(*mesh.points.T), target, norm=norm, gradation=None, sign_aware=False)
-            out, dt = run(binary, mesh, pack(m), Path(tmp))
-            seconds += dt
-            target *= n / out.n_triangles
-            if calls > 1:
-                mesh = out
-            if call + 1 >= calls and abs(out.n_triangles / n - 1.0) <= 0.03:
-                break
+    out, seconds = count_loop(run, binary, rectangle(*domain, elements=n),
+                              lambda mesh, target: linf_metric(mesh, f.hessian(*mesh.points.T), target, norm=norm,
+                                                               gradation=None, sign_aware=False), n, calls)
     return {"tool": f"{tool} x{calls}", "function": name, "N": n, "norm": label(norm), "hessian": "exact",
             "triangles": out.n_triangles, "seconds": seconds, **measure(out, f)}
 

@@ -76,24 +76,33 @@ def r_of(err: float, n: int, name: str) -> float:
     return float(figure_of_merit(err, n, I_EXACT[name]))
 
 
+def count_loop(run, binary: str, mesh: Mesh, metric_at, n: int, calls: int) -> tuple[Mesh, float]:
+    """A peer's adaptation to `n` triangles from `mesh`: run(binary, start, packed metric,
+    folder) with the metric metric_at(start, target), the target rescaled by n / count after
+    each call until the count is within 3% of n; with calls > 1 each call starts from the
+    previous output (the peer's adaptation loop), and at least `calls` calls are made.
+    Returns the last output and the seconds of all the calls."""
+    target, seconds = float(n), 0.0
+    with tempfile.TemporaryDirectory() as tmp:
+        for call in range(calls + 4):
+            out, dt = run(binary, mesh, pack(metric_at(mesh, target)), Path(tmp))
+            seconds += dt
+            target *= n / out.n_triangles
+            if calls > 1:
+                mesh = out
+            if call + 1 >= calls and abs(out.n_triangles / n - 1.0) <= 0.03:
+                break
+    return out, seconds
+
+
 def mmg_row(binary: str, name: str, n: int, iterations: int) -> dict:
     """MMG2D from the uniform start; with iterations > 1 the exact metric is recomputed
     at the vertices of MMG's own output and MMG is rerun on it (its adaptation loop)."""
     f = Expression(FUNCTIONS[name])
-    mesh = rectangle(*PAPER_DOMAIN, elements=n)
-    target = float(n)
-    seconds = 0.0
-    with tempfile.TemporaryDirectory() as tmp:
-        for it in range(iterations + 4):
-            # k|H| for `target` triangles, no gradation of ours (MMG applies its own)
-            m = linf_metric(mesh, f.hessian(*mesh.points.T), elements=target, gradation=None, sign_aware=False)
-            out, dt = run_mmg(binary, mesh, pack(m), Path(tmp))
-            seconds += dt
-            target *= n / out.n_triangles
-            if iterations > 1:
-                mesh = out
-            if it + 1 >= iterations and abs(out.n_triangles / n - 1.0) <= 0.03:
-                break
+    # k|H| for `target` triangles, no gradation of ours (MMG applies its own)
+    out, seconds = count_loop(run_mmg, binary, rectangle(*PAPER_DOMAIN, elements=n),
+                              lambda mesh, target: linf_metric(mesh, f.hessian(*mesh.points.T), elements=target,
+                                                               gradation=None, sign_aware=False), n, iterations)
     err, _ = interpolation_error(out.points, out.triangles, f, order=ORDER)
     tool = MMG_ONE if iterations == 1 else f"mmg2d 5.8, {iterations} iterations"
     return {"tool": tool, "function": name, "target": n, "triangles": out.n_triangles,
