@@ -42,6 +42,7 @@ bench: install
 	$(PYTHON) -m pip install --quiet ".[bench]"
 	$(PYTHON) benchmarks/paper.py --output $(OUT)/paper
 	$(PYTHON) benchmarks/peers.py --output $(OUT)/peers
+	$(PYTHON) benchmarks/norms.py --output $(OUT)/norms
 
 clean:
 	rm -rf build $(OUT) .pytest_cache
