@@ -41,12 +41,22 @@ def test_history_predicts_the_integral_error(f2_runs):
         assert 0.7 <= last.error / last.gamma <= 1.4  # the continuous model (docs/norms.md)
 
 
-def test_integral_norms_skip_the_maximum_polishing_and_say_so():
+def test_h1_skips_the_polishing_and_says_so():
     f = Expression(F2)
-    res = adapt(f, domain=PAPER_DOMAIN, elements=800, iterations=5, hessian="exact", norm=2)
+    res = adapt(f, domain=PAPER_DOMAIN, elements=800, iterations=5, hessian="exact", norm="h1")
     assert res.polish is None and res.overrides.get("polish_options", "absent") is None
     assert adapt(f, domain=PAPER_DOMAIN, elements=800, iterations=5, hessian="exact",
-                 metric_options=MetricOptions(norm=2), polish_options=None).error == pytest.approx(res.error)
+                 metric_options=MetricOptions(norm="h1"), polish_options=None).error == pytest.approx(res.error)
+
+
+def test_l2_is_polished_in_l2():
+    f = Expression(F2)
+    res = adapt(f, domain=PAPER_DOMAIN, elements=800, iterations=5, hessian="exact", norm=2)
+    unpolished = adapt(f, domain=PAPER_DOMAIN, elements=800, iterations=5, hessian="exact", norm=2,
+                       polish_options=None)
+    assert res.polish is not None and "polish_options" not in res.overrides
+    assert res.mesh.n_triangles == unpolished.mesh.n_triangles
+    assert res.error <= unpolished.error
 
 
 @pytest.mark.parametrize(("norm", "target"), [(2, 1e-2), ("h1", 1.0)])

@@ -6,6 +6,7 @@
 #include <pybind11/pybind11.h>
 
 #include <cstring>
+#include <limits>
 #include <memory>
 #include <string>
 
@@ -58,7 +59,7 @@ std::unique_ptr<Polisher> make_polisher(const py::object& points, const py::obje
                                         const py::object& vertex_values, const py::object& errors,
                                         const py::object& shapes, const py::object& nodes,
                                         const py::object& fit, const py::object& active,
-                                        PolishSettings s) {
+                                        PolishSettings s, double norm, const py::object& weights) {
   const F64 p = real_array(points, "points", {-1, 2});
   const py::ssize_t n = p.shape(0);
   const py::array tri = as_array(triangles, "triangles");
@@ -76,6 +77,11 @@ std::unique_ptr<Polisher> make_polisher(const py::object& points, const py::obje
     const F64 b = real_array(fit, "fit", {-1, nd.shape(0)});
     est.rows = (size_t)b.shape(0);
     est.fit.assign(b.data(), b.data() + b.size());
+  }
+  est.p = norm;  // checked by Polisher (>= 1, inf for L-infinity)
+  if (!weights.is_none()) {
+    const F64 w = real_array(weights, "weights", {-1});
+    est.weights.assign(w.data(), w.data() + w.size());
   }
   std::vector<uint8_t> act;
   if (!active.is_none()) {
@@ -126,20 +132,27 @@ void bind_polish(py::module_& m) {
                        "Polisher(points (n,2), triangles (m,3) CCW, vertex_values (n,), errors (m,),\n"
                        "shapes (n,2,2) M^-1/2 per vertex, nodes (k,3) barycentric, fit (d,k) or None,\n"
                        "active (n,) bool or None, *, min_angle, fraction, tail, directions,\n"
-                       "iterations, patience)")
+                       "iterations, patience, norm=inf, weights=None)\n\n"
+                       "norm: inf judges moves on the ball's maximum error; a finite p >= 1 on the sum\n"
+                       "of its triangles' Lp contributions area x sum_r weights[r] |e_r|^p over the\n"
+                       "estimator's samples (weights (d,), or (k,) without a fit: required), with the\n"
+                       "errors given in those units.")
       .def(py::init([](const py::object& points, const py::object& triangles, const py::object& fv,
                        const py::object& errors, const py::object& shapes, const py::object& nodes,
                        const py::object& fit, const py::object& active, double min_angle,
-                       double fraction, double tail, int directions, int iterations, int patience) {
+                       double fraction, double tail, int directions, int iterations, int patience,
+                       double norm, const py::object& weights) {
              return make_polisher(points, triangles, fv, errors, shapes, nodes, fit, active,
-                                  PolishSettings{min_angle, fraction, tail, directions, iterations, patience});
+                                  PolishSettings{min_angle, fraction, tail, directions, iterations, patience},
+                                  norm, weights);
            }),
            py::arg("points"), py::arg("triangles"), py::arg("vertex_values"), py::arg("errors"),
            py::arg("shapes"), py::arg("nodes"), py::arg("fit") = py::none(),
            py::arg("active") = py::none(), py::kw_only(), py::arg("min_angle") = defaults.min_angle,
            py::arg("fraction") = defaults.fraction, py::arg("tail") = defaults.tail,
            py::arg("directions") = defaults.directions, py::arg("iterations") = defaults.iterations,
-           py::arg("patience") = defaults.patience)
+           py::arg("patience") = defaults.patience,
+           py::arg("norm") = std::numeric_limits<double>::infinity(), py::arg("weights") = py::none())
       .def("propose", &propose, py::arg("theta_offset"),
            "propose(theta_offset) -> (x (q,), y (q,)): where f is needed for the next pass, its\n"
            "directions rotated by theta_offset (in [0, 1): a fraction of the angle between two):\n"

@@ -2,7 +2,8 @@
 // polish.cpp for the pass loop): where f is needed for the balls of a pass's candidates,
 // and each ball triangle's estimated error max_r |sum_j B[r][j] e_j| from f there, where
 // e = f - Pi_h f at the estimator nodes (the error of the fitted degree-`fit_order`
-// interpolant on the dense lattice; anisoadapt.polish.error_estimator). Each distinct
+// interpolant on the dense lattice; anisoadapt.polish.error_estimator), or for Lp its
+// contribution area x sum_r w_r |ê_r|^p (ErrorEstimator). Each distinct
 // point is asked for once per candidate; the coordinates are those a per-triangle
 // evaluation would give, bit for bit.
 #include <algorithm>
@@ -27,9 +28,9 @@ Vec2 node_point(const Vec2 q[3], const std::array<double, 3>& b) {
   return Vec2{q[0].x * b[0] + q[1].x * b[1] + q[2].x * b[2], q[0].y * b[0] + q[1].y * b[1] + q[2].y * b[2]};
 }
 
-// max_r |sum_j bt[j][r] e[j]| over a block of kBlock rows stored transposed (bt[j][r]):
+// out[r] = sum_j bt[j][r] e[j] over a block of kBlock rows stored transposed (bt[j][r]):
 // each sum in the order of the plain loop over j, two rows per vector operation.
-double block_max(const double* bt, const double* e, size_t k) {
+void block_rows(const double* bt, const double* e, size_t k, double out[]) {
   static_assert(kBlock == 8);
 #if defined(__GNUC__)
   typedef double v2d __attribute__((vector_size(16)));
@@ -42,16 +43,27 @@ double block_max(const double* bt, const double* e, size_t k) {
       s[i] += b * ej;
     }
   }
-  double out[kBlock];
-  std::memcpy(out, s, sizeof out);
+  std::memcpy(out, s, kBlock * sizeof(double));
 #else
-  double out[kBlock] = {};
+  for (size_t r = 0; r < kBlock; ++r) out[r] = 0.0;
   for (size_t j = 0; j < k; ++j)
     for (size_t r = 0; r < kBlock; ++r) out[r] += bt[j * kBlock + r] * e[j];
 #endif
+}
+
+// max_r |sum_j bt[j][r] e[j]| over a block (block_rows).
+double block_max(const double* bt, const double* e, size_t k) {
+  double out[kBlock];
+  block_rows(bt, e, k, out);
   double worst = 0.0;
   for (double x : out) worst = std::max(worst, std::fabs(x));
   return worst;
+}
+
+// |x|^p, exactly x * x for p = 2.
+double power(double x, double p) {
+  x = std::fabs(x);
+  return p == 2.0 ? x * x : p == 1.0 ? x : std::pow(x, p);
 }
 
 }  // namespace
@@ -194,8 +206,9 @@ void Polisher::write_queries(double* x, double* y) const {
   }
 }
 
-// The estimated error of ball triangle bp of candidate c from f at its nodes; stops
-// early (returning a value >= bound) once it reaches `bound`.
+// The estimated error of ball triangle bp of candidate c from f at its nodes: for
+// L-infinity its maximum, stopping early (returning a value >= bound) once it reaches
+// `bound`; for Lp its contribution area x sum_r w_r |ê_r|^p (see ErrorEstimator), in full.
 double Polisher::pair_error(size_t c, int64_t bp, const double* values, double bound) {
   const size_t k = est_.nodes.size(), i = cand_slot_[c];
   const int64_t v = verts_[i];
@@ -212,6 +225,24 @@ double Polisher::pair_error(size_t c, int64_t bp, const double* values, double b
     const double fj = ref[j] >= 0 ? moving[ref[j]] : fixed[-1 - ref[j]];
     e[j] = fj - (fq[0] * b[0] + fq[1] * b[1] + fq[2] * b[2]);
     if (est_.rows == 0) worst = std::max(worst, std::fabs(e[j]));
+  }
+  if (est_.integral()) {
+    Vec2 q[3] = {points_[tri[0]], points_[tri[1]], points_[tri[2]]};
+    q[corner_of(tri, v)] = cand_[c];
+    const double area = 0.5 * ((q[1].x - q[0].x) * (q[2].y - q[0].y) - (q[1].y - q[0].y) * (q[2].x - q[0].x));
+    const double p = est_.p, *w = est_.weights.data();
+    double sum = 0.0;
+    if (est_.rows == 0) {
+      for (size_t j = 0; j < k; ++j) sum += w[j] * power(e[j], p);
+    } else {
+      double out[kBlock];
+      for (size_t blk = 0; blk * kBlock < est_.rows; ++blk) {
+        block_rows(fit_blocks_.data() + blk * k * kBlock, e, k, out);
+        for (size_t r = blk * kBlock; r < std::min(est_.rows, (blk + 1) * kBlock); ++r)
+          sum += w[r] * power(out[r - blk * kBlock], p);
+      }
+    }
+    return std::fabs(area) * sum;
   }
   for (size_t blk = 0; blk * kBlock < est_.rows && worst < bound; ++blk)
     worst = std::max(worst, block_max(fit_blocks_.data() + blk * k * kBlock, e, k));

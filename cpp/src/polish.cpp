@@ -7,6 +7,10 @@
 // taken if it lowers the ball's estimated maximum error. Steps grow on success and shrink
 // on failure; polishing stops after `iterations` passes, when the top-1% mean error has
 // not dropped for `patience` passes, or when no vertex is left to move.
+// For an Lp norm (ErrorEstimator::p finite) the errors are the triangles' contributions
+// (estimates of int_K |f - Pi_h f|^p): the worst triangles are those of the largest
+// contributions, a move is taken if it lowers the sum of its ball's contributions (by
+// kSumAcceptMargin), and the progress measured for `patience` is their total.
 #include "anisoadapt/polish.hpp"
 
 #include <algorithm>
@@ -22,7 +26,8 @@ namespace anisoadapt {
 namespace {
 
 constexpr double kAcceptMargin = 1e-6;   // a move must lower the ball maximum by this fraction
-constexpr double kProgressMargin = 1e-4;  // ... and the top-1% mean must drop by this to count
+constexpr double kSumAcceptMargin = 1e-4;  // ... the ball's sum of Lp contributions by this
+constexpr double kProgressMargin = 1e-4;  // ... and the top-1% mean (Lp: the total) must drop by this to count
 // After a rebuild the pool holds the triangles within this factor of what the passes
 // need, so that it lasts while the errors fall by as much.
 constexpr double kPoolSlack = 0.9;
@@ -70,6 +75,21 @@ void check_estimator(const ErrorEstimator& e) {
                                 " entries, expected " + std::to_string(e.rows) + " x " +
                                 std::to_string(k));
   require_finite(e.fit.begin(), e.fit.end(), "the estimator matrix");
+  if (!(e.p >= 1.0))  // also NaN
+    throw std::invalid_argument("the norm p must be >= 1 (inf for L-infinity), got " + std::to_string(e.p));
+  const size_t d = e.rows ? e.rows : k;
+  if (!e.integral()) {
+    if (!e.weights.empty())
+      throw std::invalid_argument("weights are for a finite p only (L-infinity takes the maximum)");
+    return;
+  }
+  if (e.weights.size() != d)
+    throw std::invalid_argument("weights has " + std::to_string(e.weights.size()) + " entries, expected " +
+                                std::to_string(d) + " (one per sample)");
+  for (size_t r = 0; r < d; ++r)
+    if (!(e.weights[r] >= 0.0) || !std::isfinite(e.weights[r]))
+      throw std::invalid_argument(at("weight", r) + " is " + std::to_string(e.weights[r]) +
+                                  ", expected finite and >= 0");
 }
 
 // The segment direction of a sliding vertex scaled to unit length in M = (S S^T)^-1;
@@ -176,7 +196,9 @@ bool Polisher::start_pass() {
                                        [&](double e) { return e >= opts_.tail * top; });
   std::nth_element(scratch_.begin(), scratch_.begin() + (need - 1), scratch_.end(),
                    std::greater<double>());
-  const double progress = std::accumulate(scratch_.begin(), scratch_.begin() + need, 0.0) / need;
+  // L-infinity: the top-1% mean error; Lp: the total of the contributions (the objective)
+  const double progress = est_.integral() ? std::accumulate(err_.begin(), err_.end(), 0.0)
+                                          : std::accumulate(scratch_.begin(), scratch_.begin() + need, 0.0) / need;
   if (progress < best_progress_ * (1.0 - kProgressMargin)) {
     best_progress_ = progress;
     best_pass_ = passes_;
@@ -220,15 +242,16 @@ bool Polisher::select_vertices() {
   ball_first_.clear();
   for (int64_t v : order_) {
     if (blocked_[v] == stamp_) continue;
-    double current = -1.0;
+    double current = -1.0, sum = 0.0;
     int64_t first = 0;
     for (int64_t j = ball_start_[v]; j < ball_start_[v + 1]; ++j) {
       const auto& tri = tris_[ball_[j]];
       for (int64_t u : tri) blocked_[u] = stamp_;
       if (err_[ball_[j]] > current) current = err_[ball_[j]], first = j - ball_start_[v];
+      sum += err_[ball_[j]];
     }
     verts_.push_back(v);
-    ball_max_.push_back(current);
+    ball_max_.push_back(est_.integral() ? sum : current);
     ball_first_.push_back(first);
   }
   return true;
@@ -299,18 +322,23 @@ size_t Polisher::accept(const double* values, size_t count) {
                                 std::to_string(n_queries_) + " (one per point proposed)");
   require_finite(values, values + count, "values");
   pending_ = false;
-  // Best candidate per vertex (the first of the least ball error), if below the margin.
+  // Best candidate per vertex (the first of the least ball error: its maximum, or for Lp
+  // the sum of its contributions), if below the margin.
   const size_t nv = verts_.size();
+  const bool sum = est_.integral();
   std::vector<int64_t> best(nv, -1);
   std::vector<double> bound(nv);
-  for (size_t i = 0; i < nv; ++i) bound[i] = ball_max_[i] * (1.0 - kAcceptMargin);
+  for (size_t i = 0; i < nv; ++i) bound[i] = ball_max_[i] * (1.0 - (sum ? kSumAcceptMargin : kAcceptMargin));
   for (size_t c = 0; c < cand_.size(); ++c) {
     const int32_t i = cand_slot_[c];
     const int64_t pairs = cand_pairs_[c + 1] - cand_pairs_[c];
-    double ball = -std::numeric_limits<double>::infinity();
+    double ball = sum ? 0.0 : -std::numeric_limits<double>::infinity();
     // from the ball's worst triangle on: a candidate that does not lower it stops there
-    for (int64_t t = 0, bp = ball_first_[i]; t < pairs && ball < bound[i]; ++t, bp = (bp + 1) % pairs)
-      ball = std::max(ball, pair_err_[cand_pairs_[c] + bp] = pair_error(c, bp, values, bound[i]));
+    // (for a sum, once the partial sum reaches the bound: contributions are >= 0)
+    for (int64_t t = 0, bp = ball_first_[i]; t < pairs && ball < bound[i]; ++t, bp = (bp + 1) % pairs) {
+      const double e = pair_err_[cand_pairs_[c] + bp] = pair_error(c, bp, values, bound[i]);
+      ball = sum ? ball + e : std::max(ball, e);
+    }
     if (ball < bound[i]) {
       best[i] = (int64_t)c;
       bound[i] = ball;

@@ -300,9 +300,10 @@ class PolishOptions:
     order: int = _opt(12, "sampling order of the error evaluation that judges moves")
     fit_order: int = _opt(4, "judge moves on f interpolated from its values on this lattice order "
                              "(0: f evaluated at every sample)")
-    fraction: float = _opt(0.3, "move the vertices of at most this fraction of the triangles per pass")
+    fraction: float = _opt(0.3, "move the vertices of at most this fraction of the triangles per pass "
+                                "(L-infinity; Lp passes rank all triangles)")
     tail: float = _opt(0.8, "move the vertices of the triangles whose error is at least this times the "
-                            "maximum")
+                            "maximum (L-infinity; Lp passes rank all triangles)")
     directions: int = _opt(8, "directions tried for each vertex move")
     patience: int = _opt(15, "stop a round once the mean of the top 1% of errors has not dropped for this "
                              "many passes")

@@ -11,6 +11,12 @@ and keeps the best move of a vertex only if it lowers its ball's maximum error. 
 grow on success and shrink on failure. Moves are judged on an error estimate (see
 `error_estimator`); if the sampled maximum at the end is above the one at the start,
 the mesh is returned unchanged, so the global maximum never rises.
+
+For an Lp norm (`polish(..., norm=p)`, p >= 1) the same loop lowers the sum of the
+triangles' contributions instead: each triangle's is its estimated int_K |f - Pi_h f|^p
+(`lattice_contributions`), every pass ranks all triangles by contribution, a move is
+kept only if it lowers its ball's sum, and the mesh is returned unchanged if the global Lp
+error (`interpolation_error(norm=p)`, by quadrature) rose.
 """
 
 from __future__ import annotations
@@ -21,6 +27,7 @@ import numpy as np
 
 from anisoadapt import _core
 from anisoadapt.error import interpolation_error, lattice
+from anisoadapt.error_norms import check_norm
 from anisoadapt.mesh import Mesh, min_angles, signed_areas
 from anisoadapt.tensor import sym_eigen, unpack
 from anisoadapt.options import PolishOptions
@@ -94,8 +101,51 @@ def error_estimator(order: int, fit_order: int):
     return nodes, np.ascontiguousarray(basis[:, 3:])
 
 
-def polish(mesh: Mesh, f, options: PolishOptions | None = None, seed: int = 0, active=None):
-    """Relocate vertices of the worst triangles to lower the measured L-infinity error.
+def lattice_weights(order: int) -> np.ndarray:
+    """(k,) quadrature weights on the points of `lattice(order)` for a triangle of area 1:
+    the composite vertex rule of the order**2 sub-triangles the lattice cuts it into (each
+    sub-triangle's area times the mean of its 3 vertex values), so that
+    ``area * weights @ g(lattice)`` estimates int_K g, exactly for linear g, to O(h^2) for
+    smooth g. The triangle's 3 vertices, left out of the lattice, carry the rest (3 / (3
+    order**2)): there the interpolation error is 0."""
+    ijk = np.rint(lattice(order) * order).astype(np.int64)
+    on_edge = (ijk == 0).any(axis=1)  # 3 sub-triangles touch an edge point, 6 an interior one
+    return np.where(on_edge, 3.0, 6.0) / (3.0 * order * order)
+
+
+def lattice_contributions(points, tris, f, fv, p: float, order: int = 12, fit_order: int = 4,
+                          chunk: int = 2048) -> np.ndarray:
+    """(m,) per-triangle estimates of int_K |f - Pi_h f|^p, as the polisher makes them
+    (`_core.Polisher` with ``norm=p``): area x `lattice_weights`(order) @ |ê|^p, ê the
+    error at the order-`order` lattice as `error_estimator`(order, fit_order) gives it (the
+    fitted degree-`fit_order` error; the sampled one for fit_order 0)."""
+    nodes, fit = error_estimator(order, fit_order)
+    w = lattice_weights(order)
+    out = np.zeros(len(tris))
+    for s in range(0, len(tris), chunk):
+        t = tris[s:s + chunk]
+        q = points[t]  # (c, 3, 2)
+        x, y = q[..., 0] @ nodes.T, q[..., 1] @ nodes.T  # (c, k)
+        e = np.asarray(f(x, y), dtype=np.float64) - fv[t] @ nodes.T
+        if fit is not None:
+            e = e @ fit.T  # (c, d): at the dense lattice
+        area = 0.5 * np.abs((q[:, 1, 0] - q[:, 0, 0]) * (q[:, 2, 1] - q[:, 0, 1])
+                            - (q[:, 1, 1] - q[:, 0, 1]) * (q[:, 2, 0] - q[:, 0, 0]))
+        out[s:s + chunk] = area * (np.abs(e) ** p @ w)
+    return out
+
+
+def _norm_of(norm) -> float:
+    """The polishing norm as a float: inf or p >= 1 (ValueError otherwise, and for "h1",
+    which needs gradients the polisher does not estimate)."""
+    norm = check_norm(norm)
+    if norm == "h1":
+        raise ValueError("polish judges L-infinity or Lp (p >= 1) errors, not the H1 seminorm")
+    return float(norm)
+
+
+def polish(mesh: Mesh, f, options: PolishOptions | None = None, seed: int = 0, active=None, norm=np.inf):
+    """Relocate vertices of the worst triangles to lower the measured L-infinity (or Lp) error.
 
     The pass loop runs in C++ (`_core.Polisher`); each pass asks for f at its candidate
     positions and estimator nodes in one batch.
@@ -109,16 +159,24 @@ def polish(mesh: Mesh, f, options: PolishOptions | None = None, seed: int = 0, a
         Seeds the random rotation of the move directions of each pass.
     active : (n,) bool, optional
         Only these vertices may move (default: all but corners).
+    norm : float
+        ``np.inf`` (default): moves are judged on the ball's maximum error; a number
+        ``p >= 1``: on the sum of its triangles' contributions (estimates of
+        int_K |f - Pi_h f|^p, `lattice_contributions`), and the global guarantee is on the
+        Lp error. ValueError for anything else (the H1 seminorm included).
 
     Returns
     -------
     mesh : Mesh (same triangles, moved points)
-    report : PolishReport
+    report : PolishReport (errors in the norm: the sampled maximum, or the Lp error)
     """
+    p = _norm_of(norm)
     opts = options or PolishOptions()
     points, tris = mesh.points, mesh.triangles
     fv = np.array(f(points[:, 0], points[:, 1]), dtype=np.float64)
     nodes, fit = error_estimator(opts.order, opts.fit_order)
+    if p != np.inf:
+        return _polish_lp(mesh, f, opts, seed, active, p, fv, nodes, fit)
     _, err = interpolation_error(points, tris, f, order=opts.order, vertex_values=fv)
     before = float(err.max())
     shape = _step_shape(mesh)
@@ -149,6 +207,45 @@ def polish(mesh: Mesh, f, options: PolishOptions | None = None, seed: int = 0, a
         return mesh, PolishReport(passes, 0, before, before)
     report = PolishReport(passes, moves, before, float(err.max()))
     return mesh.replace(points=points), report
+
+
+def _polish_lp(mesh: Mesh, f, opts: PolishOptions, seed: int, active, p: float, fv, nodes, fit):
+    """`polish` for the Lp norm: the polisher's errors are `lattice_contributions` (the same
+    estimate as its candidates'), its rounds restart while they lower the sum by 1% or more;
+    the global Lp error (quadrature) never rises."""
+    points, tris = mesh.points, mesh.triangles
+    before = interpolation_error(points, tris, f, norm=p, vertex_values=fv)[0]
+    weights = lattice_weights(opts.order)  # the dense lattice's: the rows of fit, or the nodes
+    err = lattice_contributions(points, tris, f, fv, p, opts.order, opts.fit_order)
+    shape = _step_shape(mesh)
+    rng = np.random.default_rng(seed)
+    passes = moves = 0
+    for _ in range(1 + opts.restarts):
+        start = float(err.sum())
+        # Every triangle counts in the sum: each pass ranks all of them by contribution
+        # (tail 0, fraction 1; `tail` and `fraction` are for the maximum). Measured on f2
+        # at 1500 triangles, L2 after / before: 0.96 with tail 0.8, 0.81 with tail 0 and
+        # fraction 0.3, 0.76 with fraction 1.
+        polisher = _core.Polisher(points, tris, fv, err, shape, nodes, fit, active,
+                                  min_angle=opts.min_angle, fraction=1.0, tail=0.0,
+                                  directions=opts.directions, iterations=opts.iterations,
+                                  patience=opts.patience, norm=p, weights=weights)
+        while True:
+            x, y = polisher.propose(rng.random())
+            if x.size == 0:
+                break
+            polisher.accept(np.asarray(f(x, y), dtype=np.float64))
+        passes, moves = passes + polisher.passes, moves + polisher.moves
+        points, fv = polisher.points, polisher.vertex_values
+        err = lattice_contributions(points, tris, f, fv, p, opts.order, opts.fit_order)
+        if polisher.moves == 0 or not err.sum() < 0.99 * start:
+            break
+    after = interpolation_error(points, tris, f, norm=p, vertex_values=fv)[0] if moves else before
+    if after > before:
+        # Moves are judged on an estimate of the contributions; should the measured Lp
+        # error have risen all the same, keep the mesh as it was.
+        return mesh, PolishReport(passes, 0, before, before)
+    return mesh.replace(points=points), PolishReport(passes, moves, before, after)
 
 
 def refine_worst(mesh: Mesh, tri_err: np.ndarray, budget: int = 0, ratio: float = 1.15,

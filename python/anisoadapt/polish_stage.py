@@ -1,7 +1,10 @@
 """The polishing stage of `adapt`: measured-error vertex moves (`anisoadapt.polish`), then
 splits of the worst triangles and redistribution rounds that move triangles from the best
 to the worst, each kept only if the measured maximum drops. Large meshes are polished on
-the window around their worst triangles (`anisoadapt.polish.window`), stitched back."""
+the window around their worst triangles (`anisoadapt.polish.window`), stitched back.
+For an Lp norm only the vertex moves run, on the whole mesh, judged on the sum of the
+triangles' contributions (`anisoadapt.polish.polish(norm=p)`): the splits and the
+redistribution rounds judge the maximum. The count does not change."""
 
 from __future__ import annotations
 
@@ -23,14 +26,15 @@ COUNT_TOLERANCE = 0.02
 
 
 def run_polish(mesh: Mesh, f, elements: int, options: PolishOptions, order: int, err: float,
-               tri_err: np.ndarray):
+               tri_err: np.ndarray, norm=np.inf):
     """`polish_stage`, timed, stopped by Ctrl-C: (mesh, report, error, per-triangle error,
-    interrupted, seconds, seconds spent evaluating f). Interrupted, the input mesh is
-    returned with its error `err`, `tri_err` (`report` None)."""
+    interrupted, seconds, seconds spent evaluating f), the errors in `norm` (as
+    `interpolation_error` gives them). Interrupted, the input mesh is returned with its
+    error `err`, `tri_err` (`report` None)."""
     timed, tic = Timed(f), time.perf_counter()
     log.info("polishing %d triangles", mesh.n_triangles)
     try:
-        mesh, report, err, tri_err = polish_stage(mesh, timed, elements, options, order, tri_err)
+        mesh, report, err, tri_err = polish_stage(mesh, timed, elements, options, order, tri_err, norm)
         interrupted = False
     except KeyboardInterrupt:
         log.warning("interrupted while polishing: returning the unpolished mesh")
@@ -38,13 +42,20 @@ def run_polish(mesh: Mesh, f, elements: int, options: PolishOptions, order: int,
     return mesh, report, err, tri_err, interrupted, time.perf_counter() - tic, timed.seconds
 
 
-def polish_stage(mesh: Mesh, f, elements: int, po: PolishOptions, order: int, tri_err=None):
+def polish_stage(mesh: Mesh, f, elements: int, po: PolishOptions, order: int, tri_err=None, norm=np.inf):
     """Polish; then split the worst triangles' edges (spikes, and the budget left) and
     polish around them, kept only if the maximum drops and no angle falls below the
     floor (min_angle, or the mesh's smallest if already below); then a last global polish.
 
     Above `po.window` triangles (with their per-triangle error `tri_err`) this is done on
-    the `anisoadapt.polish.window` of the `po.window` worst triangles, stitched back."""
+    the `anisoadapt.polish.window` of the `po.window` worst triangles, stitched back.
+
+    For an Lp `norm` (p >= 1): the vertex moves only, on the whole mesh (see the module);
+    returns (mesh, report, Lp error, per-triangle contributions)."""
+    if norm != np.inf:
+        mesh, report = polish(mesh, f, po, norm=norm)
+        err, tri_err = interpolation_error(mesh.points, mesh.triangles, f, order=order, norm=norm)
+        return mesh, report, err, tri_err
     if po.window and tri_err is not None and mesh.n_triangles > po.window:
         # Restarts are for whole meshes: on a window they cost about as much again as the
         # rest of the polishing for a gain under 1%.

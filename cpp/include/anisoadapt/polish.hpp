@@ -4,6 +4,8 @@
 #pragma once
 
 #include <array>
+#include <cmath>
+#include <limits>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -29,19 +31,29 @@ constexpr double kStepGrowth = 1.5;
 constexpr double kStepShrink = 0.5;
 constexpr double kMinStep = 1e-4;
 
-// The error estimate of a triangle from f at `nodes` (k barycentric triples): with `fit`
-// (d x k, row-major) it is max_r |sum_j fit[r][j] e_j| over the e_j = f - Pi_h f at the
-// nodes (the fitted error on a dense lattice); without (empty), max_j |e_j|.
+// The error estimate of a triangle from f at `nodes` (k barycentric triples). Let
+// ê_r = sum_j fit[r][j] e_j over the e_j = f - Pi_h f at the nodes (with `fit`, d x k
+// row-major: the fitted error at the d points of a dense lattice), or ê_r = e_r without
+// (empty; then the nodes are the samples, d = k). With p = inf (L-infinity) the estimate
+// is max_r |ê_r|; with a finite p >= 1 (Lp) it is the triangle's contribution
+// area x sum_r weights[r] |ê_r|^p, an estimate of int_K |f - Pi_h f|^p when the weights
+// are a quadrature rule on the samples for a triangle of area 1 (anisoadapt.polish uses
+// the composite vertex rule of the dense lattice's sub-triangles; the triangle's own
+// vertices, where the error is 0, carry the rest of the weight).
 struct ErrorEstimator {
   std::vector<std::array<double, 3>> nodes;
   std::vector<double> fit;
   size_t rows = 0;  // d; 0 without a fit
+  double p = std::numeric_limits<double>::infinity();
+  std::vector<double> weights;  // d entries (k without a fit) for a finite p, else empty
+  bool integral() const { return !std::isinf(p); }
 };
 
 class Polisher {
  public:
   // points (n), triangles (m, counter-clockwise), fv = f at the points, errors (m) the
-  // current per-triangle errors, shape (n, row-major 2x2) the step shape M^-1/2 per
+  // current per-triangle errors (in the estimator's units: maxima, or Lp contributions),
+  // shape (n, row-major 2x2) the step shape M^-1/2 per
   // vertex, active (n, or empty for all) the vertices that may move. Boundary vertices
   // slide along their straight segment, corners stay (boundary_info). Throws
   // std::invalid_argument naming the first bad value.
@@ -61,7 +73,8 @@ class Polisher {
   // once per candidate; those that do not move with it once per vertex).
   void write_queries(double* x, double* y) const;
   // f at the points of the last proposal (values[i] for point i): moves each vertex to
-  // its candidate of least estimated ball error if that lowers the ball's maximum, and
+  // its candidate of least estimated ball error if that lowers the ball's error (its
+  // maximum for p = inf, the sum of its triangles' contributions for a finite p), and
   // updates errors and steps. Returns the number of vertices moved.
   size_t accept(const double* values, size_t count);
 
@@ -112,7 +125,7 @@ class Polisher {
 
   // The current pass.
   std::vector<int64_t> worst_, order_, verts_;  // triangles, vertices, the independent set
-  std::vector<double> ball_max_;                // per vertex of verts_: its ball's maximum
+  std::vector<double> ball_max_;                // per vertex of verts_: its ball's maximum (sum for Lp)
   std::vector<int64_t> ball_first_;             // ... and where in its ball that is
   std::vector<uint32_t> seen_, blocked_;        // per vertex: stamp_ when seen / blocked this pass
   uint32_t stamp_ = 0;
