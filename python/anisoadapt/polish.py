@@ -175,22 +175,40 @@ def polish(mesh: Mesh, f, options: PolishOptions | None = None, seed: int = 0, a
     points, tris = mesh.points, mesh.triangles
     fv = np.array(f(points[:, 0], points[:, 1]), dtype=np.float64)
     nodes, fit = error_estimator(opts.order, opts.fit_order)
-    if p != np.inf:
-        return _polish_lp(mesh, f, opts, seed, active, p, fv, nodes, fit)
-    _, err = interpolation_error(points, tris, f, order=opts.order, vertex_values=fv)
-    before = float(err.max())
+    if p == np.inf:
+        def errors(points, fv):  # the sampled per-triangle maxima
+            return interpolation_error(points, tris, f, order=opts.order, vertex_values=fv)[1]
+
+        def measured(points, fv, err):
+            return float(err.max())
+
+        score, selection = np.max, dict(fraction=opts.fraction, tail=opts.tail)
+    else:
+        def errors(points, fv):  # the contributions, estimated as the polisher's candidates'
+            return lattice_contributions(points, tris, f, fv, p, opts.order, opts.fit_order)
+
+        def measured(points, fv, err):  # the global Lp error, by quadrature
+            return interpolation_error(points, tris, f, norm=p, vertex_values=fv)[0]
+
+        # Every triangle counts in the sum: each pass ranks all of them by contribution
+        # (tail 0, fraction 1; `tail` and `fraction` are for the maximum). Measured on f2
+        # at 1500 triangles, L2 after / before: 0.96 with tail 0.8, 0.81 with tail 0 and
+        # fraction 0.3, 0.76 with fraction 1.
+        score = np.sum
+        selection = dict(fraction=1.0, tail=0.0, norm=p, weights=lattice_weights(opts.order))
+    err = errors(points, fv)
+    before = measured(points, fv, err)
     shape = _step_shape(mesh)
     rng = np.random.default_rng(seed)
     passes = moves = 0
     # Rounds: once the steps of the worst triangles' vertices have all shrunk to the floor
     # (or progress stalled), a fresh round restarts every step, while the last round
-    # lowered the sampled maximum by at least 1%.
+    # lowered the sampled maximum (Lp: the sum of the contributions) by at least 1%.
     for _ in range(1 + opts.restarts):
-        start = float(err.max())
+        start = float(score(err))
         polisher = _core.Polisher(points, tris, fv, err, shape, nodes, fit, active,
-                                  min_angle=opts.min_angle, fraction=opts.fraction, tail=opts.tail,
-                                  directions=opts.directions, iterations=opts.iterations,
-                                  patience=opts.patience)
+                                  min_angle=opts.min_angle, directions=opts.directions,
+                                  iterations=opts.iterations, patience=opts.patience, **selection)
         while True:
             x, y = polisher.propose(rng.random())  # candidates, then their balls' estimator nodes
             if x.size == 0:
@@ -198,52 +216,14 @@ def polish(mesh: Mesh, f, options: PolishOptions | None = None, seed: int = 0, a
             polisher.accept(np.asarray(f(x, y), dtype=np.float64))
         passes, moves = passes + polisher.passes, moves + polisher.moves
         points, fv = polisher.points, polisher.vertex_values
-        _, err = interpolation_error(points, tris, f, order=opts.order, vertex_values=fv)
-        if polisher.moves == 0 or not err.max() < 0.99 * start:
+        err = errors(points, fv)
+        if polisher.moves == 0 or not score(err) < 0.99 * start:
             break
-    if err.max() > before:
-        # Moves are judged on an estimate of the error (fit_order); should the sampled
-        # maximum have risen all the same, keep the mesh as it was.
-        return mesh, PolishReport(passes, 0, before, before)
-    report = PolishReport(passes, moves, before, float(err.max()))
-    return mesh.replace(points=points), report
-
-
-def _polish_lp(mesh: Mesh, f, opts: PolishOptions, seed: int, active, p: float, fv, nodes, fit):
-    """`polish` for the Lp norm: the polisher's errors are `lattice_contributions` (the same
-    estimate as its candidates'), its rounds restart while they lower the sum by 1% or more;
-    the global Lp error (quadrature) never rises."""
-    points, tris = mesh.points, mesh.triangles
-    before = interpolation_error(points, tris, f, norm=p, vertex_values=fv)[0]
-    weights = lattice_weights(opts.order)  # the dense lattice's: the rows of fit, or the nodes
-    err = lattice_contributions(points, tris, f, fv, p, opts.order, opts.fit_order)
-    shape = _step_shape(mesh)
-    rng = np.random.default_rng(seed)
-    passes = moves = 0
-    for _ in range(1 + opts.restarts):
-        start = float(err.sum())
-        # Every triangle counts in the sum: each pass ranks all of them by contribution
-        # (tail 0, fraction 1; `tail` and `fraction` are for the maximum). Measured on f2
-        # at 1500 triangles, L2 after / before: 0.96 with tail 0.8, 0.81 with tail 0 and
-        # fraction 0.3, 0.76 with fraction 1.
-        polisher = _core.Polisher(points, tris, fv, err, shape, nodes, fit, active,
-                                  min_angle=opts.min_angle, fraction=1.0, tail=0.0,
-                                  directions=opts.directions, iterations=opts.iterations,
-                                  patience=opts.patience, norm=p, weights=weights)
-        while True:
-            x, y = polisher.propose(rng.random())
-            if x.size == 0:
-                break
-            polisher.accept(np.asarray(f(x, y), dtype=np.float64))
-        passes, moves = passes + polisher.passes, moves + polisher.moves
-        points, fv = polisher.points, polisher.vertex_values
-        err = lattice_contributions(points, tris, f, fv, p, opts.order, opts.fit_order)
-        if polisher.moves == 0 or not err.sum() < 0.99 * start:
-            break
-    after = interpolation_error(points, tris, f, norm=p, vertex_values=fv)[0] if moves else before
+    after = measured(points, fv, err) if moves or p == np.inf else before
     if after > before:
-        # Moves are judged on an estimate of the contributions; should the measured Lp
-        # error have risen all the same, keep the mesh as it was.
+        # Moves are judged on an estimate of the error (fit_order); should the measured
+        # error (the sampled maximum, or the Lp error) have risen all the same, keep the
+        # mesh as it was.
         return mesh, PolishReport(passes, 0, before, before)
     return mesh.replace(points=points), PolishReport(passes, moves, before, after)
 
