@@ -61,3 +61,18 @@ def test_zero_error_settles_without_division():
     r = aa.adapt(lambda x, y: np.zeros_like(x), aa.rectangle(0, 1, 0, 1, elements=400), elements=800,
                  iterations=4)
     assert r.error == 0.0 and r.stopped in ("iterations", "settled")
+
+
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+def test_a_concave_ridge_is_meshed_like_a_convex_one(sign):
+    """|H| of -x^2 lists its eigenvalues (2, 0) in the order of the signed ones (-2, 0): the
+    aspect cap must raise the smaller one whichever comes first, or the metric takes the
+    ridge for a linear function (a uniform mesh, 500x the error of x^2's)."""
+    f = Expression(f"{sign} * x**2")
+    mesh = aa.rectangle(0, 1, 0, 1, elements=400)
+    m = aa.linf_metric(mesh, f.hessian(*mesh.points.T), 1000)
+    lam = np.linalg.eigvalsh(m)
+    assert (lam[:, 1] / lam[:, 0]).max() <= 1e6 * (1 + 1e-9)  # aspect capped at 1e3 in size
+    r = aa.adapt(f, domain=(0, 1, 0, 1), elements=1000, hessian="exact", polish_options=None)
+    assert_valid_rectangle(r.mesh, 0, 1, 0, 1)
+    assert r.error < 1e-5  # x^2 at 1000 triangles: 1.46e-6; treated as linear: 7.3e-4

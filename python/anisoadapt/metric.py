@@ -39,7 +39,14 @@ from anisoadapt.saddle import (
     saddle_factors,
     transition_weight,
 )
-from anisoadapt.tensor import abs_eigen, from_eigen, pack, sym_eigen, unpack  # noqa: F401 (re-export)
+from anisoadapt.tensor import (  # noqa: F401 (re-export)
+    abs_eigen,
+    capped_eigenvalues,
+    from_eigen,
+    pack,
+    sym_eigen,
+    unpack,
+)
 
 SQRT3 = np.sqrt(3.0)
 
@@ -157,8 +164,8 @@ def linf_metric(mesh: Mesh, hessian: np.ndarray, elements: float, options: Metri
     lam, vec = _shaped_eigen(mesh, hessian, opts)
     # The first guess of k uses the aspect-capped eigenvalues: for a rank-one Hessian
     # (a 1D feature) the plain integral of sqrt(l1 l2) is 0 and says nothing.
-    capped = np.maximum(lam[:, 0], lam[:, 1] / opts.max_aspect**2)
-    integral = integral_sqrt_det(mesh, np.sqrt(capped * lam[:, 1]))
+    small, big = capped_eigenvalues(lam, opts.max_aspect)
+    integral = integral_sqrt_det(mesh, np.sqrt(small * big))
     if integral > 0.0:
         k = SQRT3 * elements / (4.0 * integral)
     else:  # f is (nearly) linear or a ridge: start from a uniform size
@@ -176,7 +183,8 @@ def _normalised(mesh: Mesh, lam, vec, k: float, elements: float, opts: MetricOpt
 
     def build(k: float) -> np.ndarray:
         mu = np.clip(k * lam, lo, hi)
-        mu[:, 0] = np.maximum(mu[:, 0], mu[:, 1] / opts.max_aspect**2)
+        mu = np.stack(capped_eigenvalues(mu, opts.max_aspect), axis=1)
+        mu = np.where(lam[:, :1] > lam[:, 1:], mu[:, ::-1], mu)  # back to the vectors' order
         m = from_eigen(mu, vec)
         if raise_along is not None:
             raise_along(m, k)
@@ -238,8 +246,8 @@ def predicted_error(mesh: Mesh, hessian: np.ndarray, elements: float, norm=None,
         raise ValueError(f"elements must be a finite number > 0, got {elements}")
     signed, _ = sym_eigen(_checked_hessian(mesh, hessian))
     lam = np.abs(signed)
-    big = lam.max(axis=1)
-    root = np.sqrt(big * np.maximum(lam.min(axis=1), big / opts.max_aspect**2))  # capped sqrt det
+    small, big = capped_eigenvalues(lam, opts.max_aspect)
+    root = np.sqrt(big * small)  # capped sqrt det
     saddle = (signed[:, 0] < 0.0) & (signed[:, 1] > 0.0)
     if norm == math.inf:
         return 2.0 * integral_sqrt_det(mesh, root) / (3.0 * SQRT3 * elements)

@@ -24,6 +24,8 @@ import math
 
 import numpy as np
 
+from anisoadapt.tensor import capped_eigenvalues
+
 __all__ = ["H1", "SADDLE_H1", "check_norm", "count_rate", "density", "label", "parse_norm", "saddle_weight",
            "size_error", "unit_error"]
 
@@ -146,8 +148,7 @@ def density(lam: np.ndarray, norm: float | str, max_aspect: float) -> np.ndarray
     norm = check_norm(norm)
     if norm == math.inf:
         return np.ones(len(lam))
-    big = np.maximum(lam[:, 0], lam[:, 1])
-    small = np.maximum(np.minimum(lam[:, 0], lam[:, 1]), big / max_aspect**2)
+    small, big = capped_eigenvalues(lam, max_aspect)
     det = big * small
     ok = det > 0.0
     safe = np.where(ok, det, 1.0)

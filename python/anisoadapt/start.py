@@ -27,7 +27,7 @@ import numpy as np
 
 from anisoadapt.generators import rectangle
 from anisoadapt.mesh import Mesh
-from anisoadapt.metric import abs_eigen, integral_sqrt_det, predicted_error
+from anisoadapt.metric import abs_eigen, capped_eigenvalues, integral_sqrt_det, predicted_error
 from anisoadapt.norms import H1, check_norm
 from anisoadapt.options import MetricOptions, RemeshOptions
 from anisoadapt.problem import Problem
@@ -47,7 +47,7 @@ def count_for_error(mesh: Mesh, hessian: np.ndarray, error: float, max_aspect: f
 
     For L-infinity (the default, or `options.norm`) the equidistributed error
     gamma(N) = 2 I / (3 sqrt(3) N), with I the integral of sqrt(lambda_1 lambda_2) of |H| on
-    `mesh` with the smaller eigenvalue raised to lambda_2 / max_aspect^2, as `linf_metric`
+    `mesh` with the smaller eigenvalue raised to the larger / max_aspect^2, as `linf_metric`
     caps it (so that a rank-one Hessian, a 1D feature, does not give I = 0). For Lp and H1,
     `anisoadapt.metric.predicted_error`, which falls as 1/N (Lp) and 1/sqrt(N) (H1).
 
@@ -77,10 +77,9 @@ def count_for_error(mesh: Mesh, hessian: np.ndarray, error: float, max_aspect: f
     if norm != math.inf:
         at_one = predicted_error(mesh, hessian, 1.0, norm, opts)
         return (at_one / error) ** 2 if norm == H1 else at_one / error
-    max_aspect = opts.max_aspect
     lam, _ = abs_eigen(hessian)
-    capped = np.maximum(lam[:, 0], lam[:, 1] / max_aspect**2)
-    integral = integral_sqrt_det(mesh, np.sqrt(capped * lam[:, 1]))
+    small, big = capped_eigenvalues(lam, opts.max_aspect)
+    integral = integral_sqrt_det(mesh, np.sqrt(small * big))
     return 2.0 * integral / (3.0 * np.sqrt(3.0) * error)
 
 

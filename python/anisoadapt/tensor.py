@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["abs_eigen", "from_eigen", "pack", "sym_eigen", "unpack"]
+__all__ = ["abs_eigen", "capped_eigenvalues", "from_eigen", "pack", "sym_eigen", "unpack"]
 
 
 def pack(m: np.ndarray) -> np.ndarray:
@@ -55,3 +55,11 @@ def abs_eigen(h: np.ndarray):
 def from_eigen(lam: np.ndarray, vec: np.ndarray) -> np.ndarray:
     """R diag(lam) R^T for lam (n, 2) and R (n, 2, 2) (eigenvectors as columns)."""
     return np.einsum("nij,nj,nkj->nik", vec, lam, vec)
+
+
+def capped_eigenvalues(lam: np.ndarray, max_aspect: float) -> tuple[np.ndarray, np.ndarray]:
+    """(smaller, larger) of each row of `lam` (n, 2), in either order (as `abs_eigen` returns
+    them: |H|'s eigenvalues in the order of the signed ones), the smaller raised to
+    larger / max_aspect^2: the eigenvalues of a metric whose aspect ratio is capped."""
+    big = np.maximum(lam[:, 0], lam[:, 1])
+    return np.maximum(np.minimum(lam[:, 0], lam[:, 1]), big / max_aspect**2), big
