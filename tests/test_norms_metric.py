@@ -118,8 +118,8 @@ def test_count_normalisation_and_count_for_error(norm):
             m = linf_metric(mesh, h, elements, opts)
             assert predicted_triangles(mesh, m) == pytest.approx(elements, rel=1e-3)
     err = predicted_error(mesh, h, 3000, norm)
-    # for inf, count_for_error keeps its formula of before, which caps the eigenvalue that
-    # eigh lists first (not always the smaller): 1e-6 apart here
+    # for inf, count_for_error keeps its own closed form (the same capped integral,
+    # tensor.capped_eigenvalues, in another order of operations)
     assert count_for_error(mesh, h, err, norm=norm) == pytest.approx(3000, rel=1e-5 if norm == math.inf else 1e-9)
     low = predicted_error(mesh, h, 12000, norm)
     assert err / low == pytest.approx(2.0 if norm == "h1" else 4.0, rel=1e-9)  # 1/sqrt(N), 1/N
