@@ -2,8 +2,10 @@
 # `make test` (the whole test suite). Both install what is missing first.
 PYTHON ?= python3
 # freefem++: BAMG (ffbamg), the second peer of the tests and benchmarks beside MMG2D.
+# libglu1-mesa ... libgomp1: the shared libraries that the gmsh wheel's libgmsh links to.
 APT_PACKAGES := build-essential cmake libcgal-dev libgmp-dev libmpfr-dev libboost-dev \
-                libegl1 libegl-mesa0 libgl1-mesa-dri freefem++
+                libegl1 libegl-mesa0 libgl1-mesa-dri freefem++ \
+                libglu1-mesa libgl1 libxcursor1 libxft2 libxinerama1 libxrender1 libfontconfig1 libgomp1
 OUT ?= out
 
 .PHONY: all deps install dev demo test test-fast bench clean
