@@ -30,12 +30,27 @@ class Mesh:
         Vertex indices of each triangle, counter-clockwise.
     point_data, cell_data : dict of str -> ndarray
         Fields with one row per vertex / per triangle.
+    cell_labels : (m,) int64, optional
+        A label per triangle (its subdomain: Gmsh physical surface, Medit reference);
+        zeros when not given.
+    labelled_edges : (k, 2) int64, optional
+        Mesh edges that carry a label: boundary edges (their boundary part) and interface
+        edges between subdomains; orientation is not significant, each edge at most once.
+        Empty when not given.
+    edge_labels : (k,) int64, optional
+        The label of each labelled edge (given with `labelled_edges`).
+
+    Label 0 means "no label": `boundary_labels` is 0 on the boundary edges that are not
+    labelled.
     """
 
     points: np.ndarray
     triangles: np.ndarray
     point_data: dict = field(default_factory=dict)
     cell_data: dict = field(default_factory=dict)
+    cell_labels: np.ndarray | None = None
+    labelled_edges: np.ndarray | None = None
+    edge_labels: np.ndarray | None = None
 
     def __post_init__(self):
         p = np.asarray(self.points)
@@ -61,6 +76,27 @@ class Mesh:
             )
         object.__setattr__(self, "points", p)
         object.__setattr__(self, "triangles", t)
+        self._set_labels()
+
+    def _set_labels(self) -> None:
+        # Without labels this costs two small allocations (np.zeros is calloc'd): the
+        # mesh-edge check below runs only when labelled edges are given.
+        m, n = len(self.triangles), len(self.points)
+        cells = np.zeros(m, dtype=np.int64) if self.cell_labels is None else _integers(
+            "cell_labels", self.cell_labels, (m,))
+        if self.edge_labels is None and self.labelled_edges is not None:
+            raise ValueError("labelled_edges given without edge_labels")
+        if self.labelled_edges is None and self.edge_labels is not None:
+            raise ValueError("edge_labels given without labelled_edges")
+        if self.labelled_edges is None:
+            edges, labels = np.zeros((0, 2), dtype=np.int64), np.zeros(0, dtype=np.int64)
+        else:
+            edges = _integers("labelled_edges", self.labelled_edges, (-1, 2))
+            labels = _integers("edge_labels", self.edge_labels, (len(edges),))
+            _check_edges(edges, self.triangles, n)
+        object.__setattr__(self, "cell_labels", cells)
+        object.__setattr__(self, "labelled_edges", edges)
+        object.__setattr__(self, "edge_labels", labels)
 
     @property
     def n_points(self) -> int:
@@ -83,15 +119,12 @@ class Mesh:
     @functools.cached_property
     def edges(self) -> np.ndarray:
         """(e, 2) int64 unique undirected edges, sorted pairs."""
-        t = self.triangles
-        e = np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]])
-        e.sort(axis=1)
         # One int64 key a pair, sorted, repeats dropped: a plain sort of one integer
         # array, where np.unique(e, axis=0) (a lexicographic sort of rows) and numpy 2's
         # hash-based 1-D np.unique are many times slower on large meshes, each an
         # uninterruptible C call.
         n = np.int64(max(self.n_points, 1))
-        key = np.sort(e[:, 0] * n + e[:, 1])
+        key = np.sort(_edge_keys(_half_edges(self.triangles), self.n_points))
         key = key[np.concatenate([[True], key[1:] != key[:-1]])] if len(key) else key
         return np.column_stack([key // n, key % n])
 
@@ -104,6 +137,54 @@ class Mesh:
         key = pair[:, 0] * np.int64(max(self.n_points, 1)) + pair[:, 1]
         _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
         return half[counts[inverse] == 1]
+
+    @property
+    def has_labels(self) -> bool:
+        """True when a triangle has a nonzero label or an edge is labelled."""
+        return len(self.edge_labels) > 0 or bool(self.cell_labels.any())
+
+    @functools.cached_property
+    def boundary_labels(self) -> np.ndarray:
+        """(b,) int64 label of each of `boundary_edges` (same order), 0 where unlabelled."""
+        b = _edge_keys(self.boundary_edges, self.n_points)
+        out = np.zeros(len(b), dtype=np.int64)
+        if len(self.edge_labels):
+            keys = _edge_keys(self.labelled_edges, self.n_points)
+            order = np.argsort(keys)
+            pos = np.searchsorted(keys[order], b).clip(max=len(keys) - 1)
+            hit = keys[order[pos]] == b
+            out[hit] = self.edge_labels[order[pos[hit]]]
+        return out
+
+    @functools.cached_property
+    def _interface(self) -> np.ndarray:
+        # (k,) bool: the labelled edges that are not boundary edges
+        b = _edge_keys(self.boundary_edges, self.n_points)
+        return ~np.isin(_edge_keys(self.labelled_edges, self.n_points), b)
+
+    @property
+    def interface_edges(self) -> np.ndarray:
+        """(i, 2) int64 labelled edges that are interior edges (interfaces between
+        subdomains, or labelled lines inside one), in `labelled_edges` order."""
+        return self.labelled_edges[self._interface]
+
+    @property
+    def interface_labels(self) -> np.ndarray:
+        """(i,) int64 labels of `interface_edges`."""
+        return self.edge_labels[self._interface]
+
+    def relabel(self, cells=None, edges=None) -> Mesh:
+        """A copy with labels mapped and unlabelled edges dropped.
+
+        `cells` and `edges` map old labels to new ones (a dict; labels it does not
+        name are kept). Labelled edges whose label is (or becomes) 0 are removed from
+        `labelled_edges`, 0 meaning no label; ``mesh.relabel()`` only does that.
+        """
+        cell_labels = _mapped(self.cell_labels, cells)
+        edge_labels = _mapped(self.edge_labels, edges)
+        keep = edge_labels != 0
+        return self.replace(cell_labels=cell_labels, labelled_edges=self.labelled_edges[keep],
+                            edge_labels=edge_labels[keep])
 
     @functools.cached_property
     def _boundary_info(self) -> tuple[np.ndarray, np.ndarray]:
@@ -175,6 +256,77 @@ class Mesh:
     def read(cls, path) -> Mesh:
         """Read through meshio (see `anisoadapt.io.read_mesh` for checked reading)."""
         return cls.from_meshio(meshio.read(path))
+
+
+def _integers(name: str, a, shape: tuple) -> np.ndarray:
+    """`a` as a C-contiguous int64 array of `shape` (-1: any length), or ValueError."""
+    a = np.asarray(a)
+    if a.size == 0 and a.ndim == 1 and len(shape) == 2:
+        a = a.reshape(0, shape[1])  # an empty list of edges
+    if a.ndim != len(shape) or any(s not in (-1, d) for s, d in zip(shape, a.shape, strict=True)):
+        want = ", ".join("k" if s == -1 else str(s) for s in shape)
+        raise ValueError(f"{name} has shape {a.shape}, expected ({want}{',' if len(shape) == 1 else ''})")
+    if a.dtype == np.bool_ or not (np.issubdtype(a.dtype, np.integer) or np.issubdtype(a.dtype, np.floating)):
+        raise ValueError(f"{name} must hold integers, got dtype {a.dtype}")
+    if np.issubdtype(a.dtype, np.floating) and a.size:
+        bad = np.flatnonzero(~(np.mod(a, 1) == 0).reshape(len(a), -1).all(axis=1))
+        if bad.size:
+            raise ValueError(f"{name} must hold integers, row {int(bad[0])} is {a[bad[0]].tolist()}")
+    return np.ascontiguousarray(a, dtype=np.int64)
+
+
+def _half_edges(triangles: np.ndarray) -> np.ndarray:
+    """(3m, 2) the triangles' directed edges: all first edges, then second, then third."""
+    t = triangles
+    return np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]])
+
+
+def _edge_keys(edges: np.ndarray, n_points: int) -> np.ndarray:
+    """(k,) int64 one key per undirected edge: min * n + max."""
+    n = np.int64(max(n_points, 1))
+    return np.minimum(edges[:, 0], edges[:, 1]) * n + np.maximum(edges[:, 0], edges[:, 1])
+
+
+def _not_mesh_edges(edges: np.ndarray, triangles: np.ndarray, n_points: int) -> np.ndarray:
+    """(k,) bool: the rows of `edges` (valid indices) that are not edges of `triangles`.
+
+    Only the triangles with two vertices among the edges' are sorted: O(m) for the
+    boundary edges of a large mesh."""
+    mark = np.zeros(n_points, dtype=bool)
+    mark[edges.ravel()] = True
+    a, b, c = (mark[triangles[:, k]] for k in range(3))
+    near = triangles[(a & (b | c)) | (b & c)]  # two marked vertices or more
+    keys = _edge_keys(edges, n_points)
+    return ~np.isin(keys, _edge_keys(_half_edges(near), n_points)) | (edges[:, 0] == edges[:, 1])
+
+
+def _check_edges(edges: np.ndarray, triangles: np.ndarray, n_points: int) -> None:
+    """ValueError naming the first labelled edge out of range, not a mesh edge, or repeated."""
+    if not len(edges):
+        return
+    if edges.min() < 0 or edges.max() >= n_points:
+        bad = int(np.flatnonzero(((edges < 0) | (edges >= n_points)).any(axis=1))[0])
+        raise ValueError(f"labelled edge {bad} {edges[bad].tolist()} indexes points outside [0, {n_points - 1}]")
+    missing = np.flatnonzero(_not_mesh_edges(edges, triangles, n_points))
+    if missing.size:
+        bad = int(missing[0])
+        more = f" (and {missing.size - 1} more)" if missing.size > 1 else ""
+        raise ValueError(f"labelled edge {bad} {edges[bad].tolist()} is not an edge of the mesh{more}")
+    keys = _edge_keys(edges, n_points)
+    order = np.argsort(keys, kind="stable")
+    twice = np.flatnonzero(keys[order[1:]] == keys[order[:-1]])
+    if twice.size:
+        i, j = sorted((int(order[twice[0]]), int(order[twice[0] + 1])))
+        raise ValueError(f"edge {edges[j].tolist()} is labelled twice (labelled edges {i} and {j})")
+
+
+def _mapped(labels: np.ndarray, mapping) -> np.ndarray:
+    """`labels` with each value v replaced by mapping.get(v, v)."""
+    if not mapping or not len(labels):
+        return labels
+    values, inverse = np.unique(labels, return_inverse=True)
+    new = np.array([mapping.get(int(v), int(v)) for v in values], dtype=np.int64)
+    return new[inverse.ravel()]
 
 
 def signed_areas(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
