@@ -9,7 +9,26 @@ other formats meshio knows), with two exceptions:
   hand-written ``np.fromfile`` reader was no faster).
 * Gmsh ``.msh`` is written as Gmsh 4.1 *binary*: meshio 5.3.5's ASCII Gmsh writers
   format point and cell data with ``repr`` and write ``np.float64(1.0)`` under numpy 2,
-  which no reader can parse back.
+  which no reader can parse back. A mesh with labels is written here (meshio 5.3's 4.1
+  writer derives the entities from the nodes' classification, which cannot give each
+  label an entity on a coarse mesh).
+
+Labels (`Mesh.cell_labels`, `Mesh.labelled_edges`/`edge_labels`), by format:
+
+* Medit ``.mesh``/``.meshb``: the triangles' references and an ``Edges`` section of the
+  labelled edges with their references (what MMG reads and writes).
+* Gmsh ``.msh`` 4.1: one surface entity per triangle label and one curve entity per
+  edge label, each in the physical group of its label (``gmsh:physical``; entity tags
+  1, 2, ... per dimension are ``gmsh:geometrical``), line elements for the labelled
+  edges. Elements are grouped by label, as Gmsh writes them: a mesh whose labels are
+  not sorted reads back with its triangles (and their cell data) reordered, stably.
+  Gmsh 2.2 (``file_format="gmsh22"``, meshio's binary writer): ``gmsh:physical`` and
+  ``gmsh:geometrical`` both the label, per element, in the mesh's order; with labelled
+  edges, without the cell data fields (meshio 5.3.5 cannot read those back).
+* ``.vtu`` and the other formats: the cell-data field ``"label"`` on the triangles and
+  on "line" cells of the labelled edges.
+
+A mesh without labels (`Mesh.has_labels` false) is written as before labels existed.
 
 Metrics are (n, 2, 2) symmetric positive definite arrays in the API; in files they are
 packed (n, 3) in the order (xx, xy, yy), Medit's symmetric-tensor order (m11, m12, m22).
@@ -30,9 +49,10 @@ from pathlib import Path
 
 import meshio
 import numpy as np
+from meshio.gmsh.common import _write_data  # meshio's $NodeData / $ElementData writer
 
 from anisoadapt import _core
-from anisoadapt.mesh import Mesh
+from anisoadapt.mesh import Mesh, _padding
 from anisoadapt.metric import validate_metric
 from anisoadapt.tensor import pack
 
@@ -81,8 +101,11 @@ def read_mesh(path) -> Mesh:
 
     Points with a third coordinate must all lie in one plane z = constant (VTK files
     store z = 0). Clockwise triangles are turned counter-clockwise (formats do not agree
-    on orientation); point and cell data of the triangles are kept (``medit:ref``,
-    ``gmsh:physical``, fields such as ``"metric"`` or ``"error"``).
+    on orientation); point and cell data of the triangles are kept (fields such as
+    ``"metric"`` or ``"error"``, the vertices' ``medit:ref``). The labels are read into
+    `Mesh.cell_labels` and `Mesh.labelled_edges`/`edge_labels` from the first of
+    ``medit:ref``, ``gmsh:physical``, ``gmsh:geometrical``, ``label`` in the file's
+    cell data (see `Mesh.from_meshio`), the line elements giving the labelled edges.
 
     Raises FileNotFoundError for a missing file and ValueError for a file meshio cannot
     read, one without triangles, or a non-planar mesh.
@@ -109,21 +132,32 @@ def read_mesh(path) -> Mesh:
     return mesh
 
 
-def write_mesh(mesh: Mesh, path) -> None:
-    """Write `mesh` with its point and cell data; the format follows the suffix.
+def write_mesh(mesh: Mesh, path, file_format: str | None = None, **kwargs) -> None:
+    """Write `mesh` with its point and cell data and labels; the format follows the
+    suffix unless `file_format` (a meshio format name) is given.
 
-    ``.mesh``: Medit ASCII (vertex and triangle references from the ``"medit:ref"``
-    point/cell data, 1 where absent; other fields cannot be stored in Medit, write the
-    metric with `write_metric`). ``.msh``: Gmsh 4.1 binary. Anything else: meshio's
-    writer for the suffix (``.vtu`` and other VTK formats with z = 0).
+    ``.mesh``: Medit ASCII (vertex references from ``point_data["medit:ref"]``, 1 where
+    absent; triangle references the `cell_labels` for a mesh with labels, else
+    ``cell_data["medit:ref"]`` or 1; an ``Edges`` section of the labelled edges; other
+    fields cannot be stored in Medit, write the metric with `write_metric`). ``.msh``:
+    Gmsh 4.1 binary (``file_format="gmsh22"``: Gmsh 2.2 binary). Anything else:
+    meshio's writer for the suffix (``.vtu`` and other VTK formats with z = 0), labels
+    as the cell data ``"label"``. `kwargs` go to meshio's writer. The module docstring
+    says how each format stores the labels.
     """
     suffix = _suffix(path)
-    if suffix == ".mesh":
+    if file_format is None and suffix == ".mesh":
         _write_medit(Path(path), mesh)
         return
-    kwargs = {"file_format": "gmsh", "binary": True} if suffix == ".msh" else {}
+    if file_format is None and suffix == ".msh":
+        file_format = "gmsh"
+        kwargs.setdefault("binary", True)
+    if file_format == "gmsh" and kwargs.get("binary", True) and mesh.has_labels:
+        _write_gmsh41(Path(path), mesh)
+        return
+    m = mesh.to_meshio_for(Path(path).suffix, file_format)
     try:
-        mesh.write(path, **kwargs)
+        m.write(path, file_format=file_format, **kwargs)
     except OSError:
         raise
     except Exception as exc:  # noqa: BLE001 - meshio: ReadError for an unknown suffix, KeyError, ValueError
@@ -151,15 +185,85 @@ def _refs(data: dict, name: str, n: int) -> np.ndarray:
 
 
 def _write_medit(path: Path, mesh: Mesh) -> None:
-    """Medit ASCII: coordinates in shortest exact round-trip form, 1-based indices."""
-    n, m = mesh.n_points, mesh.n_triangles
-    tris = np.column_stack([mesh.triangles + 1, _refs(mesh.cell_data, "medit:ref", m)])
+    """Medit ASCII: coordinates in shortest exact round-trip form, 1-based indices; the
+    labels as the triangles' references and an Edges section."""
+    n, m, k = mesh.n_points, mesh.n_triangles, len(mesh.labelled_edges)
+    refs = mesh.cell_labels if mesh.has_labels else _refs(mesh.cell_data, "medit:ref", m)
     with open(path, "wb") as fh:
         fh.write(f"MeshVersionFormatted 2\n\nDimension 2\n\nVertices\n{n}\n".encode())
         _write_rows(fh, mesh.points, _refs(mesh.point_data, "medit:ref", n)[:, None])
         fh.write(f"\nTriangles\n{m}\n".encode())
-        _write_rows(fh, np.zeros((m, 0)), tris)
+        _write_rows(fh, np.zeros((m, 0)), np.column_stack([mesh.triangles + 1, refs]))
+        if k:
+            fh.write(f"\nEdges\n{k}\n".encode())
+            _write_rows(fh, np.zeros((k, 0)), np.column_stack([mesh.labelled_edges + 1, mesh.edge_labels]))
         fh.write(b"\nEnd\n")
+
+
+# ------------------------------------------------------------------ Gmsh 4.1 with labels
+_C_INT, _C_SIZE = np.dtype(np.int32), np.dtype(np.uint64)
+
+
+def _write_gmsh41(path: Path, mesh: Mesh) -> None:
+    """Gmsh 4.1 binary (8-byte size_t) with one entity per label and dimension, in the
+    physical group of its label, the elements grouped by label (element tags in file
+    order, so that the ElementData of Gmsh and of meshio agree). All nodes in one block
+    on the first surface; point and cell data as NodeData / ElementData (cell data
+    padded on the lines, as in `Mesh.to_meshio`)."""
+    for name, labels in (("cell_labels", mesh.cell_labels), ("edge_labels", mesh.edge_labels)):
+        if len(labels) and (labels.min() < -(2**31) or labels.max() >= 2**31):
+            raise ValueError(f"cannot write {path}: Gmsh stores labels as 32-bit integers, {name} "
+                             f"are in [{labels.min()}, {labels.max()}]")
+    blocks = []  # (dim, entity tag, gmsh element type, label, element indices)
+    for dim, kind, labels in ((2, 2, mesh.cell_labels), (1, 1, mesh.edge_labels)):
+        order = np.argsort(labels, kind="stable")
+        values, starts = np.unique(labels[order], return_index=True)
+        for tag, (value, rows) in enumerate(zip(values, np.split(order, starts[1:]), strict=True), start=1):
+            blocks.append((dim, tag, kind, int(value), rows))
+    conn = {2: mesh.triangles, 1: mesh.labelled_edges}
+    p3 = np.column_stack([mesh.points, np.zeros(mesh.n_points)])
+    with open(path, "wb") as fh:
+        fh.write(b"$MeshFormat\n4.1 1 8\n")
+        np.array([1], dtype=_C_INT).tofile(fh)
+        fh.write(b"\n$EndMeshFormat\n$Entities\n")
+        curves = [b for b in blocks if b[0] == 1]
+        np.array([0, len(curves), len(blocks) - len(curves), 0], dtype=_C_SIZE).tofile(fh)
+        for dim, tag, _, label, rows in curves + [b for b in blocks if b[0] == 2]:
+            box = p3[conn[dim][rows].ravel()]
+            np.array([tag], dtype=_C_INT).tofile(fh)
+            np.concatenate([box.min(axis=0), box.max(axis=0)]).tofile(fh)
+            np.array([1], dtype=_C_SIZE).tofile(fh)
+            np.array([label], dtype=_C_INT).tofile(fh)
+            np.array([0], dtype=_C_SIZE).tofile(fh)  # no bounding entities
+        n = mesh.n_points
+        fh.write(b"\n$EndEntities\n$Nodes\n")
+        np.array([1, n, 1, n], dtype=_C_SIZE).tofile(fh)
+        np.array([2, 1, 0], dtype=_C_INT).tofile(fh)
+        np.array([n], dtype=_C_SIZE).tofile(fh)
+        np.arange(1, n + 1, dtype=_C_SIZE).tofile(fh)
+        p3.tofile(fh)
+        total = mesh.n_triangles + len(mesh.labelled_edges)
+        fh.write(b"\n$EndNodes\n$Elements\n")
+        np.array([len(blocks), total, 1, total], dtype=_C_SIZE).tofile(fh)
+        first = 1
+        for dim, tag, kind, _, rows in blocks:
+            np.array([dim, tag, kind], dtype=_C_INT).tofile(fh)
+            np.array([len(rows)], dtype=_C_SIZE).tofile(fh)
+            tags = np.arange(first, first + len(rows))
+            np.column_stack([tags, conn[dim][rows] + 1]).astype(_C_SIZE).tofile(fh)
+            first += len(rows)
+        fh.write(b"\n$EndElements\n")
+        for name, values in mesh.point_data.items():
+            if not name.startswith("gmsh:"):
+                _write_data(fh, "NodeData", name, np.asarray(values), True)
+        file_order = [(dim, rows) for dim, _, _, _, rows in blocks]
+        k = len(mesh.labelled_edges)
+        for name, values in mesh.cell_data.items():
+            if name in ("gmsh:physical", "gmsh:geometrical", "cell_tags"):
+                continue
+            values = np.asarray(values)
+            rows = {2: values, 1: _padding(values, k)}
+            _write_data(fh, "ElementData", name, np.concatenate([rows[d][r] for d, r in file_order]), True)
 
 
 # ------------------------------------------------------------------ Medit .sol

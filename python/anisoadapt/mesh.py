@@ -10,12 +10,16 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import logging
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import meshio
 import numpy as np
 
 from anisoadapt import _core
+
+log = logging.getLogger("anisoadapt")
 
 
 @dataclass(frozen=True, eq=False)
@@ -41,7 +45,7 @@ class Mesh:
         The label of each labelled edge (given with `labelled_edges`).
 
     Label 0 means "no label": `boundary_labels` is 0 on the boundary edges that are not
-    labelled.
+    labelled, and writers store labels only for a mesh with `has_labels`.
     """
 
     points: np.ndarray
@@ -226,36 +230,138 @@ class Mesh:
         return dataclasses.replace(self, **changes)
 
     # ---------------------------------------------------------------- I/O
-    def to_meshio(self, dim: int = 2):
-        """meshio.Mesh with a "triangle" block; `dim=3` pads the points with z = 0."""
+    def to_meshio(self, dim: int = 2, labels="label"):
+        """meshio.Mesh with a "triangle" block; `dim=3` pads the points with z = 0.
+
+        A mesh with labels (`has_labels`) also gets a "line" block of its labelled
+        edges (if any) and its labels as the cell data named `labels` (a name or a
+        tuple of names: "label", "medit:ref", ("gmsh:physical", "gmsh:geometrical")):
+        `cell_labels` on the triangles, `edge_labels` on the lines. Its other cell data
+        are padded on the lines (NaN, or 0 for integer fields). A mesh without labels
+        converts exactly as before labels existed.
+        """
         points = self.points if dim == 2 else np.column_stack([self.points, np.zeros(self.n_points)])
-        return meshio.Mesh(
-            points,
-            [("triangle", self.triangles)],
-            point_data=dict(self.point_data),
-            cell_data={k: [v] for k, v in self.cell_data.items()},
-        )
+        cells = [("triangle", self.triangles)]
+        cell_data = {k: [v] for k, v in self.cell_data.items()}
+        if self.has_labels:
+            k = len(self.labelled_edges)
+            names = (labels,) if isinstance(labels, str) else tuple(labels)
+            for name in names:
+                cell_data[name] = [self.cell_labels]
+            if k:
+                cells.append(("line", self.labelled_edges))
+                for name, v in cell_data.items():
+                    v.append(self.edge_labels if name in names else _padding(np.asarray(v[0]), k))
+        return meshio.Mesh(points, cells, point_data=dict(self.point_data), cell_data=cell_data)
 
     @classmethod
     def from_meshio(cls, m) -> Mesh:
-        tris = [c.data for c in m.cells if c.type == "triangle"]
-        if not tris:
-            raise ValueError("the file has no triangle cells")
+        """Mesh of the "triangle" blocks of a meshio.Mesh, with their point and cell data.
+
+        Labels come from the first integer cell data among `LABEL_FIELDS` ("medit:ref",
+        "gmsh:physical", "gmsh:geometrical", "label"), which leaves `cell_data` (with
+        "gmsh:physical", "gmsh:geometrical" goes too): `cell_labels` from the triangles,
+        labelled edges from the "line" blocks. Lines that are not edges of the triangles
+        are dropped, and an edge listed twice keeps its first label (both logged).
+        Gmsh's node classification ``point_data["gmsh:dim_tags"]`` is dropped.
+        """
         blocks = [i for i, c in enumerate(m.cells) if c.type == "triangle"]
+        if not blocks:
+            raise ValueError("the file has no triangle cells")
+        lines = [i for i, c in enumerate(m.cells) if c.type == "line"]
+        key = next((k for k in LABEL_FIELDS if k in m.cell_data and all(
+            np.issubdtype(np.asarray(v).dtype, np.integer) for v in m.cell_data[k])), None)
+        used = {key, "gmsh:geometrical"} if key == "gmsh:physical" else {key}
         cell_data = {
-            k: np.concatenate([np.asarray(v[i]) for i in blocks]) for k, v in m.cell_data.items()
+            k: np.concatenate([np.asarray(v[i]) for i in blocks]) for k, v in m.cell_data.items() if k not in used
         }
-        return cls(np.asarray(m.points)[:, :2], np.concatenate(tris), dict(m.point_data), cell_data)
+        point_data = {k: v for k, v in m.point_data.items() if k != "gmsh:dim_tags"}
+        points = np.asarray(m.points)[:, :2]
+        triangles = np.concatenate([m.cells[i].data for i in blocks])
+        if key is None:
+            return cls(points, triangles, point_data, cell_data)
+        labels = m.cell_data[key]
+        cell_labels = np.concatenate([labels[i] for i in blocks])
+        edges = np.concatenate([m.cells[i].data for i in lines]) if lines else np.zeros((0, 2), np.int64)
+        edge_labels = np.concatenate([labels[i] for i in lines]) if lines else np.zeros(0, np.int64)
+        edges, edge_labels = _usable_edges(edges, edge_labels, triangles, len(points))
+        return cls(points, triangles, point_data, cell_data, cell_labels, edges, edge_labels)
+
+    def to_meshio_for(self, suffix: str, file_format: str | None = None):
+        """`to_meshio` for writing with meshio in the format of `suffix` (or the meshio
+        `file_format`): the labels under that format's names ("medit:ref" for Medit,
+        "gmsh:physical" and "gmsh:geometrical" for Gmsh, else "label"), z = 0 for the
+        VTK formats.
+
+        With labels, Medit gets no other fields (meshio's Medit writer would take the
+        first integer one as the references), and Gmsh 2.2 with labelled edges no cell
+        data (meshio 5.3.5's reader splits the ElementData of a file with two element
+        types at element 2: it would not read back; logged).
+        """
+        suffix, mesh = suffix.lower(), self
+        if (file_format or "").startswith("gmsh") or (file_format is None and suffix == ".msh"):
+            labels = ("gmsh:physical", "gmsh:geometrical")
+            if file_format == "gmsh22" and len(self.labelled_edges) and self.cell_data:
+                log.warning("Gmsh 2.2 with labelled edges: written without the cell data %s (use Gmsh 4.1)",
+                            ", ".join(self.cell_data))
+                mesh = self.replace(cell_data={})
+        elif file_format == "medit" or (file_format is None and suffix in (".mesh", ".meshb")):
+            labels = "medit:ref"
+            if self.has_labels:
+                refs = {k: v for k, v in self.point_data.items() if k == "medit:ref"}
+                mesh = self.replace(point_data=refs, cell_data={})
+        else:
+            labels = "label"
+        return mesh.to_meshio(dim=3 if suffix in VTK_SUFFIXES else 2, labels=labels)
 
     def write(self, path, **kwargs) -> None:
-        """Write through meshio (format from the suffix); VTK formats get z = 0."""
-        three_d = str(path).lower().endswith((".vtu", ".vtk", ".vtp", ".xdmf", ".xmf"))
-        self.to_meshio(dim=3 if three_d else 2).write(path, **kwargs)
+        """Write through meshio (format from the suffix, `kwargs` to meshio), labels
+        included (`to_meshio_for`). ``.msh`` is Gmsh binary: 4.1 without labels, 2.2 with
+        them (meshio's 4.1 writer cannot give each label its entity: that is
+        `anisoadapt.io.write_mesh`'s, which also writes Medit faster)."""
+        suffix = Path(path).suffix.lower()
+        if suffix == ".msh" and "file_format" not in kwargs:
+            kwargs = {"file_format": "gmsh22" if self.has_labels else "gmsh", "binary": True, **kwargs}
+        self.to_meshio_for(suffix, kwargs.get("file_format")).write(path, **kwargs)
 
     @classmethod
     def read(cls, path) -> Mesh:
         """Read through meshio (see `anisoadapt.io.read_mesh` for checked reading)."""
         return cls.from_meshio(meshio.read(path))
+
+
+#: Suffixes of the VTK formats, whose points get z = 0.
+VTK_SUFFIXES = (".vtu", ".vtk", ".vtp", ".xdmf", ".xmf")
+
+#: Cell-data names that `Mesh.from_meshio` reads labels from, the first present first.
+LABEL_FIELDS = ("medit:ref", "gmsh:physical", "gmsh:geometrical", "label")
+
+
+def _padding(v: np.ndarray, k: int) -> np.ndarray:
+    """k rows shaped like those of `v`: NaN for a real field, 0 otherwise."""
+    fill = np.nan if np.issubdtype(v.dtype, np.inexact) else 0
+    return np.full((k, *v.shape[1:]), fill, dtype=v.dtype)
+
+
+def _usable_edges(edges, labels, triangles, n_points) -> tuple[np.ndarray, np.ndarray]:
+    """The lines of a file that can be labelled edges: edges of the triangles, each once
+    (first label kept); the others dropped and logged."""
+    edges = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
+    labels = np.asarray(labels, dtype=np.int64)
+    if not len(edges):
+        return edges, labels
+    inside = ((edges >= 0) & (edges < n_points)).all(axis=1)
+    ok = inside.copy()
+    ok[inside] = ~_not_mesh_edges(edges[inside], triangles, n_points)
+    if not ok.all():
+        log.warning("%d line cells are not edges of the triangles: not read as labelled edges", int((~ok).sum()))
+    edges, labels = edges[ok], labels[ok]
+    _, first = np.unique(_edge_keys(edges, n_points), return_index=True)
+    if len(first) < len(edges):
+        log.warning("%d line cells repeat an edge: the first label kept", len(edges) - len(first))
+        first.sort()
+        edges, labels = edges[first], labels[first]
+    return edges, labels
 
 
 def _integers(name: str, a, shape: tuple) -> np.ndarray:
