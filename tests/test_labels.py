@@ -1,8 +1,11 @@
-"""Labels on the Mesh: defaults, validation, boundary_labels alignment, interfaces, relabel."""
+"""Labels on the Mesh: defaults, validation, boundary_labels alignment, interfaces, relabel,
+the generators' side labels."""
+
+import hashlib
 
 import numpy as np
 import pytest
-from anisoadapt.generators import grid
+from anisoadapt.generators import SIDES, grid, rectangle, rows
 from anisoadapt.mesh import Mesh
 
 SQUARE_POINTS = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
@@ -153,3 +156,28 @@ def test_relabel_maps_and_drops_unlabelled_edges():
     assert len(zero.labelled_edges) == len(mesh.labelled_edges) - (mesh.edge_labels == 12).sum()
     assert not zero.relabel(edges={11: 0, 13: 0, 14: 0, 20: 0}, cells={1: 0, 2: 0}).has_labels
 
+
+@pytest.mark.parametrize(
+    ("make", "digest"),
+    [
+        (lambda: rectangle(-1.0, 1.0, -1.0, 1.0, 2000), "bdd787861c2bb0e9"),
+        (lambda: rectangle(0.0, 3.0, 0.0, 1.0, 5000, cells="equilateral"), "d506a8688fae8251"),
+        (lambda: rows(0.0, 1.0, 0.0, 1.0, 3, 3), "755a9753561fbb69"),
+        (lambda: grid(0.0, 1.0, 0.0, 1.0, 1, 1), None),
+        (lambda: rows(0.0, 1.0, 0.0, 1.0, 1, 2), None),
+    ],
+)
+def test_generators_label_the_sides(make, digest):
+    mesh = make()
+    if digest is not None:  # the points and triangles of the generators before labels
+        assert hashlib.sha256(mesh.points.tobytes() + mesh.triangles.tobytes()).hexdigest()[:16] == digest
+    p = mesh.points
+    x0, y0 = p.min(axis=0)
+    x1, y1 = p.max(axis=0)
+    m = 0.5 * (p[mesh.boundary_edges[:, 0]] + p[mesh.boundary_edges[:, 1]])
+    want = np.select([m[:, 1] == y0, m[:, 0] == x1, m[:, 1] == y1, m[:, 0] == x0],
+                     [SIDES["bottom"], SIDES["right"], SIDES["top"], SIDES["left"]], 0)
+    np.testing.assert_array_equal(mesh.boundary_labels, want)
+    assert len(mesh.labelled_edges) == len(mesh.boundary_edges)  # only boundary edges, each oriented as the boundary
+    assert {tuple(e) for e in mesh.labelled_edges.tolist()} == {tuple(e) for e in mesh.boundary_edges.tolist()}
+    assert not mesh.cell_labels.any()

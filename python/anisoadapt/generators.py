@@ -2,7 +2,9 @@
 
 `rectangle` picks the cell counts for about a given number of triangles; `grid` (right
 triangles) and `rows` (rows of triangles, equilateral when the rows have the right
-height) build the mesh from the counts.
+height) build the mesh from the counts. Their boundary edges are labelled by side
+(`SIDES`: 1 bottom, 2 right, 3 top, 4 left, oriented counter-clockwise); the triangles
+are unlabelled (0).
 """
 
 from __future__ import annotations
@@ -11,7 +13,10 @@ import numpy as np
 
 from anisoadapt.mesh import Mesh
 
-__all__ = ["MAX_ELEMENTS", "grid", "rectangle", "rows"]
+__all__ = ["MAX_ELEMENTS", "SIDES", "grid", "rectangle", "rows"]
+
+#: Edge labels of the sides of the generators' rectangles.
+SIDES = {"bottom": 1, "right": 2, "top": 3, "left": 4}
 
 #: Largest `elements` that `rectangle` accepts: beyond it the arrays on the way need
 #: more memory than a workstation has.
@@ -73,7 +78,10 @@ def rows(x0: float, x1: float, y0: float, y1: float, nx: int, ny: int) -> Mesh:
             up = np.column_stack([lo + k, lo + k + 1, hi + k])
             down = np.column_stack([lo + i + 1, hi + i + 1, hi + i])
         strips += [up, down]
-    return Mesh(points, np.concatenate(strips))
+    last = first[1:] - 1  # each row's last point, at x1
+    bottom = np.arange(first[0], first[1])
+    top = np.arange(first[ny], first[ny + 1])[::-1]
+    return _labelled(points, np.concatenate(strips), bottom, last, top, first[:-1][::-1])
 
 
 def grid(x0: float, x1: float, y0: float, y1: float, nx: int, ny: int) -> Mesh:
@@ -89,4 +97,14 @@ def grid(x0: float, x1: float, y0: float, y1: float, nx: int, ny: int) -> Mesh:
     v00 = (j * (nx + 1) + i).ravel()
     v10, v01, v11 = v00 + 1, v00 + nx + 1, v00 + nx + 2
     tris = np.concatenate([np.column_stack([v00, v10, v11]), np.column_stack([v00, v11, v01])])
-    return Mesh(points, tris)
+    row = np.arange(ny + 1) * (nx + 1)
+    return _labelled(points, tris, np.arange(nx + 1), row + nx, row[-1] + np.arange(nx, -1, -1), row[::-1])
+
+
+def _labelled(points, triangles, bottom, right, top, left) -> Mesh:
+    """Mesh with its boundary edges labelled by side; each side is its chain of vertex
+    indices, counter-clockwise (bottom from x0, right from y0, top from x1, left from y1)."""
+    chains = [bottom, right, top, left]
+    edges = np.concatenate([np.column_stack([c[:-1], c[1:]]) for c in chains])
+    labels = np.repeat([SIDES["bottom"], SIDES["right"], SIDES["top"], SIDES["left"]], [len(c) - 1 for c in chains])
+    return Mesh(points, triangles, labelled_edges=edges, edge_labels=labels)
