@@ -17,7 +17,7 @@ option(ANISOADAPT_SANITIZE "Build the core with -fsanitize=address,undefined" OF
 
 python_add_library(_core MODULE
   cpp/bindings/module.cpp
-  cpp/src/mesh.cpp cpp/src/boundary.cpp cpp/src/curve.cpp
+  cpp/src/mesh.cpp cpp/src/boundary.cpp cpp/src/curve.cpp cpp/src/constraints.cpp cpp/src/curve_kinds.cpp
   cpp/src/split.cpp
   cpp/src/collapse.cpp
   cpp/src/swap.cpp

@@ -65,31 +65,47 @@ void check_options(const RemeshOptions& opts) {
     throw std::invalid_argument("max_iterations and smoothing_steps must be >= 0");
   if (!(opts.min_move >= 0.0)) throw std::invalid_argument("min_move must be >= 0");
   if (!(opts.max_size >= 0.0)) throw std::invalid_argument("max_size must be >= 0");
+  if (!(opts.hausdorff >= 0.0) || !std::isfinite(opts.hausdorff))
+    throw std::invalid_argument("hausdorff must be finite and >= 0");
 }
 
 // Stopped while reading the input: the valid mesh to return is the input itself.
-void return_input(const MeshArrays& in, RemeshStats& stats, const OutputAllocator& allocate) {
+// (With a geometry, its labels and edges, as given.)
+void return_input(const MeshArrays& in, RemeshStats& stats, const OutputAllocator& allocate,
+                  const Geometry* geometry, GeometryOut* geometry_out) {
   stats = RemeshStats{};
   stats.interrupted = true;
   const OutputBuffers out = allocate(in.points.size(), in.triangles.size());
   std::memcpy(out.points, in.points.data(), in.points.size() * sizeof(Vec2));
   std::memcpy(out.triangles, in.triangles.data(), in.triangles.size() * 3 * sizeof(int64_t));
   std::memcpy(out.metric, in.metric.data(), in.metric.size() * sizeof(Metric2));
+  if (geometry && geometry_out) {
+    geometry_out->labels = geometry->labels;
+    if (geometry_out->labels.empty()) geometry_out->labels.assign(in.triangles.size(), 0);
+    geometry_out->edge_curves.clear();
+    for (auto e : geometry->edge_curves) {
+      if (e[0] > e[1]) std::swap(e[0], e[1]);
+      geometry_out->edge_curves.push_back(e);
+    }
+    std::sort(geometry_out->edge_curves.begin(), geometry_out->edge_curves.end());
+  }
 }
 
 }  // namespace
 
 void remesh_into(const MeshArrays& in, const RemeshOptions& opts, RemeshStats& stats,
-                 const std::function<bool()>& should_stop, const OutputAllocator& allocate) {
+                 const std::function<bool()>& should_stop, const OutputAllocator& allocate,
+                 const Geometry* geometry, GeometryOut* geometry_out) {
   check_options(opts);
   std::unique_ptr<Mesh> built;
   try {
-    built = std::make_unique<Mesh>(in, should_stop);
+    built = std::make_unique<Mesh>(in, should_stop, geometry);
   } catch (const ConstructionInterrupted&) {
-    return_input(in, stats, allocate);
+    return_input(in, stats, allocate, geometry, geometry_out);
     return;
   }
   Mesh& mesh = *built;
+  mesh.hausdorff = opts.hausdorff;
   mesh.metric_interpolation = opts.metric_interpolation;
   mesh.edge_formula = opts.edge_length;
   stats = RemeshStats{};
@@ -142,7 +158,7 @@ void remesh_into(const MeshArrays& in, const RemeshOptions& opts, RemeshStats& s
   std::vector<long long>().swap(mesh.last_change);
   std::vector<long long>().swap(mesh.last_smoothed);
   fill_histograms(mesh, opts, stats);
-  mesh.export_to(allocate);
+  mesh.export_to(allocate, geometry_out);
 }
 
 MeshArrays remesh(const MeshArrays& in, const RemeshOptions& opts, RemeshStats& stats,

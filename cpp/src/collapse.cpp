@@ -3,11 +3,14 @@
 // A collapse is accepted only if it passes the link condition, keeps every new triangle
 // positively oriented (exact predicate) with quality at least min_quality_allowed (or
 // no worse than the ball's current worst), and creates no edge longer than
-// max_length_desired. Corners never go; a boundary vertex goes only along its boundary.
+// max_length_desired. Corners never go; a vertex sliding on a curve goes only along its
+// constrained edge, onto a vertex of the same curve, and not if the new chord would be
+// farther than RemeshOptions::hausdorff from the curve.
 // collapse_edges carries out a given list of collapses (polishing's coarsening of the
 // triangles whose measured error is lowest) under the same topological rules, with an
 // angle floor in place of the metric criteria.
 // Refs: CGAL PMP collapse_short_edges (collapse_would_invert_face); Omega_h coarsen.
+#include <cmath>
 #include <queue>
 #include <stdexcept>
 #include <string>
@@ -25,18 +28,12 @@ struct Candidate {  // 12 bytes: queues hold up to about one per edge
   }
 };
 
-bool is_boundary_edge(const TDS& tds, VH a, VH b) {
-  FH f;
-  int i;
-  if (!find_edge(tds, a, b, f, i)) return false;
-  return Mesh::is_ghost(f) || Mesh::is_ghost(f->neighbor(i));
-}
-
-// The topological rules of merging `gone` into `keep`: corners never go, a boundary
-// vertex goes only along its boundary, and the link condition holds.
+// The topological rules of merging `gone` into `keep`: corners never go, a sliding
+// vertex goes only along its curve (Mesh::collapse_keeps_curves), and the link condition
+// holds.
 bool topology_allows(const Mesh& mesh, VH gone, VH keep) {
   if (gone->info().corner || gone->info().ghost || keep->info().ghost) return false;
-  if (gone->info().segment >= 0 && !is_boundary_edge(mesh.tds, gone, keep)) return false;
+  if (gone->info().curve >= 0 && !mesh.collapse_keeps_curves(gone, keep)) return false;
   return link_condition(gone, keep);
 }
 
@@ -124,10 +121,14 @@ long long collapse_short_edges(Mesh& mesh, const RemeshOptions& opts, long long 
 }
 
 MeshArrays collapse_edges(const MeshArrays& in, const std::vector<std::array<int64_t, 2>>& pairs,
-                          double min_angle_deg, long long& count, std::vector<int64_t>& kept) {
+                          double min_angle_deg, long long& count, std::vector<int64_t>& kept,
+                          const Geometry* geometry, GeometryOut* geometry_out, double hausdorff) {
   if (!(min_angle_deg >= 0.0 && min_angle_deg < 60.0))
     throw std::invalid_argument("min_angle_deg must be in [0, 60), got " + std::to_string(min_angle_deg));
-  Mesh mesh(in);
+  if (!(hausdorff >= 0.0) || !std::isfinite(hausdorff))
+    throw std::invalid_argument("hausdorff must be finite and >= 0, got " + std::to_string(hausdorff));
+  Mesh mesh(in, {}, geometry);
+  mesh.hausdorff = hausdorff;
   count = 0;
   const int64_t n = (int64_t)in.points.size();
   require_edges(mesh, n, pairs);
@@ -144,7 +145,7 @@ MeshArrays collapse_edges(const MeshArrays& in, const std::vector<std::array<int
   kept.clear();
   for (int64_t id = 0; id < n; ++id)
     if (mesh.valid(id)) kept.push_back(id);
-  return mesh.to_arrays();
+  return mesh.to_arrays(geometry_out);
 }
 
 }  // namespace anisoadapt

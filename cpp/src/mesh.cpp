@@ -63,13 +63,17 @@ void validate_input(const MeshArrays& in, Poll&& poll) {
 
 }  // namespace
 
-Mesh::Mesh(const MeshArrays& in, std::function<bool()> stop) {
+Mesh::Mesh(const MeshArrays& in, std::function<bool()> stop, const Geometry* geometry) {
   should_stop = std::move(stop);
   validate_input(in, [this](int64_t i) { construction_poll(i); });
   poll_now();  // the duplicate-point sort
   if (stopped) throw ConstructionInterrupted{};
   const int64_t n = (int64_t)in.points.size();
-  HalfEdgeMap half = create_faces(in);
+  labelled = geometry && !geometry->labels.empty();
+  if (geometry && geometry->with_curves && geometry->curves.empty())
+    throw std::invalid_argument("curves is empty: a geometry needs the curves of the boundary");
+  HalfEdgeMap half = create_faces(in, labelled ? &geometry->labels : nullptr);
+  const bool derive = !(geometry && geometry->with_curves);  // the straight boundary segments
   // Boundary half-edges, corners and sliding vertices: boundary.cpp's classification.
   const Boundary boundary = classify_boundary(in.points, in.triangles, [this](int64_t i) { construction_poll(i); });
   if (boundary.non_manifold >= 0)
@@ -86,7 +90,7 @@ Mesh::Mesh(const MeshArrays& in, std::function<bool()> stop) {
       loop.push_back(a);
       if (next[next[a]] < 0) throw std::invalid_argument("boundary is not closed");
     }
-    close_loop(loop, boundary, in.points, half);
+    close_loop(loop, boundary, in.points, half, derive);
   }
   // Adjacency across every half-edge.
   int64_t visited = 0;
@@ -100,9 +104,14 @@ Mesh::Mesh(const MeshArrays& in, std::function<bool()> stop) {
   last_change.assign(by_id.size(), tick);
   check_single_fans(n);
   check_no_overlap(in.points, in.triangles, next);
+  if (geometry && geometry->with_curves) apply_curves(*geometry);
+  else if (labelled) derive_interfaces();
 }
 
-HalfEdgeMap Mesh::create_faces(const MeshArrays& in) {
+HalfEdgeMap Mesh::create_faces(const MeshArrays& in, const std::vector<int64_t>* labels) {
+  if (labels && labels->size() != in.triangles.size())
+    throw std::invalid_argument("triangle_labels has " + std::to_string(labels->size()) + " entries for " +
+                                std::to_string(in.triangles.size()) + " triangles");
   tds.set_dimension(2);
   for (int64_t i = 0; i < (int64_t)in.points.size(); ++i) {
     VH v = tds.create_vertex();
@@ -118,6 +127,7 @@ HalfEdgeMap Mesh::create_faces(const MeshArrays& in) {
     construction_poll((int64_t)t);
     const auto& tri = in.triangles[t];
     FH f = tds.create_face(by_id[tri[0]], by_id[tri[1]], by_id[tri[2]]);
+    f->info() = labels ? (*labels)[t] : 0;
     for (int k = 0; k < 3; ++k) {
       by_id[tri[k]]->set_face(f);
       // half-edge vertex(ccw(k)) -> vertex(cw(k)) is opposite to k
@@ -133,7 +143,7 @@ HalfEdgeMap Mesh::create_faces(const MeshArrays& in) {
 }
 
 void Mesh::close_loop(const std::vector<int64_t>& loop, const Boundary& boundary,
-                      const std::vector<Vec2>& points, HalfEdgeMap& half) {
+                      const std::vector<Vec2>& points, HalfEdgeMap& half, bool derive) {
   VH g = tds.create_vertex();
   g->info().ghost = true;
   g->info().id = (int64_t)by_id.size();
@@ -141,11 +151,13 @@ void Mesh::close_loop(const std::vector<int64_t>& loop, const Boundary& boundary
   for (size_t k = 0; k < loop.size(); ++k) {
     const int64_t a = loop[k], b = boundary.next[a];
     FH f = tds.create_face(by_id[b], by_id[a], g);
+    f->info() = -1;
     g->set_face(f);
     half.emplace(std::make_pair(b, a), std::make_pair(f, 2));
     half.emplace(std::make_pair(a, g->info().id), std::make_pair(f, 0));
     half.emplace(std::make_pair(g->info().id, b), std::make_pair(f, 1));
   }
+  if (!derive) return;  // apply_curves classifies the boundary vertices
   // Corners: boundary vertices where the boundary turns; the segments run between them.
   const size_t m = loop.size();
   std::vector<size_t> corner_pos;
@@ -157,10 +169,13 @@ void Mesh::close_loop(const std::vector<int64_t>& loop, const Boundary& boundary
   if (corner_pos.empty()) throw std::invalid_argument("boundary loop has no corner");
   for (size_t c = 0; c < corner_pos.size(); ++c) {
     const size_t k0 = corner_pos[c], k1 = corner_pos[(c + 1) % corner_pos.size()];
-    const int seg = (int)segments.size();
-    segments.push_back({points[loop[k0]], points[loop[k1]]});
-    corner_pairs_.push_back({loop[k0], loop[k1]});
-    for (size_t k = (k0 + 1) % m; k != k1; k = (k + 1) % m) by_id[loop[k]]->info().segment = seg;
+    const int seg = (int)curves.size();
+    curves.push_back(Curve::make_line(points[loop[k0]], points[loop[k1]]));
+    for (size_t k = k0;; k = (k + 1) % m) {
+      constrained[edge_key(loop[k], loop[(k + 1) % m])] = EdgeConstraint{seg};
+      if ((k + 1) % m == k1) break;
+      by_id[loop[(k + 1) % m]]->info().curve = seg;
+    }
   }
 }
 
@@ -181,7 +196,7 @@ void Mesh::check_single_fans(int64_t n) {
   }
 }
 
-void Mesh::export_to(const OutputAllocator& allocate) const {
+void Mesh::export_to(const OutputAllocator& allocate, GeometryOut* geometry) const {
   std::vector<int64_t> index(by_id.size(), -1);
   size_t n_points = 0, n_triangles = 0;
   for (size_t id = 0; id < by_id.size(); ++id)
@@ -202,7 +217,23 @@ void Mesh::export_to(const OutputAllocator& allocate) const {
     if (is_ghost(f)) continue;
     for (int k = 0; k < 3; ++k) *t++ = index[f->vertex(k)->info().id];
   }
+  if (geometry) export_geometry(index, *geometry);
 }
+
+void Mesh::export_geometry(const std::vector<int64_t>& index, GeometryOut& out) const {
+  out.labels.clear();
+  for (auto f = tds.faces_begin(); f != tds.faces_end(); ++f)
+    if (!is_ghost(f)) out.labels.push_back(labelled ? f->info() : 0);
+  out.edge_curves.clear();
+  for (const auto& [key, c] : constrained) {
+    if (c.curve < 0) continue;  // frozen: not the caller's
+    const int64_t a = index[(int64_t)(key >> 32)], b = index[(int64_t)(key & 0xFFFFFFFFu)];
+    out.edge_curves.push_back({std::min(a, b), std::max(a, b), (int64_t)c.curve});
+  }
+  std::sort(out.edge_curves.begin(), out.edge_curves.end());
+}
+
+
 
 OutputAllocator into_arrays(MeshArrays& out) {
   return [&out](size_t n_points, size_t n_triangles) {
@@ -215,44 +246,38 @@ OutputAllocator into_arrays(MeshArrays& out) {
   };
 }
 
-MeshArrays Mesh::to_arrays() const {
+MeshArrays Mesh::to_arrays(GeometryOut* geometry) const {
   MeshArrays out;
-  export_to(into_arrays(out));
+  export_to(into_arrays(out), geometry);
   return out;
 }
 
-int Mesh::edge_segment(VH a, VH b) const {
-  if (a->info().segment >= 0) return a->info().segment;
-  if (b->info().segment >= 0) return b->info().segment;
-  const int64_t ia = a->info().id, ib = b->info().id;
-  for (size_t s = 0; s < corner_pairs_.size(); ++s) {
-    const auto& [c0, c1] = corner_pairs_[s];
-    if ((c0 == ia && c1 == ib) || (c0 == ib && c1 == ia)) return (int)s;
-  }
-  return -1;
-}
-
-Vec2 Mesh::project(int segment, Vec2 p) const {
-  const Segment& s = segments[segment];
-  if (s.a.x == s.b.x) return {s.a.x, p.y};
-  if (s.a.y == s.b.y) return {p.x, s.a.y};
-  const Vec2 d = s.b - s.a;
-  const double t = dot(p - s.a, d) / dot(d, d);
-  return s.a + t * d;
-}
-
-VH Mesh::split_edge(FH f, int i, Vec2 p, const Metric2& m, int segment) {
+VH Mesh::split_edge(FH f, int i, Vec2 p, const Metric2& m, const EdgeConstraint* on, double t) {
   // ids are never reused; queues store them as 32-bit integers
   if (by_id.size() >= (size_t)UINT32_MAX) throw MeshTopologyError("more than 2^32 vertices created");
+  const VH a = f->vertex(ccw(i)), b = f->vertex(cw(i)), apex_f = f->vertex(i);
+  const int64_t label_f = f->info(), label_g = f->neighbor(i)->info();
+  const EdgeConstraint c = on ? *on : EdgeConstraint{};  // a copy: its entry goes
   VH v = tds.insert_in_edge(f, i);
   v->set_point(Point(p.x, p.y));
   v->info().id = (int64_t)by_id.size();
-  v->info().segment = segment;
+  v->info().curve = on ? c.curve : -1;
   set_metric(v, m);
   by_id.push_back(v);
   alive.push_back(1);
   last_change.push_back(++tick);
+  if (curved) param.push_back(t);
   ++n_real_vertices;
+  if (on) {
+    const auto [ta, tb] = params(c, a, b);
+    constrained.erase(edge_key(a->info().id, b->info().id));
+    set_constraint(a, v, c.curve, ta, t);
+    set_constraint(v, b, c.curve, t, tb);
+  }
+  if (labelled) {  // insert_in_edge's new faces have no label: each side keeps its own
+    TDS::Face_circulator fc(v), done = fc;
+    do fc->info() = fc->has_vertex(apex_f) ? label_f : label_g; while (++fc != done);
+  }
   TDS::Vertex_circulator vc(v), done = vc;  // the split edge's ends and apexes
   do touch(vc); while (++vc != done);
   return v;
@@ -262,6 +287,17 @@ void Mesh::collapse_edge(VH gone, VH keep) {
   FH f;
   int i;
   if (!find_edge(tds, keep, gone, f, i)) throw MeshTopologyError("collapse of a non-edge");
+  if (gone->info().curve >= 0) {  // along its curve: (keep, gone, x) becomes (keep, x)
+    VH nb[2];
+    double t[2];
+    if (!curve_neighbours(gone, nb, t) || (nb[0] != keep && nb[1] != keep))
+      throw MeshTopologyError("collapse of a sliding vertex off its curve");
+    const int j = nb[0] == keep ? 1 : 0;
+    const int curve = gone->info().curve;
+    constrained.erase(edge_key(gone->info().id, keep->info().id));
+    constrained.erase(edge_key(gone->info().id, nb[j]->info().id));
+    set_constraint(keep, nb[j], curve, t[1 - j], t[j]);
+  }
   alive[gone->info().id] = 0;
   tds.join_vertices(f, i);  // keeps f->vertex(ccw(i)) == keep
   --n_real_vertices;
@@ -269,6 +305,47 @@ void Mesh::collapse_edge(VH gone, VH keep) {
   touch(keep);
   TDS::Vertex_circulator vc(keep), done = vc;
   do touch(vc); while (++vc != done);
+}
+
+void Mesh::set_constraint(VH a, VH b, int curve, double ta, double tb) {
+  const bool a_first = a->info().id < b->info().id;
+  constrained[edge_key(a->info().id, b->info().id)] = EdgeConstraint{curve, a_first ? ta : tb, a_first ? tb : ta};
+}
+
+bool Mesh::curve_neighbours(VH v, VH nb[2], double t[2]) const {
+  int found = 0;
+  TDS::Vertex_circulator vc(v), done = vc;
+  do {
+    if (vc->info().ghost) continue;
+    const EdgeConstraint* c = constraint(v, vc);
+    if (!c) continue;
+    if (found == 2) return false;
+    nb[found] = vc;
+    t[found++] = params(*c, v, vc).second;
+  } while (++vc != done);
+  return found == 2;
+}
+
+bool Mesh::collapse_keeps_curves(VH gone, VH keep) const {
+  VH nb[2];
+  double t[2];
+  if (!curve_neighbours(gone, nb, t) || (nb[0] != keep && nb[1] != keep)) return false;
+  const int j = nb[0] == keep ? 1 : 0;
+  if (constraint(keep, nb[j])) return false;  // two constrained edges would merge
+  if (hausdorff > 0.0 && curved &&
+      curves[gone->info().curve].chord_deviation(t[1 - j], t[j]) > hausdorff)
+    return false;
+  return true;
+}
+
+void Mesh::slide(VH v, Vec2 p, double t) {
+  v->set_point(Point(p.x, p.y));
+  if (!curved) return;
+  param[v->info().id] = t;
+  VH nb[2];
+  double tn[2];
+  if (!curve_neighbours(v, nb, tn)) return;
+  for (int k = 0; k < 2; ++k) set_constraint(v, nb[k], v->info().curve, t, tn[k]);
 }
 
 double Mesh::ball_min_quality(VH v) {

@@ -2,7 +2,8 @@
 // worst triangles (error within `tail` of the maximum, at most `fraction` of all), their
 // vertices worst first, a greedy independent set of those (no two in one triangle, so
 // each ball is judged on its own), and 2 x `directions` candidate moves per vertex
-// shaped by M^-1/2 (boundary vertices slide along their segment). A candidate must keep
+// shaped by M^-1/2 (boundary vertices slide along their segment; with a geometry, vertices
+// inside line curves along the line, and vertices inside other curves stay). A candidate must keep
 // its ball counter-clockwise (exact predicate) above the angle floor; the best one is
 // taken if it lowers the ball's estimated maximum error. Steps grow on success and shrink
 // on failure; polishing stops after `iterations` passes, when the top-1% mean error has
@@ -107,7 +108,7 @@ Vec2 unit_slide(const std::array<double, 4>& s, Vec2 u) {
 Polisher::Polisher(std::vector<Vec2> points, std::vector<std::array<int64_t, 3>> triangles,
                    std::vector<double> fv, std::vector<double> errors,
                    std::vector<std::array<double, 4>> shape, std::vector<uint8_t> active,
-                   ErrorEstimator estimator, PolishSettings settings)
+                   ErrorEstimator estimator, PolishSettings settings, const Geometry* geometry)
     : points_(std::move(points)), tris_(std::move(triangles)), fv_(std::move(fv)),
       err_(std::move(errors)), shape_(std::move(shape)), active_(std::move(active)),
       est_(std::move(estimator)), opts_(settings),
@@ -117,6 +118,14 @@ Polisher::Polisher(std::vector<Vec2> points, std::vector<std::array<int64_t, 3>>
   check_estimator(est_);
   std::vector<Vec2> direction;
   boundary_info(points_, tris_, kind_, direction);  // also checks points and indices
+  if (geometry) {
+    curve_kinds(points_, tris_, *geometry, kind_, line_, lines_);
+    for (size_t v = 0; v < points_.size(); ++v)
+      if (line_[v] >= 0) {
+        const Vec2 d = lines_[line_[v]].evaluate(1.0) - lines_[line_[v]].evaluate(0.0);
+        direction[v] = (1.0 / norm(d)) * d;
+      }
+  }
   require_size(fv_, n, "vertex_values", "point");
   require_finite(fv_.begin(), fv_.end(), "vertex_values");
   require_size(err_, m, "errors", "triangle");
@@ -284,7 +293,8 @@ void Polisher::make_candidates(double theta_offset) {
         const Vec2 dv = kind_[v] == 1 ? signs[j] * slide_[v]
                                       : Vec2{s[0] * dirs[j].x + s[1] * dirs[j].y,
                                              s[2] * dirs[j].x + s[3] * dirs[j].y};
-        const Vec2 p = points_[v] + (scale * step_[v]) * dv;
+        Vec2 p = points_[v] + (scale * step_[v]) * dv;
+        if (!line_.empty() && line_[v] >= 0) p = lines_[line_[v]].line_projection(p);
         if (!std::isfinite(p.x) || !std::isfinite(p.y)) continue;
         if (p.x == points_[v].x && p.y == points_[v].y) continue;  // no move
         if (!move_is_valid(points_, tris_, ball, count, v, p, floor, old_min)) continue;

@@ -4,8 +4,9 @@
 // only if every triangle of the ball stays positively oriented (exact predicate) and
 // either the worst quality of the ball improves or the spring energy sum (L - 1)^2 of its
 // edges (the paper's objective) decreases with the worst quality kept above
-// min_quality_smoothing. Boundary vertices slide along their segment. The
-// moved vertex's metric is interpolated (RemeshOptions::metric_interpolation) in the old ball.
+// min_quality_smoothing. Vertices inside a curve slide along it (slide_on_curve); the
+// moved vertex's metric is interpolated (RemeshOptions::metric_interpolation) in the old
+// ball, or along the curve.
 // Refs: Bossen & Heckbert (1996) spring smoothing; Omega_h/CGAL tangential relaxation.
 #include <vector>
 
@@ -79,6 +80,78 @@ double ball_quality_at(const Ball& ball, Vec2 p, const Metric2& m, bool check) {
   return q;
 }
 
+// The first of the moves towards the target, relaxation omega = 1, 1/2, 1/4, worth making
+// (see the file's header). `at(omega, c, t)` gives the candidate position c (and its
+// curve parameter t; false: not allowed), `metric_at(c, t)` its metric, `apply(c, t, m)`
+// makes the move.
+template <class At, class MetricAt, class Apply>
+bool first_good_move(const Mesh& mesh, VH v, const Ball& ball, double floor_q, double min_move, At&& at,
+                     MetricAt&& metric_at, Apply&& apply) {
+  const VertexInfo& iv = v->info();
+  const Vec2 p = Mesh::pos(v);
+  double old_q = -2.0, old_e = -1.0;  // computed when first needed
+  for (double omega : {1.0, 0.5, 0.25}) {
+    Vec2 c;
+    double t = 0.0;
+    if (!at(omega, c, t)) continue;
+    // Moves shorter than min_move in the metric, or gaining less than kMinGain, are not
+    // worth it: without these bounds nearly every vertex creeps at every sweep.
+    if (length(iv.m, c - p) < min_move) break;
+    const Metric2 m = metric_at(c, t);
+    const double q = ball_quality_at(ball, c, m, true);
+    if (q < 0.0) continue;
+    if (old_q < -1.0) old_q = ball_quality_at(ball, p, iv.m, false);
+    // Accept a better worst quality, or a lower length energy that keeps the worst
+    // quality above the floor (so that a change of size alone moves vertices too).
+    bool accept = q > old_q + kMinGain;
+    if (!accept && q >= std::min(old_q, floor_q)) {
+      if (old_e < 0.0) old_e = ball_energy_at(ball, p, iv.m, mesh.edge_formula);
+      accept = ball_energy_at(ball, c, m, mesh.edge_formula) < old_e * (1.0 - kMinGain);
+    }
+    if (accept) {
+      apply(c, t, m);
+      return true;
+    }
+  }
+  return false;
+}
+
+// A vertex sliding on a curve that is not a line: the target projected onto the piece of
+// the curve between its two curve neighbours, the moves made in the curve's parameter,
+// the metric interpolated between the vertex's and that of the neighbour it moves
+// towards; no move makes a chord deviate more than RemeshOptions::hausdorff (or more than
+// before).
+bool slide_on_curve(Mesh& mesh, VH v, const Ball& ball, Vec2 target, double floor_q, double min_move) {
+  VH nb[2];
+  double tn[2];
+  if (!mesh.curve_neighbours(v, nb, tn)) return false;
+  const Curve& curve = mesh.curves[v->info().curve];
+  const double tv = mesh.param[v->info().id], tt = curve.project_local(target, tn[0], tn[1], tv);
+  auto deviation = [&](double t) {
+    return std::max(curve.chord_deviation(tn[0], t), curve.chord_deviation(t, tn[1]));
+  };
+  const double old_dev = mesh.hausdorff > 0.0 ? deviation(tv) : 0.0;
+  auto at = [&](double omega, Vec2& c, double& t) {
+    t = tv + omega * (tt - tv);
+    c = curve.evaluate(t);
+    if (!(mesh.hausdorff > 0.0)) return true;
+    const double dev = deviation(t);
+    return dev <= mesh.hausdorff || dev <= old_dev;
+  };
+  auto metric_at = [&](Vec2, double t) {
+    const int k = (tn[1] - tv) * (t - tv) > 0.0 ? 1 : 0;  // the neighbour it moves towards
+    const double w = std::clamp((t - tv) / (tn[k] - tv), 0.0, 1.0);
+    const Metric2 m[2] = {v->info().m, nb[k]->info().m};
+    const double wts[2] = {1.0 - w, w};
+    return interpolate_metric(mesh.metric_interpolation, m, wts, 2);
+  };
+  auto apply = [&](Vec2 c, double t, const Metric2& m) {
+    mesh.slide(v, c, t);
+    mesh.set_metric(v, m);
+  };
+  return first_good_move(mesh, v, ball, floor_q, min_move, at, metric_at, apply);
+}
+
 bool smooth_vertex(Mesh& mesh, VH v, double floor_q, double min_move) {
   Ball ball;
   if (!gather(v, ball)) return false;
@@ -96,33 +169,23 @@ bool smooth_vertex(Mesh& mesh, VH v, double floor_q, double min_move) {
   }
   if (n == 0) return false;
   target = (1.0 / n) * target;
-  const int segment = iv.segment;
-  if (segment >= 0) target = mesh.project(segment, target);
-  double old_q = -2.0, old_e = -1.0;  // computed when first needed
-  for (double omega : {1.0, 0.5, 0.25}) {
-    Vec2 c = p + omega * (target - p);
-    if (segment >= 0) c = mesh.project(segment, c);
-    // Moves shorter than min_move in the metric, or gaining less than kMinGain, are not
-    // worth it: without these bounds nearly every vertex creeps at every sweep.
-    if (length(iv.m, c - p) < min_move) break;
-    const Metric2 m = metric_in_ball(ball, p, iv, c, mesh.metric_interpolation);
-    const double q = ball_quality_at(ball, c, m, true);
-    if (q < 0.0) continue;
-    if (old_q < -1.0) old_q = ball_quality_at(ball, p, iv.m, false);
-    // Accept a better worst quality, or a lower length energy that keeps the worst
-    // quality above the floor (so that a change of size alone moves vertices too).
-    bool accept = q > old_q + kMinGain;
-    if (!accept && q >= std::min(old_q, floor_q)) {
-      if (old_e < 0.0) old_e = ball_energy_at(ball, p, iv.m, mesh.edge_formula);
-      accept = ball_energy_at(ball, c, m, mesh.edge_formula) < old_e * (1.0 - kMinGain);
-    }
-    if (accept) {
-      v->set_point(Point(c.x, c.y));
-      mesh.set_metric(v, m);
-      return true;
-    }
+  const Curve* line = nullptr;  // the line a sliding vertex projects onto
+  if (iv.curve >= 0) {
+    line = &mesh.curves[iv.curve];
+    if (line->kind() != Curve::line) return slide_on_curve(mesh, v, ball, target, floor_q, min_move);
+    target = line->line_projection(target);
   }
-  return false;
+  auto at = [&](double omega, Vec2& c, double&) {
+    c = p + omega * (target - p);
+    if (line) c = line->line_projection(c);
+    return true;
+  };
+  auto metric_at = [&](Vec2 c, double) { return metric_in_ball(ball, p, iv, c, mesh.metric_interpolation); };
+  auto apply = [&](Vec2 c, double, const Metric2& m) {
+    v->set_point(Point(c.x, c.y));
+    mesh.set_metric(v, m);
+  };
+  return first_good_move(mesh, v, ball, floor_q, min_move, at, metric_at, apply);
 }
 
 // True if v or a neighbour changed since v was last visited: otherwise the result of

@@ -2,8 +2,10 @@
 // metric midpoint, in waves (all long edges in vertex-id order, then the long edges those
 // splits made) until the iteration has grown the vertex count by half, each re-checked
 // when its turn comes (it may be gone by then). The new vertex gets the interpolation
-// (RemeshOptions::metric_interpolation) of the end metrics; a boundary edge's midpoint is
-// put on its segment.
+// (RemeshOptions::metric_interpolation) of the end metrics; a constrained edge's midpoint is
+// put on its curve (projected with the parameters between the ends'), and a constrained
+// edge whose chord is farther than RemeshOptions::hausdorff from its curve is split even
+// if it is short.
 // A split is skipped if a new triangle would not be positively oriented (exact predicate).
 // After the loop, split_large_triangles cuts the longest side of every triangle whose size
 // 3 rho^2 in the metric exceeds RemeshOptions::max_size (rho: radius of its smallest
@@ -50,13 +52,36 @@ double metric_midpoint_geometric(double la, double lb) {
   return std::log(0.5 * (1.0 + r)) / std::log(r);
 }
 
+// A constrained edge whose chord is too far from its curve (RemeshOptions::hausdorff).
+bool too_far(const Mesh& mesh, VH a, VH b) {
+  if (!(mesh.hausdorff > 0.0) || !mesh.curved) return false;
+  const EdgeConstraint* c = mesh.constraint(a, b);
+  return c && mesh.chord_deviation(*c) > mesh.hausdorff;
+}
+
 // Candidates are keyed by (smaller id, larger id): CGAL's edge iterator picks an edge's
 // face by address, and the split point must not depend on that (determinism).
 void push_if_long(const Mesh& mesh, std::vector<Candidate>& queue, VH a, VH b, double max_length) {
   if (a->info().ghost || b->info().ghost) return;
   if (a->info().id > b->info().id) std::swap(a, b);
   const double l = mesh.edge_length(a, b);
-  if (l > max_length) queue.push_back({(float)l, (uint32_t)a->info().id, (uint32_t)b->info().id});
+  if (l > max_length || too_far(mesh, a, b))
+    queue.push_back({(float)l, (uint32_t)a->info().id, (uint32_t)b->info().id});
+}
+
+// Puts the split point p (parameter t along the chord) of constrained edge (a, b) on its
+// curve; false for a frozen edge.
+bool onto_curve(const Mesh& mesh, const EdgeConstraint& on, VH a, VH b, double t, Vec2& p, double& tp) {
+  if (on.curve < 0) return false;
+  const Curve& curve = mesh.curves[on.curve];
+  if (curve.kind() == Curve::line) {
+    p = curve.line_projection(p);
+    return true;
+  }
+  const auto [ta, tb] = Mesh::params(on, a, b);
+  tp = curve.project_local(p, ta, tb, ta + t * (tb - ta));
+  p = curve.evaluate(tp);
+  return true;
 }
 
 // Splits edge (a, b); with min_angle > 0, only if no new triangle has an angle below
@@ -73,12 +98,10 @@ bool try_split(Mesh& mesh, VH a, VH b, std::vector<Candidate>* next, double max_
   const double t = mesh.edge_formula == EdgeLength::mean ? metric_midpoint_mean(la, lb)
                                                          : metric_midpoint_geometric(la, lb);
   Vec2 p = pa + t * e;
-  int segment = -1;
-  if (boundary) {
-    segment = mesh.edge_segment(a, b);
-    if (segment < 0) return false;
-    p = mesh.project(segment, p);
-  }
+  const EdgeConstraint* on = boundary || mesh.interfaces ? mesh.constraint(a, b) : nullptr;
+  double tp = 0.0;
+  if (boundary && !on) return false;
+  if (on && !onto_curve(mesh, *on, a, b, t, p, tp)) return false;
   // New triangles (a, p, c) and (p, b, c) for each real side with apex c.
   for (FH h : {f, g}) {
     if (Mesh::is_ghost(h)) continue;
@@ -94,7 +117,7 @@ bool try_split(Mesh& mesh, VH a, VH b, std::vector<Candidate>* next, double max_
   const double wts[2] = {1.0 - t, t};
   const Metric2 ends[2] = {a->info().m, b->info().m};
   const VH apex_f = f->vertex(i), apex_g = g->vertex(mesh.tds.mirror_index(f, i));
-  VH v = mesh.split_edge(f, i, p, interpolate_metric(mesh.metric_interpolation, ends, wts, 2), segment);
+  VH v = mesh.split_edge(f, i, p, interpolate_metric(mesh.metric_interpolation, ends, wts, 2), on, tp);
   if (next)  // the new edges that are still long, for the next wave
     for (VH x : {a, b, apex_f, apex_g}) push_if_long(mesh, *next, v, x, max_len);
   return true;
@@ -103,8 +126,9 @@ bool try_split(Mesh& mesh, VH a, VH b, std::vector<Candidate>* next, double max_
 }  // namespace
 
 MeshArrays split_edges(const MeshArrays& in, const std::vector<std::array<int64_t, 2>>& edges,
-                       double min_angle_deg, long long& count) {
-  Mesh mesh(in);
+                       double min_angle_deg, long long& count, const Geometry* geometry,
+                       GeometryOut* geometry_out) {
+  Mesh mesh(in, {}, geometry);
   count = 0;
   // Every listed pair must be an edge of the input; one that an earlier split in this
   // call already cut (or a duplicate) is skipped.
@@ -114,7 +138,7 @@ MeshArrays split_edges(const MeshArrays& in, const std::vector<std::array<int64_
     // false if gone, if it would invert or if it breaks the angle floor
     if (try_split(mesh, a, b, nullptr, 0.0, min_angle_deg * M_PI / 180.0)) ++count;
   }
-  return mesh.to_arrays();
+  return mesh.to_arrays(geometry_out);
 }
 
 void require_edges(const Mesh& mesh, int64_t n, const std::vector<std::array<int64_t, 2>>& edges) {

@@ -3,7 +3,8 @@
 // predicate) and the flip improves the criterion: the worse of the two metric qualities
 // (default), or the paper's criterion, the larger interpolation-error constant
 // max(E_K1, E_K2) of ERRATA item 1, both triangles measured under the mean metric of the
-// quadrilateral's four vertices. Flipped edges' neighbours are re-queued.
+// quadrilateral's four vertices. Flipped edges' neighbours are re-queued. Constrained
+// edges (interfaces) are never flipped.
 // Refs: the paper, section 4; CGAL TDS flip; Omega_h swap2d.
 #include <algorithm>
 #include <deque>
@@ -45,6 +46,7 @@ long long swap_edges(Mesh& mesh, const RemeshOptions& opts, long long since) {
     FH g = f->neighbor(i);
     if (Mesh::is_ghost(f) || Mesh::is_ghost(g)) return;
     VH u = f->vertex(ccw(i)), w = f->vertex(cw(i));
+    if (mesh.interfaces && mesh.constraint(u, w)) return;
     const Quad q{f->vertex(i), u, g->vertex(mesh.tds.mirror_index(f, i)), w};
     if (flip_gain(q, opts) <= 0.0) return;
     queue.push_back({std::min(u->info().id, w->info().id), std::max(u->info().id, w->info().id)});
@@ -61,6 +63,7 @@ long long swap_edges(Mesh& mesh, const RemeshOptions& opts, long long since) {
     if (!find_edge(mesh.tds, u, w, f, i)) continue;
     FH g = f->neighbor(i);
     if (Mesh::is_ghost(f) || Mesh::is_ghost(g)) continue;
+    if (mesh.interfaces && mesh.constraint(u, w)) continue;
     const int j = mesh.tds.mirror_index(f, i);
     const Quad q{f->vertex(i), u, g->vertex(j), w};
     if (flip_gain(q, opts) <= 0.0) continue;

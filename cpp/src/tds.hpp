@@ -4,13 +4,16 @@
 // Each boundary loop is closed by a "ghost" vertex of its own, coned to the loop, so the
 // TDS is a topological sphere for any polygonal domain (L-shapes, holes): faces with a
 // ghost vertex are ghost faces and edges between a real and a ghost face are boundary
-// edges. Boundary vertices slide along straight boundary segments between corners.
+// edges. Constrained edges (every boundary edge, and the interface edges of a geometry)
+// lie on curves (curve.hpp): the caller's, or without a geometry the straight boundary
+// segments between corners derived from the mesh. A vertex inside a curve slides along
+// it; corners (curve ends, vertices on two curves) never move. Faces carry a label.
 // CGAL types stay in this header and the .cpp files.
 #pragma once
 
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
 #include <CGAL/Triangulation_data_structure_2.h>
-#include <CGAL/Triangulation_face_base_2.h>
+#include <CGAL/Triangulation_face_base_with_info_2.h>
 #include <CGAL/Triangulation_vertex_base_with_info_2.h>
 
 #include <chrono>
@@ -18,6 +21,7 @@
 #include <unordered_map>
 #include <vector>
 
+#include "anisoadapt/curve.hpp"
 #include "anisoadapt/metric.hpp"
 #include "anisoadapt/quality.hpp"
 #include "anisoadapt/remesh.hpp"
@@ -27,21 +31,25 @@ namespace anisoadapt {
 struct VertexInfo {
   int64_t id = -1;
   Metric2 m;  // its logarithm is computed where needed (memory: 24 bytes a vertex)
-  int segment = -1;  // boundary segment of a sliding boundary vertex, else -1
+  int curve = -1;  // the curve a sliding vertex (not a corner) lies inside, else -1
   bool corner = false;
   bool ghost = false;
 };
 
 using Kernel = CGAL::Exact_predicates_inexact_constructions_kernel;
 using Vb = CGAL::Triangulation_vertex_base_with_info_2<VertexInfo, Kernel>;
-using Fb = CGAL::Triangulation_face_base_2<Kernel>;
+using Fb = CGAL::Triangulation_face_base_with_info_2<int64_t, Kernel>;  // info: the label
 using TDS = CGAL::Triangulation_data_structure_2<Vb, Fb>;
 using VH = TDS::Vertex_handle;
 using FH = TDS::Face_handle;
 using Point = Kernel::Point_2;
 
-struct Segment {
-  Vec2 a, b;
+// A constrained edge: its curve (-1: a frozen edge, see Geometry::complete) and the
+// curve's parameters at its ends, t_lo at the end of smaller id (kept for curves that
+// are not lines; a line projects without them).
+struct EdgeConstraint {
+  int curve = -1;
+  double t_lo = 0.0, t_hi = 0.0;
 };
 
 inline int ccw(int i) { return (i + 1) % 3; }
@@ -66,12 +74,23 @@ class Mesh {
  public:
   // Validates (throws std::invalid_argument); polls should_stop while it works and throws
   // ConstructionInterrupted if it returns true.
-  explicit Mesh(const MeshArrays& in, std::function<bool()> should_stop = {});
-  MeshArrays to_arrays() const;
-  void export_to(const OutputAllocator& allocate) const;  // real vertices and faces
+  // With `geometry` (curves, constrained edges, labels; checked, vertices snapped onto
+  // their curves) or without: straight segments between the corners the boundary makes.
+  explicit Mesh(const MeshArrays& in, std::function<bool()> should_stop = {},
+                const Geometry* geometry = nullptr);
+  MeshArrays to_arrays(GeometryOut* geometry = nullptr) const;
+  // Real vertices and faces; with `geometry`, also the labels and constrained edges.
+  void export_to(const OutputAllocator& allocate, GeometryOut* geometry = nullptr) const;
 
   TDS tds;
-  std::vector<Segment> segments;
+  std::vector<Curve> curves;
+  // Every constrained edge by edge_key: the boundary edges, and a geometry's interfaces.
+  std::unordered_map<uint64_t, EdgeConstraint> constrained;
+  std::vector<double> param;  // by id, when `curved`: a sliding vertex's curve parameter
+  bool curved = false;      // some curve is not a line (parameters are kept)
+  bool interfaces = false;  // some constrained edge is interior
+  bool labelled = false;    // faces carry the caller's labels
+  double hausdorff = 0.0;   // RemeshOptions::hausdorff (0: off)
   std::vector<VH> by_id;  // vertex handle by id; ghosts included
   std::vector<char> alive;
   long long n_real_vertices = 0;
@@ -147,7 +166,26 @@ class Mesh {
   static bool is_ghost(FH f) {
     return f->vertex(0)->info().ghost || f->vertex(1)->info().ghost || f->vertex(2)->info().ghost;
   }
-  static bool is_boundary_vertex(VH v) { return v->info().corner || v->info().segment >= 0; }
+  // Whether v may end a constrained edge (it is a corner or slides on a curve).
+  static bool on_curve(VH v) { return v->info().corner || v->info().curve >= 0; }
+  static uint64_t edge_key(int64_t a, int64_t b) {
+    return a < b ? ((uint64_t)a << 32) | (uint64_t)b : ((uint64_t)b << 32) | (uint64_t)a;
+  }
+  // The constraint of edge (a, b), or null if it is not constrained.
+  const EdgeConstraint* constraint(VH a, VH b) const {
+    if (!on_curve(a) || !on_curve(b)) return nullptr;
+    auto it = constrained.find(edge_key(a->info().id, b->info().id));
+    return it == constrained.end() ? nullptr : &it->second;
+  }
+  // The parameters of the constrained edge's ends, a's first.
+  static std::pair<double, double> params(const EdgeConstraint& c, VH a, VH b) {
+    return a->info().id < b->info().id ? std::make_pair(c.t_lo, c.t_hi) : std::make_pair(c.t_hi, c.t_lo);
+  }
+  // How far the chord (a, b) of constraint c is from its curve (0 for lines).
+  double chord_deviation(const EdgeConstraint& c) const {
+    if (c.curve < 0 || curves[c.curve].kind() == Curve::line) return 0.0;
+    return curves[c.curve].chord_deviation(c.t_lo, c.t_hi);
+  }
   bool valid(int64_t id) const { return id >= 0 && id < (int64_t)by_id.size() && alive[id]; }
 
   void set_metric(VH v, const Metric2& m) const {
@@ -162,15 +200,22 @@ class Mesh {
     return quality(pos(f->vertex(0)), pos(f->vertex(1)), pos(f->vertex(2)),
                    maxdet(f->vertex(0)->info().m, f->vertex(1)->info().m, f->vertex(2)->info().m));
   }
-  // Segment of the boundary edge (a, b), or -1 if both are corners with no segment known.
-  int edge_segment(VH a, VH b) const;
-  // Projects p onto a boundary segment (exactly for axis-aligned segments).
-  Vec2 project(int segment, Vec2 p) const;
-
-  // Splits edge (f, i) at p with metric m; returns the new vertex.
-  VH split_edge(FH f, int i, Vec2 p, const Metric2& m, int segment);
-  // Removes vertex `gone` by collapsing it onto `keep` (they must share an edge).
+  // Splits edge (f, i) at p with metric m; on a constrained edge, `on` is its constraint
+  // and t the parameter of p on its curve (p on the curve). Returns the new vertex; its
+  // faces take the labels of the faces they split.
+  VH split_edge(FH f, int i, Vec2 p, const Metric2& m, const EdgeConstraint* on = nullptr, double t = 0.0);
+  // Removes vertex `gone` by collapsing it onto `keep` (they must share an edge; a
+  // sliding `gone` along its constrained edge, collapse_keeps_curves).
   void collapse_edge(VH gone, VH keep);
+  // For a sliding vertex v: its constrained neighbours along its curve, and their
+  // parameters (false if it has not exactly two).
+  bool curve_neighbours(VH v, VH nb[2], double t[2]) const;
+  // Whether merging the sliding vertex `gone` into `keep` keeps the constrained edges on
+  // their curve: along a constrained edge, with no chord farther than `hausdorff` (if > 0)
+  // from the curve and no constrained edge merged into another.
+  bool collapse_keeps_curves(VH gone, VH keep) const;
+  // Moves the sliding vertex v to P(t) of its curve (parameters updated).
+  void slide(VH v, Vec2 p, double t);
 
   // Minimum quality of the real faces around v.
   static double ball_min_quality(VH v);
@@ -179,12 +224,17 @@ class Mesh {
   // The constructor's steps: the vertices and real faces (their half-edges returned), one
   // boundary loop closed by a ghost vertex (corners and segments marked), and the check
   // that each of the n real vertices has a single fan of faces.
-  HalfEdgeMap create_faces(const MeshArrays& in);
+  HalfEdgeMap create_faces(const MeshArrays& in, const std::vector<int64_t>* labels);
+  void export_geometry(const std::vector<int64_t>& index, GeometryOut& out) const;
   void close_loop(const std::vector<int64_t>& loop, const Boundary& boundary,
-                  const std::vector<Vec2>& points, HalfEdgeMap& half);
+                  const std::vector<Vec2>& points, HalfEdgeMap& half, bool derive);
   void check_single_fans(int64_t n);
+  // constraints.cpp: the caller's geometry (checked, vertices snapped), or without curves
+  // the label interfaces as straight segments between the corners they make.
+  void apply_curves(const Geometry& geometry);
+  void derive_interfaces();
+  void set_constraint(VH a, VH b, int curve, double ta, double tb);
 
-  std::vector<std::pair<int64_t, int64_t>> corner_pairs_;  // segment endpoints (corner ids)
   long long polls_ = 0;
   std::chrono::steady_clock::time_point last_poll_ = std::chrono::steady_clock::now();
 };

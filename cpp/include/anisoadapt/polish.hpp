@@ -10,9 +10,12 @@
 #include <string>
 #include <vector>
 
+#include "anisoadapt/curve.hpp"
 #include "anisoadapt/metric.hpp"
 
 namespace anisoadapt {
+
+struct Geometry;  // remesh.hpp
 
 // Mirrors the pass-loop fields of anisoadapt.options.PolishOptions.
 struct PolishSettings {
@@ -55,12 +58,16 @@ class Polisher {
   // current per-triangle errors (in the estimator's units: maxima, or Lp contributions),
   // shape (n, row-major 2x2) the step shape M^-1/2 per
   // vertex, active (n, or empty for all) the vertices that may move. Boundary vertices
-  // slide along their straight segment, corners stay (boundary_info). Throws
-  // std::invalid_argument naming the first bad value.
+  // slide along their straight segment, corners stay (boundary_info). With a `geometry`
+  // (struct Geometry, remesh.hpp; edge_curves need not list every boundary edge) the
+  // vertices are classified by curve_kinds instead: a vertex inside a line curve
+  // (boundary or interface) slides along it, its candidates projected onto the line;
+  // corners, vertices of unlisted boundary edges and vertices inside curves that are not
+  // lines stay where they are. Throws std::invalid_argument naming the first bad value.
   Polisher(std::vector<Vec2> points, std::vector<std::array<int64_t, 3>> triangles,
            std::vector<double> fv, std::vector<double> errors,
            std::vector<std::array<double, 4>> shape, std::vector<uint8_t> active,
-           ErrorEstimator estimator, PolishSettings settings);
+           ErrorEstimator estimator, PolishSettings settings, const Geometry* geometry = nullptr);
 
   // Starts the next pass with its directions rotated by theta_offset (a fraction of the
   // angle between two directions) and returns how many points f is needed at:
@@ -113,6 +120,8 @@ class Polisher {
   std::vector<uint8_t> active_;
   std::vector<int8_t> kind_;
   std::vector<Vec2> slide_;  // per sliding vertex: its segment direction in unit metric length
+  std::vector<int> line_;    // with a geometry: per vertex the line it slides on, or -1
+  std::vector<Curve> lines_;
   std::vector<int64_t> ball_start_, ball_;  // vertex -> triangles, compressed rows
   ErrorEstimator est_;
   PolishSettings opts_;

@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "anisoadapt/curve.hpp"
 #include "anisoadapt/metric.hpp"
 
 namespace anisoadapt {
@@ -46,6 +47,10 @@ struct RemeshOptions {
   // sqrt((la^2 + lb^2) / 2) (mean) or (la - lb) / ln(la / lb) (geometric), la and lb the
   // edge's lengths in its end metrics; the split point halves the length measured so.
   EdgeLength edge_length = EdgeLength::mean;
+  // With a geometry: a constrained edge whose chord is farther than this from its curve
+  // is split (also when short), and no collapse makes such a chord (absolute length; 0:
+  // off).
+  double hausdorff = 0.0;
 };
 
 constexpr int kHistogramBins = 12;
@@ -78,6 +83,31 @@ struct MeshArrays {
   std::vector<Metric2> metric;
 };
 
+// The geometry a mesh lives on (issue 16): curves, the constrained edges (a, b, curve)
+// that lie on them (every boundary edge, and interfaces between subdomains) and a label
+// per triangle. Vertices inside a curve slide along it; vertices at a curve's end or on
+// two curves are corners and never move; constrained edges are never swapped; labels
+// travel with the triangles. Without curves but with labels, the edges between
+// differently labelled triangles are interfaces made of straight segments (derived like
+// the boundary's: corners where they turn or meet). With `complete` every boundary edge
+// must be listed; without (the listed-edge operations, on a window of a larger mesh) an
+// unlisted boundary edge is frozen: never split, its ends corners.
+struct Geometry {
+  std::vector<Curve> curves;
+  std::vector<std::array<int64_t, 3>> edge_curves;
+  std::vector<int64_t> labels;  // one per triangle, or empty
+  bool with_curves = false;
+  bool complete = true;
+};
+
+// What a mesh built with a Geometry gives back beside its arrays: the label of each
+// triangle and its constrained edges (a < b, curve), sorted. Without curves the curve
+// index is that of the straight segment the core derived (boundary segments first).
+struct GeometryOut {
+  std::vector<int64_t> labels;
+  std::vector<std::array<int64_t, 3>> edge_curves;
+};
+
 // Adapts the mesh so that every edge has metric length in
 // [min_length_desired, max_length_desired]. Validates the input (throws
 // std::invalid_argument naming the problem). `should_stop`, if given, is polled every
@@ -98,15 +128,20 @@ struct OutputBuffers {
 using OutputAllocator = std::function<OutputBuffers(size_t n_points, size_t n_triangles)>;
 // An allocator that resizes the vectors of `out`.
 OutputAllocator into_arrays(MeshArrays& out);
+// With `geometry` (and `geometry_out` for the labels and constrained edges of the result).
 void remesh_into(const MeshArrays& in, const RemeshOptions& opts, RemeshStats& stats,
-                 const std::function<bool()>& should_stop, const OutputAllocator& allocate);
+                 const std::function<bool()>& should_stop, const OutputAllocator& allocate,
+                 const Geometry* geometry = nullptr, GeometryOut* geometry_out = nullptr);
 
 // Splits each listed edge (pairs of vertex indices of `in`) at its metric midpoint;
 // `count` is the number actually split. A split is skipped if its edge is already gone,
 // if it would invert a triangle, or if a new angle would fall below
 // min(min_angle_deg, the smallest angle of the triangles it replaces).
+// With `geometry`, a constrained edge is split at a point of its curve (a frozen one
+// never), the labels are kept and `geometry_out` filled.
 MeshArrays split_edges(const MeshArrays& in, const std::vector<std::array<int64_t, 2>>& edges,
-                       double min_angle_deg, long long& count);
+                       double min_angle_deg, long long& count, const Geometry* geometry = nullptr,
+                       GeometryOut* geometry_out = nullptr);
 
 // Merges the first vertex of each listed pair (indices of `in`) into the second, in
 // order; `count` is the number done. A collapse is skipped if an end is already gone or
@@ -115,8 +150,13 @@ MeshArrays split_edges(const MeshArrays& in, const std::vector<std::array<int64_
 // would fall below min(min_angle_deg, the smallest angle of the first vertex's ball).
 // Vertices keep their order (the merged ones are dropped); `kept` lists the input
 // indices of the survivors, ascending.
+// With `geometry`, the remesher's rules for curves: a sliding vertex goes only along its
+// constrained edge, onto a vertex of the same curve, and not if the new chord would be
+// farther than `hausdorff` (> 0) from the curve; corners never go.
 MeshArrays collapse_edges(const MeshArrays& in, const std::vector<std::array<int64_t, 2>>& pairs,
-                          double min_angle_deg, long long& count, std::vector<int64_t>& kept);
+                          double min_angle_deg, long long& count, std::vector<int64_t>& kept,
+                          const Geometry* geometry = nullptr, GeometryOut* geometry_out = nullptr,
+                          double hausdorff = 0.0);
 
 // Bounds the growth of the metric along edges (anisotropic gradation, Alauzet 2010,
 // "Size gradation control of anisotropic meshes"): sizes may grow by at most `beta`
@@ -132,6 +172,14 @@ std::vector<Metric2> gradate(const std::vector<Vec2>& points,
 void boundary_info(const std::vector<Vec2>& points,
                    const std::vector<std::array<int64_t, 3>>& triangles,
                    std::vector<int8_t>& kind, std::vector<Vec2>& direction);
+
+// The Polisher's classification of the vertices of a mesh with a geometry (complete or
+// not; checked as the remesher checks it): kind 0 free, 1 sliding along the line
+// curves[line[v]], 2 fixed (corners, frozen vertices, vertices inside a curve that is not
+// a line). `curves` receives the curves (the caller's, or the derived straight segments).
+void curve_kinds(const std::vector<Vec2>& points, const std::vector<std::array<int64_t, 3>>& triangles,
+                 const Geometry& geometry, std::vector<int8_t>& kind, std::vector<int>& line,
+                 std::vector<Curve>& curves);
 
 // Greedy independent set of `order` (vertices in priority order) in the vertex graph
 // of the mesh, skipping corners.
