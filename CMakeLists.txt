@@ -16,7 +16,7 @@ find_package(pybind11 CONFIG REQUIRED)
 option(ANISOADAPT_SANITIZE "Build the core with -fsanitize=address,undefined" OFF)
 
 python_add_library(_core MODULE
-  cpp/bindings/module.cpp
+  cpp/bindings/module.cpp cpp/bindings/geometry.cpp
   cpp/src/mesh.cpp cpp/src/boundary.cpp cpp/src/curve.cpp cpp/src/constraints.cpp cpp/src/curve_kinds.cpp
   cpp/src/split.cpp
   cpp/src/collapse.cpp

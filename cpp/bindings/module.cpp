@@ -10,6 +10,7 @@
 #include <string>
 
 #include "arrays.hpp"
+#include "geometry.hpp"
 #include "anisoadapt/quality.hpp"
 #include "anisoadapt/recovery.hpp"
 #include "anisoadapt/remesh.hpp"
@@ -185,6 +186,7 @@ PYBIND11_MODULE(_core, m) {
   static_assert(sizeof(Vec2) == 2 * sizeof(double) && sizeof(Metric2) == 3 * sizeof(double));
   bind_locate(m);
   bind_polish(m);
+  bindings::bind_curves(m);
 
   py::enum_<SwapCriterion>(m, "SwapCriterion")
       .value("quality", SwapCriterion::quality)
@@ -214,12 +216,16 @@ PYBIND11_MODULE(_core, m) {
       .def_readwrite("metric_interpolation", &RemeshOptions::metric_interpolation)
       .def_readwrite("max_vertices", &RemeshOptions::max_vertices)
       .def_readwrite("max_size", &RemeshOptions::max_size)
-      .def_readwrite("edge_length", &RemeshOptions::edge_length);
+      .def_readwrite("edge_length", &RemeshOptions::edge_length)
+      .def_readwrite("hausdorff", &RemeshOptions::hausdorff);
 
   m.def(
       "remesh",
-      [](const F64& points, const I64& triangles, const F64& metric, const RemeshOptions& opts) {
+      [](const F64& points, const I64& triangles, const F64& metric, const RemeshOptions& opts,
+         const py::object& curves, const py::object& edge_curves, const py::object& triangle_labels) {
         MeshArrays in = mesh_arrays(points, triangles, metric);
+        const auto geometry = bindings::geometry_from(curves, edge_curves, triangle_labels, in.triangles.size(), true);
+        GeometryOut geometry_out;
         RemeshStats stats;
         py::array_t<double> p_out;
         py::array_t<int64_t> t_out;
@@ -242,50 +248,86 @@ PYBIND11_MODULE(_core, m) {
             m_out = py::array_t<double>({(py::ssize_t)n_points, (py::ssize_t)3});
             return OutputBuffers{p_out.mutable_data(), t_out.mutable_data(), m_out.mutable_data()};
           };
-          remesh_into(in, opts, stats, stop, allocate);
+          remesh_into(in, opts, stats, stop, allocate, geometry.get(), geometry ? &geometry_out : nullptr);
         }
-        return py::make_tuple(p_out, t_out, m_out, stats_dict(stats));
+        py::tuple base = py::make_tuple(p_out, t_out, m_out, stats_dict(stats));
+        if (!geometry) return base;
+        return py::tuple(base + bindings::geometry_result(geometry_out));
       },
       py::arg("points"), py::arg("triangles"), py::arg("metric"), py::arg("options"),
-      "remesh(points (n,2), triangles (m,3) CCW, metric (n,3) packed (xx, xy, yy), options)\n"
-      "-> (points, triangles, metric, stats)");
+      py::arg("curves") = py::none(), py::arg("edge_curves") = py::none(),
+      py::arg("triangle_labels") = py::none(),
+      "remesh(points (n,2), triangles (m,3) CCW, metric (n,3) packed (xx, xy, yy), options,\n"
+      "curves=None, edge_curves=None, triangle_labels=None)\n"
+      "-> (points, triangles, metric, stats), or with a geometry\n"
+      "-> (points, triangles, metric, stats, triangle_labels (m',) int64, edge_curves (k',3) int64).\n\n"
+      "curves: list of (kind, data) (0 line [ax, ay, bx, by], 1 arc [cx, cy, r, t0, t1],\n"
+      "2 cubic Hermite [K, s_0..s_K, x_0, y_0, .., dx_0, dy_0, ..]); edge_curves (k,3) int:\n"
+      "rows (a, b, curve), every boundary edge once and every interface edge; triangle_labels\n"
+      "(m,) int. Vertices of listed edges must lie within 1e-6 of the curve's size (plus 1e-9 of\n"
+      "the mesh's) of their curve and are snapped onto it; vertices inside a curve slide along\n"
+      "it, curve ends and vertices on two curves are corners and never move; listed edges are\n"
+      "never swapped, their splits land on the curve; options.hausdorff > 0 splits listed edges\n"
+      "whose chord is farther than that from the curve and refuses collapses making one.\n"
+      "With triangle_labels and no curves, the edges between different labels are kept as\n"
+      "straight interfaces, and the returned edge_curves give the straight segments the core\n"
+      "derived (its own numbering: boundary segments, then interfaces). The returned\n"
+      "edge_curves rows are (a < b, curve), sorted.");
 
   m.def(
       "split_edges",
       [](const F64& points, const I64& triangles, const F64& metric, const I64& edges,
-         double min_angle_deg) {
+         double min_angle_deg, const py::object& curves, const py::object& edge_curves,
+         const py::object& triangle_labels) {
         long long count = 0;
-        MeshArrays out = split_edges(mesh_arrays(points, triangles, metric),
-                                     to_vector<std::array<int64_t, 2>>(edges, "edges", 2), min_angle_deg, count);
-        return py::make_tuple(vec2_rows(out.points), rows(out.triangles, 3), metric_rows(out.metric), count);
+        MeshArrays in = mesh_arrays(points, triangles, metric);
+        const auto geometry = bindings::geometry_from(curves, edge_curves, triangle_labels, in.triangles.size(), false);
+        GeometryOut g;
+        MeshArrays out = split_edges(in, to_vector<std::array<int64_t, 2>>(edges, "edges", 2), min_angle_deg,
+                                     count, geometry.get(), &g);
+        py::tuple base = py::make_tuple(vec2_rows(out.points), rows(out.triangles, 3), metric_rows(out.metric), count);
+        return geometry ? py::tuple(base + bindings::geometry_result(g)) : base;
       },
       py::arg("points"), py::arg("triangles"), py::arg("metric"), py::arg("edges"),
-      py::arg("min_angle_deg") = 0.0,
+      py::arg("min_angle_deg") = 0.0, py::kw_only(), py::arg("curves") = py::none(),
+      py::arg("edge_curves") = py::none(), py::arg("triangle_labels") = py::none(),
       "Split the listed edges at their metric midpoints, skipping those that are gone, would\n"
       "invert or would make an angle below min(min_angle_deg, the replaced triangles' smallest)\n"
-      "-> (points, triangles, metric, count).");
+      "-> (points, triangles, metric, count), or with a geometry (as remesh's, but edge_curves\n"
+      "need not list every boundary edge: an unlisted one is frozen, never split)\n"
+      "-> (points, triangles, metric, count, triangle_labels, edge_curves): a listed edge is\n"
+      "split at a point of its curve.");
 
   m.def(
       "collapse_edges",
       [](const F64& points, const I64& triangles, const F64& metric, const I64& pairs,
-         double min_angle_deg) {
+         double min_angle_deg, const py::object& curves, const py::object& edge_curves,
+         const py::object& triangle_labels, double hausdorff) {
         long long count = 0;
         std::vector<int64_t> kept;
-        MeshArrays out = collapse_edges(mesh_arrays(points, triangles, metric),
-                                        to_vector<std::array<int64_t, 2>>(pairs, "pairs", 2), min_angle_deg,
-                                        count, kept);
+        MeshArrays in = mesh_arrays(points, triangles, metric);
+        const auto geometry = bindings::geometry_from(curves, edge_curves, triangle_labels, in.triangles.size(), false);
+        GeometryOut g;
+        MeshArrays out = collapse_edges(in, to_vector<std::array<int64_t, 2>>(pairs, "pairs", 2), min_angle_deg,
+                                        count, kept, geometry.get(), &g, hausdorff);
         py::array_t<int64_t> kept_out((py::ssize_t)kept.size());
         std::copy(kept.begin(), kept.end(), kept_out.mutable_data());
-        return py::make_tuple(vec2_rows(out.points), rows(out.triangles, 3), metric_rows(out.metric), count,
-                              kept_out);
+        py::tuple base = py::make_tuple(vec2_rows(out.points), rows(out.triangles, 3), metric_rows(out.metric),
+                                        count, kept_out);
+        return geometry ? py::tuple(base + bindings::geometry_result(g)) : base;
       },
       py::arg("points"), py::arg("triangles"), py::arg("metric"), py::arg("pairs"),
-      py::arg("min_angle_deg") = 0.0,
+      py::arg("min_angle_deg") = 0.0, py::kw_only(), py::arg("curves") = py::none(),
+      py::arg("edge_curves") = py::none(), py::arg("triangle_labels") = py::none(),
+      py::arg("hausdorff") = 0.0,
       "Merge the first vertex of each (gone, keep) pair into the second, in order, skipping\n"
       "collapses whose ends are gone, that would move a corner or leave the boundary, fail the\n"
       "link condition, invert, or make an angle below min(min_angle_deg, the ball's smallest)\n"
       "-> (points, triangles, metric, count, kept): the survivors keep their order, kept lists\n"
-      "their input indices.");
+      "their input indices. With a geometry (as split_edges') a vertex inside a curve goes only\n"
+      "along its listed edge onto a vertex of the same curve, and not if the new chord would be\n"
+      "farther than hausdorff (> 0) from the curve\n"
+      "-> (points, triangles, metric, count, kept, triangle_labels, edge_curves).");
 
   m.def(
       "gradate",

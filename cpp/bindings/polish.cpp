@@ -11,6 +11,7 @@
 #include <string>
 
 #include "arrays.hpp"
+#include "geometry.hpp"
 #include "anisoadapt/polish.hpp"
 
 namespace py = pybind11;
@@ -59,7 +60,9 @@ std::unique_ptr<Polisher> make_polisher(const py::object& points, const py::obje
                                         const py::object& vertex_values, const py::object& errors,
                                         const py::object& shapes, const py::object& nodes,
                                         const py::object& fit, const py::object& active,
-                                        PolishSettings s, double norm, const py::object& weights) {
+                                        PolishSettings s, double norm, const py::object& weights,
+                                        const py::object& curves, const py::object& edge_curves,
+                                        const py::object& triangle_labels) {
   const F64 p = real_array(points, "points", {-1, 2});
   const py::ssize_t n = p.shape(0);
   const py::array tri = as_array(triangles, "triangles");
@@ -95,10 +98,12 @@ std::unique_ptr<Polisher> make_polisher(const py::object& points, const py::obje
   }
   std::vector<std::array<int64_t, 3>> tv(t.shape(0));
   if (!tv.empty()) std::memcpy(tv.data(), t.data(), t.size() * sizeof(int64_t));
+  const auto geometry = bindings::geometry_from(curves, edge_curves, triangle_labels, tv.size(), false);
   return std::make_unique<Polisher>(rows_of<Vec2>(p), std::move(tv),
                                     std::vector<double>(fv.data(), fv.data() + n),
                                     std::vector<double>(err.data(), err.data() + err.size()),
-                                    rows_of<std::array<double, 4>>(sh), std::move(act), std::move(est), s);
+                                    rows_of<std::array<double, 4>>(sh), std::move(act), std::move(est), s,
+                                    geometry.get());
 }
 
 py::tuple propose(Polisher& self, double theta_offset) {
@@ -136,15 +141,22 @@ void bind_polish(py::module_& m) {
                        "norm: inf judges moves on the ball's maximum error; a finite p >= 1 on the sum\n"
                        "of its triangles' Lp contributions area x sum_r weights[r] |e_r|^p over the\n"
                        "estimator's samples (weights (d,), or (k,) without a fit: required), with the\n"
-                       "errors given in those units.")
+                       "errors given in those units.\n\n"
+                       "curves, edge_curves, triangle_labels (keywords, as _core.remesh's; edge_curves\n"
+                       "need not list every boundary edge, and an unlisted boundary edge's vertices stay):\n"
+                       "a vertex inside a line curve (boundary or interface) slides along the line;\n"
+                       "corners and vertices inside curves that are not lines (arcs, splines) are held\n"
+                       "fixed. Without curves but with triangle_labels, the label interfaces are\n"
+                       "straight curves of their own. The triangles never change, nor do their labels.")
       .def(py::init([](const py::object& points, const py::object& triangles, const py::object& fv,
                        const py::object& errors, const py::object& shapes, const py::object& nodes,
                        const py::object& fit, const py::object& active, double min_angle,
                        double fraction, double tail, int directions, int iterations, int patience,
-                       double norm, const py::object& weights) {
+                       double norm, const py::object& weights, const py::object& curves,
+                       const py::object& edge_curves, const py::object& triangle_labels) {
              return make_polisher(points, triangles, fv, errors, shapes, nodes, fit, active,
                                   PolishSettings{min_angle, fraction, tail, directions, iterations, patience},
-                                  norm, weights);
+                                  norm, weights, curves, edge_curves, triangle_labels);
            }),
            py::arg("points"), py::arg("triangles"), py::arg("vertex_values"), py::arg("errors"),
            py::arg("shapes"), py::arg("nodes"), py::arg("fit") = py::none(),
@@ -152,7 +164,9 @@ void bind_polish(py::module_& m) {
            py::arg("fraction") = defaults.fraction, py::arg("tail") = defaults.tail,
            py::arg("directions") = defaults.directions, py::arg("iterations") = defaults.iterations,
            py::arg("patience") = defaults.patience,
-           py::arg("norm") = std::numeric_limits<double>::infinity(), py::arg("weights") = py::none())
+           py::arg("norm") = std::numeric_limits<double>::infinity(), py::arg("weights") = py::none(),
+           py::arg("curves") = py::none(), py::arg("edge_curves") = py::none(),
+           py::arg("triangle_labels") = py::none())
       .def("propose", &propose, py::arg("theta_offset"),
            "propose(theta_offset) -> (x (q,), y (q,)): where f is needed for the next pass, its\n"
            "directions rotated by theta_offset (in [0, 1): a fraction of the angle between two):\n"

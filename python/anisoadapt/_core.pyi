@@ -1,10 +1,16 @@
 """Type stubs of the C++ core (cpp/bindings/module.cpp)."""
 
+from collections.abc import Sequence
+
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 F64 = NDArray[np.float64]
 I64 = NDArray[np.int64]
+#: A curve across the binding: (kind, data); kind 0 line [ax, ay, bx, by] (t in [0, 1]),
+#: 1 circular arc [cx, cy, r, t0, t1] (t between t0 and t1), 2 cubic Hermite spline
+#: [K, s_0..s_K, x_0, y_0, .., x_K, y_K, dx_0, dy_0, .., dx_K, dy_K] (t in [s_0, s_K]).
+CurveData = tuple[int, ArrayLike]
 
 class MeshTopologyError(RuntimeError): ...
 
@@ -38,15 +44,52 @@ class RemeshOptions:
     max_vertices: int
     max_size: float
     edge_length: EdgeLength
+    hausdorff: float
     def __init__(self) -> None: ...
 
-def remesh(points: F64, triangles: I64, metric: F64, options: RemeshOptions) -> tuple[F64, I64, F64, dict]:
-    """-> (points, triangles, metric, stats); stats: splits, collapses, swaps, smooths,
-    size_splits, iterations, converged, stalled, capped (the vertex cap stopped a split;
-    converged is then False), length_histogram, quality_histogram, min_length, max_length,
-    min_quality, fraction_lengths_in_range, seconds, interrupted, history."""
-def split_edges(points: F64, triangles: I64, metric: F64, edges: I64, min_angle_deg: float = 0.0) -> tuple[F64, I64, F64, int]: ...
-def collapse_edges(points: F64, triangles: I64, metric: F64, pairs: I64, min_angle_deg: float = 0.0) -> tuple[F64, I64, F64, int, I64]: ...
+def remesh(points: F64, triangles: I64, metric: F64, options: RemeshOptions,
+           curves: Sequence[CurveData] | None = None, edge_curves: I64 | None = None,
+           triangle_labels: I64 | None = None) -> tuple:
+    """-> (points, triangles, metric, stats) without a geometry (bit for bit today's), or
+    -> (points, triangles, metric, stats, triangle_labels (m,) int64, edge_curves (k, 3) int64)
+    with `curves` + `edge_curves` and/or `triangle_labels`.
+
+    stats: splits, collapses, swaps, smooths, size_splits, iterations, converged, stalled,
+    capped (the vertex cap stopped a split; converged is then False), length_histogram,
+    quality_histogram, min_length, max_length, min_quality, fraction_lengths_in_range,
+    seconds, interrupted, history.
+
+    edge_curves rows (a, b, curve): every boundary edge exactly once, and every interface
+    edge (between triangles of different labels, or any interior edge to keep on a curve).
+    Every vertex of a listed edge must lie within 1e-6 x its curve's size + 1e-9 x the
+    mesh's of the curve (ValueError naming vertex, curve and distance) and is snapped onto
+    it (ValueError if that turns a triangle). Vertices inside a curve slide along it; curve
+    ends, vertices on two curves or on other than two listed edges are corners and never
+    move; listed edges are never swapped, their split points lie on the curve; labels go
+    with the triangles. options.hausdorff > 0: listed edges whose chord is farther than that
+    from the curve are split (also when short) and no collapse makes such a chord.
+    With `triangle_labels` and no curves, the edges between different labels are kept as
+    straight interfaces and the returned edge_curves number the straight segments the core
+    derived (boundary segments first). Returned edge_curves rows are (a < b, curve), sorted."""
+def split_edges(points: F64, triangles: I64, metric: F64, edges: I64, min_angle_deg: float = 0.0, *,
+                curves: Sequence[CurveData] | None = None, edge_curves: I64 | None = None,
+                triangle_labels: I64 | None = None) -> tuple:
+    """-> (points, triangles, metric, count), or with a geometry (as `remesh`'s, except that
+    edge_curves need not list every boundary edge: an unlisted boundary edge is frozen, never
+    split, its ends fixed) -> (points, triangles, metric, count, triangle_labels, edge_curves);
+    a listed edge is split at a point of its curve."""
+def collapse_edges(points: F64, triangles: I64, metric: F64, pairs: I64, min_angle_deg: float = 0.0, *,
+                   curves: Sequence[CurveData] | None = None, edge_curves: I64 | None = None,
+                   triangle_labels: I64 | None = None, hausdorff: float = 0.0) -> tuple:
+    """-> (points, triangles, metric, count, kept), or with a geometry (as `split_edges`')
+    -> (points, triangles, metric, count, kept, triangle_labels, edge_curves): a vertex inside a
+    curve goes only along its listed edge onto a vertex of the same curve, never if the new
+    chord would be farther than `hausdorff` (> 0) from the curve; corners never go."""
+def curve_evaluate(kind: int, data: ArrayLike, t: ArrayLike) -> F64:
+    """P(t) of the curve (kind, data) -> (n, 2)."""
+def curve_project(kind: int, data: ArrayLike, points: F64) -> tuple[F64, F64, F64]:
+    """Closest point of the whole curve to each of points (n, 2) -> (projected (n, 2), t (n,),
+    distance (n,))."""
 def gradate(points: F64, edges: I64, metric: F64, beta: float, max_sweeps: int = 100) -> F64: ...
 def boundary_info(points: F64, triangles: I64) -> tuple[NDArray[np.int8], F64]: ...
 def independent_vertices(n_points: int, triangles: I64, kind: NDArray[np.int8], order: I64) -> I64: ...
@@ -70,7 +113,12 @@ class Locator:
     def locate(self, queries: F64, nearest: bool = False) -> tuple[I64, F64, F64]: ...
 
 class Polisher:
-    """The pass loop of measured-error polishing (see anisoadapt.polish.polish)."""
+    """The pass loop of measured-error polishing (see anisoadapt.polish.polish).
+
+    With `curves` + `edge_curves` (as `remesh`'s, but edge_curves need not list every boundary
+    edge: an unlisted one's vertices stay) and/or `triangle_labels`: a vertex inside a line
+    curve (boundary or interface) slides along the line; corners and vertices inside curves
+    that are not lines (arcs, splines) are held fixed. The triangles (and labels) never change."""
 
     points: F64
     vertex_values: F64
@@ -85,6 +133,7 @@ class Polisher:
                  nodes: F64, fit: F64 | None = None, active: NDArray[np.bool_] | None = None, *,
                  min_angle: float = 1.0, fraction: float = 0.3, tail: float = 0.8, directions: int = 8,
                  iterations: int = 200, patience: int = 15, norm: float = ...,
-                 weights: F64 | None = None) -> None: ...
+                 weights: F64 | None = None, curves: Sequence[CurveData] | None = None,
+                 edge_curves: I64 | None = None, triangle_labels: I64 | None = None) -> None: ...
     def propose(self, theta_offset: float) -> tuple[F64, F64]: ...
     def accept(self, values: F64) -> int: ...

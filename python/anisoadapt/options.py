@@ -197,6 +197,10 @@ class RemeshOptions:
     sqrt(2), which the length band allows, size 2; for M = k|H| the size is the triangle's
     error over the unit triangle's, so the default 1.5 splits only the triangles whose
     error is well above the unit triangle's (a few percent of them).
+    With a geometry (curves and constrained edges, `anisoadapt.remesh`), a boundary or
+    interface edge whose chord is farther than `hausdorff` (an absolute length; 0 turns it
+    off) from its curve is split even where the metric finds it short, and no collapse may
+    create such a chord (MMG's ``-hausd``).
     """
 
     min_length_desired: float = _opt(1.0 / math.sqrt(2.0), "collapse edges shorter than this metric length",
@@ -227,6 +231,9 @@ class RemeshOptions:
                                 "this (0: never)")
     edge_length: str = _opt("mean", "measure an edge in the mean of its end metrics, or by the geometric "
                                     "formula (MMG's)", choices=("mean", "geometric"))
+    hausdorff: float = _opt(0.0, "with a geometry: split boundary and interface edges whose chord is farther "
+                                 "than this from their curve, also when short, and make no collapse that "
+                                 "creates one (absolute length; 0: off)")
 
     def __post_init__(self):
         check_fields(self)
@@ -247,6 +254,8 @@ class RemeshOptions:
             raise ValueError(f"max_size must be >= 0 (0: no size splits), got {self.max_size}")
         if not (self.min_move >= 0.0):
             raise ValueError(f"min_move must be >= 0, got {self.min_move}")
+        if not (self.hausdorff >= 0.0):
+            raise ValueError(f"hausdorff must be >= 0 (0: off), got {self.hausdorff}")
         if not (0.0 <= self.convergence_fraction < 1.0):
             raise ValueError(f"convergence_fraction must be in [0, 1), got {self.convergence_fraction}")
         if self.max_vertices < 3:
