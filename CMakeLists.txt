@@ -28,6 +28,7 @@ python_add_library(_core MODULE
   cpp/src/recovery.cpp
   cpp/src/locate.cpp cpp/bindings/locate.cpp
   cpp/src/polish.cpp cpp/src/estimate.cpp cpp/bindings/polish.cpp
+  cpp/src/triangulate.cpp cpp/bindings/triangulate.cpp
   WITH_SOABI)
 target_include_directories(_core PRIVATE cpp/include cpp/src)
 target_link_libraries(_core PRIVATE CGAL::CGAL pybind11::headers)

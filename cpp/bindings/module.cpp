@@ -18,6 +18,7 @@ namespace py = pybind11;
 using namespace anisoadapt;
 void bind_locate(py::module_& m);
 void bind_polish(py::module_& m);
+void bind_triangulate(py::module_& m);
 
 namespace {
 
@@ -185,6 +186,7 @@ PYBIND11_MODULE(_core, m) {
   static_assert(sizeof(Vec2) == 2 * sizeof(double) && sizeof(Metric2) == 3 * sizeof(double));
   bind_locate(m);
   bind_polish(m);
+  bind_triangulate(m);
 
   py::enum_<SwapCriterion>(m, "SwapCriterion")
       .value("quality", SwapCriterion::quality)
