@@ -19,6 +19,7 @@ namespace py = pybind11;
 using namespace anisoadapt;
 void bind_locate(py::module_& m);
 void bind_polish(py::module_& m);
+void bind_triangulate(py::module_& m);
 
 namespace {
 
@@ -187,6 +188,7 @@ PYBIND11_MODULE(_core, m) {
   bind_locate(m);
   bind_polish(m);
   bindings::bind_curves(m);
+  bind_triangulate(m);
 
   py::enum_<SwapCriterion>(m, "SwapCriterion")
       .value("quality", SwapCriterion::quality)
