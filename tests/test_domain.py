@@ -3,6 +3,7 @@ forms, the core's encoding, exact areas, every validation error, and the readers
 shapely, a mesh)."""
 
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -340,3 +341,18 @@ def test_from_mesh_corners_and_labels():
     assert len(f.curves) == 7 and sorted(f.curve_labels.tolist()) == [1] * 6 + [7]
     with pytest.raises(ValueError, match="one per boundary edge"):
         Domain.from_mesh(mesh, labels=[1, 2])
+
+
+def test_from_mesh_cell_labels_make_subdomains_and_interfaces():
+    p = np.array([[0, 0], [1, 0], [2, 0], [2, 1], [1, 1], [0, 1]], float)
+    t = np.array([[0, 1, 4], [0, 4, 5], [1, 2, 3], [1, 3, 4]])
+    plain = Mesh(p, t)
+    labelled = SimpleNamespace(points=p, triangles=t, boundary_edges=plain.boundary_edges,
+                               cell_labels=np.array([1, 1, 2, 2]))
+    d = Domain.from_mesh(labelled)
+    assert sorted(d.subdomain_labels.tolist()) == [1, 2]
+    (iface,) = d.interface_curves
+    ends = sorted(map(tuple, [d.curves[iface].start.tolist(), d.curves[iface].end.tolist()]))
+    assert ends == [(1.0, 0.0), (1.0, 1.0)]
+    for k in range(2):
+        assert d.subdomain_area(k) == pytest.approx(1.0)

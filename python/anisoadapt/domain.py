@@ -296,6 +296,7 @@ class Domain:
         ia, ib = inverse.reshape(-1, 2).T
         best, score = np.full(len(e), -1, dtype=np.int64), np.full(len(e), np.inf)
         sides = self.curve_sides()
+        penalty = 10.0 * (self.diameter + np.abs(p).max(initial=0.0)) + 1.0  # beyond any midpoint distance
         for c, curve in enumerate(self.curves):
             _, t, d = curve.project(p[verts])
             cand = (d[ia] <= tol) & (d[ib] <= tol)
@@ -311,8 +312,7 @@ class Domain:
                 dt = np.mod(dt + 0.5 * abs(period), abs(period)) - 0.5 * abs(period)
             forward = dt * np.sign(period) > 0
             runs = np.where(forward, sides[c, 0] >= 0, sides[c, 1] >= 0)
-            sc = mid + np.where(runs, 0.0, np.inf)
-            sc = np.where(np.isinf(sc), 1e300, sc)
+            sc = mid + np.where(runs, 0.0, penalty)  # the direction first, then the midpoint
             better = sc < score[idx]
             best[idx[better]], score[idx[better]] = c, sc[better]
         if np.any(best < 0):
