@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from anisoadapt.domain import Domain
 from anisoadapt.mesh import Mesh
 from anisoadapt.metric_step import MetricStep
 from anisoadapt.norms import count_rate, label
@@ -136,8 +137,11 @@ def adapt(f, mesh: Mesh | None = None, elements: int | None = None, iterations: 
     Parameters
     ----------
     f : callable f(x, y) on numpy arrays (an `Expression`, a `NodalFunction`...) or a string.
-    mesh, domain : the start mesh, or the rectangle (x0, x1, y0, y1) to mesh for the
-        start (`anisoadapt.start`); give one.
+    mesh, domain : the start mesh, or the domain to mesh for the start (`anisoadapt.start`):
+        a rectangle (x0, x1, y0, y1) or a `Domain` (`anisoadapt.domain`: curved boundaries,
+        holes, labelled subdomains; boundary vertices stay on its curves, the result keeps
+        its labels, ``RemeshOptions.hausdorff`` bounds the chords' distance to the curves).
+        Give one, or a start mesh and the `Domain` it lies on.
     elements, error : the budget: a triangle count (default 1000), or a target L-infinity
         error whose count N = 2 I / (3 sqrt(3) error) is re-estimated each iteration (the
         result's error is r * error with r the figure of merit, about 1).
@@ -176,7 +180,7 @@ def adapt(f, mesh: Mesh | None = None, elements: int | None = None, iterations: 
         for it in itertools.count():
             target = schedule.target(elements, it)
             m = clock.timed("metric", step.metric, mesh, h, elements, it)
-            old, (mesh, stats) = mesh, remesh(mesh, m, start.remesh_options)
+            old, (mesh, stats) = mesh, remesh(mesh, m, start.remesh_options, domain=start.domain)
             clock.lap("remesh")
             step.count_feedback(target, mesh.n_triangles)
             err, tri_err = clock.timed("error", problem.error, mesh)
@@ -270,12 +274,13 @@ def _check_arguments(elements, error, iterations, mesh, domain, order, callback,
     if mesh is not None:
         if not isinstance(mesh, Mesh):
             raise ValueError(f"mesh must be an anisoadapt Mesh, got {type(mesh).__name__}")
-        if domain is not None:
-            raise ValueError("give a starting mesh or a domain, not both")
+        if domain is not None and not isinstance(domain, Domain):
+            raise ValueError("give a starting mesh or a rectangle domain, not both (a start mesh may come "
+                             "with the Domain it lies on)")
     elif domain is None:
-        raise ValueError("give a starting mesh or a domain (x0, x1, y0, y1)")
-    elif np.ndim(domain) != 1 or len(domain) != 4:
-        raise ValueError(f"domain must be (x0, x1, y0, y1), got {domain!r}")
+        raise ValueError("give a starting mesh or a domain (x0, x1, y0, y1) or Domain")
+    elif not isinstance(domain, Domain) and (np.ndim(domain) != 1 or len(domain) != 4):
+        raise ValueError(f"domain must be (x0, x1, y0, y1) or a Domain, got {domain!r}")
     for name, flag in (("error_correction", error_correction), ("ramp", ramp)):
         if not isinstance(flag, (bool, np.bool_)):
             raise ValueError(f"{name} must be True or False, got {flag!r}")

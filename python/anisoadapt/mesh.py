@@ -43,6 +43,10 @@ class Mesh:
         Empty when not given.
     edge_labels : (k,) int64, optional
         The label of each labelled edge (given with `labelled_edges`).
+    domain : anisoadapt.domain.Domain, optional
+        The geometry the mesh lives on (its boundary and interface vertices lie on the
+        domain's curves): `anisoadapt.remesh` and the polishing keep them there. Set by
+        `anisoadapt.meshing.mesh_domain`, `remesh` and `adapt`; not stored in files.
 
     Label 0 means "no label": `boundary_labels` is 0 on the boundary edges that are not
     labelled, and writers store labels only for a mesh with `has_labels`.
@@ -55,6 +59,7 @@ class Mesh:
     cell_labels: np.ndarray | None = None
     labelled_edges: np.ndarray | None = None
     edge_labels: np.ndarray | None = None
+    domain: object = field(default=None, repr=False)
 
     def __post_init__(self):
         p = np.asarray(self.points)

@@ -42,7 +42,7 @@ MAX_TRIES = 5
 class DomainMesh(NamedTuple):
     """A mesh of a Domain and its labels as plain arrays (`mesh_domain(return_arrays=True)`).
 
-    mesh : Mesh of points and triangles (the labels attached once Mesh carries them)
+    mesh : the Mesh, with these labels and `domain`
     points : (n, 2) float64
     triangles : (m, 3) int64, counter-clockwise
     cell_labels : (m,) int64, the label of each triangle's subdomain
@@ -184,12 +184,12 @@ def _finish(domain: Domain, boundary: _Boundary, points, triangles, regions, edg
     edge_curves = np.column_stack([oriented, seg_curve]).astype(np.int64)
     cell_labels = domain.subdomain_labels[regions]
     edge_labels = domain.curve_labels[seg_curve]
-    mesh = _labelled_mesh(points, triangles, cell_labels, oriented, edge_labels, edge_curves)
+    mesh = _labelled_mesh(points, triangles, cell_labels, oriented, edge_labels, domain)
     return DomainMesh(mesh, mesh.points, mesh.triangles, cell_labels, oriented.astype(np.int64),
                       edge_labels, edge_curves, np.arange(boundary.n_corners, dtype=np.int64))
 
 
-def _labelled_mesh(points, triangles, cell_labels, labelled_edges, edge_labels, edge_curves) -> Mesh:
-    """The Mesh of a domain's mesh; the one place where its labels are attached (until Mesh
-    carries them, nothing is: the arrays travel in DomainMesh)."""
-    return Mesh(points, triangles)
+def _labelled_mesh(points, triangles, cell_labels, labelled_edges, edge_labels, domain) -> Mesh:
+    """The Mesh of a domain's mesh, with its labels and its domain."""
+    return Mesh(points, triangles, cell_labels=cell_labels, labelled_edges=labelled_edges, edge_labels=edge_labels,
+                domain=domain)

@@ -200,7 +200,8 @@ class RemeshOptions:
     With a geometry (curves and constrained edges, `anisoadapt.remesh`), a boundary or
     interface edge whose chord is farther than `hausdorff` (an absolute length; 0 turns it
     off) from its curve is split even where the metric finds it short, and no collapse may
-    create such a chord (MMG's ``-hausd``).
+    create such a chord (MMG's ``-hausd``); None, the default, is 0.01 times the domain's
+    diameter (MMG's default).
     """
 
     min_length_desired: float = _opt(1.0 / math.sqrt(2.0), "collapse edges shorter than this metric length",
@@ -231,9 +232,10 @@ class RemeshOptions:
                                 "this (0: never)")
     edge_length: str = _opt("mean", "measure an edge in the mean of its end metrics, or by the geometric "
                                     "formula (MMG's)", choices=("mean", "geometric"))
-    hausdorff: float = _opt(0.0, "with a geometry: split boundary and interface edges whose chord is farther "
-                                 "than this from their curve, also when short, and make no collapse that "
-                                 "creates one (absolute length; 0: off)")
+    hausdorff: float | None = _opt(None, "with a geometry: split boundary and interface edges whose chord is "
+                                         "farther than this from their curve, also when short, and make no "
+                                         "collapse that creates one (absolute length; 0: off; default: 0.01 "
+                                         "times the domain's diameter)")
 
     def __post_init__(self):
         check_fields(self)
@@ -254,7 +256,7 @@ class RemeshOptions:
             raise ValueError(f"max_size must be >= 0 (0: no size splits), got {self.max_size}")
         if not (self.min_move >= 0.0):
             raise ValueError(f"min_move must be >= 0, got {self.min_move}")
-        if not (self.hausdorff >= 0.0):
+        if self.hausdorff is not None and not (self.hausdorff >= 0.0):
             raise ValueError(f"hausdorff must be >= 0 (0: off), got {self.hausdorff}")
         if not (0.0 <= self.convergence_fraction < 1.0):
             raise ValueError(f"convergence_fraction must be in [0, 1), got {self.convergence_fraction}")
@@ -265,6 +267,8 @@ class RemeshOptions:
     def to_core(self) -> _core.RemeshOptions:
         core = _core.RemeshOptions()
         for name, value in asdict(self).items():
+            if name == "hausdorff" and value is None:
+                continue  # the domain's default: remesh sets it
             if name in _CORE_ENUMS:
                 value = getattr(getattr(_core, _CORE_ENUMS[name]), value)
             setattr(core, name, value)

@@ -29,6 +29,7 @@ from anisoadapt import _core
 from anisoadapt.error import interpolation_error, lattice
 from anisoadapt.error_norms import check_norm
 from anisoadapt.mesh import Mesh, min_angles, signed_areas
+from anisoadapt.remesh import core_geometry, labelled
 from anisoadapt.tensor import sym_eigen, unpack
 from anisoadapt.options import PolishOptions
 
@@ -48,6 +49,36 @@ class PolishReport:
                             self.error_before, later.error_after,
                             self.spike_splits + later.spike_splits + splits,
                             self.collapses + later.collapses + collapses)
+
+
+def constrained_edges(mesh: Mesh) -> np.ndarray:
+    """The labelled edges of a mesh on a domain (its boundary and interface edges; in a
+    polishing window, those the window kept), boundary ones oriented with the mesh on
+    their left."""
+    e, b = mesh.labelled_edges.copy(), mesh.boundary_edges
+    if not len(e) or not len(b):
+        return e
+    n = np.int64(mesh.n_points)
+    kb = np.sort(b, axis=1) @ np.array([n, 1])
+    order = np.argsort(kb)
+    pos = np.minimum(np.searchsorted(kb[order], np.sort(e, axis=1) @ np.array([n, 1])), len(b) - 1)
+    hit = kb[order][pos] == np.sort(e, axis=1) @ np.array([n, 1])
+    e[hit] = b[order][pos[hit]]
+    return e
+
+
+def _geometry(mesh: Mesh) -> dict:
+    """The core's geometry arguments for a mesh on a domain (`anisoadapt.remesh.core_geometry`),
+    none for a mesh without one."""
+    return {} if mesh.domain is None else core_geometry(mesh, mesh.domain, constrained_edges(mesh))
+
+
+def _core_mesh(mesh: Mesh, out: tuple) -> Mesh:
+    """The Mesh of a listed-edge core call's (points, triangles, metric, ...) output:
+    labelled on the input's domain when it has one (the output's last two items)."""
+    if mesh.domain is None:
+        return Mesh(out[0], out[1], point_data={"metric": out[2]})
+    return labelled(out[0], out[1], out[2], out[-2], out[-1], mesh.domain)
 
 
 def _step_shape(mesh: Mesh) -> np.ndarray:
@@ -199,6 +230,9 @@ def polish(mesh: Mesh, f, options: PolishOptions | None = None, seed: int = 0, a
     err = errors(points, fv)
     before = measured(points, fv, err)
     shape = _step_shape(mesh)
+    # On a domain, vertices inside a line slide along it, corners and vertices on
+    # arcs and splines stay (`_core.Polisher`).
+    geometry = _geometry(mesh)
     rng = np.random.default_rng(seed)
     passes = moves = 0
     # Rounds: once the steps of the worst triangles' vertices have all shrunk to the floor
@@ -208,7 +242,8 @@ def polish(mesh: Mesh, f, options: PolishOptions | None = None, seed: int = 0, a
         start = float(score(err))
         polisher = _core.Polisher(points, tris, fv, err, shape, nodes, fit, active,
                                   min_angle=opts.min_angle, directions=opts.directions,
-                                  iterations=opts.iterations, patience=opts.patience, **selection)
+                                  iterations=opts.iterations, patience=opts.patience, **selection,
+                                  **geometry)
         while True:
             x, y = polisher.propose(rng.random())  # candidates, then their balls' estimator nodes
             if x.size == 0:
@@ -270,8 +305,8 @@ def refine_worst(mesh: Mesh, tri_err: np.ndarray, budget: int = 0, ratio: float 
             return mesh, 0
     longest = pairs[np.arange(len(pairs)), lengths.argmax(axis=1)]
     edges = np.unique(np.sort(longest, axis=1), axis=0)
-    p, t, mt, count = _core.split_edges(mesh.points, mesh.triangles, np.asarray(packed), edges, min_angle)
-    return Mesh(p, t, point_data={"metric": mt}), int(count)
+    out = _core.split_edges(mesh.points, mesh.triangles, np.asarray(packed), edges, min_angle, **_geometry(mesh))
+    return _core_mesh(mesh, out), int(out[3])
 
 
 def coarsen_best(mesh: Mesh, f, tri_err: np.ndarray, level: float, ratio: float = 0.9,
@@ -358,11 +393,15 @@ def coarsen_best(mesh: Mesh, f, tri_err: np.ndarray, level: float, ratio: float 
     chosen = _core.independent_vertices(n, t, np.zeros(n, dtype=np.int8), gone[good])
     best = dict(zip(gone[good].tolist(), keep[good].tolist()))
     pairs = np.array([[g, best[g]] for g in chosen.tolist()], dtype=np.int64).reshape(-1, 2)
-    pt, tt, mt, done, kept = _core.collapse_edges(p, t, np.asarray(packed), pairs, min_angle)
+    geometry = _geometry(mesh)
+    if geometry:
+        geometry["hausdorff"] = 0.01 * mesh.domain.diameter
+    out = _core.collapse_edges(p, t, np.asarray(packed), pairs, min_angle, **geometry)
+    done, kept = int(out[3]), out[4]
     if done == 0:
         return mesh, 0, every, nothing
     keeps = np.searchsorted(kept, pairs[:, 1])  # keep vertices survive
-    return Mesh(pt, tt, point_data={"metric": mt}), int(done), kept, keeps
+    return _core_mesh(mesh, out), done, kept, keeps
 
 
 def neighbourhood(mesh: Mesh, seeds: np.ndarray, rings: int = 2) -> np.ndarray:
@@ -392,6 +431,7 @@ class Window:
     vertices: np.ndarray  # sub vertex -> mesh vertex
     inside: np.ndarray  # (mesh.n_triangles,) bool: the triangles in sub
     outside_error: np.ndarray  # errors of the triangles not in sub
+    in_sub: np.ndarray | None = None  # (k,) bool: the mesh's labelled edges that sub carries
 
     def stitch(self, sub: Mesh, sub_error: np.ndarray, origin=None):
         """The mesh with `sub` (a polished, possibly refined or coarsened, `self.sub`) put
@@ -432,7 +472,14 @@ class Window:
                 merged[index] = np.asarray(sub.point_data[name])
                 point_data[name] = merged
         error = np.concatenate([self.outside_error, sub_error])
-        return Mesh(points, triangles, point_data=point_data), error
+        if mesh.domain is None:
+            return Mesh(points, triangles, point_data=point_data), error
+        kept = mesh.labelled_edges[~self.in_sub]  # outside the window: their ends stay
+        edges = np.vstack([renumber[kept], index[sub.labelled_edges]])
+        return Mesh(points, triangles, point_data=point_data,
+                    cell_labels=np.concatenate([mesh.cell_labels[~self.inside], sub.cell_labels]),
+                    labelled_edges=edges, edge_labels=np.concatenate([mesh.edge_labels[~self.in_sub], sub.edge_labels]),
+                    domain=mesh.domain), error
 
 
 def _pinched(triangles: np.ndarray, n: int) -> np.ndarray:
@@ -468,5 +515,19 @@ def window(mesh: Mesh, tri_err: np.ndarray, seeds: int) -> Window:
     sub_triangles = sub_triangles.reshape(-1, 3)
     point_data = {name: np.asarray(v)[vertices] for name, v in mesh.point_data.items()
                   if np.shape(v)[:1] == (mesh.n_points,)}
-    sub = Mesh(mesh.points[vertices], sub_triangles, point_data=point_data)
-    return Window(mesh, sub, movable[vertices], vertices, inside, tri_err[~inside])
+    if mesh.domain is None:
+        sub = Mesh(mesh.points[vertices], sub_triangles, point_data=point_data)
+        return Window(mesh, sub, movable[vertices], vertices, inside, tri_err[~inside])
+    # The labelled edges of the window's triangles go with it (kept on their curves); the
+    # edges where it is cut from the mesh are not listed, so the core keeps them frozen.
+    local = np.full(mesh.n_points, -1, dtype=np.int64)
+    local[vertices] = np.arange(len(vertices))
+    ends = local[mesh.labelled_edges]
+    n = np.int64(len(vertices))
+    se = np.sort(np.concatenate([sub_triangles[:, [0, 1]], sub_triangles[:, [1, 2]], sub_triangles[:, [2, 0]]]),
+                 axis=1) @ np.array([n, 1])
+    in_sub = (ends >= 0).all(axis=1)
+    in_sub[in_sub] = np.isin(np.sort(ends[in_sub], axis=1) @ np.array([n, 1]), se)
+    sub = Mesh(mesh.points[vertices], sub_triangles, point_data=point_data, cell_labels=mesh.cell_labels[inside],
+               labelled_edges=ends[in_sub], edge_labels=mesh.edge_labels[in_sub], domain=mesh.domain)
+    return Window(mesh, sub, movable[vertices], vertices, inside, tri_err[~inside], in_sub)

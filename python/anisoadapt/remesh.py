@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from anisoadapt import _core
+from anisoadapt.domain import Domain
 from anisoadapt.mesh import Mesh
 from anisoadapt.metric import predicted_triangles, validate_metric
 from anisoadapt.tensor import pack, unpack
@@ -21,7 +22,8 @@ class Interrupted(KeyboardInterrupt):
         self.stats = stats
 
 
-def remesh(mesh: Mesh, metric: np.ndarray, options: RemeshOptions | None = None):
+def remesh(mesh: Mesh, metric: np.ndarray, options: RemeshOptions | None = None, *,
+           domain: Domain | None = None):
     """Adapt `mesh` to `metric` (split, collapse, swap, smooth until nothing changes).
 
     Parameters
@@ -29,6 +31,16 @@ def remesh(mesh: Mesh, metric: np.ndarray, options: RemeshOptions | None = None)
     mesh : Mesh
     metric : (n, 2, 2) or packed (n, 3) SPD metric at the vertices.
     options : RemeshOptions
+    domain : the `Domain` the mesh lives on (`anisoadapt.domain`): its boundary vertices
+        slide along their curves (corners stay), new ones are placed on the curves, edges
+        whose chord strays from the curve by more than ``options.hausdorff`` (default 0.01
+        times the domain's diameter) are split, interfaces between subdomains are kept, and
+        the result carries the domain's labels (`Mesh.cell_labels`, `labelled_edges`,
+        `edge_labels`) and the domain (`Mesh.domain`). Default: the mesh's own domain;
+        without one, a mesh with labels is remeshed on the polygon of its boundary
+        (`geometry_of`: straight curves between the vertices where it turns or its label
+        changes) and keeps them; a mesh without labels slides its boundary vertices along
+        its straight boundary segments, as the same polygon would.
 
     Raises ValueError for an invalid metric, or one that asks for more than
     4 * options.max_vertices triangles (about twice the vertex cap); `Interrupted`
@@ -58,11 +70,59 @@ def remesh(mesh: Mesh, metric: np.ndarray, options: RemeshOptions | None = None)
             f"the metric asks for about {expected:.3g} triangles, more than the "
             f"{options.max_vertices} vertices allowed (RemeshOptions.max_vertices)"
         )
-    p, t, mm, stats = _core.remesh(mesh.points, mesh.triangles, pack(m), options.to_core())
-    out = Mesh(p, t, point_data={"metric": mm})
+    out, stats = _remesh_core(mesh, pack(m), options, domain)
     if stats["interrupted"]:
         raise Interrupted(out, stats)
     return out, stats
 
 
-__all__ = ["Interrupted", "remesh", "unpack"]
+def geometry_of(mesh: Mesh, domain: Domain | None = None) -> Domain | None:
+    """The `Domain` that `remesh` keeps the mesh on: `domain`, else the mesh's own
+    (`Mesh.domain`), else for a mesh with labels the polygon of its boundary and label
+    interfaces (`Domain.from_mesh` with ridge angle 0: a corner wherever the boundary turns
+    or the label changes, a Line between); None for a mesh with neither (the core then
+    finds the same straight segments itself)."""
+    domain = mesh.domain if domain is None else domain
+    if domain is None:
+        return Domain.from_mesh(mesh, ridge_angle=0.0) if mesh.has_labels else None
+    if not isinstance(domain, Domain):
+        raise ValueError(f"domain must be an anisoadapt Domain, got {type(domain).__name__}")
+    return domain
+
+
+def core_geometry(mesh: Mesh, domain: Domain, constrained: np.ndarray | None = None) -> dict:
+    """The geometry arguments of the core's calls (`_core.remesh`, `split_edges`,
+    `collapse_edges`, `Polisher`): the domain's curves, the constrained edges with their
+    curves and the triangle labels. `constrained` (k, 2): the edges to keep on curves
+    (default: the boundary edges, with the domain on their left, and the interface
+    edges); a part of a mesh (a polishing window) passes its labelled edges, so that the
+    edges where it was cut from the mesh stay frozen."""
+    if constrained is None:
+        constrained = mesh.boundary_edges
+        if len(mesh.interface_edges):
+            constrained = np.vstack([constrained, mesh.interface_edges])
+    edge_curves = domain.assign_curves(mesh.points, constrained)
+    return {"curves": domain.core_curves(), "edge_curves": edge_curves, "triangle_labels": mesh.cell_labels}
+
+
+def labelled(points, triangles, metric, cell_labels, edge_curves, domain: Domain, point_data=None) -> Mesh:
+    """The Mesh of a core call's output on `domain`: its labels from the returned triangle
+    labels and (a, b, curve) rows."""
+    return Mesh(points, triangles, point_data={**(point_data or {}), "metric": metric}, cell_labels=cell_labels,
+                labelled_edges=edge_curves[:, :2], edge_labels=domain.curve_labels[edge_curves[:, 2]],
+                domain=domain)
+
+
+def _remesh_core(mesh: Mesh, packed: np.ndarray, options: RemeshOptions, domain: Domain | None):
+    domain = geometry_of(mesh, domain)
+    core = options.to_core()
+    if domain is None:
+        p, t, mm, stats = _core.remesh(mesh.points, mesh.triangles, packed, core)
+        return Mesh(p, t, point_data={"metric": mm}), stats
+    core.hausdorff = 0.01 * domain.diameter if options.hausdorff is None else options.hausdorff
+    p, t, mm, stats, cells, edges = _core.remesh(mesh.points, mesh.triangles, packed, core,
+                                                  **core_geometry(mesh, domain))
+    return labelled(p, t, mm, cells, edges, domain), stats
+
+
+__all__ = ["Interrupted", "core_geometry", "geometry_of", "labelled", "remesh", "unpack"]

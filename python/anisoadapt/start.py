@@ -1,8 +1,11 @@
 """The start of `adapt`: which mesh, which budget, and which options the start overrides.
 
-Without a start mesh `adapt` meshes its rectangle `domain` with rows of near-equilateral
-triangles (`START_CELLS`; from right-triangle cells the remesher keeps right triangles
-wherever the metric is uniform enough), at the first ramp level's count.
+Without a start mesh `adapt` meshes its `domain` at the first ramp level's count: a
+rectangle (x0, x1, y0, y1) with rows of near-equilateral triangles (`START_CELLS`; from
+right-triangle cells the remesher keeps right triangles wherever the metric is uniform
+enough), a `Domain` with `anisoadapt.meshing.mesh_domain` (CGAL's constrained Delaunay
+mesher, boundary vertices on the curves). A start mesh given with a `Domain` is used as it
+is; the loop keeps it on the domain's curves (`Start.domain`).
 
 The saddle start (`MetricOptions.saddle_start`, with a `domain`): where the Hessian on the
 start rectangle is one nearly constant saddle with its eigenvectors along the axes
@@ -25,8 +28,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from anisoadapt.domain import Domain
 from anisoadapt.generators import rectangle
 from anisoadapt.mesh import Mesh
+from anisoadapt.meshing import mesh_domain
 from anisoadapt.metric import abs_eigen, capped_eigenvalues, integral_sqrt_det, predicted_error
 from anisoadapt.norms import H1, check_norm
 from anisoadapt.options import MetricOptions, RemeshOptions
@@ -123,22 +128,33 @@ class Start:
     error_correction: bool
     aligned: bool = False  # rows of optimal saddle triangles: kept as built
     overrides: dict = field(default_factory=dict)
+    domain: Domain | None = None  # the geometry the remesher keeps the mesh on
+
+
+def start_mesh(domain, elements: int) -> Mesh:
+    """The start mesh of `domain` (a rectangle (x0, x1, y0, y1) or a `Domain`) at about
+    `elements` triangles."""
+    if isinstance(domain, Domain):
+        return mesh_domain(domain, elements=elements)
+    return rectangle(*domain, elements=elements, cells=START_CELLS)
 
 
 def choose_start(problem: Problem, mesh: Mesh | None, domain, budget: Budget, schedule: Schedule,
                  mo: MetricOptions, ro: RemeshOptions, error_correction: bool) -> Start:
     """The start of `adapt` (see the module's docstring)."""
-    if mesh is None:
+    given = mesh is not None
+    if not given:
         first = schedule.target(budget.elements, 0) if budget.elements else START_ELEMENTS
-        mesh = rectangle(*domain, elements=first, cells=START_CELLS)
+        mesh = start_mesh(domain, first)
     h = problem.hessian(mesh)
     elements = budget.count(mesh, h)
-    if budget.error is not None and domain is not None:  # start as a count budget would
-        mesh = rectangle(*domain, elements=schedule.target(elements, 0), cells=START_CELLS)
+    if budget.error is not None and not given:  # start as a count budget would
+        mesh = start_mesh(domain, schedule.target(elements, 0))
         h = problem.hessian(mesh)
         elements = budget.count(mesh, h)
-    start = Start(mesh, h, budget, elements, mo, ro, schedule, error_correction)
-    if domain is not None and mo.sign_aware and mo.saddle_start:
+    geometry = domain if isinstance(domain, Domain) else None
+    start = Start(mesh, h, budget, elements, mo, ro, schedule, error_correction, domain=geometry)
+    if not given and geometry is None and mo.sign_aware and mo.saddle_start:
         lumped = np.bincount(mesh.triangles.ravel(), np.repeat(np.abs(mesh.areas) / 3.0, 3), mesh.n_points)
         found = coherent_saddle(h, lumped)
         if found is not None:
