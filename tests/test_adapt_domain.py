@@ -3,6 +3,11 @@ Hausdorff bound holds, labels come back, counts hold; and the polygon of a label
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -135,3 +140,31 @@ def test_bad_domain_arguments():
     off = mesh_domain(Domain.disc(radius=1.0), elements=200)
     with pytest.raises(ValueError, match="curve"):
         remesh(off, np.tile([100.0, 0.0, 100.0], (off.n_points, 1)), domain=Domain.disc(radius=1.5))
+
+
+def test_cli_domain_file_keeps_curves_and_labels(tmp_path):
+    """`adapt --domain-file plate.geo` (gmsh physical groups as labels), then `remesh` of
+    its output: the hole's vertices on the circle, the labels through .msh and .mesh."""
+    geo = Path(__file__).parent / "data" / "plate_hole.geo"
+    out = tmp_path / "plate.msh"
+    cmd = [sys.executable, "-m", "anisoadapt"]
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path), "OPENBLAS_NUM_THREADS": "1"}
+    run = subprocess.run([*cmd, "adapt", "--function", LAYER, "--domain-file", geo, "--elements", "1500",
+                          "--iterations", "5", "--hessian", "exact", "--no-polish", "-o", out],
+                         capture_output=True, text=True, timeout=300, env=env)
+    assert run.returncode == 0, run.stderr
+    again = tmp_path / "again.mesh"
+    run = subprocess.run([*cmd, "remesh", "--mesh-in", out, "--metric-in", out, "--mesh-out", again,
+                          "--domain-file", geo], capture_output=True, text=True, timeout=300, env=env)
+    assert run.returncode == 0, run.stderr
+    for path in (out, again):
+        mesh = aa.read_mesh(path)
+        v, r = boundary_radii(mesh)
+        hole = r < 1.0
+        assert np.abs(r[hole] - 0.5).max() <= 1e-12 * 0.5
+        mid = mesh.points[mesh.boundary_edges].mean(axis=1)
+        assert np.array_equal(mesh.boundary_labels, np.where(np.hypot(mid[:, 0], mid[:, 1]) < 1.0, 2, 1))
+        assert np.all(mesh.cell_labels == 10)
+    bad = subprocess.run([*cmd, "adapt", "--function", "x", "--domain-file", tmp_path / "missing.geo"],
+                         capture_output=True, text=True, timeout=300, env=env)
+    assert bad.returncode == 2 and "missing.geo" in bad.stderr

@@ -40,7 +40,8 @@ import meshio
 import numpy as np
 
 from anisoadapt import _core, plot
-from anisoadapt.adapt import DEFAULT_ELEMENTS, adapt
+from anisoadapt.adapt import ADAPT_REMESH_OPTIONS, DEFAULT_ELEMENTS, adapt
+from anisoadapt.domain import Domain
 from anisoadapt.error import interpolation_error
 from anisoadapt.expression import Expression
 from anisoadapt.io import read_mesh, read_metric, write_mesh, write_metric
@@ -278,9 +279,14 @@ def _check_adapt_args(args):
         _check(args.elements >= 2, f"--elements must be >= 2, got {args.elements}")
     else:
         _check(args.error > 0, f"--error must be > 0, got {args.error}")
+    _check(args.domain is not None or args.domain_file is not None or args.mesh_in is not None,
+           "give --domain, --domain-file or --mesh-in")
+    _check(args.domain is None or (args.domain_file is None and args.mesh_in is None),
+           "--domain (a rectangle) goes alone: not with --domain-file or --mesh-in")
     if args.domain is not None:
         x0, x1, y0, y1 = args.domain
         _check(x1 > x0 and y1 > y0, f"--domain needs X0 < X1 and Y0 < Y1, got {x0:g} {x1:g} {y0:g} {y1:g}")
+    _check(args.hausdorff is None or args.hausdorff >= 0, f"--hausdorff must be >= 0, got {args.hausdorff}")
     metric_options = _options_of(args, MetricOptions)
     polish_options = None if args.no_polish else _options_of(args, PolishOptions, "polish_")
     _check_output(args.output, "mesh")
@@ -296,8 +302,25 @@ def _check_adapt_args(args):
     return metric_options, polish_options
 
 
+def _domain_of(args, mesh):
+    """The Domain of --domain-file (a gmsh geometry, or a mesh whose boundary becomes
+    smooth curves between ridges, `Domain.from_mesh`), or of --mesh-in with --ridge-angle;
+    None otherwise (a rectangle --domain, or the polygon of --mesh-in)."""
+    path = getattr(args, "domain_file", None)
+    if path is not None:
+        if Path(path).suffix.lower() in GEOMETRY_SUFFIXES:
+            return Domain.from_gmsh(path)
+        return Domain.from_mesh(read_mesh(path), ridge_angle=45.0 if args.ridge_angle is None else args.ridge_angle)
+    if args.ridge_angle is not None and mesh is not None:
+        return Domain.from_mesh(mesh, ridge_angle=args.ridge_angle)
+    return None
+
+
 def _run_adapt(args, f, mesh, metric_options, polish_options):
     """`adapt` with the progress line (on a terminal) as its callback."""
+    domain = _domain_of(args, mesh)
+    if domain is None and mesh is None:
+        domain = tuple(args.domain)
     progress = _Progress(args.iterations, sys.stderr.isatty() and not args.quiet and not args.verbose)
     log.handlers.insert(0, progress)  # before the stderr handler, so that it can clear the line
     if progress.enabled and log.getEffectiveLevel() > logging.INFO:
@@ -306,7 +329,7 @@ def _run_adapt(args, f, mesh, metric_options, polish_options):
         return adapt(
             f,
             mesh=mesh,
-            domain=None if mesh is not None else tuple(args.domain),
+            domain=domain,
             elements=None if args.error is not None else args.elements,
             error=args.error,
             iterations=args.iterations,
@@ -317,6 +340,7 @@ def _run_adapt(args, f, mesh, metric_options, polish_options):
             polish_options=polish_options,
             ramp=not args.no_ramp,
             callback=progress,
+            remesh_options=dataclasses.replace(ADAPT_REMESH_OPTIONS, hausdorff=args.hausdorff),
         )
     finally:
         progress.close()
@@ -459,8 +483,9 @@ def _remesh(args) -> int:
     timings = {"read": time.perf_counter() - t_start}
     t0 = time.perf_counter()
     interrupted = False
+    domain = _domain_of(args, mesh)
     try:
-        out, stats = remesh(mesh, metric, options)
+        out, stats = remesh(mesh, metric, options, domain=domain)
     except Interrupted as exc:
         out, stats, interrupted = exc.mesh, exc.stats, True
     timings["remesh"] = time.perf_counter() - t0
@@ -550,11 +575,17 @@ def _add_adapt_inputs(a) -> None:
     what.add_argument("--field", metavar="NAME",
                       help="adapt to the point-data field NAME of --mesh-in (nodal values, no formula; "
                            "evaluated as their P1 interpolant)")
-    start = a.add_mutually_exclusive_group(required=True)
+    start = a.add_argument_group("start (one of --domain, --domain-file, --mesh-in; --mesh-in may come with "
+                                 "--domain-file)")
     start.add_argument("--domain", nargs=4, type=float, metavar=("X0", "X1", "Y0", "Y1"),
                        help="start from a uniform mesh of the rectangle [X0, X1] x [Y0, Y1]")
     start.add_argument("--mesh-in", metavar="FILE",
-                       help="start from this mesh (.vtu, .msh, .mesh, ... any meshio format)")
+                       help="start from this mesh (.vtu, .msh, .mesh, ... any meshio format); its labels are "
+                            "kept, its boundary is its polygon unless --domain-file or --ridge-angle says")
+    _add_geometry_flags(start)
+    a.add_argument("--hausdorff", type=float, default=None, metavar="D",
+                   help="largest distance of a boundary chord to its curve (default 0.01 x the domain's "
+                        "diameter; 0: off)")
     budget = a.add_mutually_exclusive_group()
     budget.add_argument("--elements", type=int, default=DEFAULT_ELEMENTS, metavar="N",
                         help=f"target number of triangles (default {DEFAULT_ELEMENTS})")
@@ -562,6 +593,22 @@ def _add_adapt_inputs(a) -> None:
                         help="target L-infinity error instead of --elements: the count N = 2I/(3 sqrt(3) GAMMA) "
                              "whose continuous optimum is GAMMA (I = integral of sqrt|det H|, re-estimated "
                              "each iteration); the result's error lands near GAMMA, usually somewhat above")
+
+
+GEOMETRY_SUFFIXES = (".geo", ".geo_unrolled", ".brep", ".step", ".stp")
+
+
+def _add_geometry_flags(group) -> None:
+    group.add_argument("--domain-file", metavar="FILE",
+                       help="the geometry: a gmsh file (" + ", ".join(GEOMETRY_SUFFIXES) + "; physical groups "
+                            "become the labels), or a mesh file whose boundary becomes smooth curves between "
+                            "its ridges and label changes (Domain.from_mesh); the start is meshed from it "
+                            "unless --mesh-in is given. Boundary vertices stay on its curves.")
+    group.add_argument("--ridge-angle", type=float, default=None, metavar="DEG",
+                       help="with a mesh as the geometry (--domain-file, or --mesh-in alone): corners where "
+                            "the boundary turns by more than DEG degrees or its label changes, smooth curves "
+                            "between (default for --domain-file meshes: 45; without it --mesh-in keeps its "
+                            "polygon)")
 
 
 def _add_adapt_outputs(a) -> None:
@@ -626,6 +673,7 @@ def _add_remesh(sub) -> None:
                    help="the metric at the output vertices (default for a .mesh output: the .sol of "
                         "the same name; other formats carry it as point data 'metric')")
     r.add_argument("--report", metavar="FILE.json", help="JSON report: counts, remesher stats, timings")
+    _add_geometry_flags(r.add_argument_group("geometry (default: the polygon of --mesh-in; its labels are kept)"))
     _add_option_flags(r.add_argument_group("remesher options (RemeshOptions)"), RemeshOptions)
     r.set_defaults(run=_remesh)
 

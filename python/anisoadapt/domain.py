@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import ConvexHull, cKDTree
 
-from anisoadapt import domain_readers
+from anisoadapt import domain_readers, fitting
 from anisoadapt.curves import Arc, Curve, Line
 from anisoadapt.domain_readers import (
     CORNER_TOLERANCE,
@@ -322,6 +322,16 @@ class Domain:
             raise ValueError(f"edge {i} (points {a} to {b}, {p[a].tolist()} to {p[b].tolist()}) lies on no "
                              f"curve{which} of the domain (tolerance {tol:g})")
         return np.column_stack([e, best])
+
+    def fit(self, mesh, hausdorff: float | None = None) -> dict:
+        """How well `mesh` fits the domain: `anisoadapt.fitting.fit_report` (boundary
+        vertices' distance to their curves, chords' distance to the curves against the
+        Hausdorff bound, area error and what the bound allows, corners)."""
+        return fitting.fit_report(self, mesh, hausdorff)
+
+    def subdomain_of(self, points) -> np.ndarray:
+        """(n,) label of the subdomain each point lies in, -1 outside (`fitting.subdomain_of`)."""
+        return fitting.subdomain_of(self, points)
 
     # ------------------------------------------------------------------ validation
     def _validate(self) -> None:

@@ -1,0 +1,210 @@
+#!/usr/bin/env python3
+"""Real domains (issue 16): curved boundaries kept, labels carried, accuracy and cost.
+
+Domains: the unit disc and the plate [-2, 2] x [-1, 1] with a circular hole of radius 0.5,
+each built from curves (`Domain.disc`, `Domain.from_curves`) and from a .geo file through
+gmsh (`Domain.from_gmsh`, tests/data/); and the 64-gon mesh of the unit disc with no CAD
+(`Domain.from_mesh`). For each, `adapt` (exact Hessian, default options) at N = 2000 and
+8000 is measured by `Domain.fit` (distance of the boundary vertices to their curves,
+relative to the circle's radius; Hausdorff distance of the boundary chords to the curves;
+area against the true area and what the Hausdorff bound allows) and by the figure of merit
+r = L-inf N / (2 I / (3 sqrt 3)) with I integrated over the true domain (a fine mesh of
+it), L-inf sampled on the order-20 lattice, and the boundary triangles' worst error over
+the interior ones'. Labels: every boundary edge's label is its curve's, every triangle's
+its subdomain's, also after writing and reading .msh and .mesh. Cost: one remesh call at
+1M triangles on the plate against the rectangle, per triangle.
+
+Prints the tables and the checks of the issue's bars, writes ``geometry.json``; exit
+status 1 when a check fails. ``--quick`` runs N = 2000 only and 100k for the cost rows.
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import argparse
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+from anisoadapt.adapt import adapt
+from anisoadapt.curves import Arc, Line
+from anisoadapt.domain import Domain
+from anisoadapt.error import figure_of_merit, interpolation_error
+from anisoadapt.expression import Expression
+from anisoadapt.generators import rectangle
+from anisoadapt.io import read_mesh
+from anisoadapt.meshing import mesh_domain
+from anisoadapt.metric import linf_metric
+from anisoadapt.remesh import remesh
+from checks import Checks
+
+DATA = Path(__file__).resolve().parent.parent / "tests" / "data"
+ORDER = 20
+SMOOTH = "sin(2*x + y) + 0.5*(x**2 + 2*y**2)"  # on the disc
+LAYER = "exp(-(sqrt(x**2 + y**2) - 0.5) / 0.05) + 0.1*x"  # boundary layer on the plate's hole
+POLYGON_SIDES = 64
+
+
+def plate() -> Domain:
+    c = [(-2.0, -1.0), (2.0, -1.0), (2.0, 1.0), (-2.0, 1.0)]
+    sides = [Line(c[i], c[(i + 1) % 4]) for i in range(4)]
+    return Domain.from_curves([sides, [Arc.circle((0.0, 0.0), 0.5)]], labels=[1, 1, 1, 1, 2])
+
+
+def polygon_disc_mesh(sides: int = POLYGON_SIDES):
+    """A mesh of the unit disc whose boundary is the regular `sides`-gon (its vertices on
+    the circle, its chords inside), with no boundary vertex but the polygon's."""
+    a = np.linspace(0.0, 2.0 * np.pi, sides, endpoint=False)
+    return mesh_domain(Domain.polygon(np.column_stack([np.cos(a), np.sin(a)])), elements=4 * sides)
+
+
+def cases(quick: bool) -> dict:
+    out = {
+        "disc (curves)": (Domain.disc(), SMOOTH),
+        "plate (curves)": (plate(), LAYER),
+    }
+    try:
+        import gmsh  # noqa: F401 - optional: the .geo rows need it
+        out["plate (.geo)"] = (Domain.from_gmsh(DATA / "plate_hole.geo"), LAYER)
+    except ImportError:
+        pass
+    out["disc (64-gon mesh)"] = (Domain.from_mesh(polygon_disc_mesh()), SMOOTH)
+    return out
+
+
+def hessian_integral(domain: Domain, f: Expression, elements: int = 400_000) -> float:
+    """I = integral of sqrt|det H| over the true domain: the midpoint rule on a fine mesh."""
+    mesh = mesh_domain(domain, elements=elements)
+    c = mesh.points[mesh.triangles].mean(axis=1)
+    h = f.hessian(c[:, 0], c[:, 1])
+    return float(np.sum(np.abs(mesh.areas) * np.sqrt(np.abs(np.linalg.det(h)))))
+
+
+def labels_ok(mesh, domain: Domain) -> dict:
+    """Every boundary edge carries its curve's label, every triangle its subdomain's; the
+    same after a .msh and a .mesh round trip."""
+    def check(m) -> bool:
+        ec = domain.assign_curves(m)
+        want = domain.curve_labels[ec[:, 2]]
+        lookup = {tuple(sorted(e)): lab for e, lab in zip(m.labelled_edges.tolist(), m.edge_labels.tolist())}
+        got = np.array([lookup.get(tuple(sorted(e)), -1) for e in ec[:, :2].tolist()])
+        c = m.points[m.triangles].mean(axis=1)
+        return bool(np.array_equal(got, want) and np.array_equal(m.cell_labels, domain.subdomain_of(c)))
+    out = {"adapted": check(mesh)}
+    with tempfile.TemporaryDirectory() as tmp:
+        for suffix in (".msh", ".mesh"):
+            path = Path(tmp) / f"out{suffix}"
+            mesh.write(path)
+            out[suffix] = check(read_mesh(path))
+    return out
+
+
+def run_case(name: str, domain: Domain, text: str, n: int, I: float) -> dict:
+    f = Expression(text)
+    t0 = time.perf_counter()
+    res = adapt(f, domain=domain, elements=n, hessian=f.hessian)
+    seconds = time.perf_counter() - t0
+    mesh = res.mesh
+    fit = domain.fit(mesh)
+    err, tri_err = interpolation_error(mesh.points, mesh.triangles, f, order=ORDER)
+    pre = res.unpolished
+    pre_err, _ = interpolation_error(pre.points, pre.triangles, f, order=ORDER)
+    bt = mesh.boundary_triangles
+    try:
+        mesh.check()
+        valid = True
+    except Exception:  # noqa: BLE001 - reported as invalid
+        valid = False
+    return {
+        "case": name, "target": n, "triangles": mesh.n_triangles, "count_deviation": mesh.n_triangles / n - 1,
+        "valid": valid, "on_curve": fit["on_curve"], "hausdorff": fit["hausdorff"],
+        "hausdorff_bound": fit["hausdorff_bound"], "area_error": fit["area_error"],
+        "area_allowance": fit["area_allowance"], "corners": fit["corners"],
+        "error": err, "r": figure_of_merit(err, mesh.n_triangles, I),
+        "r_before_polish": figure_of_merit(pre_err, pre.n_triangles, I),
+        "boundary_over_interior": float(tri_err[bt].max() / tri_err[~bt].max()),
+        "labels": labels_ok(mesh, domain), "seconds": seconds,
+    }
+
+
+def cost_rows(n: int) -> list[dict]:
+    """One remesh call to about n triangles (a uniform isotropic metric) from a start of
+    n / 16 triangles on the plate and on the rectangle [-2, 2] x [-1, 1]."""
+    rows = []
+    for name, start in (("rectangle", rectangle(-2.0, 2.0, -1.0, 1.0, elements=n // 16)),
+                        ("plate", mesh_domain(plate(), elements=n // 16))):
+        area = float(np.abs(start.areas).sum())
+        h = np.sqrt(4.0 * area / (np.sqrt(3.0) * n))
+        metric = np.broadcast_to(np.array([1.0 / h**2, 0.0, 1.0 / h**2]), (start.n_points, 3)).copy()
+        domain = plate() if name == "plate" else Domain.rectangle(-2.0, 2.0, -1.0, 1.0)
+        t0 = time.perf_counter()
+        out, _ = remesh(start, metric, domain=domain)
+        seconds = time.perf_counter() - t0
+        rows.append({"domain": name, "target": n, "triangles": out.n_triangles, "seconds": seconds,
+                     "us_per_triangle": 1e6 * seconds / out.n_triangles})
+    return rows
+
+
+def print_table(rows, columns) -> None:
+    print("  ".join(f"{c:>14}" for c in columns))
+    for r in rows:
+        cells = []
+        for c in columns:
+            v = r[c]
+            cells.append(f"{v:>14.4g}" if isinstance(v, float) else f"{str(v):>14}")
+        print("  ".join(cells))
+
+
+def check(rows: list, cost: list) -> Checks:
+    ch = Checks()
+    for r in rows:
+        tag = f"{r['case']} N={r['target']}"
+        ch.at_least(f"{tag}: valid", float(r["valid"]), bar=1.0)
+        ch.at_most(f"{tag}: boundary vertices on their curves (relative)", r["on_curve"],
+                   bar=1e-4 if "64-gon" in r["case"] else 1e-12)
+        ch.at_most(f"{tag}: Hausdorff / bound", r["hausdorff"] / r["hausdorff_bound"], bar=1.0)
+        ch.at_most(f"{tag}: area error / allowance", r["area_error"] / r["area_allowance"], bar=1.0)
+        ch.at_most(f"{tag}: |count - N| / N", abs(r["count_deviation"]), bar=0.03)
+        ch.at_most(f"{tag}: r", r["r"], bar=1.0)
+        ch.at_most(f"{tag}: boundary / interior worst error", r["boundary_over_interior"], bar=1.1)
+        ch.at_least(f"{tag}: labels kept (adapt, .msh, .mesh)", float(all(r["labels"].values())), bar=1.0)
+    if cost:
+        rect = next(c for c in cost if c["domain"] == "rectangle")
+        plat = next(c for c in cost if c["domain"] == "plate")
+        ch.at_most(f"remesh cost per triangle, plate / rectangle at {rect['target']}",
+                   plat["us_per_triangle"] / rect["us_per_triangle"], bar=1.3)
+    return ch
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--output", type=Path, default=Path("out/geometry"), help="folder for geometry.json")
+    ap.add_argument("--quick", action="store_true", help="N = 2000 only; cost rows at 100k")
+    ap.add_argument("--cost", type=int, default=None, help="triangles of the cost rows (default 1M)")
+    args = ap.parse_args(argv)
+    targets = (2000,) if args.quick else (2000, 8000)
+    rows = []
+    for name, (domain, text) in cases(args.quick).items():
+        I = hessian_integral(domain, Expression(text))
+        for n in targets:
+            rows.append(run_case(name, domain, text, n, I))
+            print(f"{name} N={n}: r {rows[-1]['r']:.3f}, {rows[-1]['seconds']:.1f} s", flush=True)
+    print("\n== adapt on curved domains")
+    print_table(rows, ["case", "target", "triangles", "on_curve", "hausdorff", "hausdorff_bound", "area_error",
+                       "r", "r_before_polish", "boundary_over_interior", "corners"])
+    cost = cost_rows(args.cost or (100_000 if args.quick else 1_000_000))
+    print("\n== one remesh call: cost per triangle")
+    print_table(cost, ["domain", "target", "triangles", "seconds", "us_per_triangle"])
+    args.output.mkdir(parents=True, exist_ok=True)
+    (args.output / "geometry.json").write_text(json.dumps({"adapt": rows, "cost": cost}, indent=1, default=str))
+    return check(rows, cost).report()
+
+
+if __name__ == "__main__":
+    sys.exit(main())
