@@ -221,7 +221,7 @@ def test_argument_errors(f1):
         (dict(f=42, domain=PAPER_DOMAIN), "f must be a callable f\\(x, y\\) or an expression string, got int"),
         (dict(f=lambda x, y: x, domain=PAPER_DOMAIN, hessian="exact"), "hessian='exact' needs f with a hessian"),
         (dict(f=f1, domain=PAPER_DOMAIN, hessian="analytic"), "hessian must be 'recovered', 'exact' or a callable"),
-        (dict(f=f1, mesh=square, domain=PAPER_DOMAIN), "give a starting mesh or a domain, not both"),
+        (dict(f=f1, mesh=square, domain=PAPER_DOMAIN), "give a starting mesh or a rectangle domain, not both"),
         (dict(f=f1, mesh=square.points), "mesh must be an anisoadapt Mesh, got ndarray"),
         (dict(f=f1, domain=(0, 1, 0)), r"domain must be \(x0, x1, y0, y1\)"),
         (dict(f=f1, domain=PAPER_DOMAIN, recovery="spline"), "recovery must be one of 'quadratic', 'lsq'"),
