@@ -65,6 +65,8 @@ def polygon_disc_mesh(sides: int = POLYGON_SIDES):
 
 
 def cases(quick: bool) -> dict:
+    """name -> (domain, f, the radius and centre of the circle every vertex on the curved
+    part of the boundary must lie on (the true geometry, for the 64-gon's smooth curve))."""
     out = {
         "disc (curves)": (Domain.disc(), SMOOTH),
         "plate (curves)": (plate(), LAYER),
@@ -105,6 +107,22 @@ def labels_ok(mesh, domain: Domain) -> dict:
     return out
 
 
+def circle_distance(mesh, radius: float = 1.0) -> float:
+    """Largest | |p| - radius | over the boundary vertices (the unit disc's true circle)."""
+    v = np.unique(mesh.boundary_edges)
+    return float(np.abs(np.hypot(*mesh.points[v].T) - radius).max())
+
+
+def square_r(text: str, n: int) -> float:
+    """r of the same function on the disc's bounding square [-1, 1]^2 (the rectangle path),
+    for comparison."""
+    f = Expression(text)
+    res = adapt(f, domain=(-1.0, 1.0, -1.0, 1.0), elements=n, hessian=f.hessian)
+    I = hessian_integral(Domain.rectangle(-1.0, 1.0, -1.0, 1.0), f)
+    err, _ = interpolation_error(res.mesh.points, res.mesh.triangles, f, order=ORDER)
+    return float(figure_of_merit(err, res.mesh.n_triangles, I))
+
+
 def run_case(name: str, domain: Domain, text: str, n: int, I: float) -> dict:
     f = Expression(text)
     t0 = time.perf_counter()
@@ -130,6 +148,8 @@ def run_case(name: str, domain: Domain, text: str, n: int, I: float) -> dict:
         "r_before_polish": figure_of_merit(pre_err, pre.n_triangles, I),
         "boundary_over_interior": float(tri_err[bt].max() / tri_err[~bt].max()),
         "labels": labels_ok(mesh, domain), "seconds": seconds,
+        "circle_distance": circle_distance(mesh) if "disc" in name else float("nan"),
+        "r_square": square_r(text, n) if "disc" in name else float("nan"),
     }
 
 
@@ -166,8 +186,9 @@ def check(rows: list, cost: list) -> Checks:
     for r in rows:
         tag = f"{r['case']} N={r['target']}"
         ch.at_least(f"{tag}: valid", float(r["valid"]), bar=1.0)
-        ch.at_most(f"{tag}: boundary vertices on their curves (relative)", r["on_curve"],
-                   bar=1e-4 if "64-gon" in r["case"] else 1e-12)
+        ch.at_most(f"{tag}: boundary vertices on their curves (relative)", r["on_curve"], bar=1e-12)
+        if "64-gon" in r["case"]:  # on the smooth curve through the polygon: within 1e-4 of the circle
+            ch.at_most(f"{tag}: boundary vertices' distance to the unit circle", r["circle_distance"], bar=1e-4)
         ch.at_most(f"{tag}: Hausdorff / bound", r["hausdorff"] / r["hausdorff_bound"], bar=1.0)
         ch.at_most(f"{tag}: area error / allowance", r["area_error"] / r["area_allowance"], bar=1.0)
         ch.at_most(f"{tag}: |count - N| / N", abs(r["count_deviation"]), bar=0.03)
@@ -197,7 +218,7 @@ def main(argv=None) -> int:
             print(f"{name} N={n}: r {rows[-1]['r']:.3f}, {rows[-1]['seconds']:.1f} s", flush=True)
     print("\n== adapt on curved domains")
     print_table(rows, ["case", "target", "triangles", "on_curve", "hausdorff", "hausdorff_bound", "area_error",
-                       "r", "r_before_polish", "boundary_over_interior", "corners"])
+                       "r", "r_before_polish", "r_square", "boundary_over_interior", "corners", "circle_distance"])
     cost = cost_rows(args.cost or (100_000 if args.quick else 1_000_000))
     print("\n== one remesh call: cost per triangle")
     print_table(cost, ["domain", "target", "triangles", "seconds", "us_per_triangle"])

@@ -26,9 +26,9 @@ the final polishing (it would fit the mesh to this cycle's solution). The last m
 solved on once more. The uniform column solves on `mesh_domain(domain, N)`.
 
 The meshes' edges on the hole are chords of the circle, so a new mesh covers slivers
-between its chords and the circle that the previous one does not: the nodal function
-takes there the value at the nearest point of the previous mesh (``outside="nearest"``;
-the default, "raise", would stop the adaptation).
+between its chords and the circle that the previous one does not: the nodal function of a
+mesh on a Domain takes there the value at the nearest point of the previous mesh (its
+default snapping tolerance covers the chords' distance to the curves, `NodalFunction`).
 
 The error against the exact solution is the maximum of |u_h - u| over the vertices and
 the order-4 barycentric lattice of every triangle (L-inf), and the L2 norm of u_h - u by
@@ -168,7 +168,7 @@ def adaptive(domain: Domain, n: int, eps: float, cycles: int, iterations: int):
     for _ in range(cycles):
         uh = solve(mesh, eps)
         history.append(max_error(mesh, uh, eps))
-        res = adapt(NodalFunction(mesh, uh, outside="nearest"), mesh=mesh, elements=n, iterations=iterations, polish_options=None,
+        res = adapt(NodalFunction(mesh, uh), mesh=mesh, elements=n, iterations=iterations, polish_options=None,
                     domain=domain)
         mesh = res.mesh
     uh = solve(mesh, eps)

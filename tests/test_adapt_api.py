@@ -278,9 +278,9 @@ def test_sigint_while_the_core_reads_a_large_input_returns_the_input(monkeypatch
     real = _core.remesh
     timers = []
 
-    def signal_then_remesh(*args):
+    def signal_then_remesh(*args, **kwargs):
         timers.append(_sigint_after(0.05))
-        return real(*args)
+        return real(*args, **kwargs)
 
     monkeypatch.setattr(_core, "remesh", signal_then_remesh)
     start = grid(0.0, 1.0, 0.0, 1.0, 600, 600)

@@ -517,8 +517,8 @@ def test_capped_remesh_warns_and_is_reported(in_process, tmp_path, monkeypatch, 
     graded_pair(tmp_path)
     real = in_process.remesh
 
-    def capped(mesh, metric, options):  # the stats of a core that stopped at its vertex cap
-        out, stats = real(mesh, metric, options)
+    def capped(mesh, metric, options, **kwargs):  # the stats of a core that stopped at its vertex cap
+        out, stats = real(mesh, metric, options, **kwargs)
         return out, {**stats, "capped": True, "converged": False}
 
     monkeypatch.setattr(in_process, "remesh", capped)
@@ -559,7 +559,7 @@ def test_floating_point_warnings_are_not_hidden(tmp_path):
     # a RuntimeWarning raised by numpy inside a command reaches stderr (no global errstate)
     graded_pair(tmp_path)
     script = ("import sys, numpy as np; from anisoadapt import cli; real = cli.remesh\n"
-              "def remesh(*a):\n    np.log(np.zeros(1))\n    return real(*a)\n"
+              "def remesh(*a, **k):\n    np.log(np.zeros(1))\n    return real(*a, **k)\n"
               "cli.remesh = remesh; sys.exit(cli.main(sys.argv[1:]))")
     p = subprocess.run([sys.executable, "-c", script, "remesh", "--mesh-in", "start.mesh", "--mesh-out", "o.vtu"],
                        capture_output=True, text=True, env=ENV, cwd=tmp_path, timeout=120)

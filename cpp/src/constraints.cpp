@@ -189,7 +189,10 @@ void Mesh::apply_curves(const Geometry& g) {
     if (!corner && curved) param[on[k].v] = on[k].t;
     if (frozen) continue;  // a frozen vertex stays where it is
     // a corner goes to the first curve end it is at, else onto its first curve
-    Vec2 target = curves[on[k].curve].evaluate(on[k].t);
+    // (a line's inner vertex by its orthogonal projection, exact on axis-aligned lines: a
+    // vertex on such a side does not move)
+    const Curve& first = curves[on[k].curve];
+    Vec2 target = first.kind() == Curve::line ? first.line_projection(pos(v)) : first.evaluate(on[k].t);
     for (size_t j = k; j < e; ++j)
       if (on[j].at_end) {
         target = curves[on[j].curve].evaluate(on[j].cand[0]);

@@ -144,7 +144,7 @@ void Curve::hermite_at(size_t i, double t, Vec2* p, Vec2* d1, Vec2* d2) const {
 }
 
 Vec2 Curve::evaluate(double t) const {
-  if (kind_ == line) return a_ + t * (b_ - a_);
+  if (kind_ == line) return t == 1.0 ? b_ : a_ + t * (b_ - a_);  // the ends exactly
   if (kind_ == arc) return {c_.x + r_ * std::cos(t), c_.y + r_ * std::sin(t)};
   Vec2 p;
   hermite_at(piece(t), t, &p, nullptr, nullptr);

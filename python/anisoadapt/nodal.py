@@ -26,6 +26,15 @@ from anisoadapt.transfer import _OUTSIDE, TOLERANCE, interpolate, locator
 __all__ = ["NodalFunction"]
 
 
+def _tolerance(mesh: Mesh) -> float:
+    """The default snapping tolerance of a data mesh (see `NodalFunction`)."""
+    if mesh.domain is None:
+        return TOLERANCE
+    chord = mesh.domain.fit(mesh)["hausdorff"]
+    diagonal = float(np.hypot(*np.ptp(mesh.points, axis=0)))
+    return max(TOLERANCE, 1.01 * chord / diagonal)
+
+
 class NodalFunction:
     """The P1 interpolant of nodal `values` on `mesh`, as a callable f(x, y).
 
@@ -39,9 +48,14 @@ class NodalFunction:
         What a point outside the data mesh (farther than `tolerance` times its
         bounding-box diagonal) gets: ValueError (default), the value at the nearest point
         of the mesh, or NaN.
-    tolerance : float
+    tolerance : float, optional
         Relative snapping distance of the point locator (points on edges or off the
-        boundary by rounding are snapped to the nearest triangle).
+        boundary by rounding are snapped to the nearest triangle). Default: 1e-9; for a
+        mesh on a curved `Domain` (``mesh.domain``), at least the largest distance of its
+        boundary chords to the curves (`Domain.fit`) relative to the bounding-box
+        diagonal, so that the points of the true domain between a chord and its curve,
+        which finer meshes of the domain reach, get the value at the nearest point of the
+        chord.
 
     Notes
     -----
@@ -60,7 +74,7 @@ class NodalFunction:
     where u varies most.
     """
 
-    def __init__(self, mesh: Mesh, values, outside: str = "raise", tolerance: float = TOLERANCE):
+    def __init__(self, mesh: Mesh, values, outside: str = "raise", tolerance: float | None = None):
         if not isinstance(mesh, Mesh):
             raise ValueError(f"mesh must be an anisoadapt.mesh.Mesh, got {type(mesh).__name__}")
         if outside not in _OUTSIDE:
@@ -76,7 +90,7 @@ class NodalFunction:
         self.mesh = mesh
         self.values = v
         self.outside = outside
-        self._locator = locator(mesh, tolerance)
+        self._locator = locator(mesh, _tolerance(mesh) if tolerance is None else tolerance)
 
     def __call__(self, x, y) -> np.ndarray:
         """Evaluate at points (x, y): arrays of any (broadcastable) shape -> that shape."""
