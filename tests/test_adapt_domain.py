@@ -168,3 +168,70 @@ def test_cli_domain_file_keeps_curves_and_labels(tmp_path):
     bad = subprocess.run([*cmd, "adapt", "--function", "x", "--domain-file", tmp_path / "missing.geo"],
                          capture_output=True, text=True, timeout=300, env=env)
     assert bad.returncode == 2 and "missing.geo" in bad.stderr
+
+
+@pytest.fixture(scope="module")
+def inclusion_result():
+    """square_disc.geo: the square [-2, 2]^2 (surface 1) with the inner disc of radius 1
+    (surface 2) sharing the circle (curve label 4), a front across the interface."""
+    pytest.importorskip("gmsh")
+    domain = Domain.from_gmsh(Path(__file__).parent / "data" / "square_disc.geo")
+    f = aa.Expression("tanh(8*(x - 0.3*y))")
+    return domain, aa.adapt(f, domain=domain, elements=3000, hessian=f.hessian, iterations=6)
+
+
+def test_interface_kept_on_its_circle_and_labelled(inclusion_result, tmp_path):
+    domain, res = inclusion_result
+    mesh = res.mesh
+    mesh.check()
+    # the interface: edges labelled 4, their vertices on the unit circle, both sides labelled
+    inner = mesh.interface_edges
+    assert len(inner) > 20 and np.all(mesh.interface_labels == 4)
+    r = np.hypot(*mesh.points[np.unique(inner)].T)
+    assert np.abs(r - 1.0).max() <= 1e-12
+    c = mesh.points[mesh.triangles].mean(axis=1)
+    assert np.array_equal(mesh.cell_labels, np.where(np.hypot(c[:, 0], c[:, 1]) < 1.0, 2, 1))
+    # every triangle edge on the circle is an interface edge (the interface is conforming)
+    e = mesh.edges
+    on = (np.abs(np.hypot(*mesh.points[e].transpose(2, 0, 1)) - 1.0) <= 1e-12).all(axis=1)
+    mid = mesh.points[e[on]].mean(axis=1)
+    chords = e[on][1.0 - np.hypot(mid[:, 0], mid[:, 1]) <= 0.01 * domain.diameter]
+    assert len(chords) == len(inner)
+    assert np.all(mesh.boundary_labels == 3)
+    for suffix in (".msh", ".mesh"):
+        path = tmp_path / f"inclusion{suffix}"
+        aa.write_mesh(mesh, path)
+        back = aa.read_mesh(path)
+        assert np.array_equal(back.cell_labels, mesh.cell_labels) or suffix == ".msh"
+        assert np.array_equal(np.sort(back.cell_labels), np.sort(mesh.cell_labels))
+        key = lambda m, e: np.sort(e, axis=1) @ np.array([m.n_points, 1])  # noqa: E731
+        assert set(zip(key(back, back.interface_edges), back.interface_labels)) == \
+            set(zip(key(mesh, mesh.interface_edges), mesh.interface_labels))
+
+
+def test_polygon_with_holes_adapted_area_exact_labels_per_segment():
+    shell = [(0, 0), (3, 0), (3, 2), (0, 2)]
+    holes = [[(0.5, 0.5), (1.0, 0.5), (1.0, 1.5), (0.5, 1.5)], [(2.0, 0.5), (2.5, 1.0), (2.0, 1.5)]]
+    labels = np.arange(1, 4 + 4 + 3 + 1)  # one per segment
+    domain = Domain.polygon(shell, holes, labels=labels)
+    f = aa.Expression("exp(-4*((x - 1.5)**2 + (y - 1)**2))")
+    res = aa.adapt(f, domain=domain, elements=2500, hessian=f.hessian, iterations=6)
+    mesh = res.mesh
+    mesh.check()
+    assert abs(mesh.areas.sum() - domain.area) <= 1e-12 * domain.area
+    # each boundary edge carries the label of the segment it lies on
+    ec = domain.assign_curves(mesh.points, mesh.boundary_edges)
+    assert np.array_equal(mesh.boundary_labels, domain.curve_labels[ec[:, 2]])
+    assert set(mesh.boundary_labels.tolist()) == set(labels.tolist())
+    assert abs(mesh.n_triangles / 2500 - 1) <= 0.03
+
+
+def test_shapely_polygon_adapted():
+    shapely = pytest.importorskip("shapely")
+    poly = shapely.Polygon([(0, 0), (2, 0), (2, 1), (1, 1), (1, 2), (0, 2)], [[(0.2, 0.2), (0.6, 0.2), (0.4, 0.6)]])
+    domain = Domain.from_shapely(poly)
+    f = aa.Expression("x**2 + 3*y**2")
+    res = aa.adapt(f, domain=domain, elements=1500, hessian=f.hessian, iterations=5)
+    res.mesh.check()
+    assert abs(res.mesh.areas.sum() - poly.area) <= 1e-12 * poly.area
+    assert set(res.mesh.boundary_labels.tolist()) == {1, 2}
