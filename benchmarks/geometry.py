@@ -9,8 +9,10 @@ gmsh (`Domain.from_gmsh`, tests/data/); and the 64-gon mesh of the unit disc wit
 relative to the circle's radius; Hausdorff distance of the boundary chords to the curves;
 area against the true area and what the Hausdorff bound allows) and by the figure of merit
 r = L-inf N / (2 I / (3 sqrt 3)) with I integrated over the true domain (a fine mesh of
-it), L-inf sampled on the order-20 lattice, and the boundary triangles' worst error over
-the interior ones'. Labels: every boundary edge's label is its curve's, every triangle's
+it), L-inf sampled on the order-20 lattice (beside it, r before polishing and, for the
+disc, r of the same function on its bounding square), and the boundary triangles' worst
+error over the interior ones'; for the 64-gon, the boundary vertices' distance to the
+true unit circle. Labels: every boundary edge's label is its curve's, every triangle's
 its subdomain's, also after writing and reading .msh and .mesh. Cost: one remesh call at
 1M triangles on the plate against the rectangle, per triangle.
 
@@ -38,7 +40,7 @@ from anisoadapt.domain import Domain
 from anisoadapt.error import figure_of_merit, interpolation_error
 from anisoadapt.expression import Expression
 from anisoadapt.generators import rectangle
-from anisoadapt.io import read_mesh
+from anisoadapt.io import read_mesh, write_mesh
 from anisoadapt.meshing import mesh_domain
 from anisoadapt.metric import linf_metric
 from anisoadapt.remesh import remesh
@@ -102,7 +104,7 @@ def labels_ok(mesh, domain: Domain) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         for suffix in (".msh", ".mesh"):
             path = Path(tmp) / f"out{suffix}"
-            mesh.write(path)
+            write_mesh(mesh, path)
             out[suffix] = check(read_mesh(path))
     return out
 
