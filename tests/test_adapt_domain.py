@@ -235,3 +235,26 @@ def test_shapely_polygon_adapted():
     res.mesh.check()
     assert abs(res.mesh.areas.sum() - poly.area) <= 1e-12 * poly.area
     assert set(res.mesh.boundary_labels.tolist()) == {1, 2}
+
+
+def test_polish_slides_disc_boundary_vertices_along_the_circle(disc_result):
+    # The polisher moves the vertices inside the circle along it: they stay on it to
+    # 1e-12, keep their order around it (none passes a neighbour), and some moved.
+    from anisoadapt.polish import polish
+
+    before = disc_result.unpolished
+    after, _ = polish(before, aa.Expression(SMOOTH))
+    assert np.array_equal(before.triangles, after.triangles)
+    r0 = np.hypot(before.points[:, 0], before.points[:, 1])
+    on = np.abs(r0 - 1.0) <= 1e-12
+    assert on.sum() >= 50
+    moved = on & (after.points != before.points).any(axis=1)
+    assert moved.sum() >= 5
+    r1 = np.hypot(after.points[on, 0], after.points[on, 1])
+    np.testing.assert_allclose(r1, 1.0, rtol=0.0, atol=1e-12)
+    a0 = np.arctan2(before.points[on, 1], before.points[on, 0])
+    a1 = np.arctan2(after.points[on, 1], after.points[on, 0])
+    order = np.argsort(a0)
+    steps = np.angle(np.exp(1j * (np.roll(a1[order], -1) - a1[order])))
+    assert (steps > 0.0).all()
+    after.check()

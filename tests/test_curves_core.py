@@ -389,7 +389,7 @@ def test_listed_operations_on_a_window_freeze_unlisted_boundary_edges():
         _core.remesh(sub_p, sub_t, m, options(), curves=curves, edge_curves=sub_e)
 
 
-def test_polisher_holds_arc_vertices_and_slides_line_vertices():
+def test_polisher_slides_arc_vertices_along_arcs_and_line_vertices_along_lines():
     # a half disc: the arc (curve 0) and the diameter on y = 0 (curve 1)
     p, t, _, e, lab = polar_disc(rings=4, per_ring=16)
     c = p[t].mean(axis=1)
@@ -422,7 +422,10 @@ def test_polisher_holds_arc_vertices_and_slides_line_vertices():
     assert pol.moves > 0
     arc_v = np.unique(he[he[:, 2] != 1, :2])
     line_v = np.setdiff1d(np.unique(he[he[:, 2] == 1, :2]), arc_v)
-    assert np.array_equal(out[arc_v], hp[arc_v])  # held
+    r0 = np.hypot(hp[arc_v, 0], hp[arc_v, 1])  # on their arcs (radius 1 or 0.5), to 1e-12
+    np.testing.assert_allclose(np.hypot(out[arc_v, 0], out[arc_v, 1]), r0, rtol=0.0, atol=1e-12)
+    ends = arc_v[np.abs(hp[arc_v, 1]) == 0.0]  # the arcs' ends (corners) held
+    assert np.array_equal(out[ends], hp[ends])
     assert (out[line_v, 1] == 0.0).all()  # on the diameter, exactly
     assert not np.array_equal(out[line_v], hp[line_v])  # and they slid along it
     Mesh(out, ht).check()

@@ -144,18 +144,20 @@ void bind_polish(py::module_& m) {
                        "errors given in those units.\n\n"
                        "curves, edge_curves, triangle_labels (keywords, as _core.remesh's; edge_curves\n"
                        "need not list every boundary edge, and an unlisted boundary edge's vertices stay):\n"
-                       "a vertex inside a line curve (boundary or interface) slides along the line;\n"
-                       "corners and vertices inside curves that are not lines (arcs, splines) are held\n"
-                       "fixed. Without curves but with triangle_labels, the label interfaces are\n"
+                       "a vertex inside a line curve (boundary or interface) slides along the line, one\n"
+                       "inside an arc or spline along the curve between its two curve neighbours (no\n"
+                       "chord to them farther than hausdorff > 0 from the curve); corners stay.\n"
+                       "Without curves but with triangle_labels, the label interfaces are\n"
                        "straight curves of their own. The triangles never change, nor do their labels.")
       .def(py::init([](const py::object& points, const py::object& triangles, const py::object& fv,
                        const py::object& errors, const py::object& shapes, const py::object& nodes,
                        const py::object& fit, const py::object& active, double min_angle,
                        double fraction, double tail, int directions, int iterations, int patience,
                        double norm, const py::object& weights, const py::object& curves,
-                       const py::object& edge_curves, const py::object& triangle_labels) {
+                       const py::object& edge_curves, const py::object& triangle_labels, double hausdorff) {
              return make_polisher(points, triangles, fv, errors, shapes, nodes, fit, active,
-                                  PolishSettings{min_angle, fraction, tail, directions, iterations, patience},
+                                  PolishSettings{min_angle, fraction, tail, directions, iterations, patience,
+                                                 hausdorff},
                                   norm, weights, curves, edge_curves, triangle_labels);
            }),
            py::arg("points"), py::arg("triangles"), py::arg("vertex_values"), py::arg("errors"),
@@ -166,7 +168,7 @@ void bind_polish(py::module_& m) {
            py::arg("patience") = defaults.patience,
            py::arg("norm") = std::numeric_limits<double>::infinity(), py::arg("weights") = py::none(),
            py::arg("curves") = py::none(), py::arg("edge_curves") = py::none(),
-           py::arg("triangle_labels") = py::none())
+           py::arg("triangle_labels") = py::none(), py::arg("hausdorff") = 0.0)
       .def("propose", &propose, py::arg("theta_offset"),
            "propose(theta_offset) -> (x (q,), y (q,)): where f is needed for the next pass, its\n"
            "directions rotated by theta_offset (in [0, 1): a fraction of the angle between two):\n"

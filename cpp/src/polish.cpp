@@ -3,7 +3,8 @@
 // vertices worst first, a greedy independent set of those (no two in one triangle, so
 // each ball is judged on its own), and 2 x `directions` candidate moves per vertex
 // shaped by M^-1/2 (boundary vertices slide along their segment; with a geometry, vertices
-// inside line curves along the line, and vertices inside other curves stay). A candidate must keep
+// inside line curves along the line, and vertices inside other curves along their tangent,
+// projected back onto the curve between their two curve neighbours). A candidate must keep
 // its ball counter-clockwise (exact predicate) above the angle floor; the best one is
 // taken if it lowers the ball's estimated maximum error. Steps grow on success and shrink
 // on failure; polishing stops after `iterations` passes, when the top-1% mean error has
@@ -62,6 +63,8 @@ void check_settings(const PolishSettings& s) {
     fail("directions must be in [2, 1024], got " + std::to_string(s.directions));
   if (s.iterations < 0) fail("iterations must be >= 0, got " + std::to_string(s.iterations));
   if (s.patience < 1) fail("patience must be >= 1, got " + std::to_string(s.patience));
+  if (!(s.hausdorff >= 0.0 && std::isfinite(s.hausdorff)))
+    fail("hausdorff must be finite and >= 0, got " + std::to_string(s.hausdorff));
 }
 
 void check_estimator(const ErrorEstimator& e) {
@@ -119,7 +122,7 @@ Polisher::Polisher(std::vector<Vec2> points, std::vector<std::array<int64_t, 3>>
   std::vector<Vec2> direction;
   boundary_info(points_, tris_, kind_, direction);  // also checks points and indices
   if (geometry) {
-    curve_kinds(points_, tris_, *geometry, kind_, line_, lines_);
+    curve_kinds(points_, tris_, *geometry, kind_, line_, lines_, &curve_);
     for (size_t v = 0; v < points_.size(); ++v)
       if (line_[v] >= 0) {
         const Vec2 d = lines_[line_[v]].evaluate(1.0) - lines_[line_[v]].evaluate(0.0);
@@ -282,24 +285,52 @@ void Polisher::make_candidates(double theta_offset) {
   const double scales[2] = {1.0, 0.5};
   cand_slot_.clear();
   cand_.clear();
+  cand_t_.clear();
   for (size_t i = 0; i < verts_.size(); ++i) {
     const int64_t v = verts_[i];
     const int64_t* ball = ball_.data() + ball_start_[v];
     const size_t count = ball_start_[v + 1] - ball_start_[v];
     const double old_min = ball_min_angle(points_, tris_, ball, count);
     const auto& s = shape_[v];
+    // inside a curve that is not a line: the tangent direction, the neighbours' parameters
+    const bool on_curve = kind_[v] == 3;
+    const Curve* curve = on_curve ? &lines_[curve_[v].curve] : nullptr;
+    double tn[2] = {0.0, 0.0};
+    Vec2 tangent_slide{0.0, 0.0};
+    if (on_curve) {
+      const CurveSlide& cs = curve_[v];
+      for (int k = 0; k < 2; ++k) {
+        const int64_t u = cs.nb[k];
+        tn[k] = kind_[u] == 3 && std::isfinite(cs.off[k]) ? curve_[u].t + cs.off[k] : cs.tn[k];
+      }
+      const Vec2 dt = curve->derivative(cs.t);
+      const double len = norm(dt);
+      if (len > 0.0) tangent_slide = unit_slide(s, (1.0 / len) * dt);
+    }
     for (double scale : scales)
       for (int j = 0; j < d; ++j) {
         const Vec2 dv = kind_[v] == 1 ? signs[j] * slide_[v]
+                        : on_curve    ? signs[j] * tangent_slide
                                       : Vec2{s[0] * dirs[j].x + s[1] * dirs[j].y,
                                              s[2] * dirs[j].x + s[3] * dirs[j].y};
         Vec2 p = points_[v] + (scale * step_[v]) * dv;
         if (!line_.empty() && line_[v] >= 0) p = lines_[line_[v]].line_projection(p);
+        double t = 0.0;
+        if (on_curve) {
+          if (!std::isfinite(p.x) || !std::isfinite(p.y)) continue;
+          t = curve->project_local(p, tn[0], tn[1], curve_[v].t);
+          if (t == tn[0] || t == tn[1]) continue;  // onto a neighbour
+          if (opts_.hausdorff > 0.0 && (curve->chord_deviation(tn[0], t) > opts_.hausdorff ||
+                                        curve->chord_deviation(t, tn[1]) > opts_.hausdorff))
+            continue;  // a chord beyond the Hausdorff bound
+          p = curve->evaluate(t);
+        }
         if (!std::isfinite(p.x) || !std::isfinite(p.y)) continue;
         if (p.x == points_[v].x && p.y == points_[v].y) continue;  // no move
         if (!move_is_valid(points_, tris_, ball, count, v, p, floor, old_min)) continue;
         cand_slot_.push_back((int32_t)i);
         cand_.push_back(p);
+        if (on_curve) cand_t_.push_back({(int64_t)(cand_.size() - 1), t});
       }
   }
 }
@@ -362,6 +393,10 @@ size_t Polisher::accept(const double* values, size_t count) {
     const int64_t v = verts_[i];
     points_[v] = cand_[c];
     fv_[v] = values[c];
+    if (kind_[v] == 3) {  // its parameter: the candidates on curves are listed in order
+      const auto it = std::lower_bound(cand_t_.begin(), cand_t_.end(), std::make_pair(c, -1e300));
+      curve_[v].t = it->second;
+    }
     for (int64_t bp = 0; bp < ball_start_[v + 1] - ball_start_[v]; ++bp) {
       const int64_t t = ball_[ball_start_[v] + bp];
       err_[t] = pair_err_[cand_pairs_[c] + bp];

@@ -117,8 +117,9 @@ class Polisher:
 
     With `curves` + `edge_curves` (as `remesh`'s, but edge_curves need not list every boundary
     edge: an unlisted one's vertices stay) and/or `triangle_labels`: a vertex inside a line
-    curve (boundary or interface) slides along the line; corners and vertices inside curves
-    that are not lines (arcs, splines) are held fixed. The triangles (and labels) never change."""
+    curve (boundary or interface) slides along the line, one inside an arc or spline along the
+    curve between its two curve neighbours (no chord to them farther than `hausdorff` > 0 from
+    the curve); corners stay. The triangles (and labels) never change."""
 
     points: F64
     vertex_values: F64
@@ -134,7 +135,8 @@ class Polisher:
                  min_angle: float = 1.0, fraction: float = 0.3, tail: float = 0.8, directions: int = 8,
                  iterations: int = 200, patience: int = 15, norm: float = ...,
                  weights: F64 | None = None, curves: Sequence[CurveData] | None = None,
-                 edge_curves: I64 | None = None, triangle_labels: I64 | None = None) -> None: ...
+                 edge_curves: I64 | None = None, triangle_labels: I64 | None = None,
+                 hausdorff: float = 0.0) -> None: ...
     def propose(self, theta_offset: float) -> tuple[F64, F64]: ...
     def accept(self, values: F64) -> int: ...
 

@@ -230,9 +230,11 @@ def polish(mesh: Mesh, f, options: PolishOptions | None = None, seed: int = 0, a
     err = errors(points, fv)
     before = measured(points, fv, err)
     shape = _step_shape(mesh)
-    # On a domain, vertices inside a line slide along it, corners and vertices on
-    # arcs and splines stay (`_core.Polisher`).
+    # On a domain, vertices inside a curve slide along it (no chord beyond the Hausdorff
+    # bound, 0.01 x the diameter as the remesher's default), corners stay (`_core.Polisher`).
     geometry = _geometry(mesh)
+    if geometry:
+        geometry["hausdorff"] = 0.01 * mesh.domain.diameter
     rng = np.random.default_rng(seed)
     passes = moves = 0
     # Rounds: once the steps of the worst triangles' vertices have all shrunk to the floor

@@ -12,6 +12,7 @@
 #pragma once
 
 #include <cstddef>
+#include <cstdint>
 #include <vector>
 
 #include "anisoadapt/metric.hpp"
@@ -67,6 +68,18 @@ class Curve {
   std::vector<Vec2> p_, d_;
   std::vector<double> box_;    // Hermite: per piece its control polygon's box (x0, y0, x1, y1)
   double size_ = 0.0;
+};
+
+// A vertex inside a curve that is not a line, as the Polisher slides it: its curve, its
+// parameter t, its two neighbours on the curve and their parameters tn seen from it; off[k]
+// is tn[k] minus the neighbour's own parameter when the neighbour is inside the same curve
+// (so a neighbour that slides too keeps the bound up to date), NaN when it is a corner.
+struct CurveSlide {
+  int curve = -1;
+  double t = 0.0;
+  int64_t nb[2] = {-1, -1};
+  double tn[2] = {0.0, 0.0};
+  double off[2] = {0.0, 0.0};
 };
 
 }  // namespace anisoadapt

@@ -25,6 +25,9 @@ struct PolishSettings {
   int directions = 8;      // candidate directions per vertex (each at a full and a half step)
   int iterations = 200;    // passes at most
   int patience = 15;       // passes without the top-1% mean error dropping before stopping
+  // With a geometry: no move along a curve that is not a line makes a chord to a curve
+  // neighbour farther than this from the curve (absolute; 0: no bound).
+  double hausdorff = 0.0;
 };
 
 // Per-vertex steps, in units of metric length: initial value, growth on an accepted move,
@@ -61,9 +64,10 @@ class Polisher {
   // slide along their straight segment, corners stay (boundary_info). With a `geometry`
   // (struct Geometry, remesh.hpp; edge_curves need not list every boundary edge) the
   // vertices are classified by curve_kinds instead: a vertex inside a line curve
-  // (boundary or interface) slides along it, its candidates projected onto the line;
-  // corners, vertices of unlisted boundary edges and vertices inside curves that are not
-  // lines stay where they are. Throws std::invalid_argument naming the first bad value.
+  // (boundary or interface) slides along it, its candidates projected onto the line; a
+  // vertex inside a curve that is not a line slides along its tangent, its candidates
+  // projected onto the piece of the curve between its two curve neighbours (so it cannot
+  // pass them); corners and vertices of unlisted boundary edges stay where they are. Throws std::invalid_argument naming the first bad value.
   Polisher(std::vector<Vec2> points, std::vector<std::array<int64_t, 3>> triangles,
            std::vector<double> fv, std::vector<double> errors,
            std::vector<std::array<double, 4>> shape, std::vector<uint8_t> active,
@@ -122,6 +126,7 @@ class Polisher {
   std::vector<Vec2> slide_;  // per sliding vertex: its segment direction in unit metric length
   std::vector<int> line_;    // with a geometry: per vertex the line it slides on, or -1
   std::vector<Curve> lines_;
+  std::vector<CurveSlide> curve_;  // with a geometry: per vertex sliding along a curve that is not a line (kind 3)
   std::vector<int64_t> ball_start_, ball_;  // vertex -> triangles, compressed rows
   ErrorEstimator est_;
   PolishSettings opts_;
@@ -140,6 +145,7 @@ class Polisher {
   uint32_t stamp_ = 0;
   std::vector<int32_t> cand_slot_;  // per candidate: its vertex's index in verts_
   std::vector<Vec2> cand_;
+  std::vector<std::pair<int64_t, double>> cand_t_;  // (candidate, curve parameter) of the candidates of kind-3 vertices
   std::vector<int64_t> cand_base_;   // per candidate: the query of its first moving node
   std::vector<int64_t> cand_pairs_;  // candidate c's (candidate, ball triangle) pairs: [c] .. [c + 1]
   std::vector<double> pair_err_;     // per pair: its estimated error

@@ -175,11 +175,13 @@ void boundary_info(const std::vector<Vec2>& points,
 
 // The Polisher's classification of the vertices of a mesh with a geometry (complete or
 // not; checked as the remesher checks it): kind 0 free, 1 sliding along the line
-// curves[line[v]], 2 fixed (corners, frozen vertices, vertices inside a curve that is not
-// a line). `curves` receives the curves (the caller's, or the derived straight segments).
+// curves[line[v]], 2 fixed (corners, frozen vertices, and vertices inside a curve that is
+// not a line when `slides` is null or they lack two curve neighbours), 3 sliding along
+// the curve (*slides)[v].curve that is not a line. `curves` receives the curves (the
+// caller's, or the derived straight segments).
 void curve_kinds(const std::vector<Vec2>& points, const std::vector<std::array<int64_t, 3>>& triangles,
                  const Geometry& geometry, std::vector<int8_t>& kind, std::vector<int>& line,
-                 std::vector<Curve>& curves);
+                 std::vector<Curve>& curves, std::vector<CurveSlide>* slides = nullptr);
 
 // Greedy independent set of `order` (vertices in priority order) in the vertex graph
 // of the mesh, skipping corners.
