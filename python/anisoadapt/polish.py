@@ -5,7 +5,8 @@ the vertices of the worst triangles are relocated to minimise the measured maxim
 error over their ball. Each pass picks an independent set of such vertices (no two in
 one triangle, so every ball is judged on its own), proposes moves in several directions
 at a per-vertex step measured in the metric the mesh was built for (so moves follow
-the anisotropy; boundary vertices only slide along their segment), checks them in C++
+the anisotropy; boundary vertices only slide along their segment, or on a Domain along
+their curve), checks them in C++
 (exact orientation, minimum-angle floor), evaluates f for all candidates in one batch,
 and keeps the best move of a vertex only if it lowers its ball's maximum error. Steps
 grow on success and shrink on failure. Moves are judged on an error estimate (see
