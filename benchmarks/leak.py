@@ -45,7 +45,9 @@ def lsan_report(stderr: str) -> tuple[int, list[str]]:
     through the core (_core*.so or the cpp/ sources)."""
     m = re.search(r"SUMMARY: AddressSanitizer: (\d+) byte\(s\) leaked", stderr)
     blocks = re.split(r"\n\s*\n", stderr)
-    ours = re.compile(r"anisoadapt/_core|anisoadapt::|/cpp/(src|bindings|include)/|pybind11")
+    # (not any pybind11 frame: other pybind11 modules, e.g. scipy.spatial's, which the
+    # geometry layer imports, leave records of their own at exit; ours name our .so)
+    ours = re.compile(r"anisoadapt/_core|anisoadapt::|/cpp/(src|bindings|include)/")
     core = [b.strip() for b in blocks if "leak of" in b and ours.search(b)]
     return (int(m.group(1)) if m else 0), core
 
