@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from anisoadapt.curves import Arc
+from anisoadapt.curves import Arc, Line
 from anisoadapt.polylines import inside_polygon
 
 # Points per curve of the polygons that `subdomain_of` tests points against.
@@ -50,7 +50,7 @@ def fit_report(domain, mesh, hausdorff: float | None = None) -> dict:
         on_curve = max(on_curve, float(d.max() / scale))
         ta, tb = _end_parameters(curve, *t.reshape(-1, 2).T)
         deviation = max(deviation, float(curve.chord_deviation(ta, tb).max()))
-        if curve.chord_deviation(curve.t_start, curve.t_end, samples=8) > 0 or curve.closed:
+        if not isinstance(curve, Line):
             curved_length += float(np.linalg.norm(p[rows[:, 1]] - p[rows[:, 0]], axis=1).sum())
         ends += [curve.start, curve.end]
     tol = 1e-9 * domain.diameter

@@ -59,11 +59,11 @@ def constrained_edges(mesh: Mesh) -> np.ndarray:
     e, b = mesh.labelled_edges.copy(), mesh.boundary_edges
     if not len(e) or not len(b):
         return e
-    n = np.int64(mesh.n_points)
-    kb = np.sort(b, axis=1) @ np.array([n, 1])
+    key = np.array([mesh.n_points, 1], dtype=np.int64)
+    kb, ke = np.sort(b, axis=1) @ key, np.sort(e, axis=1) @ key
     order = np.argsort(kb)
-    pos = np.minimum(np.searchsorted(kb[order], np.sort(e, axis=1) @ np.array([n, 1])), len(b) - 1)
-    hit = kb[order][pos] == np.sort(e, axis=1) @ np.array([n, 1])
+    pos = np.minimum(np.searchsorted(kb[order], ke), len(b) - 1)
+    hit = kb[order][pos] == ke
     e[hit] = b[order][pos[hit]]
     return e
 
