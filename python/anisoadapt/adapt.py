@@ -218,6 +218,7 @@ def _finish(problem: Problem, mesh: Mesh, err: float, tri_err: np.ndarray, stats
     if polish_options is not None and stopped != "interrupted":
         mesh, report, err, tri_err, interrupted, seconds, seconds_f = run_polish(
             mesh, problem.f, elements, polish_options, problem.order, err, tri_err, problem.norm)
+        mesh = mesh.carry_from(unpolished)  # the windows and splits rebuild the Mesh
         stopped = "interrupted" if interrupted else stopped
     summary = {k: float(sum(row.phases[k] for row in history)) for k in PHASES}
     summary.update(polish=seconds, polish_f=seconds_f, total=time.perf_counter() - clock.start)

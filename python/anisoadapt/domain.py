@@ -33,6 +33,7 @@ from anisoadapt.domain_readers import (
     ring,
     size_of,
 )
+from anisoadapt.mesh_arrays import label_names_of
 from anisoadapt.polylines import (
     crossing_pairs,
     inside_polygon,
@@ -63,9 +64,13 @@ class Domain:
     curves : sequence of Curve
     curve_labels : (len(curves),) int
     subdomains : sequence of Subdomain (or (label, loops) pairs)
+    label_names : dict, optional
+        Names of labels, {(dim, label): name}: dim 1 for curve labels, 2 for subdomain
+        labels (Gmsh's physical names, from `from_gmsh`). Meshes of the domain carry them
+        (`Mesh.label_names`), and ``.msh`` files store them.
     """
 
-    def __init__(self, curves, curve_labels, subdomains):
+    def __init__(self, curves, curve_labels, subdomains, label_names=None):
         self.curves = tuple(curves)
         for i, c in enumerate(self.curves):
             if not isinstance(c, Curve):
@@ -82,6 +87,7 @@ class Domain:
             label, loops = (s.label, s.loops) if isinstance(s, Subdomain) else s
             subs.append(Subdomain(int(label), tuple(tuple((int(c), bool(r)) for c, r in loop) for loop in loops)))
         self.subdomains = tuple(subs)
+        self.label_names = label_names_of(label_names)
         self._validate()
 
     # ------------------------------------------------------------------ constructors
@@ -167,21 +173,24 @@ class Domain:
         become Lines where gmsh's type is "Line", Arcs where the curve is a circle or an arc
         of one ("Circle", or an "Ellipse" with equal axes), otherwise Hermite Splines with
         `spline_pieces` pieces from gmsh's parametrisation. The loops come from
-        ``gmsh.model.getBoundary([(2, s)], oriented=True)``."""
-        curves, labels, subdomains = domain_readers.from_gmsh(source, spline_pieces)
-        return cls(curves, labels, subdomains)
+        ``gmsh.model.getBoundary([(2, s)], oriented=True)``. The names of the physical
+        curves and surfaces become `label_names`."""
+        curves, labels, subdomains, names = domain_readers.from_gmsh(source, spline_pieces)
+        return cls(curves, labels, subdomains, names)
 
     @classmethod
     def from_mesh(cls, mesh, ridge_angle: float = 45.0, labels=None) -> Domain:
         """The geometry of a mesh with no CAD behind it: corners where the boundary (or an
         interface between cell labels) turns by more than `ridge_angle` degrees, where the
-        edge label changes, or where curves meet; between corners a Line where the vertices
-        are collinear, else `Spline.through` the vertices (a closed one for a loop without
-        a corner). `labels` (b,) labels of `mesh.boundary_edges` (default: the mesh's
+        edge label changes, where curves meet, and at the mesh's `Mesh.corners` and
+        `Mesh.required_vertices` on the boundary or an interface (those inside a subdomain
+        are not kept: logged); between corners a Line where the vertices are collinear,
+        else `Spline.through` the vertices (a closed one for a loop without a corner). `labels` (b,) labels of `mesh.boundary_edges` (default: the mesh's
         `boundary_labels` if it has them and they are not all 0, else 1, 2, ... per
-        boundary loop); subdomains from `mesh.cell_labels` if any (else one, label 1)."""
+        boundary loop); subdomains from `mesh.cell_labels` if any (else one, label 1);
+        `label_names` the mesh's `Mesh.label_names`."""
         curves, curve_labels, subdomains = domain_readers.from_mesh(mesh, ridge_angle, labels)
-        return cls(curves, curve_labels, subdomains)
+        return cls(curves, curve_labels, subdomains, getattr(mesh, "label_names", None))
 
     # ------------------------------------------------------------------ properties
     @property
@@ -275,53 +284,7 @@ class Domain:
         runs from a to b (the domain on the left), then the one nearest the edge's
         midpoint. Raises ValueError naming an edge that lies on no curve.
         """
-        if edges is None:
-            mesh, points = points, points.points
-            edges = mesh.boundary_edges
-            interface = getattr(mesh, "interface_edges", None)
-            if interface is not None and len(interface):
-                edges = np.vstack([edges, interface])
-        p = np.asarray(points, dtype=np.float64)
-        e = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
-        if p.ndim != 2 or p.shape[1] != 2:
-            raise ValueError(f"points has shape {p.shape}, expected (n, 2)")
-        if e.size and (e.min() < 0 or e.max() >= len(p)):
-            raise ValueError(f"edges index points in [{e.min()}, {e.max()}], expected [0, {len(p) - 1}]")
-        if labels is not None:
-            labels = np.asarray(labels)
-            if labels.shape != (len(e),):
-                raise ValueError(f"labels has shape {labels.shape}, expected ({len(e)},) (one per edge)")
-        tol = 1e-6 * self.diameter if tolerance is None else float(tolerance)
-        verts, inverse = np.unique(e, return_inverse=True)
-        ia, ib = inverse.reshape(-1, 2).T
-        best, score = np.full(len(e), -1, dtype=np.int64), np.full(len(e), np.inf)
-        sides = self.curve_sides()
-        penalty = 10.0 * (self.diameter + np.abs(p).max(initial=0.0)) + 1.0  # beyond any midpoint distance
-        for c, curve in enumerate(self.curves):
-            _, t, d = curve.project(p[verts])
-            cand = (d[ia] <= tol) & (d[ib] <= tol)
-            if labels is not None:
-                cand &= labels == self._curve_labels[c]
-            idx = np.flatnonzero(cand)
-            if not len(idx):
-                continue
-            _, _, mid = curve.project(0.5 * (p[e[idx, 0]] + p[e[idx, 1]]))
-            dt = t[ib[idx]] - t[ia[idx]]
-            period = curve.t_end - curve.t_start
-            if curve.closed:
-                dt = np.mod(dt + 0.5 * abs(period), abs(period)) - 0.5 * abs(period)
-            forward = dt * np.sign(period) > 0
-            runs = np.where(forward, sides[c, 0] >= 0, sides[c, 1] >= 0)
-            sc = mid + np.where(runs, 0.0, penalty)  # the direction first, then the midpoint
-            better = sc < score[idx]
-            best[idx[better]], score[idx[better]] = c, sc[better]
-        if np.any(best < 0):
-            i = int(np.flatnonzero(best < 0)[0])
-            a, b = e[i]
-            which = "" if labels is None else f" labelled {labels[i]}"
-            raise ValueError(f"edge {i} (points {a} to {b}, {p[a].tolist()} to {p[b].tolist()}) lies on no "
-                             f"curve{which} of the domain (tolerance {tol:g})")
-        return np.column_stack([e, best])
+        return fitting.assign_curves(self, points, edges, labels, tolerance)
 
     def fit(self, mesh, hausdorff: float | None = None) -> dict:
         """How well `mesh` fits the domain: `anisoadapt.fitting.fit_report` (boundary

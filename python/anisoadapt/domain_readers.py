@@ -7,6 +7,7 @@ geometries are read through their attributes)."""
 from __future__ import annotations
 
 import itertools
+import logging
 from pathlib import Path
 
 import numpy as np
@@ -15,6 +16,8 @@ from scipy.sparse.csgraph import connected_components
 
 from anisoadapt.curves import Arc, Line, Spline
 from anisoadapt.polylines import inside_polygon, polyline_parameters
+
+log = logging.getLogger("anisoadapt")
 
 #: Curve ends closer than this times the domain's size are the same corner.
 CORNER_TOLERANCE = 1e-9
@@ -170,7 +173,8 @@ def from_shapely(geometry):
 
 # --------------------------------------------------------------------------- gmsh
 def from_gmsh(source, spline_pieces: int):
-    """-> (curves, curve labels, subdomains) of the plane surfaces of a gmsh model."""
+    """-> (curves, curve labels, subdomains, {(dim, label): name}) of the plane surfaces of
+    a gmsh model, the names those of its physical curves and surfaces."""
     try:
         import gmsh
     except ImportError as error:
@@ -228,7 +232,9 @@ def _read_gmsh_model(gmsh, spline_pieces: int, where: str):
         loops = [lp if (loop_area(curves, lp) > 0) == (i == 0) else tuple((c, not r) for c, r in reversed(lp))
                  for i, lp in enumerate(loops)]
         subdomains.append((_gmsh_label(gmsh, 2, s), tuple(loops)))
-    return curves, [_gmsh_label(gmsh, 1, t) for t in tags], subdomains
+    names = {(dim, tag): gmsh.model.getPhysicalName(dim, tag) for dim, tag in gmsh.model.getPhysicalGroups()
+             if dim in (1, 2)}
+    return curves, [_gmsh_label(gmsh, 1, t) for t in tags], subdomains, {k: v for k, v in names.items() if v}
 
 
 def _gmsh_curve(gmsh, tag: int, pieces: int):
@@ -302,7 +308,12 @@ def from_mesh(mesh, ridge_angle: float, labels):
         _, component = connected_components(graph, directed=True, connection="weak")
         _, number = np.unique(component[edges[:n_boundary, 0]], return_inverse=True)
         edge_labels[:n_boundary] = number + 1
-    chains = _chains(p, edges, directed, edge_labels, ridge_angle)
+    kept = np.asarray(getattr(mesh, "kept_vertices", ()), dtype=np.int64)
+    inside = np.setdiff1d(kept, edges.ravel())
+    if len(inside):
+        log.warning("Domain.from_mesh: %d corners or required vertices (the first %d) lie on no boundary or "
+                    "interface: no curve passes there, the domain does not keep them", len(inside), inside[0])
+    chains = _chains(p, edges, directed, edge_labels, ridge_angle, set(kept.tolist()))
     curves, curve_labels, side = [], [], {}
     for verts, first_edge, smooth in chains:
         curves.append(_chain_curve(p[verts], smooth))
@@ -344,14 +355,16 @@ def _mesh_edge_labels(mesh, edges, n_boundary, labels, n):
     return out
 
 
-def _chains(p, edges, directed, labels, ridge_angle):
+def _chains(p, edges, directed, labels, ridge_angle, kept):
     """Vertex chains between corners: [(vertices, index of its first edge)], boundary
-    chains along the edges' direction, then the corner-free cycles."""
+    chains along the edges' direction, then the corner-free cycles. Corners: the vertices
+    of `kept` on the edges, those where the edges turn by more than `ridge_angle` or their
+    label changes, and those in other than two edges."""
     nbr = {}
     for i, (u, v) in enumerate(edges):
         nbr.setdefault(u, []).append((v, i, True))
         nbr.setdefault(v, []).append((u, i, not directed[i]))
-    corner = set()
+    corner = kept & nbr.keys()
     cos_ridge = np.cos(np.radians(ridge_angle))
     for v, around in nbr.items():
         if len(around) != 2:

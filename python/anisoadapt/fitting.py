@@ -1,5 +1,6 @@
 """How well a mesh fits its Domain: boundary vertices on their curves, chords near the
-curves, area, corners, and the subdomain of points (`Domain.fit`, `Domain.subdomain_of`)."""
+curves, area, corners, the subdomain of points and the curve of mesh edges (`Domain.fit`,
+`Domain.subdomain_of`, `Domain.assign_curves`)."""
 
 from __future__ import annotations
 
@@ -20,6 +21,57 @@ def _end_parameters(curve, ta: np.ndarray, tb: np.ndarray) -> tuple[np.ndarray, 
     period = curve.t_end - curve.t_start
     shift = np.round((tb - ta) / period)
     return ta, tb - shift * period
+
+
+def assign_curves(domain, points, edges=None, labels=None, tolerance: float | None = None) -> np.ndarray:
+    """`Domain.assign_curves`: the curve of each edge, (k, 3) int64 [a, b, curve]."""
+    if edges is None:
+        mesh, points = points, points.points
+        edges = mesh.boundary_edges
+        interface = getattr(mesh, "interface_edges", None)
+        if interface is not None and len(interface):
+            edges = np.vstack([edges, interface])
+    p = np.asarray(points, dtype=np.float64)
+    e = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
+    if p.ndim != 2 or p.shape[1] != 2:
+        raise ValueError(f"points has shape {p.shape}, expected (n, 2)")
+    if e.size and (e.min() < 0 or e.max() >= len(p)):
+        raise ValueError(f"edges index points in [{e.min()}, {e.max()}], expected [0, {len(p) - 1}]")
+    if labels is not None:
+        labels = np.asarray(labels)
+        if labels.shape != (len(e),):
+            raise ValueError(f"labels has shape {labels.shape}, expected ({len(e)},) (one per edge)")
+    tol = 1e-6 * domain.diameter if tolerance is None else float(tolerance)
+    verts, inverse = np.unique(e, return_inverse=True)
+    ia, ib = inverse.reshape(-1, 2).T
+    best, score = np.full(len(e), -1, dtype=np.int64), np.full(len(e), np.inf)
+    sides, curve_labels = domain.curve_sides(), domain.curve_labels
+    penalty = 10.0 * (domain.diameter + np.abs(p).max(initial=0.0)) + 1.0  # beyond any midpoint distance
+    for c, curve in enumerate(domain.curves):
+        _, t, d = curve.project(p[verts])
+        cand = (d[ia] <= tol) & (d[ib] <= tol)
+        if labels is not None:
+            cand &= labels == curve_labels[c]
+        idx = np.flatnonzero(cand)
+        if not len(idx):
+            continue
+        _, _, mid = curve.project(0.5 * (p[e[idx, 0]] + p[e[idx, 1]]))
+        dt = t[ib[idx]] - t[ia[idx]]
+        period = curve.t_end - curve.t_start
+        if curve.closed:
+            dt = np.mod(dt + 0.5 * abs(period), abs(period)) - 0.5 * abs(period)
+        forward = dt * np.sign(period) > 0
+        runs = np.where(forward, sides[c, 0] >= 0, sides[c, 1] >= 0)
+        sc = mid + np.where(runs, 0.0, penalty)  # the direction first, then the midpoint
+        better = sc < score[idx]
+        best[idx[better]], score[idx[better]] = c, sc[better]
+    if np.any(best < 0):
+        i = int(np.flatnonzero(best < 0)[0])
+        a, b = e[i]
+        which = "" if labels is None else f" labelled {labels[i]}"
+        raise ValueError(f"edge {i} (points {a} to {b}, {p[a].tolist()} to {p[b].tolist()}) lies on no "
+                         f"curve{which} of the domain (tolerance {tol:g})")
+    return np.column_stack([e, best])
 
 
 def fit_report(domain, mesh, hausdorff: float | None = None) -> dict:

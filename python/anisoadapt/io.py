@@ -1,22 +1,25 @@
 """Mesh and metric files.
 
-Meshes go through meshio (``.vtu``, Gmsh ``.msh``, Medit ``.mesh``/``.meshb`` and the
-other formats meshio knows), with two exceptions:
+Meshes go through meshio (``.vtu``, Gmsh ``.msh``, Medit ``.meshb`` and the other
+formats meshio knows), with these exceptions:
 
-* Medit ASCII ``.mesh`` is written here: meshio 5.3 formats it one row at a time in
-  Python, far too slow for large meshes; the C++ core's `_core.text_rows` formats each
-  block of rows (shortest round-trip reals, as ``repr``). Reading stays meshio's (a
-  hand-written ``np.fromfile`` reader was no faster).
+* Medit ASCII ``.mesh`` is read and written here (`anisoadapt.io_medit`): meshio 5.3
+  formats it one row at a time in Python, far too slow for large meshes (the C++ core's
+  `_core.text_rows` formats each block of rows, shortest round-trip reals, as ``repr``),
+  and its reader drops the ``Corners`` and ``RequiredVertices`` and refuses
+  ``RequiredEdges``.
 * Gmsh ``.msh`` is written as Gmsh 4.1 *binary*: meshio 5.3.5's ASCII Gmsh writers
   format point and cell data with ``repr`` and write ``np.float64(1.0)`` under numpy 2,
   which no reader can parse back. A mesh with labels is written here (meshio 5.3's 4.1
   writer derives the entities from the nodes' classification, which cannot give each
-  label an entity on a coarse mesh).
+  label an entity on a coarse mesh). The physical names ($PhysicalNames) are read here
+  (`anisoadapt.io_gmsh`), all of them: meshio's ``field_data`` keeps one label a name.
 
 Labels (`Mesh.cell_labels`, `Mesh.labelled_edges`/`edge_labels`), by format:
 
 * Medit ``.mesh``/``.meshb``: the triangles' references and an ``Edges`` section of the
-  labelled edges with their references (what MMG reads and writes).
+  labelled edges with their references (what MMG reads and writes). ``.mesh`` also
+  holds `Mesh.corners` and `Mesh.required_vertices` (``Corners``, ``RequiredVertices``).
 * Gmsh ``.msh`` 4.1: one surface entity per triangle label and one curve entity per
   edge label, each in the physical group of its label (``gmsh:physical``; entity tags
   1, 2, ... per dimension are ``gmsh:geometrical``), line elements for the labelled
@@ -24,7 +27,9 @@ Labels (`Mesh.cell_labels`, `Mesh.labelled_edges`/`edge_labels`), by format:
   not sorted reads back with its triangles (and their cell data) reordered, stably.
   Gmsh 2.2 (``file_format="gmsh22"``, meshio's binary writer): ``gmsh:physical`` and
   ``gmsh:geometrical`` both the label, per element, in the mesh's order; with labelled
-  edges, without the cell data fields (meshio 5.3.5 cannot read those back).
+  edges, without the cell data fields (meshio 5.3.5 cannot read those back). Both
+  versions store `Mesh.label_names` as the physical groups' names ($PhysicalNames), for
+  the labels the mesh has.
 * ``.vtu`` and the other formats: the cell-data field ``"label"`` on the triangles and
   on "line" cells of the labelled edges.
 
@@ -49,20 +54,16 @@ from pathlib import Path
 
 import meshio
 import numpy as np
-from meshio.gmsh.common import _write_data  # meshio's $NodeData / $ElementData writer
 
-from anisoadapt import _core
-from anisoadapt.mesh import Mesh, _padding
+from anisoadapt.io_gmsh import physical_names, write_gmsh41
+from anisoadapt.io_medit import read_medit, read_numbers, tokens, write_medit, write_rows
+from anisoadapt.mesh import Mesh
 from anisoadapt.metric import validate_metric
 from anisoadapt.tensor import pack
 
 log = logging.getLogger("anisoadapt")
 
 __all__ = ["read_mesh", "write_mesh", "read_metric", "write_metric", "read_sol", "write_sol"]
-
-#: Rows formatted per `_core.text_rows` call by the Medit writers (bounds the temporary
-#: string size).
-_ROWS_PER_BLOCK = 100_000
 
 
 def _suffix(path) -> str:
@@ -106,11 +107,22 @@ def read_mesh(path) -> Mesh:
     `Mesh.cell_labels` and `Mesh.labelled_edges`/`edge_labels` from the first of
     ``medit:ref``, ``gmsh:physical``, ``gmsh:geometrical``, ``label`` in the file's
     cell data (see `Mesh.from_meshio`), the line elements giving the labelled edges.
+    Medit ``.mesh``: ``Corners`` and ``RequiredVertices`` give `Mesh.corners` and
+    `Mesh.required_vertices` (the ends of ``RequiredEdges`` join the required vertices:
+    `anisoadapt.io_medit`). Gmsh ``.msh`` with physical groups: their $PhysicalNames
+    give `Mesh.label_names`.
 
-    Raises FileNotFoundError for a missing file and ValueError for a file meshio cannot
-    read, one without triangles, or a non-planar mesh.
+    Raises FileNotFoundError for a missing file and ValueError for a file meshio (or the
+    Medit reader) cannot read, one without triangles, a non-planar mesh, or a corner,
+    required vertex or required edge that indexes no vertex or edge of the file.
     """
-    m = _meshio_read(path)
+    suffix, extra = _suffix(path), {}
+    if suffix == ".mesh":
+        m, extra = read_medit(_existing(path))
+    else:
+        m = _meshio_read(path)
+    if suffix == ".msh" and "gmsh:physical" in m.cell_data:
+        extra = {"label_names": physical_names(_existing(path))}
     if m.points.ndim != 2 or m.points.shape[1] not in (2, 3):
         raise ValueError(f"{path}: points have shape {m.points.shape}, expected (N, 2) or (N, 3)")
     if m.points.shape[1] == 3 and len(m.points):
@@ -122,6 +134,7 @@ def read_mesh(path) -> Mesh:
             )
     try:
         mesh = Mesh.from_meshio(m)
+        mesh = mesh.replace(**extra) if extra else mesh
     except ValueError as exc:
         raise ValueError(f"{path}: {exc}") from None
     clockwise = mesh.areas < 0.0
@@ -139,21 +152,23 @@ def write_mesh(mesh: Mesh, path, file_format: str | None = None, **kwargs) -> No
     ``.mesh``: Medit ASCII (vertex references from ``point_data["medit:ref"]``, 1 where
     absent; triangle references the `cell_labels` for a mesh with labels, else
     ``cell_data["medit:ref"]`` or 1; an ``Edges`` section of the labelled edges; other
-    fields cannot be stored in Medit, write the metric with `write_metric`). ``.msh``:
-    Gmsh 4.1 binary (``file_format="gmsh22"``: Gmsh 2.2 binary). Anything else:
+    fields cannot be stored in Medit, write the metric with `write_metric`; ``Corners``
+    and ``RequiredVertices`` sections of `Mesh.corners` and `required_vertices`).
+    ``.msh``: Gmsh 4.1 binary (``file_format="gmsh22"``: Gmsh 2.2 binary), with the
+    `label_names` of its labels as $PhysicalNames. Anything else:
     meshio's writer for the suffix (``.vtu`` and other VTK formats with z = 0), labels
     as the cell data ``"label"``. `kwargs` go to meshio's writer. The module docstring
     says how each format stores the labels.
     """
     suffix = _suffix(path)
     if file_format is None and suffix == ".mesh":
-        _write_medit(Path(path), mesh)
+        write_medit(Path(path), mesh)
         return
     if file_format is None and suffix == ".msh":
         file_format = "gmsh"
         kwargs.setdefault("binary", True)
     if file_format == "gmsh" and kwargs.get("binary", True) and mesh.has_labels:
-        _write_gmsh41(Path(path), mesh)
+        write_gmsh41(Path(path), mesh)
         return
     m = mesh.to_meshio_for(Path(path).suffix, file_format)
     try:
@@ -165,105 +180,10 @@ def write_mesh(mesh: Mesh, path, file_format: str | None = None, **kwargs) -> No
         raise ValueError(f"cannot write {path}: {detail}") from None
 
 
-def _write_rows(fh, reals: np.ndarray, integers: np.ndarray) -> None:
-    """Rows of `reals` (n, k) then `integers` (n, j) to the binary file `fh`, one line a
-    row (`_core.text_rows`), a block at a time."""
-    reals = np.ascontiguousarray(reals, dtype=np.float64)
-    integers = np.ascontiguousarray(integers, dtype=np.int64)
-    for start in range(0, len(reals), _ROWS_PER_BLOCK):
-        stop = start + _ROWS_PER_BLOCK
-        fh.write(_core.text_rows(reals[start:stop], integers[start:stop]))
 
 
-def _refs(data: dict, name: str, n: int) -> np.ndarray:
-    ref = data.get(name)
-    if ref is not None:
-        ref = np.asarray(ref)
-        if ref.shape == (n,) and np.issubdtype(ref.dtype, np.integer):
-            return ref.astype(np.int64)
-    return np.ones(n, dtype=np.int64)
 
 
-def _write_medit(path: Path, mesh: Mesh) -> None:
-    """Medit ASCII: coordinates in shortest exact round-trip form, 1-based indices; the
-    labels as the triangles' references and an Edges section."""
-    n, m, k = mesh.n_points, mesh.n_triangles, len(mesh.labelled_edges)
-    refs = mesh.cell_labels if mesh.has_labels else _refs(mesh.cell_data, "medit:ref", m)
-    with open(path, "wb") as fh:
-        fh.write(f"MeshVersionFormatted 2\n\nDimension 2\n\nVertices\n{n}\n".encode())
-        _write_rows(fh, mesh.points, _refs(mesh.point_data, "medit:ref", n)[:, None])
-        fh.write(f"\nTriangles\n{m}\n".encode())
-        _write_rows(fh, np.zeros((m, 0)), np.column_stack([mesh.triangles + 1, refs]))
-        if k:
-            fh.write(f"\nEdges\n{k}\n".encode())
-            _write_rows(fh, np.zeros((k, 0)), np.column_stack([mesh.labelled_edges + 1, mesh.edge_labels]))
-        fh.write(b"\nEnd\n")
-
-
-# ------------------------------------------------------------------ Gmsh 4.1 with labels
-_C_INT, _C_SIZE = np.dtype(np.int32), np.dtype(np.uint64)
-
-
-def _write_gmsh41(path: Path, mesh: Mesh) -> None:
-    """Gmsh 4.1 binary (8-byte size_t) with one entity per label and dimension, in the
-    physical group of its label, the elements grouped by label (element tags in file
-    order, so that the ElementData of Gmsh and of meshio agree). All nodes in one block
-    on the first surface; point and cell data as NodeData / ElementData (cell data
-    padded on the lines, as in `Mesh.to_meshio`)."""
-    for name, labels in (("cell_labels", mesh.cell_labels), ("edge_labels", mesh.edge_labels)):
-        if len(labels) and (labels.min() < -(2**31) or labels.max() >= 2**31):
-            raise ValueError(f"cannot write {path}: Gmsh stores labels as 32-bit integers, {name} "
-                             f"are in [{labels.min()}, {labels.max()}]")
-    blocks = []  # (dim, entity tag, gmsh element type, label, element indices)
-    for dim, kind, labels in ((2, 2, mesh.cell_labels), (1, 1, mesh.edge_labels)):
-        order = np.argsort(labels, kind="stable")
-        values, starts = np.unique(labels[order], return_index=True)
-        for tag, (value, rows) in enumerate(zip(values, np.split(order, starts[1:]), strict=True), start=1):
-            blocks.append((dim, tag, kind, int(value), rows))
-    conn = {2: mesh.triangles, 1: mesh.labelled_edges}
-    p3 = np.column_stack([mesh.points, np.zeros(mesh.n_points)])
-    with open(path, "wb") as fh:
-        fh.write(b"$MeshFormat\n4.1 1 8\n")
-        np.array([1], dtype=_C_INT).tofile(fh)
-        fh.write(b"\n$EndMeshFormat\n$Entities\n")
-        curves = [b for b in blocks if b[0] == 1]
-        np.array([0, len(curves), len(blocks) - len(curves), 0], dtype=_C_SIZE).tofile(fh)
-        for dim, tag, _, label, rows in curves + [b for b in blocks if b[0] == 2]:
-            box = p3[conn[dim][rows].ravel()]
-            np.array([tag], dtype=_C_INT).tofile(fh)
-            np.concatenate([box.min(axis=0), box.max(axis=0)]).tofile(fh)
-            np.array([1], dtype=_C_SIZE).tofile(fh)
-            np.array([label], dtype=_C_INT).tofile(fh)
-            np.array([0], dtype=_C_SIZE).tofile(fh)  # no bounding entities
-        n = mesh.n_points
-        fh.write(b"\n$EndEntities\n$Nodes\n")
-        np.array([1, n, 1, n], dtype=_C_SIZE).tofile(fh)
-        np.array([2, 1, 0], dtype=_C_INT).tofile(fh)
-        np.array([n], dtype=_C_SIZE).tofile(fh)
-        np.arange(1, n + 1, dtype=_C_SIZE).tofile(fh)
-        p3.tofile(fh)
-        total = mesh.n_triangles + len(mesh.labelled_edges)
-        fh.write(b"\n$EndNodes\n$Elements\n")
-        np.array([len(blocks), total, 1, total], dtype=_C_SIZE).tofile(fh)
-        first = 1
-        for dim, tag, kind, _, rows in blocks:
-            np.array([dim, tag, kind], dtype=_C_INT).tofile(fh)
-            np.array([len(rows)], dtype=_C_SIZE).tofile(fh)
-            tags = np.arange(first, first + len(rows))
-            np.column_stack([tags, conn[dim][rows] + 1]).astype(_C_SIZE).tofile(fh)
-            first += len(rows)
-        fh.write(b"\n$EndElements\n")
-        for name, values in mesh.point_data.items():
-            if not name.startswith("gmsh:"):
-                _write_data(fh, "NodeData", name, np.asarray(values), True)
-        file_order = [(dim, rows) for dim, _, _, _, rows in blocks]
-        k = len(mesh.labelled_edges)
-        for name, values in mesh.cell_data.items():
-            if name in ("gmsh:physical", "gmsh:geometrical", "cell_tags"):
-                continue
-            values = np.asarray(values)
-            rows = {2: values, 1: _padding(values, k)}
-            _write_data(fh, "ElementData", name, np.concatenate([rows[d][r] for d, r in file_order]), True)
 
 
 # ------------------------------------------------------------------ Medit .sol
@@ -278,34 +198,12 @@ def write_sol(path, packed: np.ndarray) -> None:
         raise ValueError(f"packed metric has shape {packed.shape}, expected (N, 3)")
     with open(path, "wb") as fh:
         fh.write(f"MeshVersionFormatted 2\n\nDimension 2\n\nSolAtVertices\n{len(packed)}\n1 3\n\n".encode())
-        _write_rows(fh, packed, np.zeros((len(packed), 0), dtype=np.int64))
+        write_rows(fh, packed, np.zeros((len(packed), 0), dtype=np.int64))
         fh.write(b"\nEnd\n")
 
 
-def _tokens(fh):
-    """Whitespace-separated header tokens, line by line ('#' starts a comment)."""
-    while True:
-        line = fh.readline()
-        if not line:
-            return
-        yield from line.split(b"#", 1)[0].split()
 
 
-def _read_numbers(fh, count: int) -> np.ndarray:
-    """Up to `count` whitespace-separated floats from the binary file's position (fewer
-    if the file or its numbers end first)."""
-    start = fh.tell()
-    try:
-        return np.fromfile(fh, dtype=np.float64, count=count, sep=" ")  # stops short at EOF
-    except ValueError:  # a word before `count` numbers: count the numbers there are
-        fh.seek(start)
-        numbers = []
-        for tok in fh.read().split():
-            try:
-                numbers.append(float(tok))
-            except ValueError:
-                break
-        return np.asarray(numbers[:count])
 
 
 _SOL_SIZE = {1: 1, 2: 2, 3: 3}  # scalar, vector, symmetric tensor (2D)
@@ -315,16 +213,16 @@ def _sol_section(p: Path, fh):
     """(n, values per vertex, data (n * values,)) of the open .sol file's SolAtVertices
     section, after checking the header before it."""
     dim = None
-    tokens = _tokens(fh)
+    words = tokens(fh)
 
     def integer(what: str) -> int:
-        tok = next(tokens, None)
+        tok = next(words, None)
         try:
             return int(tok)
         except (TypeError, ValueError):
             raise ValueError(f"{p}: expected {what}, got {tok!r}") from None
 
-    for tok in tokens:
+    for tok in words:
         key = tok.decode(errors="replace")
         if key == "MeshVersionFormatted":
             integer("the format version")
@@ -341,7 +239,7 @@ def _sol_section(p: Path, fh):
                     "or one scalar size (type 1) per vertex"
                 )
             size = _SOL_SIZE[kinds[0]]
-            data = _read_numbers(fh, n * size)
+            data = read_numbers(fh, n * size)
             if data.size != n * size:
                 raise ValueError(
                     f"{p}: SolAtVertices announces {n} vertices x {size} values, "

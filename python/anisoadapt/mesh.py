@@ -18,6 +18,19 @@ import meshio
 import numpy as np
 
 from anisoadapt import _core
+from anisoadapt.mesh_arrays import (
+    check_edges,
+    edge_keys,
+    half_edges,
+    integers,
+    label_names_of,
+    mapped,
+    min_angles,
+    padding,
+    signed_areas,
+    usable_edges,
+    vertex_set,
+)
 
 log = logging.getLogger("anisoadapt")
 
@@ -47,6 +60,17 @@ class Mesh:
         The geometry the mesh lives on (its boundary and interface vertices lie on the
         domain's curves): `anisoadapt.remesh` and the polishing keep them there. Set by
         `anisoadapt.meshing.mesh_domain`, `remesh` and `adapt`; not stored in files.
+    corners, required_vertices : (c,) int64, optional
+        Vertices that must stay where they are, as Medit's ``Corners`` (geometric
+        corners) and ``RequiredVertices`` (what MMG may neither move nor remove) say:
+        `anisoadapt.domain.Domain.from_mesh` makes each one on the boundary or an
+        interface a corner (a curve end), so `remesh` of a mesh without a domain keeps
+        them (on another domain, those at its corners stay: `carry_from`). Sorted, each
+        once; empty when not given. Stored in Medit ``.mesh`` files only.
+    label_names : dict, optional
+        Names of labels, {(dim, label): name}: dim 2 for `cell_labels`, 1 for
+        `edge_labels` (Gmsh's physical names; written in ``.msh`` files for the labels
+        the mesh has). Empty when not given.
 
     Label 0 means "no label": `boundary_labels` is 0 on the boundary edges that are not
     labelled, and writers store labels only for a mesh with `has_labels`.
@@ -60,6 +84,9 @@ class Mesh:
     labelled_edges: np.ndarray | None = None
     edge_labels: np.ndarray | None = None
     domain: object = field(default=None, repr=False)
+    corners: np.ndarray | None = None
+    required_vertices: np.ndarray | None = None
+    label_names: dict = field(default_factory=dict)
 
     def __post_init__(self):
         p = np.asarray(self.points)
@@ -91,7 +118,7 @@ class Mesh:
         # Without labels this costs two small allocations (np.zeros is calloc'd): the
         # mesh-edge check below runs only when labelled edges are given.
         m, n = len(self.triangles), len(self.points)
-        cells = np.zeros(m, dtype=np.int64) if self.cell_labels is None else _integers(
+        cells = np.zeros(m, dtype=np.int64) if self.cell_labels is None else integers(
             "cell_labels", self.cell_labels, (m,))
         if self.edge_labels is None and self.labelled_edges is not None:
             raise ValueError("labelled_edges given without edge_labels")
@@ -100,12 +127,20 @@ class Mesh:
         if self.labelled_edges is None:
             edges, labels = np.zeros((0, 2), dtype=np.int64), np.zeros(0, dtype=np.int64)
         else:
-            edges = _integers("labelled_edges", self.labelled_edges, (-1, 2))
-            labels = _integers("edge_labels", self.edge_labels, (len(edges),))
-            _check_edges(edges, self.triangles, n)
+            edges = integers("labelled_edges", self.labelled_edges, (-1, 2))
+            labels = integers("edge_labels", self.edge_labels, (len(edges),))
+            check_edges(edges, self.triangles, n)
         object.__setattr__(self, "cell_labels", cells)
         object.__setattr__(self, "labelled_edges", edges)
         object.__setattr__(self, "edge_labels", labels)
+        for name in ("corners", "required_vertices"):
+            object.__setattr__(self, name, vertex_set(name, getattr(self, name), n))
+        object.__setattr__(self, "label_names", label_names_of(self.label_names))
+
+    @property
+    def kept_vertices(self) -> np.ndarray:
+        """(k,) int64 the `corners` and `required_vertices` together, sorted, each once."""
+        return np.union1d(self.corners, self.required_vertices)
 
     @property
     def n_points(self) -> int:
@@ -133,7 +168,7 @@ class Mesh:
         # hash-based 1-D np.unique are many times slower on large meshes, each an
         # uninterruptible C call.
         n = np.int64(max(self.n_points, 1))
-        key = np.sort(_edge_keys(_half_edges(self.triangles), self.n_points))
+        key = np.sort(edge_keys(half_edges(self.triangles), self.n_points))
         key = key[np.concatenate([[True], key[1:] != key[:-1]])] if len(key) else key
         return np.column_stack([key // n, key % n])
 
@@ -155,10 +190,10 @@ class Mesh:
     @functools.cached_property
     def boundary_labels(self) -> np.ndarray:
         """(b,) int64 label of each of `boundary_edges` (same order), 0 where unlabelled."""
-        b = _edge_keys(self.boundary_edges, self.n_points)
+        b = edge_keys(self.boundary_edges, self.n_points)
         out = np.zeros(len(b), dtype=np.int64)
         if len(self.edge_labels):
-            keys = _edge_keys(self.labelled_edges, self.n_points)
+            keys = edge_keys(self.labelled_edges, self.n_points)
             order = np.argsort(keys)
             pos = np.searchsorted(keys[order], b).clip(max=len(keys) - 1)
             hit = keys[order[pos]] == b
@@ -168,8 +203,8 @@ class Mesh:
     @functools.cached_property
     def _interface(self) -> np.ndarray:
         # (k,) bool: the labelled edges that are not boundary edges
-        b = _edge_keys(self.boundary_edges, self.n_points)
-        return ~np.isin(_edge_keys(self.labelled_edges, self.n_points), b)
+        b = edge_keys(self.boundary_edges, self.n_points)
+        return ~np.isin(edge_keys(self.labelled_edges, self.n_points), b)
 
     @property
     def interface_edges(self) -> np.ndarray:
@@ -187,13 +222,19 @@ class Mesh:
 
         `cells` and `edges` map old labels to new ones (a dict; labels it does not
         name are kept). Labelled edges whose label is (or becomes) 0 are removed from
-        `labelled_edges`, 0 meaning no label; ``mesh.relabel()`` only does that.
+        `labelled_edges`, 0 meaning no label; ``mesh.relabel()`` only does that. The
+        `label_names` follow their labels (where two labels become one, the first name,
+        by (dim, label), stays; a label that becomes 0 loses its name).
         """
-        cell_labels = _mapped(self.cell_labels, cells)
-        edge_labels = _mapped(self.edge_labels, edges)
+        cell_labels = mapped(self.cell_labels, cells)
+        edge_labels = mapped(self.edge_labels, edges)
         keep = edge_labels != 0
+        names, maps = {}, {2: cells or {}, 1: edges or {}}
+        for (dim, label), name in sorted(self.label_names.items()):
+            if (new := maps[dim].get(label, label)) != 0:
+                names.setdefault((dim, new), name)
         return self.replace(cell_labels=cell_labels, labelled_edges=self.labelled_edges[keep],
-                            edge_labels=edge_labels[keep])
+                            edge_labels=edge_labels[keep], label_names=names)
 
     @functools.cached_property
     def _boundary_info(self) -> tuple[np.ndarray, np.ndarray]:
@@ -234,6 +275,24 @@ class Mesh:
     def replace(self, **changes) -> Mesh:
         return dataclasses.replace(self, **changes)
 
+    def carry_from(self, source: Mesh) -> Mesh:
+        """This mesh, made from `source` (by a remesh, a polish), with what `source` says
+        beyond its arrays: its `label_names` (over this mesh's own), and those of its
+        `corners` and `required_vertices` that this mesh has at the same coordinates (the
+        ones that were kept; the others are dropped, logged)."""
+        changes = {"label_names": {**self.label_names, **source.label_names}} if source.label_names else {}
+        if len(source.kept_vertices):
+            from scipy.spatial import cKDTree
+
+            tree, lost = cKDTree(self.points), 0
+            for name in ("corners", "required_vertices"):
+                distance, at = tree.query(source.points[getattr(source, name)].reshape(-1, 2))
+                changes[name] = at[distance == 0.0]
+                lost += int((distance != 0.0).sum())
+            if lost:
+                log.warning("%d corners or required vertices were not kept (no vertex at their place)", lost)
+        return self.replace(**changes) if changes else self
+
     # ---------------------------------------------------------------- I/O
     def to_meshio(self, dim: int = 2, labels="label"):
         """meshio.Mesh with a "triangle" block; `dim=3` pads the points with z = 0.
@@ -256,7 +315,7 @@ class Mesh:
             if k:
                 cells.append(("line", self.labelled_edges))
                 for name, v in cell_data.items():
-                    v.append(self.edge_labels if name in names else _padding(np.asarray(v[0]), k))
+                    v.append(self.edge_labels if name in names else padding(np.asarray(v[0]), k))
         return meshio.Mesh(points, cells, point_data=dict(self.point_data), cell_data=cell_data)
 
     @classmethod
@@ -268,7 +327,9 @@ class Mesh:
         "gmsh:physical", "gmsh:geometrical" goes too): `cell_labels` from the triangles,
         labelled edges from the "line" blocks. Lines that are not edges of the triangles
         are dropped, and an edge listed twice keeps its first label (both logged).
-        Gmsh's node classification ``point_data["gmsh:dim_tags"]`` is dropped.
+        Gmsh's node classification ``point_data["gmsh:dim_tags"]`` is dropped; with
+        "gmsh:physical" labels, meshio's ``field_data`` {name: [tag, dim]} (Gmsh's
+        physical names) gives `label_names`.
         """
         blocks = [i for i, c in enumerate(m.cells) if c.type == "triangle"]
         if not blocks:
@@ -289,8 +350,9 @@ class Mesh:
         cell_labels = np.concatenate([labels[i] for i in blocks])
         edges = np.concatenate([m.cells[i].data for i in lines]) if lines else np.zeros((0, 2), np.int64)
         edge_labels = np.concatenate([labels[i] for i in lines]) if lines else np.zeros(0, np.int64)
-        edges, edge_labels = _usable_edges(edges, edge_labels, triangles, len(points))
-        return cls(points, triangles, point_data, cell_data, cell_labels, edges, edge_labels)
+        edges, edge_labels = usable_edges(edges, edge_labels, triangles, len(points))
+        names = _names_of_field_data(m.field_data) if key == "gmsh:physical" else {}
+        return cls(points, triangles, point_data, cell_data, cell_labels, edges, edge_labels, label_names=names)
 
     def to_meshio_for(self, suffix: str, file_format: str | None = None):
         """`to_meshio` for writing with meshio in the format of `suffix` (or the meshio
@@ -301,7 +363,9 @@ class Mesh:
         With labels, Medit gets no other fields (meshio's Medit writer would take the
         first integer one as the references), and Gmsh 2.2 with labelled edges no cell
         data (meshio 5.3.5's reader splits the ElementData of a file with two element
-        types at element 2: it would not read back; logged).
+        types at element 2: it would not read back; logged). Gmsh gets the
+        `label_names` of the labels the mesh has as meshio's ``field_data`` {name: [label,
+        dim]} (its $PhysicalNames; a name given to several labels, once: logged).
         """
         suffix, mesh = suffix.lower(), self
         if (file_format or "").startswith("gmsh") or (file_format is None and suffix == ".msh"):
@@ -310,6 +374,10 @@ class Mesh:
                 log.warning("Gmsh 2.2 with labelled edges: written without the cell data %s (use Gmsh 4.1)",
                             ", ".join(self.cell_data))
                 mesh = self.replace(cell_data={})
+            m = mesh.to_meshio(dim=3 if suffix in VTK_SUFFIXES else 2, labels=labels)
+            if self.has_labels:
+                m.field_data = _field_data_of_names(self)
+            return m
         elif file_format == "medit" or (file_format is None and suffix in (".mesh", ".meshb")):
             labels = "medit:ref"
             if self.has_labels:
@@ -331,8 +399,37 @@ class Mesh:
 
     @classmethod
     def read(cls, path) -> Mesh:
-        """Read through meshio (see `anisoadapt.io.read_mesh` for checked reading)."""
+        """Read through meshio (see `anisoadapt.io.read_mesh` for checked reading, and for
+        Medit's corners and required vertices, which meshio drops)."""
         return cls.from_meshio(meshio.read(path))
+
+
+def _names_of_field_data(field_data: dict) -> dict:
+    """{(dim, label): name} of meshio's Gmsh ``field_data`` {name: [tag, dim]}, dims 1 and 2."""
+    out = {}
+    for name, value in field_data.items():
+        value = np.asarray(value)
+        if value.shape == (2,) and np.issubdtype(value.dtype, np.integer) and value[1] in (1, 2):
+            out[int(value[1]), int(value[0])] = name
+    return out
+
+
+def _field_data_of_names(mesh: Mesh) -> dict:
+    """meshio's ``field_data`` {name: [label, dim]} of the names of the labels `mesh` has."""
+    out = {}
+    for (dim, label), name in sorted(present_names(mesh).items()):
+        if name in out:
+            log.warning("Gmsh through meshio: the name %r of several labels is written for label %d "
+                        "(dim %d) only", name, out[name][0], out[name][1])
+            continue
+        out[name] = np.array([label, dim])
+    return out
+
+
+def present_names(mesh: Mesh) -> dict:
+    """The `Mesh.label_names` of labels the mesh has: cell labels (dim 2), edge labels (dim 1)."""
+    have = {2: set(np.unique(mesh.cell_labels).tolist()), 1: set(np.unique(mesh.edge_labels).tolist())}
+    return {key: name for key, name in mesh.label_names.items() if key[1] in have[key[0]]}
 
 
 #: Suffixes of the VTK formats, whose points get z = 0.
@@ -340,117 +437,3 @@ VTK_SUFFIXES = (".vtu", ".vtk", ".vtp", ".xdmf", ".xmf")
 
 #: Cell-data names that `Mesh.from_meshio` reads labels from, the first present first.
 LABEL_FIELDS = ("medit:ref", "gmsh:physical", "gmsh:geometrical", "label")
-
-
-def _padding(v: np.ndarray, k: int) -> np.ndarray:
-    """k rows shaped like those of `v`: NaN for a real field, 0 otherwise."""
-    fill = np.nan if np.issubdtype(v.dtype, np.inexact) else 0
-    return np.full((k, *v.shape[1:]), fill, dtype=v.dtype)
-
-
-def _usable_edges(edges, labels, triangles, n_points) -> tuple[np.ndarray, np.ndarray]:
-    """The lines of a file that can be labelled edges: edges of the triangles, each once
-    (first label kept); the others dropped and logged."""
-    edges = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
-    labels = np.asarray(labels, dtype=np.int64)
-    if not len(edges):
-        return edges, labels
-    inside = ((edges >= 0) & (edges < n_points)).all(axis=1)
-    ok = inside.copy()
-    ok[inside] = ~_not_mesh_edges(edges[inside], triangles, n_points)
-    if not ok.all():
-        log.warning("%d line cells are not edges of the triangles: not read as labelled edges", int((~ok).sum()))
-    edges, labels = edges[ok], labels[ok]
-    _, first = np.unique(_edge_keys(edges, n_points), return_index=True)
-    if len(first) < len(edges):
-        log.warning("%d line cells repeat an edge: the first label kept", len(edges) - len(first))
-        first.sort()
-        edges, labels = edges[first], labels[first]
-    return edges, labels
-
-
-def _integers(name: str, a, shape: tuple) -> np.ndarray:
-    """`a` as a C-contiguous int64 array of `shape` (-1: any length), or ValueError."""
-    a = np.asarray(a)
-    if a.size == 0 and a.ndim == 1 and len(shape) == 2:
-        a = a.reshape(0, shape[1])  # an empty list of edges
-    if a.ndim != len(shape) or any(s not in (-1, d) for s, d in zip(shape, a.shape, strict=True)):
-        want = ", ".join("k" if s == -1 else str(s) for s in shape)
-        raise ValueError(f"{name} has shape {a.shape}, expected ({want}{',' if len(shape) == 1 else ''})")
-    if a.dtype == np.bool_ or not (np.issubdtype(a.dtype, np.integer) or np.issubdtype(a.dtype, np.floating)):
-        raise ValueError(f"{name} must hold integers, got dtype {a.dtype}")
-    if np.issubdtype(a.dtype, np.floating) and a.size:
-        bad = np.flatnonzero(~(np.mod(a, 1) == 0).reshape(len(a), -1).all(axis=1))
-        if bad.size:
-            raise ValueError(f"{name} must hold integers, row {int(bad[0])} is {a[bad[0]].tolist()}")
-    return np.ascontiguousarray(a, dtype=np.int64)
-
-
-def _half_edges(triangles: np.ndarray) -> np.ndarray:
-    """(3m, 2) the triangles' directed edges: all first edges, then second, then third."""
-    t = triangles
-    return np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]])
-
-
-def _edge_keys(edges: np.ndarray, n_points: int) -> np.ndarray:
-    """(k,) int64 one key per undirected edge: min * n + max."""
-    n = np.int64(max(n_points, 1))
-    return np.minimum(edges[:, 0], edges[:, 1]) * n + np.maximum(edges[:, 0], edges[:, 1])
-
-
-def _not_mesh_edges(edges: np.ndarray, triangles: np.ndarray, n_points: int) -> np.ndarray:
-    """(k,) bool: the rows of `edges` (valid indices) that are not edges of `triangles`.
-
-    Only the triangles with two vertices among the edges' are sorted: O(m) for the
-    boundary edges of a large mesh."""
-    mark = np.zeros(n_points, dtype=bool)
-    mark[edges.ravel()] = True
-    a, b, c = (mark[triangles[:, k]] for k in range(3))
-    near = triangles[(a & (b | c)) | (b & c)]  # two marked vertices or more
-    keys = _edge_keys(edges, n_points)
-    return ~np.isin(keys, _edge_keys(_half_edges(near), n_points)) | (edges[:, 0] == edges[:, 1])
-
-
-def _check_edges(edges: np.ndarray, triangles: np.ndarray, n_points: int) -> None:
-    """ValueError naming the first labelled edge out of range, not a mesh edge, or repeated."""
-    if not len(edges):
-        return
-    if edges.min() < 0 or edges.max() >= n_points:
-        bad = int(np.flatnonzero(((edges < 0) | (edges >= n_points)).any(axis=1))[0])
-        raise ValueError(f"labelled edge {bad} {edges[bad].tolist()} indexes points outside [0, {n_points - 1}]")
-    missing = np.flatnonzero(_not_mesh_edges(edges, triangles, n_points))
-    if missing.size:
-        bad = int(missing[0])
-        more = f" (and {missing.size - 1} more)" if missing.size > 1 else ""
-        raise ValueError(f"labelled edge {bad} {edges[bad].tolist()} is not an edge of the mesh{more}")
-    keys = _edge_keys(edges, n_points)
-    order = np.argsort(keys, kind="stable")
-    twice = np.flatnonzero(keys[order[1:]] == keys[order[:-1]])
-    if twice.size:
-        i, j = sorted((int(order[twice[0]]), int(order[twice[0] + 1])))
-        raise ValueError(f"edge {edges[j].tolist()} is labelled twice (labelled edges {i} and {j})")
-
-
-def _mapped(labels: np.ndarray, mapping) -> np.ndarray:
-    """`labels` with each value v replaced by mapping.get(v, v)."""
-    if not mapping or not len(labels):
-        return labels
-    values, inverse = np.unique(labels, return_inverse=True)
-    new = np.array([mapping.get(int(v), int(v)) for v in values], dtype=np.int64)
-    return new[inverse.ravel()]
-
-
-def signed_areas(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
-    """(m,) signed areas of the triangles (indices into points), positive counter-clockwise."""
-    a, b, c = (points[triangles[:, k]] for k in range(3))
-    return 0.5 * ((b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0]))
-
-
-def min_angles(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
-    """(m,) smallest angle of each of the triangles (indices into points), in degrees."""
-    p = points[triangles]  # (m, 3, 2)
-    u = np.roll(p, -1, axis=1) - p
-    v = np.roll(p, 1, axis=1) - p
-    cross = np.abs(u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0])
-    dot = (u * v).sum(axis=2)
-    return np.degrees(np.arctan2(cross, dot).min(axis=1))

@@ -190,6 +190,6 @@ def _finish(domain: Domain, boundary: _Boundary, points, triangles, regions, edg
 
 
 def _labelled_mesh(points, triangles, cell_labels, labelled_edges, edge_labels, domain) -> Mesh:
-    """The Mesh of a domain's mesh, with its labels and its domain."""
+    """The Mesh of a domain's mesh, with its labels, their names and its domain."""
     return Mesh(points, triangles, cell_labels=cell_labels, labelled_edges=labelled_edges, edge_labels=edge_labels,
-                domain=domain)
+                domain=domain, label_names=domain.label_names)

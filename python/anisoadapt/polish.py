@@ -482,7 +482,7 @@ class Window:
         return Mesh(points, triangles, point_data=point_data,
                     cell_labels=np.concatenate([mesh.cell_labels[~self.inside], sub.cell_labels]),
                     labelled_edges=edges, edge_labels=np.concatenate([mesh.edge_labels[~self.in_sub], sub.edge_labels]),
-                    domain=mesh.domain), error
+                    domain=mesh.domain, label_names=mesh.label_names), error
 
 
 def _pinched(triangles: np.ndarray, n: int) -> np.ndarray:
@@ -532,5 +532,6 @@ def window(mesh: Mesh, tri_err: np.ndarray, seeds: int) -> Window:
     in_sub = (ends >= 0).all(axis=1)
     in_sub[in_sub] = np.isin(np.sort(ends[in_sub], axis=1) @ np.array([n, 1]), se)
     sub = Mesh(mesh.points[vertices], sub_triangles, point_data=point_data, cell_labels=mesh.cell_labels[inside],
-               labelled_edges=ends[in_sub], edge_labels=mesh.edge_labels[in_sub], domain=mesh.domain)
+               labelled_edges=ends[in_sub], edge_labels=mesh.edge_labels[in_sub], domain=mesh.domain,
+               label_names=mesh.label_names)
     return Window(mesh, sub, movable[vertices], vertices, inside, tri_err[~inside], in_sub)

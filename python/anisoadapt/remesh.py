@@ -40,7 +40,9 @@ def remesh(mesh: Mesh, metric: np.ndarray, options: RemeshOptions | None = None,
         without one, a mesh with labels is remeshed on the polygon of its boundary
         (`geometry_of`: straight curves between the vertices where it turns or its label
         changes) and keeps them; a mesh without labels slides its boundary vertices along
-        its straight boundary segments, as the same polygon would.
+        its straight boundary segments, as the same polygon would. The result keeps the
+        mesh's `Mesh.label_names`, and its `corners` and `required_vertices` that stay
+        vertices (`Mesh.carry_from`: those on the boundary are corners of the polygon).
 
     Raises ValueError for an invalid metric, or one that asks for more than
     4 * options.max_vertices triangles (about twice the vertex cap); `Interrupted`
@@ -71,6 +73,7 @@ def remesh(mesh: Mesh, metric: np.ndarray, options: RemeshOptions | None = None,
             f"{options.max_vertices} vertices allowed (RemeshOptions.max_vertices)"
         )
     out, stats = _remesh_core(mesh, pack(m), options, domain)
+    out = out.carry_from(mesh)
     if stats["interrupted"]:
         raise Interrupted(out, stats)
     return out, stats
@@ -81,10 +84,12 @@ def geometry_of(mesh: Mesh, domain: Domain | None = None) -> Domain | None:
     (`Mesh.domain`), else for a mesh with labels the polygon of its boundary and label
     interfaces (`Domain.from_mesh` with ridge angle 0: a corner wherever the boundary turns
     or the label changes, a Line between); None for a mesh with neither (the core then
-    finds the same straight segments itself)."""
+    finds the same straight segments itself). A mesh with `Mesh.corners` or
+    `required_vertices` counts as one with labels: they are corners of that polygon."""
     domain = mesh.domain if domain is None else domain
     if domain is None:
-        return Domain.from_mesh(mesh, ridge_angle=0.0) if mesh.has_labels else None
+        kept = mesh.has_labels or len(mesh.kept_vertices)
+        return Domain.from_mesh(mesh, ridge_angle=0.0) if kept else None
     if not isinstance(domain, Domain):
         raise ValueError(f"domain must be an anisoadapt Domain, got {type(domain).__name__}")
     return domain
@@ -110,7 +115,7 @@ def labelled(points, triangles, metric, cell_labels, edge_curves, domain: Domain
     labels and (a, b, curve) rows."""
     return Mesh(points, triangles, point_data={**(point_data or {}), "metric": metric}, cell_labels=cell_labels,
                 labelled_edges=edge_curves[:, :2], edge_labels=domain.curve_labels[edge_curves[:, 2]],
-                domain=domain)
+                domain=domain, label_names=domain.label_names)
 
 
 def _remesh_core(mesh: Mesh, packed: np.ndarray, options: RemeshOptions, domain: Domain | None):
