@@ -115,7 +115,7 @@ def check_disc(points, triangles, labels, edge_curves, hausdorff=0.0):
     between = t1 >= 0
     changes = {tuple(e) for e in edges[between][labels[t0[between]] != labels[t1[between]]].tolist()}
     assert changes == {tuple(e) for e in interface[:, :2].tolist()}  # conforming, all listed
-    for corner in [(1, 0), (0, 1), (-1, 0), (0, -1), (0.5, 0)]:  # curve ends stay
+    for corner in [(1, 0), (0, 1), (-1, 0), (0, -1)]:  # curve ends stay (the interface's seam may slide)
         assert np.hypot(points[:, 0] - corner[0], points[:, 1] - corner[1]).min() <= 1e-15
     area = Mesh(points, triangles).areas.sum()
     s = sagittas(points, boundary, 1.0)
@@ -227,6 +227,84 @@ def test_hermite_ellipse_boundary():
     assert 0 < 1.5 * np.pi - area < 2 * np.pi * 1.5 * h
 
 
+def one_curve_disc(kind):
+    """polar_disc with its boundary as one periodic curve starting at angle 0 (a full
+    circle, or a closed Hermite spline through 64 points of it) and no interface."""
+    p, t, *_ = polar_disc()
+    outer = 1 + 7 * 32 + np.arange(32)
+    e = np.column_stack([outer, np.roll(outer, -1), np.zeros(32, int)]).astype(np.int64)
+    if kind == "arc":
+        return p, t, (1, np.array([0.0, 0.0, 1.0, 0.0, 2 * np.pi])), e
+    return p, t, (2, ellipse_spline(1.0, 1.0)), e
+
+
+def seam_metric(points):
+    """Coarse along the circle near angle 0.6, fine opposite: the boundary vertices near
+    the seam (angle 0) must move, and nothing holds one there by symmetry."""
+    th = np.arctan2(points[:, 1], points[:, 0])
+    return radial_metric(points, 0.05, 0.03 + 0.25 * (1 + np.cos(th - 0.6)) / 2)
+
+
+@pytest.mark.parametrize("kind", ["arc", "hermite"])
+def test_the_seam_of_a_periodic_curve_is_no_corner(kind):
+    p, t, curve, e = one_curve_disc(kind)
+    # the outer ring turned by half a step but for its vertex at the seam (angle 0), whose
+    # curve neighbours are then at -1/2 and 3/2 steps: smoothing alone moves it off the seam
+    outer = e[:, 0]
+    th = 2 * np.pi * (np.arange(32) + 0.5) / 32
+    th[0] = 0.0
+    p[outer] = np.column_stack([np.cos(th), np.sin(th)])
+    if kind == "hermite":
+        p[outer] = _core.curve_project(2, curve[1], p[outer])[0]
+        p[outer[0]] = [1.0, 0.0]
+    smooth = options(0.0, should_split=False, should_collapse=False, should_swap=False)
+    po, to, *_ = _core.remesh(p, t, radial_metric(p, 0.125, 0.2), smooth, curves=[curve], edge_curves=e)
+    Mesh(po, to).check()
+    assert np.hypot(po[:, 0] - 1, po[:, 1]).min() > 0.02  # moved by about half a step (0.1)
+    assert _core.curve_project(curve[0], curve[1], po[outer])[2].max() <= 1e-12
+    po, to, mo, _, _, eo = _core.remesh(p, t, seam_metric(p), options(1e-3), curves=[curve], edge_curves=e)
+    Mesh(po, to).check()
+    v = np.unique(eo[:, :2])
+    assert np.abs(np.hypot(*po[v].T) - 1).max() <= (1e-12 if kind == "arc" else 1e-5)
+    assert _core.curve_project(curve[0], curve[1], po[v])[2].max() <= 1e-12
+    # again from that mesh, whatever stands at the seam now (an edge may cross it: its
+    # piece of curve is then the one across the seam), and the chords stay near the curve
+    po2, to2, _, _, _, eo2 = _core.remesh(po, to, seam_metric(po) * 4, options(1e-3), curves=[curve], edge_curves=eo)
+    Mesh(po2, to2).check()
+    v2 = np.unique(eo2[:, :2])
+    assert _core.curve_project(curve[0], curve[1], po2[v2])[2].max() <= 1e-12
+    mid = 0.5 * (po2[eo2[:, 0]] + po2[eo2[:, 1]])
+    assert _core.curve_project(curve[0], curve[1], mid)[2].max() <= 1.01e-3
+    assert len(v2) > len(v)
+
+
+def test_a_full_circle_needs_no_vertex_at_its_start():
+    """The boundary as one full circle starting at angle 0.1, between two vertices: the
+    edge across the seam takes the piece of the circle across it (the other piece holds
+    every other vertex; before periodic curves this was refused)."""
+    p, t, curves, e, lab = polar_disc()
+    curves = [(1, np.array([0.0, 0.0, 1.0, 0.1, 0.1 + 2 * np.pi]))] + curves[QUARTERS:]
+    e = np.column_stack([e[:, :2], np.where(e[:, 2] < QUARTERS, 0, 1)])
+    po, to, _, _, lo, eo = _core.remesh(p, t, radial_metric(p, 0.05, 0.1), options(1e-3), curves=curves,
+                                        edge_curves=e, triangle_labels=lab)
+    Mesh(po, to).check()
+    outer = eo[eo[:, 2] == 0]
+    assert np.abs(np.hypot(*po[np.unique(outer[:, :2])].T) - 1).max() <= 1e-12
+    assert sagittas(po, outer, 1.0).max() <= 1e-3
+    assert 0 < np.pi - Mesh(po, to).areas.sum() <= 2 * np.pi * 1e-3
+
+
+def test_periodic_spline_evaluates_and_projects_across_its_seam():
+    data = ellipse_spline(1.0, 1.0)
+    period = 2 * np.pi
+    t = np.array([-0.3, 0.1, 2.0, 6.5, 7.0])
+    assert np.allclose(_core.curve_evaluate(2, data, t), _core.curve_evaluate(2, data, np.mod(t, period)),
+                       rtol=0, atol=1e-13)
+    q = np.array([[1.2, 0.05], [1.2, -0.05]])
+    proj, tq, dist = _core.curve_project(2, data, q)
+    assert np.allclose(proj, q / np.hypot(*q.T)[:, None], atol=1e-6)
+
+
 def test_curve_helpers_match_the_formulas():
     t = np.linspace(0.2, 1.3, 7)
     arc = np.array([1.0, -2.0, 0.5, 0.0, 2.0])
@@ -292,9 +370,6 @@ BAD = [
      r"triangle_labels must be an integer array"),
     (lambda a: _with(a, curves=a["curves"][:4] + [(1, np.array([0, 0, 0.5001, 0, 2 * np.pi]))]),
      r"vertex \d+ of a constrained edge is at distance 0.0001\d* from its curve 4 \(tolerance"),
-    (lambda a: _with(a, curves=[(1, np.array([0, 0, 1, 0.1, 0.1 + 2 * np.pi]))] + a["curves"][1:],
-                     edge_curves=np.column_stack([a["edge_curves"][:, :2], np.where(a["edge_curves"][:, 2] < 4, 0, 4)])),
-     r"edge \(\d+, \d+\) of curve 0: no piece of the curve between its ends is free"),
     (lambda a: _with(a, curves=[], edge_curves=np.zeros((0, 3), np.int64)), r"curves is empty"),
 ]
 

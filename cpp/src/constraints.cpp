@@ -116,8 +116,11 @@ std::vector<OnCurve> incidences(const Mesh& mesh, double mesh_size) {
       }
       for (double te : {cv.t_start(), cv.t_end()})
         if (norm(cv.evaluate(te) - p) <= tol) o.cand[o.n_cand++] = te;
-      o.at_end = o.n_cand > 0;
-      if (!o.at_end) o.cand[o.n_cand++] = o.t;
+      // the seam of a periodic curve is no curve end: a vertex there slides (parameter
+      // t_start; its two edges hold t_start or t_end, assign_parameters says which)
+      o.at_end = o.n_cand > 0 && !cv.periodic();
+      if (o.n_cand > 0 && cv.periodic()) o.t = o.cand[0];
+      if (o.n_cand == 0) o.cand[o.n_cand++] = o.t;
     }
     out.push_back(o);
   }
@@ -126,7 +129,8 @@ std::vector<OnCurve> incidences(const Mesh& mesh, double mesh_size) {
 
 // The parameters of each constrained edge's ends: of the candidates, those whose piece of
 // curve holds the fewest other vertices of the curve (none, in a consistent input), then
-// the shortest.
+// the shortest. On a periodic curve the piece may also run across the seam, from the
+// larger parameter to the smaller one plus a period.
 void assign_parameters(Mesh& mesh, const std::vector<OnCurve>& on) {
   std::vector<std::vector<double>> inside(mesh.curves.size());  // single parameters, sorted
   for (const OnCurve& o : on)
@@ -142,22 +146,31 @@ void assign_parameters(Mesh& mesh, const std::vector<OnCurve>& on) {
     const int64_t a = (int64_t)(key >> 32), b = (int64_t)(key & 0xFFFFFFFFu);
     const OnCurve &oa = find(a, ec.curve), &ob = find(b, ec.curve);
     const auto& ts = inside[ec.curve];
+    const Curve& curve = mesh.curves[ec.curve];
     long best_count = -1;
     double best_span = 0.0;
     for (int i = 0; i < oa.n_cand; ++i)
       for (int j = 0; j < ob.n_cand; ++j) {
         const double lo = std::min(oa.cand[i], ob.cand[j]), hi = std::max(oa.cand[i], ob.cand[j]);
         if (!(hi > lo)) continue;
-        const long count = std::lower_bound(ts.begin(), ts.end(), hi) - std::upper_bound(ts.begin(), ts.end(), lo);
-        if (best_count < 0 || count < best_count || (count == best_count && hi - lo < best_span)) {
-          best_count = count, best_span = hi - lo;
-          ec.t_lo = oa.cand[i], ec.t_hi = ob.cand[j];
-        }
+        const auto below = std::upper_bound(ts.begin(), ts.end(), lo), above = std::lower_bound(ts.begin(), ts.end(), hi);
+        auto offer = [&](long count, double span, double ta, double tb) {
+          if (best_count < 0 || count < best_count || (count == best_count && span < best_span))
+            best_count = count, best_span = span, ec.t_lo = ta, ec.t_hi = tb;
+        };
+        offer(above - below, hi - lo, oa.cand[i], ob.cand[j]);
+        if (!curve.periodic()) continue;
+        // across the seam: from hi to lo + period (the end at lo takes the shifted value)
+        const double P = curve.period();
+        const long outside = (long)(ts.end() - std::upper_bound(ts.begin(), ts.end(), hi)) +
+                             (long)(std::lower_bound(ts.begin(), ts.end(), lo) - ts.begin());
+        const bool a_low = oa.cand[i] == lo;
+        offer(outside, lo + P - hi, a_low ? lo + P : oa.cand[i], a_low ? ob.cand[j] : lo + P);
       }
     if (best_count != 0)
       throw std::invalid_argument("edge " + edge_text(a, b) + " of curve " + std::to_string(ec.curve) +
                                   ": no piece of the curve between its ends is free of the curve's other "
-                                  "vertices (a closed curve needs a vertex at its start)");
+                                  "vertices (a closed curve that is not periodic needs a vertex at its start)");
   }
 }
 

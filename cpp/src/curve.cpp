@@ -120,6 +120,21 @@ void Curve::finish() {
     }
   }
   size_ = std::hypot(x1 - x0, y1 - y0);
+  // periodic: closed, and the tangent does not turn at the seam (within 1e-9 rad)
+  if (kind_ == arc && std::fabs(t1_ - t0_) >= kTwoPi * (1.0 - 1e-12)) period_ = std::fabs(t1_ - t0_);
+  if (kind_ == hermite) {
+    const Vec2 d0 = d_.front(), dk = d_.back();
+    const double nd = norm(d0) * norm(dk);
+    if (norm(p_.back() - p_.front()) <= 1e-14 * size_ && nd > 0.0 && dot(d0, dk) > 0.0 &&
+        std::fabs(cross(d0, dk)) <= 1e-9 * nd)
+      period_ = s_.back() - s_.front();
+  }
+}
+
+double Curve::wrap(double t) const {
+  if (kind_ != hermite || !periodic()) return t;
+  const double u = t - period_ * std::floor((t - s_.front()) / period_);
+  return std::min(u, s_.back());
 }
 
 double Curve::t_start() const { return kind_ == line ? 0.0 : kind_ == arc ? t0_ : s_.front(); }
@@ -147,6 +162,7 @@ Vec2 Curve::evaluate(double t) const {
   if (kind_ == line) return t == 1.0 ? b_ : a_ + t * (b_ - a_);  // the ends exactly
   if (kind_ == arc) return {c_.x + r_ * std::cos(t), c_.y + r_ * std::sin(t)};
   Vec2 p;
+  t = wrap(t);
   hermite_at(piece(t), t, &p, nullptr, nullptr);
   return p;
 }
@@ -155,6 +171,7 @@ Vec2 Curve::derivative(double t) const {
   if (kind_ == line) return b_ - a_;
   if (kind_ == arc) return {-r_ * std::sin(t), r_ * std::cos(t)};
   Vec2 d;
+  t = wrap(t);
   hermite_at(piece(t), t, nullptr, &d, nullptr);
   return d;
 }
@@ -183,6 +200,21 @@ double Curve::project_local(Vec2 p, double ta, double tb, double hint) const {
     if (th >= lo && th <= hi) return th;
     return dist2(evaluate(lo), p) <= dist2(evaluate(hi), p) ? lo : hi;
   }
+  if (!periodic()) return hermite_local(p, lo, hi, hint);
+  // a periodic spline: [lo, hi] moved by whole periods to start in [s_0, s_K], then
+  // split at s_K if it runs past it
+  const double P = period_, s0 = s_.front(), sk = s_.back();
+  if (hi - lo >= P) {
+    const double t = hermite_local(p, s0, sk, wrap(hint));
+    return t + P * std::ceil((lo - t) / P);  // the same point, in [lo, lo + P)
+  }
+  const double k = std::floor((lo - s0) / P), a = lo - k * P, b = hi - k * P;
+  if (b <= sk) return hermite_local(p, a, b, wrap(hint)) + k * P;
+  const double t1 = hermite_local(p, a, sk, wrap(hint)), t2 = hermite_local(p, s0, b - P, wrap(hint));
+  return dist2(evaluate(t1), p) <= dist2(evaluate(t2), p) ? t1 + k * P : t2 + (k + 1.0) * P;
+}
+
+double Curve::hermite_local(Vec2 p, double lo, double hi, double hint) const {
   hint = std::clamp(hint, lo, hi);
   return hermite_project(p, lo, hi, hint, dist2(evaluate(hint), p));
 }
@@ -240,7 +272,12 @@ double Curve::chord_deviation(double ta, double tb) const {
   const double lo = std::min(ta, tb), hi = std::max(ta, tb);
   const Vec2 A = evaluate(lo), B = evaluate(hi);
   auto dev = [&](double t) { return segment_distance(evaluate(t), A, B); };
-  const int n = kDeviationSamples * (int)(piece(hi) - piece(lo) + 1);
+  // pieces spanned (on a periodic spline, counted across the seam)
+  const double wlo = wrap(lo), whi = wlo + (hi - lo);
+  const size_t K = s_.size() - 1;
+  const size_t pieces = !periodic() || whi <= s_.back() ? piece(whi) - piece(wlo) + 1
+                        : (K - piece(wlo)) + piece(std::min(whi - period_, s_.back())) + 1;
+  const int n = kDeviationSamples * (int)std::min<size_t>(pieces, 2 * K + 1);
   int k = 0;
   double best = 0.0;
   for (int j = 1; j < n; ++j) {

@@ -321,7 +321,11 @@ bool Mesh::curve_neighbours(VH v, VH nb[2], double t[2]) const {
     if (!c) continue;
     if (found == 2) return false;
     nb[found] = vc;
-    t[found++] = params(*c, v, vc).second;
+    const auto [tv, tn] = params(*c, v, vc);
+    // on a periodic curve the edge may hold v's parameter a period off v's own: the
+    // neighbour's is seen from v (in v's period)
+    const bool shift = curved && v->info().curve >= 0 && c->curve >= 0 && curves[c->curve].periodic();
+    t[found++] = shift ? tn + (param[v->info().id] - tv) : tn;
   } while (++vc != done);
   return found == 2;
 }
@@ -341,10 +345,11 @@ bool Mesh::collapse_keeps_curves(VH gone, VH keep) const {
 void Mesh::slide(VH v, Vec2 p, double t) {
   v->set_point(Point(p.x, p.y));
   if (!curved) return;
-  param[v->info().id] = t;
   VH nb[2];
   double tn[2];
-  if (!curve_neighbours(v, nb, tn)) return;
+  const bool found = curve_neighbours(v, nb, tn);  // seen from v's old parameter
+  param[v->info().id] = t;
+  if (!found) return;
   for (int k = 0; k < 2; ++k) set_constraint(v, nb[k], v->info().curve, t, tn[k]);
 }
 

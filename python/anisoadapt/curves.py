@@ -73,6 +73,16 @@ class Curve:
     def closed(self) -> bool:
         return bool(np.all(self.start == self.end))
 
+    @property
+    def periodic(self) -> bool:
+        """Closed with a tangent that does not turn at the seam (within 1e-9 rad), as the
+        core decides: its start is no corner, and vertices slide across it."""
+        if not self.closed:
+            return False
+        a, b = self.derivative(self.t_start), self.derivative(self.t_end)
+        na = float(np.linalg.norm(a) * np.linalg.norm(b))
+        return na > 0 and float(a @ b) > 0 and abs(float(a[0] * b[1] - a[1] * b[0])) <= 1e-9 * na
+
     def parameters(self, n: int) -> np.ndarray:
         """(n + 1,) parameters splitting the curve into n pieces of equal parameter length."""
         return np.linspace(self.t_start, self.t_end, int(n) + 1)

@@ -31,7 +31,8 @@ def fit_report(domain, mesh, hausdorff: float | None = None) -> dict:
     ``hausdorff_bound`` the bound it is compared with (`hausdorff`, default 0.01 times the
     diameter: RemeshOptions' default); ``area_error`` |mesh area - domain area|;
     ``area_allowance`` what the bound allows of it (the bound times the length of the
-    chords on curves that are not lines); ``corners`` the number of vertices at curve ends.
+    chords on curves that are not lines); ``corners`` the number of vertices at curve ends (not counting the
+    seams of periodic curves, `Curve.periodic`).
     """
     bound = 0.01 * domain.diameter if hausdorff is None else float(hausdorff)
     edges = mesh.boundary_edges
@@ -52,7 +53,8 @@ def fit_report(domain, mesh, hausdorff: float | None = None) -> dict:
         deviation = max(deviation, float(curve.chord_deviation(ta, tb).max()))
         if not isinstance(curve, Line):
             curved_length += float(np.linalg.norm(p[rows[:, 1]] - p[rows[:, 0]], axis=1).sum())
-        ends += [curve.start, curve.end]
+        if not curve.periodic:  # a periodic curve's seam is no corner
+            ends += [curve.start, curve.end]
     tol = 1e-9 * domain.diameter
     corner = np.zeros(mesh.n_points, dtype=bool)
     for q in ends:

@@ -8,6 +8,10 @@
 //   kind 2, Hermite: data = [K, s_0 .. s_K, x_0, y_0 .. x_K, y_K, dx_0, dy_0 .. dx_K, dy_K]:
 //                    K >= 1 pieces over strictly increasing knots s_i, on [s_i, s_i+1] the
 //                    cubic Hermite interpolant of (P_i, D_i, P_i+1, D_i+1), D = dP/dt.
+// A curve is periodic when it is closed with a continuous tangent (a full circle; a
+// spline with P_K = P_0 and D_K along D_0): its parameter then runs on past its ends
+// (t and t + period() are the same point), so that a vertex may sit at or slide across
+// the seam, which is no corner.
 // No CGAL type appears here.
 #pragma once
 
@@ -32,11 +36,14 @@ class Curve {
   Kind kind() const { return kind_; }
   double t_start() const;
   double t_end() const;
+  bool periodic() const { return period_ > 0.0; }
+  double period() const { return period_; }  // |t_end - t_start| if periodic, else 0
   Vec2 evaluate(double t) const;
   Vec2 derivative(double t) const;
   // Parameter of the closest point of the whole curve to p.
   double project(Vec2 p) const;
-  // Parameter of the closest point to p of the piece between ta and tb (either order):
+  // Parameter of the closest point to p of the piece between ta and tb (either order; on
+  // a periodic curve they may lie beyond its ends, within one period of each other):
   // analytic for lines and arcs; for a Hermite spline sampled, then Newton steps kept in
   // the bracket around the best sample (`hint` is one more sample).
   double project_local(Vec2 p, double ta, double tb, double hint) const;
@@ -52,7 +59,10 @@ class Curve {
 
  private:
   Curve() = default;
-  void finish();  // size_
+  void finish();  // size_, period_
+  // Hermite: t moved by whole periods into [s_0, s_K] (t itself if not periodic).
+  double wrap(double t) const;
+  double hermite_local(Vec2 p, double lo, double hi, double hint) const;
   // Hermite: the piece holding t (clamped) and its cubic's value, first and second
   // derivatives at t.
   size_t piece(double t) const;
@@ -68,6 +78,7 @@ class Curve {
   std::vector<Vec2> p_, d_;
   std::vector<double> box_;    // Hermite: per piece its control polygon's box (x0, y0, x1, y1)
   double size_ = 0.0;
+  double period_ = 0.0;
 };
 
 // A vertex inside a curve that is not a line, as the Polisher slides it: its curve, its
