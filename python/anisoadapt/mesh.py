@@ -282,13 +282,17 @@ class Mesh:
         ones that were kept; the others are dropped, logged)."""
         changes = {"label_names": {**self.label_names, **source.label_names}} if source.label_names else {}
         if len(source.kept_vertices):
-            from scipy.spatial import cKDTree
-
-            tree, lost = cKDTree(self.points), 0
+            # exact coordinates: complex numbers sort by x, then y
+            here = self.points[:, 0] + 1j * self.points[:, 1]
+            order = np.argsort(here, kind="stable")
+            ordered, lost = here[order], 0
             for name in ("corners", "required_vertices"):
-                distance, at = tree.query(source.points[getattr(source, name)].reshape(-1, 2))
-                changes[name] = at[distance == 0.0]
-                lost += int((distance != 0.0).sum())
+                q = source.points[getattr(source, name)].reshape(-1, 2)
+                q = q[:, 0] + 1j * q[:, 1]
+                pos = np.minimum(np.searchsorted(ordered, q), len(ordered) - 1)
+                found = ordered[pos] == q
+                changes[name] = order[pos[found]]
+                lost += int((~found).sum())
             if lost:
                 log.warning("%d corners or required vertices were not kept (no vertex at their place)", lost)
         return self.replace(**changes) if changes else self
