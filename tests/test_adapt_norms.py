@@ -41,12 +41,14 @@ def test_history_predicts_the_integral_error(f2_runs):
         assert 0.7 <= last.error / last.gamma <= 1.4  # the continuous model (docs/norms.md)
 
 
-def test_h1_skips_the_polishing_and_says_so():
+def test_h1_is_polished_in_h1():
     f = Expression(F2)
     res = adapt(f, domain=PAPER_DOMAIN, elements=800, iterations=5, hessian="exact", norm="h1")
-    assert res.polish is None and res.overrides.get("polish_options", "absent") is None
-    assert adapt(f, domain=PAPER_DOMAIN, elements=800, iterations=5, hessian="exact",
-                 metric_options=MetricOptions(norm="h1"), polish_options=None).error == pytest.approx(res.error)
+    unpolished = adapt(f, domain=PAPER_DOMAIN, elements=800, iterations=5, hessian="exact",
+                       metric_options=MetricOptions(norm="h1"), polish_options=None)
+    assert res.polish is not None and "polish_options" not in res.overrides
+    assert res.mesh.n_triangles == unpolished.mesh.n_triangles
+    assert res.error < unpolished.error
 
 
 def test_l2_is_polished_in_l2():

@@ -1,6 +1,7 @@
-"""Polishing for the Lp norms (issue 17): vertex moves judged on the ball's sum of the
-triangles' contributions lower the global L2 error at the same count and never raise it;
-the L-infinity polish is unchanged; the norm argument is validated."""
+"""Polishing for the Lp norms and the H1 seminorm (issue 17): vertex moves judged on the
+ball's sum of the triangles' contributions lower the global L2 (H1) error at the same count
+and never raise it; the H1 contributions come from the fitted error's gradient (exact for
+quadratics); the L-infinity polish is unchanged; the norm argument is validated."""
 
 import hashlib
 
@@ -11,7 +12,8 @@ from anisoadapt.adapt import adapt
 from anisoadapt.error import interpolation_error
 from anisoadapt.expression import F2, PAPER_DOMAIN, Expression
 from anisoadapt.options import PolishOptions
-from anisoadapt.polish import _step_shape, error_estimator, lattice_contributions, lattice_weights, polish
+from anisoadapt.polish import (_step_shape, error_estimator, gradient_estimator, lattice_contributions,
+                               lattice_weights, polish)
 
 from helpers import assert_valid_rectangle
 
@@ -106,7 +108,7 @@ def test_linf_polish_is_unchanged(l2_mesh):
     assert digest == LINF_HASH
 
 
-@pytest.mark.parametrize("norm", [0.5, 0, -1, np.nan, "h1", "max", None])
+@pytest.mark.parametrize("norm", [0.5, 0, -1, np.nan, "max", None])
 def test_polish_refuses_a_bad_norm(l2_mesh, norm):
     with pytest.raises(ValueError, match="norm|H1"):
         polish(l2_mesh, F, PolishOptions(iterations=1), norm=norm)
@@ -143,3 +145,64 @@ def test_adapt_l2_polishes_at_the_same_count():
     assert res.mesh.n_triangles == res.unpolished.n_triangles
     assert res.error <= l2(res.unpolished)
     assert res.error == pytest.approx(l2(res.mesh))
+
+
+def h1(mesh):
+    return interpolation_error(mesh.points, mesh.triangles, F, norm="h1")[0]
+
+
+@pytest.fixture(scope="module")
+def h1_mesh():
+    """An H1-adapted mesh of f2 at 1500 triangles, unpolished."""
+    return adapt(F, domain=PAPER_DOMAIN, elements=1500, norm="h1", polish_options=None).mesh
+
+
+def test_h1_contributions_are_exact_for_a_quadratic(h1_mesh):
+    # for a quadratic f the fitted error is the error: the gradient estimate differs from the
+    # exact int_K |grad e|^2 only by the lattice's vertex rule (|grad e|^2 is quadratic)
+    q = Expression("0.3*x**2 - 1.7*x*y + 2.5*y**2 + x")
+    p, t = h1_mesh.points, h1_mesh.triangles
+    fv = q(p[:, 0], p[:, 1])
+    _, exact = interpolation_error(p, t, q, norm="h1")
+    for order, tol in ((12, 0.01), (24, 0.0025)):  # O(1 / order^2)
+        est = lattice_contributions(p, t, q, fv, "h1", order, 4)
+        assert np.abs(est / exact - 1).max() <= tol
+    g = gradient_estimator(6, 2)  # the degree-2 fit's derivatives: exact too
+    assert g.shape == (2 * 28 - 6, 3)
+    with pytest.raises(ValueError, match="fit_order >= 2"):
+        gradient_estimator(6, 1)
+
+
+def test_h1_polish_lowers_the_h1_error_and_keeps_the_mesh(h1_mesh):
+    out, rep = polish(h1_mesh, F, norm="h1")
+    before, after = h1(h1_mesh), h1(out)
+    assert rep.moves > 0
+    assert rep.error_before == pytest.approx(before) and rep.error_after == pytest.approx(after)
+    assert after <= 0.97 * before, after / before
+    assert_valid_rectangle(out, *PAPER_DOMAIN)
+    assert np.array_equal(out.triangles, h1_mesh.triangles)
+    # a polish judged on a fit that sees no error (fit_order 1 would be refused: order 2
+    # with a 3-point lattice) never raises the measured H1 error either
+    short, _ = polish(h1_mesh, F, PolishOptions(iterations=5, restarts=0), norm="h1")
+    assert h1(short) <= before
+
+
+def test_h1_polisher_estimates_match_its_contributions(h1_mesh):
+    opts = PolishOptions(iterations=10)
+    p, t = h1_mesh.points, h1_mesh.triangles
+    fv = F(p[:, 0], p[:, 1])
+    nodes, fit = error_estimator(opts.order, opts.fit_order)
+    grad = gradient_estimator(opts.order, opts.fit_order)
+    err = lattice_contributions(p, t, F, fv, "h1", opts.order, opts.fit_order)
+    pol = _core.Polisher(p, t, fv, err, _step_shape(h1_mesh), nodes, fit, norm=2.0, gradient=grad,
+                         weights=lattice_weights(opts.order), iterations=opts.iterations, fraction=1.0, tail=0.0)
+    while (q := pol.propose(0.25))[0].size:
+        pol.accept(F(*q))
+    assert pol.moves > 0 and pol.errors.sum() < err.sum()
+    new = lattice_contributions(pol.points, t, F, pol.vertex_values, "h1", opts.order, opts.fit_order)
+    assert pol.errors.sum() == pytest.approx(new.sum(), rel=1e-9)
+    for bad, message in ((dict(norm=3.0, gradient=grad), "needs p = 2"), (dict(norm=2.0, gradient=grad[:-1]),
+                                                                            "gradient")):
+        with pytest.raises(ValueError, match=message):
+            _core.Polisher(p, t, fv, err, _step_shape(h1_mesh), nodes, fit, weights=lattice_weights(opts.order),
+                           **bad)

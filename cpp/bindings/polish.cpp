@@ -61,7 +61,7 @@ std::unique_ptr<Polisher> make_polisher(const py::object& points, const py::obje
                                         const py::object& shapes, const py::object& nodes,
                                         const py::object& fit, const py::object& active,
                                         PolishSettings s, double norm, const py::object& weights,
-                                        const py::object& curves, const py::object& edge_curves,
+                                        const py::object& gradient, const py::object& curves, const py::object& edge_curves,
                                         const py::object& triangle_labels) {
   const F64 p = real_array(points, "points", {-1, 2});
   const py::ssize_t n = p.shape(0);
@@ -82,6 +82,10 @@ std::unique_ptr<Polisher> make_polisher(const py::object& points, const py::obje
     est.fit.assign(b.data(), b.data() + b.size());
   }
   est.p = norm;  // checked by Polisher (>= 1, inf for L-infinity)
+  if (!gradient.is_none()) {
+    const F64 g = real_array(gradient, "gradient", {-1, nd.shape(0)});
+    est.gradient.assign(g.data(), g.data() + g.size());
+  }
   if (!weights.is_none()) {
     const F64 w = real_array(weights, "weights", {-1});
     est.weights.assign(w.data(), w.data() + w.size());
@@ -137,11 +141,13 @@ void bind_polish(py::module_& m) {
                        "Polisher(points (n,2), triangles (m,3) CCW, vertex_values (n,), errors (m,),\n"
                        "shapes (n,2,2) M^-1/2 per vertex, nodes (k,3) barycentric, fit (d,k) or None,\n"
                        "active (n,) bool or None, *, min_angle, fraction, tail, directions,\n"
-                       "iterations, patience, norm=inf, weights=None)\n\n"
+                       "iterations, patience, norm=inf, weights=None, gradient=None)\n\n"
                        "norm: inf judges moves on the ball's maximum error; a finite p >= 1 on the sum\n"
                        "of its triangles' Lp contributions area x sum_r weights[r] |e_r|^p over the\n"
                        "estimator's samples (weights (d,), or (k,) without a fit: required), with the\n"
-                       "errors given in those units.\n\n"
+                       "errors given in those units. gradient (2d, k), with norm=2 and a fit: the H1\n"
+                       "seminorm's contributions area x sum_r weights[r] |grad e_r|^2 instead, rows 2r and\n"
+                       "2r + 1 the fitted error's derivatives along barycentric b0 and b1 at sample r.\n\n"
                        "curves, edge_curves, triangle_labels (keywords, as _core.remesh's; edge_curves\n"
                        "need not list every boundary edge, and an unlisted boundary edge's vertices stay):\n"
                        "a vertex inside a line curve (boundary or interface) slides along the line, one\n"
@@ -153,12 +159,13 @@ void bind_polish(py::module_& m) {
                        const py::object& errors, const py::object& shapes, const py::object& nodes,
                        const py::object& fit, const py::object& active, double min_angle,
                        double fraction, double tail, int directions, int iterations, int patience,
-                       double norm, const py::object& weights, const py::object& curves,
-                       const py::object& edge_curves, const py::object& triangle_labels, double hausdorff) {
+                       double norm, const py::object& weights, const py::object& gradient,
+                       const py::object& curves, const py::object& edge_curves,
+                       const py::object& triangle_labels, double hausdorff) {
              return make_polisher(points, triangles, fv, errors, shapes, nodes, fit, active,
                                   PolishSettings{min_angle, fraction, tail, directions, iterations, patience,
                                                  hausdorff},
-                                  norm, weights, curves, edge_curves, triangle_labels);
+                                  norm, weights, gradient, curves, edge_curves, triangle_labels);
            }),
            py::arg("points"), py::arg("triangles"), py::arg("vertex_values"), py::arg("errors"),
            py::arg("shapes"), py::arg("nodes"), py::arg("fit") = py::none(),
@@ -167,7 +174,7 @@ void bind_polish(py::module_& m) {
            py::arg("directions") = defaults.directions, py::arg("iterations") = defaults.iterations,
            py::arg("patience") = defaults.patience,
            py::arg("norm") = std::numeric_limits<double>::infinity(), py::arg("weights") = py::none(),
-           py::arg("curves") = py::none(), py::arg("edge_curves") = py::none(),
+           py::arg("gradient") = py::none(), py::arg("curves") = py::none(), py::arg("edge_curves") = py::none(),
            py::arg("triangle_labels") = py::none(), py::arg("hausdorff") = 0.0)
       .def("propose", &propose, py::arg("theta_offset"),
            "propose(theta_offset) -> (x (q,), y (q,)): where f is needed for the next pass, its\n"

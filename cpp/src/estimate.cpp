@@ -9,6 +9,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <stdexcept>
 
 #include "anisoadapt/polish.hpp"
@@ -66,6 +67,27 @@ double power(double x, double p) {
   return p == 2.0 ? x * x : p == 1.0 ? x : std::pow(x, p);
 }
 
+// sum_r w[r] |grad ê_r|^2 over the dense points of triangle q: the barycentric derivatives
+// (b0, b1) from the gradient blocks (rows 2r, 2r + 1 interleaved), mapped by the inverse
+// transpose of the Jacobian [q0 - q2, q1 - q2].
+double h1_sum(const double* blocks, size_t grows, const Vec2 q[3], const double* e, size_t k, const double* w) {
+  const Vec2 a = q[0] - q[2], b = q[1] - q[2];
+  const double det = a.x * b.y - b.x * a.y;
+  if (det == 0.0) return std::numeric_limits<double>::infinity();
+  const double inv = 1.0 / det;
+  double out[kBlock], sum = 0.0;
+  for (size_t blk = 0; blk * kBlock < grows; ++blk) {
+    block_rows(blocks + blk * k * kBlock, e, k, out);
+    for (size_t i = 0; i < kBlock && blk * kBlock + i < grows; i += 2) {  // grows and kBlock are even
+      const size_t r = (blk * kBlock + i) / 2;
+      const double g0 = out[i], g1 = out[i + 1];
+      const double gx = inv * (b.y * g0 - a.y * g1), gy = inv * (-b.x * g0 + a.x * g1);
+      sum += w[r] * (gx * gx + gy * gy);
+    }
+  }
+  return sum;
+}
+
 }  // namespace
 
 // The estimator matrix in blocks, and per corner c and node j whether the node is fixed
@@ -78,6 +100,11 @@ void Polisher::prepare_estimator() {
   for (size_t r = 0; r < est_.rows; ++r)
     for (size_t j = 0; j < k; ++j)
       fit_blocks_[(r / kBlock) * k * kBlock + j * kBlock + r % kBlock] = est_.fit[r * k + j];
+  const size_t grows = est_.gradient.size() / std::max<size_t>(k, 1);  // 2d (H1), else 0
+  grad_blocks_.assign(((grows + kBlock - 1) / kBlock) * k * kBlock, 0.0);
+  for (size_t r = 0; r < grows; ++r)
+    for (size_t j = 0; j < k; ++j)
+      grad_blocks_[(r / kBlock) * k * kBlock + j * kBlock + r % kBlock] = est_.gradient[r * k + j];
   node_class_.assign(3 * k, kInteriorNode);
   spoke_to_.assign(3 * k, 0);
   std::vector<std::pair<double, double>> pairs;  // (weight on c, weight on the other end)
@@ -232,6 +259,7 @@ double Polisher::pair_error(size_t c, int64_t bp, const double* values, double b
     const double area = 0.5 * ((q[1].x - q[0].x) * (q[2].y - q[0].y) - (q[1].y - q[0].y) * (q[2].x - q[0].x));
     const double p = est_.p, *w = est_.weights.data();
     double sum = 0.0;
+    if (est_.h1()) return std::fabs(area) * h1_sum(grad_blocks_.data(), 2 * est_.rows, q, e, k, w);
     if (est_.rows == 0) {
       for (size_t j = 0; j < k; ++j) sum += w[j] * power(e[j], p);
     } else {

@@ -82,6 +82,14 @@ void check_estimator(const ErrorEstimator& e) {
   if (!(e.p >= 1.0))  // also NaN
     throw std::invalid_argument("the norm p must be >= 1 (inf for L-infinity), got " + std::to_string(e.p));
   const size_t d = e.rows ? e.rows : k;
+  if (e.h1()) {
+    if (e.p != 2.0) throw std::invalid_argument("the H1 estimator (gradient) needs p = 2, got " + std::to_string(e.p));
+    if (e.rows == 0) throw std::invalid_argument("the H1 estimator needs a fit (its gradient rows go with it)");
+    if (e.gradient.size() != 2 * e.rows * k)
+      throw std::invalid_argument("the gradient matrix has " + std::to_string(e.gradient.size()) +
+                                  " entries, expected 2 x " + std::to_string(e.rows) + " x " + std::to_string(k));
+    require_finite(e.gradient.begin(), e.gradient.end(), "the gradient matrix");
+  }
   if (!e.integral()) {
     if (!e.weights.empty())
       throw std::invalid_argument("weights are for a finite p only (L-infinity takes the maximum)");

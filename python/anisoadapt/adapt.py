@@ -157,8 +157,8 @@ def adapt(f, mesh: Mesh | None = None, elements: int | None = None, iterations: 
     norm : the norm of the error controlled (default ``metric_options.norm``, L-infinity):
         ``np.inf``, p >= 1 (Lp) or "h1"; its metric, measured error, error target and
         correction (docs/norms.md). The polishing judges the maximum for L-infinity, the
-        sum of the triangles' contributions for Lp (vertex moves only, `polish_stage`); it is
-        skipped for H1 (listed in `overrides`).
+        sum of the triangles' contributions for Lp and H1 (vertex moves only,
+        `polish_stage`).
 
     Returns an `AdaptResult`; after Ctrl-C (``interrupted=True``) the last measured iterate,
     unpolished. Raises ValueError for a bad argument, named in the message.
@@ -210,11 +210,8 @@ def adapt(f, mesh: Mesh | None = None, elements: int | None = None, iterations: 
 def _finish(problem: Problem, mesh: Mesh, err: float, tri_err: np.ndarray, stats: dict, history: list,
             elements: int, polish_options: PolishOptions | None, overrides: dict, stopped: str,
             clock: _Clock) -> AdaptResult:
-    """The polishing stage (L-infinity and Lp; not H1: it needs gradients), then the result."""
+    """The polishing stage (in the problem's norm), then the result."""
     unpolished, report, seconds, seconds_f = _with_error(mesh, tri_err), None, 0.0, 0.0
-    if polish_options is not None and problem.norm == "h1":
-        log.info("no polishing: it judges L-infinity or Lp errors, not the %s norm", problem.norm)
-        polish_options, overrides = None, {**overrides, "polish_options": None}
     if polish_options is not None and stopped != "interrupted":
         mesh, report, err, tri_err, interrupted, seconds, seconds_f = run_polish(
             mesh, problem.f, elements, polish_options, problem.order, err, tri_err, problem.norm)

@@ -30,6 +30,7 @@ from anisoadapt import _core
 from anisoadapt.error import interpolation_error, lattice
 from anisoadapt.error_norms import check_norm
 from anisoadapt.mesh import Mesh, min_angles, signed_areas
+from anisoadapt.norms import H1
 from anisoadapt.remesh import core_geometry, labelled
 from anisoadapt.tensor import sym_eigen, unpack
 from anisoadapt.options import PolishOptions
@@ -124,13 +125,45 @@ def error_estimator(order: int, fit_order: int):
     nodes = lattice(fit_order)
     corners = np.eye(3)
     full = np.vstack([corners, nodes])
-    powers = [(i, j) for i in range(fit_order + 1) for j in range(fit_order + 1 - i)]
+    powers = _fit_powers(fit_order)
 
     def vander(lam):
         return np.stack([lam[:, 0] ** i * lam[:, 1] ** j for i, j in powers], axis=1)
 
     basis = vander(dense) @ np.linalg.inv(vander(full))  # Lagrange basis at the dense points
     return nodes, np.ascontiguousarray(basis[:, 3:])
+
+
+def _fit_powers(fit_order: int):
+    return [(i, j) for i in range(fit_order + 1) for j in range(fit_order + 1 - i)]
+
+
+def gradient_estimator(order: int, fit_order: int) -> np.ndarray:
+    """(2d, k) matrix G of the fitted error's derivatives (`error_estimator`'s degree-
+    `fit_order` interpolant of e at its k nodes) at the d points of the order-`order`
+    lattice, along the barycentric coordinates b0 and b1 (b2 = 1 - b0 - b1): row 2r is
+    d/db0 at point r, row 2r + 1 d/db1, so that ``e_nodes @ G.T`` gives them. With the
+    triangle's Jacobian J = [q0 - q2, q1 - q2], grad e = J^-T (d/db0, d/db1). Exact, like
+    the fit, for polynomial f of degree up to `fit_order`."""
+    if fit_order < 2:
+        raise ValueError(f"the H1 estimator needs fit_order >= 2 (the error of a quadratic), got {fit_order}")
+    dense, full = lattice(order), np.vstack([np.eye(3), lattice(fit_order)])
+    powers = _fit_powers(fit_order)
+
+    def vander(lam):
+        return np.stack([lam[:, 0] ** i * lam[:, 1] ** j for i, j in powers], axis=1)
+
+    def d_vander(lam, axis):  # the derivative of each monomial along b0 (axis 0) or b1
+        a, b = lam[:, 0], lam[:, 1]
+        if axis == 0:
+            return np.stack([i * a ** max(i - 1, 0) * b ** j for i, j in powers], axis=1)
+        return np.stack([j * a ** i * b ** max(j - 1, 0) for i, j in powers], axis=1)
+
+    inverse = np.linalg.inv(vander(full))
+    g = np.empty((2 * len(dense), len(full) - 3))
+    g[0::2] = (d_vander(dense, 0) @ inverse)[:, 3:]
+    g[1::2] = (d_vander(dense, 1) @ inverse)[:, 3:]
+    return np.ascontiguousarray(g)
 
 
 def lattice_weights(order: int) -> np.ndarray:
@@ -145,13 +178,16 @@ def lattice_weights(order: int) -> np.ndarray:
     return np.where(on_edge, 3.0, 6.0) / (3.0 * order * order)
 
 
-def lattice_contributions(points, tris, f, fv, p: float, order: int = 12, fit_order: int = 4,
+def lattice_contributions(points, tris, f, fv, p, order: int = 12, fit_order: int = 4,
                           chunk: int = 2048) -> np.ndarray:
     """(m,) per-triangle estimates of int_K |f - Pi_h f|^p, as the polisher makes them
     (`_core.Polisher` with ``norm=p``): area x `lattice_weights`(order) @ |ê|^p, ê the
     error at the order-`order` lattice as `error_estimator`(order, fit_order) gives it (the
-    fitted degree-`fit_order` error; the sampled one for fit_order 0)."""
+    fitted degree-`fit_order` error; the sampled one for fit_order 0). With p = "h1", of
+    int_K |grad(f - Pi_h f)|^2: area x weights @ |grad ê|^2 (`gradient_estimator`)."""
+    h1 = p == H1
     nodes, fit = error_estimator(order, fit_order)
+    grad = gradient_estimator(order, fit_order) if h1 else None
     w = lattice_weights(order)
     out = np.zeros(len(tris))
     for s in range(0, len(tris), chunk):
@@ -159,21 +195,26 @@ def lattice_contributions(points, tris, f, fv, p: float, order: int = 12, fit_or
         q = points[t]  # (c, 3, 2)
         x, y = q[..., 0] @ nodes.T, q[..., 1] @ nodes.T  # (c, k)
         e = np.asarray(f(x, y), dtype=np.float64) - fv[t] @ nodes.T
+        a, b = q[:, 0] - q[:, 2], q[:, 1] - q[:, 2]
+        det = a[:, 0] * b[:, 1] - b[:, 0] * a[:, 1]
+        area = 0.5 * np.abs(det)
+        if h1:
+            g = e @ grad.T  # (c, 2d): d/db0, d/db1 interleaved
+            g0, g1 = g[:, 0::2], g[:, 1::2]
+            gx = (b[:, 1:] * g0 - a[:, 1:] * g1) / det[:, None]
+            gy = (-b[:, :1] * g0 + a[:, :1] * g1) / det[:, None]
+            out[s:s + chunk] = area * ((gx * gx + gy * gy) @ w)
+            continue
         if fit is not None:
             e = e @ fit.T  # (c, d): at the dense lattice
-        area = 0.5 * np.abs((q[:, 1, 0] - q[:, 0, 0]) * (q[:, 2, 1] - q[:, 0, 1])
-                            - (q[:, 1, 1] - q[:, 0, 1]) * (q[:, 2, 0] - q[:, 0, 0]))
         out[s:s + chunk] = area * (np.abs(e) ** p @ w)
     return out
 
 
-def _norm_of(norm) -> float:
-    """The polishing norm as a float: inf or p >= 1 (ValueError otherwise, and for "h1",
-    which needs gradients the polisher does not estimate)."""
+def _norm_of(norm):
+    """The polishing norm: inf, a float p >= 1, or "h1" (ValueError otherwise)."""
     norm = check_norm(norm)
-    if norm == "h1":
-        raise ValueError("polish judges L-infinity or Lp (p >= 1) errors, not the H1 seminorm")
-    return float(norm)
+    return norm if norm == H1 else float(norm)
 
 
 def polish(mesh: Mesh, f, options: PolishOptions | None = None, seed: int = 0, active=None, norm=np.inf):
@@ -191,11 +232,14 @@ def polish(mesh: Mesh, f, options: PolishOptions | None = None, seed: int = 0, a
         Seeds the random rotation of the move directions of each pass.
     active : (n,) bool, optional
         Only these vertices may move (default: all but corners).
-    norm : float
+    norm : float or "h1"
         ``np.inf`` (default): moves are judged on the ball's maximum error; a number
         ``p >= 1``: on the sum of its triangles' contributions (estimates of
         int_K |f - Pi_h f|^p, `lattice_contributions`), and the global guarantee is on the
-        Lp error. ValueError for anything else (the H1 seminorm included).
+        Lp error; "h1": the same with int_K |grad(f - Pi_h f)|^2, the gradient of the
+        fitted error (`gradient_estimator`: f values only, no gradient of f), the guarantee
+        on the H1 seminorm as `interpolation_error` measures it (with ``f.gradient`` when f
+        has one). ValueError for anything else.
 
     Returns
     -------
@@ -227,7 +271,9 @@ def polish(mesh: Mesh, f, options: PolishOptions | None = None, seed: int = 0, a
         # at 1500 triangles, L2 after / before: 0.96 with tail 0.8, 0.81 with tail 0 and
         # fraction 0.3, 0.76 with fraction 1.
         score = np.sum
-        selection = dict(fraction=1.0, tail=0.0, norm=p, weights=lattice_weights(opts.order))
+        selection = dict(fraction=1.0, tail=0.0, norm=2.0 if p == H1 else p, weights=lattice_weights(opts.order))
+        if p == H1:  # the contributions of |grad e|^2, from the fit's derivatives
+            selection["gradient"] = gradient_estimator(opts.order, opts.fit_order)
     err = errors(points, fv)
     before = measured(points, fv, err)
     shape = _step_shape(mesh)

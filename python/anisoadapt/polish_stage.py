@@ -2,9 +2,9 @@
 splits of the worst triangles and redistribution rounds that move triangles from the best
 to the worst, each kept only if the measured maximum drops. Large meshes are polished on
 the window around their worst triangles (`anisoadapt.polish.window`), stitched back.
-For an Lp norm only the vertex moves run, on the whole mesh, judged on the sum of the
-triangles' contributions (`anisoadapt.polish.polish(norm=p)`): the splits and the
-redistribution rounds judge the maximum. The count does not change."""
+For an Lp norm or the H1 seminorm only the vertex moves run, on the whole mesh, judged on
+the sum of the triangles' contributions (`anisoadapt.polish.polish(norm=...)`): the
+splits and the redistribution rounds judge the maximum. The count does not change."""
 
 from __future__ import annotations
 
@@ -50,8 +50,8 @@ def polish_stage(mesh: Mesh, f, elements: int, po: PolishOptions, order: int, tr
     Above `po.window` triangles (with their per-triangle error `tri_err`) this is done on
     the `anisoadapt.polish.window` of the `po.window` worst triangles, stitched back.
 
-    For an Lp `norm` (p >= 1): the vertex moves only, on the whole mesh (see the module);
-    returns (mesh, report, Lp error, per-triangle contributions)."""
+    For an Lp `norm` (p >= 1) or "h1": the vertex moves only, on the whole mesh (see the
+    module); returns (mesh, report, error in that norm, per-triangle contributions)."""
     if norm != np.inf:
         mesh, report = polish(mesh, f, po, norm=norm)
         err, tri_err = interpolation_error(mesh.points, mesh.triangles, f, order=order, norm=norm)
@@ -170,3 +170,7 @@ class Timed:
             return self.f(x, y)
         finally:
             self.seconds += time.perf_counter() - tic
+
+    def __getattr__(self, name):
+        # f's other attributes (an Expression's exact gradient, for the H1 error), untimed
+        return getattr(self.f, name)

@@ -46,13 +46,19 @@ constexpr double kMinStep = 1e-4;
 // are a quadrature rule on the samples for a triangle of area 1 (anisoadapt.polish uses
 // the composite vertex rule of the dense lattice's sub-triangles; the triangle's own
 // vertices, where the error is 0, carry the rest of the weight).
+// For the H1 seminorm (`gradient`, 2d x k row-major: rows 2r and 2r + 1 the derivatives
+// of the fitted error at dense point r along the first two barycentric coordinates, b0
+// and b1 with b2 = 1 - b0 - b1): the contribution is area x sum_r weights[r] |grad ê_r|^2,
+// the physical gradient from those two by the triangle's Jacobian; p is then 2.
 struct ErrorEstimator {
   std::vector<std::array<double, 3>> nodes;
   std::vector<double> fit;
   size_t rows = 0;  // d; 0 without a fit
   double p = std::numeric_limits<double>::infinity();
   std::vector<double> weights;  // d entries (k without a fit) for a finite p, else empty
+  std::vector<double> gradient;  // H1: 2d x k, else empty
   bool integral() const { return !std::isinf(p); }
+  bool h1() const { return !gradient.empty(); }
 };
 
 class Polisher {
@@ -172,6 +178,7 @@ class Polisher {
   size_t n_spoke_ids_ = 1;
   std::vector<double> node_err_;    // f - Pi_h f at the estimator nodes of one pair
   std::vector<double> fit_blocks_;  // est_.fit in blocks of rows, transposed (see pair_error)
+  std::vector<double> grad_blocks_;  // est_.gradient the same way (H1)
   size_t n_queries_ = 0;
   std::vector<double> scratch_;
   std::vector<int64_t> scratch_index_;
