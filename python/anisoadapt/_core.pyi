@@ -134,7 +134,8 @@ class Polisher:
                  nodes: F64, fit: F64 | None = None, active: NDArray[np.bool_] | None = None, *,
                  min_angle: float = 1.0, fraction: float = 0.3, tail: float = 0.8, directions: int = 8,
                  iterations: int = 200, patience: int = 15, norm: float = ...,
-                 weights: F64 | None = None, curves: Sequence[CurveData] | None = None,
+                 weights: F64 | None = None, gradient: F64 | None = None,
+                 curves: Sequence[CurveData] | None = None,
                  edge_curves: I64 | None = None, triangle_labels: I64 | None = None,
                  hausdorff: float = 0.0) -> None: ...
     def propose(self, theta_offset: float) -> tuple[F64, F64]: ...
