@@ -538,14 +538,17 @@ def test_capped_remesh_warns_and_is_reported(in_process, tmp_path, monkeypatch, 
 
 
 def test_capped_adapt_warns_and_is_reported(in_process, tmp_path, monkeypatch, capsys):
-    real = in_process.adapt
+    import anisoadapt
+
+    real = anisoadapt.adapt  # the CLI calls the package's (lazily loaded) adapt
+
 
     def capped(*args, **kwargs):
         res = real(*args, **kwargs)
         res.stats["capped"] = True
         return res
 
-    monkeypatch.setattr(in_process, "adapt", capped)
+    monkeypatch.setattr(anisoadapt, "adapt", capped)
     report = tmp_path / "r.json"
     assert in_process.main(["adapt", "--function", "x**2 + y**2", "--domain", "0", "1", "0", "1", "--elements",
                             "100", "--iterations", "1", "--no-polish", "--report", str(report)]) == 0

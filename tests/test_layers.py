@@ -6,6 +6,14 @@ python/anisoadapt:
 * no import inside a function, except of optional heavy dependencies that the rest of
   the package must work without (`OPTIONAL`); a dependency hidden in a function breaks
   at the first call instead of at import, and hides the layering;
+* one exception, declared: the package's ``__init__`` exports its names lazily (PEP 562:
+  its ``__getattr__`` imports the module of a name at the name's first use, so that
+  ``import anisoadapt`` and a process that only remeshes do not pay for sympy and what
+  only `adapt` needs). Its tables of names, ``_EXPORTS`` and ``_SUBMODULES``, are read
+  here as the package's imports, so they take part in the cycle and layer checks like
+  any other import (a module that used ``anisoadapt.adapt`` through the package depends
+  on the adapt module); an ``import_module`` call with a computed name is refused
+  anywhere else, and ``tests/test_imports.py`` checks that every exported name loads;
 * the graph of the top-level imports between anisoadapt modules has no cycle;
 * the named layers mesh -> generators -> metric -> remesh -> adapt -> io / plot / cli
   only import downwards.
@@ -37,7 +45,8 @@ MODULES = _modules()
 
 def _function_imports(tree: ast.Module):
     """(line, imported module) of every import statement, and every importlib.import_module /
-    __import__ call with a constant name, inside a function body."""
+    __import__ call, inside a function body ("<computed>" for a name that is not a
+    constant)."""
     found = []
 
     def visit(node, in_function: bool):
@@ -49,8 +58,9 @@ def _function_imports(tree: ast.Module):
             func = node.func
             dynamic = (isinstance(func, ast.Attribute) and func.attr == "import_module") or (
                 isinstance(func, ast.Name) and func.id in ("__import__", "import_module"))
-            if dynamic and isinstance(node.args[0], ast.Constant):
-                found.append((node.lineno, str(node.args[0].value)))
+            if dynamic:
+                name = node.args[0]
+                found.append((node.lineno, str(name.value) if isinstance(name, ast.Constant) else "<computed>"))
         inner = in_function or isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda))
         for child in ast.iter_child_nodes(node):
             visit(child, inner)
@@ -59,12 +69,26 @@ def _function_imports(tree: ast.Module):
     return found
 
 
+def _lazy_exports(tree: ast.Module) -> set[str]:
+    """The modules of the package's lazily exported names: the keys of its ``_EXPORTS``
+    dict and the modules named by its ``_SUBMODULES`` tuple (module-level literals)."""
+    tables = {}
+    for node in tree.body:
+        if isinstance(node, (ast.Assign, ast.AnnAssign)):
+            targets = node.targets if isinstance(node, ast.Assign) else [node.target]
+            for t in targets:
+                if isinstance(t, ast.Name) and t.id in ("_EXPORTS", "_SUBMODULES"):
+                    tables[t.id] = ast.literal_eval(node.value)
+    return set(tables.get("_EXPORTS", {})) | {f"anisoadapt.{m}" for m in tables.get("_SUBMODULES", ())}
+
+
 def _top_level_imports(name: str, tree: ast.Module) -> set[str]:
     """anisoadapt modules imported outside functions (module level, in if/try blocks and
     class bodies too). ``from anisoadapt import x`` is an edge to the module x if there is
-    one, else to the package itself."""
+    one, else to the package itself. The package's lazy exports (`_lazy_exports`) are
+    its imports."""
     package = name if name == "anisoadapt" else "anisoadapt"
-    deps = set()
+    deps = _lazy_exports(tree) if name == "anisoadapt" else set()
 
     def visit(node):
         if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda)):
@@ -92,11 +116,23 @@ def _top_level_imports(name: str, tree: ast.Module) -> set[str]:
 GRAPH = {name: _top_level_imports(name, tree) for name, tree in MODULES.items()}
 
 
+#: Where an import inside a function is the design: the package's PEP 562 ``__getattr__``
+#: (the names of `_lazy_exports`).
+LAZY_LOADER = ("anisoadapt", "<computed>")
+
+
 @pytest.mark.parametrize("name", sorted(MODULES))
 def test_no_import_inside_a_function(name):
     bad = [(line, mod) for line, mod in _function_imports(MODULES[name])
-           if mod.split(".")[0] not in OPTIONAL]
+           if mod.split(".")[0] not in OPTIONAL and (name, mod) != LAZY_LOADER]
     assert not bad, f"{name} imports inside functions (line, module): {bad}"
+
+
+def test_the_lazy_loader_is_the_package_getattr_and_its_tables_are_read():
+    tree = MODULES["anisoadapt"]
+    loaders = [f.name for f in tree.body if isinstance(f, ast.FunctionDef) and _function_imports(f)]
+    assert loaders == ["__getattr__"]
+    assert {"anisoadapt.adapt", "anisoadapt.expression", "anisoadapt.remesh", "anisoadapt.plot"} <= GRAPH["anisoadapt"]
 
 
 def _cycle(graph: dict[str, set[str]]):
@@ -133,8 +169,9 @@ def test_cycle_finder_finds_cycles():
 def test_function_imports_are_found():
     tree = ast.parse("import os\ndef f():\n    import json\n    from anisoadapt import plot\n"
                      "    return importlib.import_module('anisoadapt.io')\n"
-                     "def g():\n    import pyvista\n")
-    assert [m for _, m in _function_imports(tree)] == ["json", "anisoadapt", "anisoadapt.io", "pyvista"]
+                     "def g():\n    import pyvista\n    return __import__(name)\n")
+    assert [m for _, m in _function_imports(tree)] == ["json", "anisoadapt", "anisoadapt.io", "pyvista",
+                                                       "<computed>"]
 
 
 def test_import_graph_has_no_cycle():

@@ -21,7 +21,13 @@ from anisoadapt.domain import Domain
 from anisoadapt.mesh import Mesh
 from anisoadapt.metric_step import MetricStep
 from anisoadapt.norms import count_rate, label
-from anisoadapt.options import MetricOptions, PolishOptions, RemeshOptions
+from anisoadapt.options import (
+    ADAPT_REMESH_OPTIONS,
+    DEFAULT_ELEMENTS,
+    MetricOptions,
+    PolishOptions,
+    RemeshOptions,
+)
 from anisoadapt.polish import PolishReport
 from anisoadapt.polish_stage import run_polish
 from anisoadapt.problem import Problem
@@ -31,11 +37,6 @@ from anisoadapt.start import Budget, choose_start, count_for_error  # noqa: F401
 
 log = logging.getLogger("anisoadapt")
 DEFAULT_POLISH = PolishOptions()
-# adapt's remeshes keep the geometric edge length and make no size splits
-# (RemeshOptions.edge_length, max_size): its measured-error loop and polishing place the
-# triangles, and with them the size splits' extra triangles only added noise.
-ADAPT_REMESH_OPTIONS = RemeshOptions(max_size=0.0, edge_length="geometric")
-DEFAULT_ELEMENTS = 1000
 
 #: Phases of an iteration timed in `Iteration.phases` (seconds).
 PHASES = ("hessian", "metric", "remesh", "error", "transfer", "other")

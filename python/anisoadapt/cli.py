@@ -15,9 +15,11 @@ fields (`anisoadapt.options.field_specs`): names, defaults, types and help come 
 there. Floating-point warnings are not silenced here (`Expression` computes its values
 with them off: a point where f is undefined is reported as bad input instead).
 
-The package is imported at start (numpy, sympy, meshio and the C++ core, also for
-``--help``); scipy when a command needs it, pyvista and matplotlib only for
-``--pictures``.
+What a command imports is what it runs: ``remesh`` (and ``--help``) the remesher, the
+mesh files and the geometry (numpy, meshio, the C++ core); ``adapt`` and ``error`` also
+the adaptation loop and `Expression` (sympy), which this module reaches as the package's
+lazily loaded names (``anisoadapt.adapt``, ``anisoadapt.Expression``: see `anisoadapt`);
+pyvista and matplotlib only for ``--pictures``.
 """
 
 from __future__ import annotations
@@ -39,15 +41,21 @@ from pathlib import Path
 import meshio
 import numpy as np
 
+import anisoadapt  # its names adapt and Expression load at their first use (sympy with them)
 from anisoadapt import _core, plot
-from anisoadapt.adapt import ADAPT_REMESH_OPTIONS, DEFAULT_ELEMENTS, adapt
 from anisoadapt.domain import Domain
 from anisoadapt.error import interpolation_error
-from anisoadapt.expression import Expression
 from anisoadapt.io import read_mesh, read_metric, write_mesh, write_metric
 from anisoadapt.metric import validate_metric
 from anisoadapt.nodal import NodalFunction
-from anisoadapt.options import MetricOptions, PolishOptions, RemeshOptions, field_specs
+from anisoadapt.options import (
+    ADAPT_REMESH_OPTIONS,
+    DEFAULT_ELEMENTS,
+    MetricOptions,
+    PolishOptions,
+    RemeshOptions,
+    field_specs,
+)
 from anisoadapt.remesh import Interrupted, remesh
 
 log = logging.getLogger("anisoadapt")
@@ -257,7 +265,7 @@ def _adapt_function(args):
     """(f, start mesh or None, description) from --function/--field and --mesh-in."""
     mesh = read_mesh(args.mesh_in) if args.mesh_in is not None else None
     if args.field is None:
-        return Expression(args.function), mesh, args.function
+        return anisoadapt.Expression(args.function), mesh, args.function
     _check(mesh is not None, "--field needs --mesh-in (the mesh that carries the field)")
     _check(args.hessian == "recovered", "--hessian exact needs --function (a field has no formula)")
     if args.field not in mesh.point_data:
@@ -326,7 +334,7 @@ def _run_adapt(args, f, mesh, metric_options, polish_options):
     if progress.enabled and log.getEffectiveLevel() > logging.INFO:
         log.setLevel(logging.INFO)  # the stderr handler keeps its own level
     try:
-        return adapt(
+        return anisoadapt.adapt(
             f,
             mesh=mesh,
             domain=domain,
@@ -517,7 +525,7 @@ def _remesh(args) -> int:
 def _error(args) -> int:
     _check(args.order >= 1, f"--order must be >= 1, got {args.order}")
     _check_output(args.output, "mesh")
-    f = Expression(args.function)
+    f = anisoadapt.Expression(args.function)
     mesh = read_mesh(args.mesh)
     err, tri_err = interpolation_error(mesh.points, mesh.triangles, f, order=args.order)
     if args.output:

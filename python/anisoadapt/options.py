@@ -442,3 +442,13 @@ class MetricOptions:
             raise ValueError("saddle_boost does not apply to norm='h1' (a boost does not preserve the "
                              "gradient error), got saddle_boost=True")
         check_finite(self)
+
+
+# The defaults of `anisoadapt.adapt` (which re-exports them) that the command line needs to
+# build its flags, here so that it does not import the adaptation loop to show them.
+#: adapt's target number of triangles (``elements=``).
+DEFAULT_ELEMENTS = 1000
+#: adapt's remeshes keep the geometric edge length and make no size splits
+#: (RemeshOptions.edge_length, max_size): its measured-error loop and polishing place the
+#: triangles, and with them the size splits' extra triangles only added noise.
+ADAPT_REMESH_OPTIONS = RemeshOptions(max_size=0.0, edge_length="geometric")
