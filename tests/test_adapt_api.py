@@ -262,8 +262,9 @@ def test_package_exports_and_light_import():
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
     assert p.returncode == 0, p.stderr
-    # imports are top-level (issue 14): the package loads its dependencies, but not the
-    # optional picture libraries, which anisoadapt.plot imports when it draws
+    # imports are top-level (issue 14) and the package's names load at their first use
+    # (issue 18, tests/test_imports.py): loading all of them loads their dependencies, but
+    # not the optional picture libraries, which anisoadapt.plot imports when it draws
     assert p.stdout.strip() == "[]"
 
 
