@@ -58,25 +58,19 @@ from pathlib import Path
 import numpy as np
 from anisoadapt.adapt import adapt
 from anisoadapt.error import figure_of_merit, interpolation_error
-from anisoadapt.expression import F1, F2, PAPER_DOMAIN, Expression
+from anisoadapt.expression import Expression
 from anisoadapt.generators import rectangle
 from anisoadapt.mesh import Mesh
 from anisoadapt.saddle import SADDLE_DENSITY
 from checks import Checks  # benchmarks/checks.py, beside this script
-from saddle import integrals  # benchmarks/saddle.py
+from paper import table  # benchmarks/paper.py
+from saddle import FUNCTIONS as SADDLE_FUNCTIONS  # benchmarks/saddle.py
+from saddle import ORDER, SQUARE, integrals
 
-ORDER = 20
-SQUARE = (-1.0, 1.0, -1.0, 1.0)
-# name: (expression, domain, I from ERRATA or None for the quadrature)
-FUNCTIONS = {
-    "f1": (F1, PAPER_DOMAIN, 14.74),
-    "f2": (F2, PAPER_DOMAIN, 95.29),
-    "xy": ("x*y", SQUARE, None),
-    "saddle": ("x**2 - y**2", SQUARE, None),
-    "mixed": ("(x + 0.5*y)**2 - 2*(0.5*x - y)**2 + 0.3*x**3", SQUARE, None),
-    "bowl": ("x**2 + y**2", SQUARE, None),
-    "quartic": ("(x**2 + y**2)**2 + x", SQUARE, None),
-}
+# name: (expression, domain, I from ERRATA or None for the quadrature): saddle.py's, and
+# two saddles whose eigenvectors are off the axes
+FUNCTIONS = {**SADDLE_FUNCTIONS, "xy": ("x*y", SQUARE, None),
+             "mixed": ("(x + 0.5*y)**2 - 2*(0.5*x - y)**2 + 0.3*x**3", SQUARE, None)}
 STARTS = ("domain", "rectangle", "jittered")
 # (function, N, hessian, item)
 CASES = ([(f, n, "exact", 1) for f in ("f1", "f2") for n in (1000, 4000, 16000)]
@@ -143,20 +137,6 @@ def run(name: str, n: int, hessian: str, start: str, iterations: int) -> dict:
             "error": float(err), "unpolished_triangles": pre.n_triangles, "unpolished_error": float(pre_err),
             "start_triangles": None if mesh0 is None else mesh0.n_triangles,
             "valid": valid(mesh) and valid(pre), "seconds": seconds}
-
-
-def table(rows: list, columns: list) -> None:
-    def fmt(v) -> str:
-        if isinstance(v, bool):
-            return "yes" if v else "NO"
-        if isinstance(v, float):
-            return f"{v:.4g}" if abs(v) < 1e-2 or abs(v) >= 100 else f"{v:.3f}"
-        return "" if v is None else str(v)
-
-    widths = [max(len(c), *(len(fmt(r.get(c))) for r in rows)) for c in columns]
-    print("  ".join(c.rjust(w) for c, w in zip(columns, widths, strict=True)))
-    for r in rows:
-        print("  ".join(fmt(r.get(c)).rjust(w) for c, w in zip(columns, widths, strict=True)))
 
 
 def main(argv=None) -> int:
