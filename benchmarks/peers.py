@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Side by side with MMG2D on the paper's functions, exact metric, same evaluator.
+"""Side by side with MMG2D and BAMG on the paper's functions, exact metric, same evaluator.
 
 For f1 and f2 at each N, MMG2D (``mmg2d_O3`` from the ``mmgpy`` wheel; install with
 ``pip install .[bench]``) is given the same start as ours: a uniform grid of about N
@@ -8,12 +8,15 @@ Medit ``.mesh`` + ``.sol`` (symmetric tensor m11 m12 m22). It runs with its defa
 options (including its gradation ``-hgrad 1.3``); k is rescaled from run to run so its
 count lands within 3% of N. A second MMG row iterates: the exact metric is recomputed at
 the vertices of MMG's output and MMG is rerun on it, 5 times (its adaptation loop). Ours is ``anisoadapt.adapt`` with the exact Hessian and
-default options. Both meshes are evaluated by the same order-20 lattice sampler and r =
-L-inf * N / (2I/(3 sqrt 3)) (ERRATA.md).
+default options. BAMG (``ffbamg`` of Debian's freefem++, `bamg.run_bamg`: no metric
+smoothing, ``-ratio 0``) gets the same start and metric, by count within 3% the same
+way, one call and 5 iterations. Every mesh is evaluated by the same order-20 lattice
+sampler and r = L-inf * N / (2I/(3 sqrt 3)) (ERRATA.md).
 
 Prints a table and writes ``peers.json`` in the output folder, and ends with a "checks"
-table of the README's figures (exit status 1 when one fails). Skips MMG (and says so, and
-its checks are "not run") when mmgpy is not installed.
+table of the README's figures and the peers' counts (exit status 1 when one fails). Skips
+MMG (and says so, and its checks are "not run") when mmgpy is not installed, BAMG when
+ffbamg is not.
 """
 
 from __future__ import annotations
@@ -39,6 +42,7 @@ from anisoadapt.generators import rectangle
 from anisoadapt.io import read_mesh, write_mesh, write_sol
 from anisoadapt.mesh import Mesh
 from anisoadapt.metric import linf_metric, pack
+from bamg import bamg_binary, run_bamg  # benchmarks/bamg.py, beside this script
 from checks import MARGIN, Checks  # benchmarks/checks.py, beside this script
 
 I_EXACT = {"f1": 14.74, "f2": 95.29}
@@ -56,6 +60,12 @@ def mmg_binary() -> str | None:
 
 
 MMG_ONE = "mmg2d 5.8, 1 call"
+BAMG_ONE = "bamg, 1 call"
+#: The peers' counts are rescaled until within this of the target (percent).
+PEER_COUNT = 3.0
+#: r of one BAMG call, as the README's prose quotes it (checked within 5%: its output is
+#: deterministic, so a change means the comparison changed).
+BAMG_R = {("f1", 1000): 1.90, ("f1", 4000): 2.33, ("f2", 1000): 2.36, ("f2", 4000): 2.41}
 
 
 def run_mmg(binary: str, start: Mesh, packed: np.ndarray, workdir: Path) -> tuple[Mesh, float]:
@@ -98,13 +108,23 @@ def count_loop(run, binary: str, mesh: Mesh, metric_at, n: int, calls: int) -> t
 def mmg_row(binary: str, name: str, n: int, iterations: int) -> dict:
     """MMG2D from the uniform start; with iterations > 1 the exact metric is recomputed
     at the vertices of MMG's own output and MMG is rerun on it (its adaptation loop)."""
+    tool = MMG_ONE if iterations == 1 else f"mmg2d 5.8, {iterations} iterations"
+    return peer_row(tool, run_mmg, binary, name, n, iterations)
+
+
+def bamg_row(binary: str, name: str, n: int, iterations: int) -> dict:
+    """BAMG the same way (`bamg.run_bamg`, no metric smoothing)."""
+    tool = BAMG_ONE if iterations == 1 else f"bamg, {iterations} iterations"
+    return peer_row(tool, run_bamg, binary, name, n, iterations)
+
+
+def peer_row(tool: str, run, binary: str, name: str, n: int, iterations: int) -> dict:
     f = Expression(FUNCTIONS[name])
     # k|H| for `target` triangles, no gradation of ours (MMG applies its own)
-    out, seconds = count_loop(run_mmg, binary, rectangle(*PAPER_DOMAIN, elements=n),
+    out, seconds = count_loop(run, binary, rectangle(*PAPER_DOMAIN, elements=n),
                               lambda mesh, target: linf_metric(mesh, f.hessian(*mesh.points.T), elements=target,
                                                                gradation=None, sign_aware=False), n, iterations)
     err, _ = interpolation_error(out.points, out.triangles, f, order=ORDER)
-    tool = MMG_ONE if iterations == 1 else f"mmg2d 5.8, {iterations} iterations"
     return {"tool": tool, "function": name, "target": n, "triangles": out.n_triangles,
             "error": err, "r": r_of(err, out.n_triangles, name), "seconds": seconds}
 
@@ -127,16 +147,18 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     out = Path(args.output)
     out.mkdir(parents=True, exist_ok=True)
-    binary = mmg_binary()
+    binary, bamg = mmg_binary(), bamg_binary()
     if binary is None:
         print("mmg2d_O3 not found (pip install .[bench] installs mmgpy): MMG rows skipped")
+    if bamg is None:
+        print("ffbamg not found (apt-get install freefem++): BAMG rows skipped")
     rows = []
     for name in ("f1", "f2"):
         for n in args.sizes:
             rows.append(ours_row(name, n))
-            if binary:
-                rows.append(mmg_row(binary, name, n, 1))
-                rows.append(mmg_row(binary, name, n, 5))
+            for peer, make in ((binary, mmg_row), (bamg, bamg_row)):
+                if peer:
+                    rows += [make(peer, name, n, 1), make(peer, name, n, 5)]
     cols = ["function", "target", "tool", "triangles", "error", "r", "seconds"]
     print("  ".join(f"{c:>28}" if c == "tool" else f"{c:>10}" for c in cols))
     for r in rows:
@@ -167,6 +189,12 @@ def check(rows: list) -> Checks:
                 c.at_most(f"{row} {name} {n}: our error / MMG's %",
                           100 * ours["error"] / mmg["error"] if mmg and ours else None, "peers error share high %",
                           MARGIN)
+            for tool in (BAMG_ONE, "bamg, 5 iterations"):
+                peer = by.get((tool, name, n), {})
+                c.at_most(f"{tool} {name} {n}: count deviation %",
+                          100 * abs(peer["triangles"] / n - 1) if peer else None, bar=PEER_COUNT)
+            c.within(f"{BAMG_ONE} {name} {n}: r", by.get((BAMG_ONE, name, n), {}).get("r"), rel=0.05,
+                     bar=BAMG_R[name, n])
     return c
 
 
