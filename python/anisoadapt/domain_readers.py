@@ -15,6 +15,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 from anisoadapt.curves import Arc, Line, Spline
+from anisoadapt.mesh_arrays import edge_keys, find_keys, half_edges
 from anisoadapt.polylines import inside_polygon, polyline_parameters
 
 log = logging.getLogger("anisoadapt")
@@ -288,14 +289,11 @@ def from_mesh(mesh, ridge_angle: float, labels):
     n = np.int64(max(len(p), 1))
     cells = getattr(mesh, "cell_labels", None)
     cells = np.ones(len(tri), np.int64) if cells is None or not np.any(cells) else np.asarray(cells, np.int64)
-    half = np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]])
+    half = half_edges(tri)
     owner = cells[np.tile(np.arange(len(tri)), 3)]
     key = half[:, 0] * n + half[:, 1]
-    order = np.argsort(key)
-    twin = np.searchsorted(key[order], half[:, 1] * n + half[:, 0])
-    twin = np.minimum(twin, len(key) - 1)
-    has_twin = key[order][twin] == half[:, 1] * n + half[:, 0]
-    twin_label = np.where(has_twin, owner[order][twin], -1)
+    twin, has_twin = find_keys(key, half[:, 1] * n + half[:, 0])
+    twin_label = np.where(has_twin, owner[twin], -1)
     boundary = ~has_twin
     interface = has_twin & (twin_label != owner)
     edges = np.vstack([half[boundary], half[interface & (half[:, 0] < half[:, 1])]])
@@ -345,13 +343,8 @@ def _mesh_edge_labels(mesh, edges, n_boundary, labels, n):
         out[:n_boundary] = labels[order][np.searchsorted(bkey[order], edges[:n_boundary, 0] * n + edges[:n_boundary, 1])]
     known, values = getattr(mesh, "labelled_edges", None), getattr(mesh, "edge_labels", None)
     if known is not None and values is not None and len(known) and len(edges) > n_boundary:
-        k = np.sort(np.asarray(known), axis=1)
-        kk = k[:, 0] * n + k[:, 1]
-        order = np.argsort(kk)
-        e = np.sort(edges[n_boundary:], axis=1)
-        at = np.minimum(np.searchsorted(kk[order], e[:, 0] * n + e[:, 1]), len(kk) - 1)
-        hit = kk[order][at] == e[:, 0] * n + e[:, 1]
-        out[n_boundary:] = np.where(hit, np.asarray(values)[order][at], 0)
+        at, hit = find_keys(edge_keys(np.asarray(known), n), edge_keys(edges[n_boundary:], n))
+        out[n_boundary:] = np.where(hit, np.asarray(values)[at], 0)
     return out
 
 

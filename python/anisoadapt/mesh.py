@@ -21,6 +21,7 @@ from anisoadapt import _core
 from anisoadapt.mesh_arrays import (
     check_edges,
     edge_keys,
+    find_keys,
     half_edges,
     integers,
     label_names_of,
@@ -175,10 +176,8 @@ class Mesh:
     @functools.cached_property
     def boundary_edges(self) -> np.ndarray:
         """(b, 2) int64 boundary edges, oriented with the domain on their left."""
-        t = self.triangles
-        half = np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]])
-        pair = np.sort(half, axis=1)
-        key = pair[:, 0] * np.int64(max(self.n_points, 1)) + pair[:, 1]
+        half = half_edges(self.triangles)
+        key = edge_keys(half, self.n_points)
         _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
         return half[counts[inverse] == 1]
 
@@ -193,11 +192,8 @@ class Mesh:
         b = edge_keys(self.boundary_edges, self.n_points)
         out = np.zeros(len(b), dtype=np.int64)
         if len(self.edge_labels):
-            keys = edge_keys(self.labelled_edges, self.n_points)
-            order = np.argsort(keys)
-            pos = np.searchsorted(keys[order], b).clip(max=len(keys) - 1)
-            hit = keys[order[pos]] == b
-            out[hit] = self.edge_labels[order[pos[hit]]]
+            at, hit = find_keys(edge_keys(self.labelled_edges, self.n_points), b)
+            out[hit] = self.edge_labels[at[hit]]
         return out
 
     @functools.cached_property
@@ -283,15 +279,11 @@ class Mesh:
         changes = {"label_names": {**self.label_names, **source.label_names}} if source.label_names else {}
         if len(source.kept_vertices):
             # exact coordinates: complex numbers sort by x, then y
-            here = self.points[:, 0] + 1j * self.points[:, 1]
-            order = np.argsort(here, kind="stable")
-            ordered, lost = here[order], 0
+            here, lost = self.points[:, 0] + 1j * self.points[:, 1], 0
             for name in ("corners", "required_vertices"):
                 q = source.points[getattr(source, name)].reshape(-1, 2)
-                q = q[:, 0] + 1j * q[:, 1]
-                pos = np.minimum(np.searchsorted(ordered, q), len(ordered) - 1)
-                found = ordered[pos] == q
-                changes[name] = order[pos[found]]
+                at, found = find_keys(here, q[:, 0] + 1j * q[:, 1])
+                changes[name] = at[found]
                 lost += int((~found).sum())
             if lost:
                 log.warning("%d corners or required vertices were not kept (no vertex at their place)", lost)

@@ -106,6 +106,17 @@ def edge_keys(edges: np.ndarray, n_points: int) -> np.ndarray:
     return np.minimum(edges[:, 0], edges[:, 1]) * n + np.maximum(edges[:, 0], edges[:, 1])
 
 
+def find_keys(keys: np.ndarray, queries: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Where each of `queries` is in `keys` (distinct values of any sortable dtype, e.g.
+    `edge_keys`): (index into `keys`, found); where not found the index is some valid one,
+    so it is to be read through `found` only. Sorting once: O((k + q) log k)."""
+    if not len(keys):
+        return np.zeros(len(queries), dtype=np.int64), np.zeros(len(queries), dtype=bool)
+    order = np.argsort(keys, kind="stable")
+    at = order[np.minimum(np.searchsorted(keys[order], queries), len(keys) - 1)]
+    return at, keys[at] == queries
+
+
 def not_mesh_edges(edges: np.ndarray, triangles: np.ndarray, n_points: int) -> np.ndarray:
     """(k,) bool: the rows of `edges` (valid indices) that are not edges of `triangles`.
 

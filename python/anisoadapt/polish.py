@@ -30,6 +30,7 @@ from anisoadapt import _core
 from anisoadapt.error import interpolation_error, lattice
 from anisoadapt.error_norms import check_norm
 from anisoadapt.mesh import Mesh, min_angles, signed_areas
+from anisoadapt.mesh_arrays import edge_keys, find_keys
 from anisoadapt.norms import H1
 from anisoadapt.remesh import core_geometry, labelled
 from anisoadapt.tensor import sym_eigen, unpack
@@ -60,12 +61,8 @@ def constrained_edges(mesh: Mesh) -> np.ndarray:
     e, b = mesh.labelled_edges.copy(), mesh.boundary_edges
     if not len(e) or not len(b):
         return e
-    key = np.array([mesh.n_points, 1], dtype=np.int64)
-    kb, ke = np.sort(b, axis=1) @ key, np.sort(e, axis=1) @ key
-    order = np.argsort(kb)
-    pos = np.minimum(np.searchsorted(kb[order], ke), len(b) - 1)
-    hit = kb[order][pos] == ke
-    e[hit] = b[order][pos[hit]]
+    at, hit = find_keys(edge_keys(b, mesh.n_points), edge_keys(e, mesh.n_points))
+    e[hit] = b[at[hit]]
     return e
 
 
@@ -122,20 +119,29 @@ def error_estimator(order: int, fit_order: int):
     dense = lattice(order)
     if fit_order == 0:
         return dense, None
-    nodes = lattice(fit_order)
-    corners = np.eye(3)
-    full = np.vstack([corners, nodes])
-    powers = _fit_powers(fit_order)
-
-    def vander(lam):
-        return np.stack([lam[:, 0] ** i * lam[:, 1] ** j for i, j in powers], axis=1)
-
-    basis = vander(dense) @ np.linalg.inv(vander(full))  # Lagrange basis at the dense points
-    return nodes, np.ascontiguousarray(basis[:, 3:])
+    powers, inverse = _fit_basis(fit_order)
+    basis = _monomials(dense, powers) @ inverse  # Lagrange basis at the dense points
+    return lattice(fit_order), np.ascontiguousarray(basis[:, 3:])
 
 
-def _fit_powers(fit_order: int):
-    return [(i, j) for i in range(fit_order + 1) for j in range(fit_order + 1 - i)]
+def _fit_basis(fit_order: int):
+    """The monomials b0^i b1^j of degree <= `fit_order` (as (i, j)) and the inverse of their
+    Vandermonde matrix at the triangle's corners, then the order-`fit_order` lattice (the
+    fit's nodes): row r of ``monomials(x) @ inverse`` holds the Lagrange basis at x."""
+    powers = [(i, j) for i in range(fit_order + 1) for j in range(fit_order + 1 - i)]
+    full = np.vstack([np.eye(3), lattice(fit_order)])
+    return powers, np.linalg.inv(_monomials(full, powers))
+
+
+def _monomials(lam: np.ndarray, powers, axis: int | None = None) -> np.ndarray:
+    """(n, len(powers)) the monomials b0^i b1^j at the barycentric points `lam`, or with
+    `axis` 0 or 1 their derivatives along b0 or b1."""
+    a, b = lam[:, 0], lam[:, 1]
+    if axis is None:
+        return np.stack([a ** i * b ** j for i, j in powers], axis=1)
+    if axis == 0:
+        return np.stack([i * a ** max(i - 1, 0) * b ** j for i, j in powers], axis=1)
+    return np.stack([j * a ** i * b ** max(j - 1, 0) for i, j in powers], axis=1)
 
 
 def gradient_estimator(order: int, fit_order: int) -> np.ndarray:
@@ -147,22 +153,11 @@ def gradient_estimator(order: int, fit_order: int) -> np.ndarray:
     the fit, for polynomial f of degree up to `fit_order`."""
     if fit_order < 2:
         raise ValueError(f"the H1 estimator needs fit_order >= 2 (the error of a quadratic), got {fit_order}")
-    dense, full = lattice(order), np.vstack([np.eye(3), lattice(fit_order)])
-    powers = _fit_powers(fit_order)
-
-    def vander(lam):
-        return np.stack([lam[:, 0] ** i * lam[:, 1] ** j for i, j in powers], axis=1)
-
-    def d_vander(lam, axis):  # the derivative of each monomial along b0 (axis 0) or b1
-        a, b = lam[:, 0], lam[:, 1]
-        if axis == 0:
-            return np.stack([i * a ** max(i - 1, 0) * b ** j for i, j in powers], axis=1)
-        return np.stack([j * a ** i * b ** max(j - 1, 0) for i, j in powers], axis=1)
-
-    inverse = np.linalg.inv(vander(full))
-    g = np.empty((2 * len(dense), len(full) - 3))
-    g[0::2] = (d_vander(dense, 0) @ inverse)[:, 3:]
-    g[1::2] = (d_vander(dense, 1) @ inverse)[:, 3:]
+    dense = lattice(order)
+    powers, inverse = _fit_basis(fit_order)
+    g = np.empty((2 * len(dense), inverse.shape[0] - 3))
+    g[0::2] = (_monomials(dense, powers, 0) @ inverse)[:, 3:]
+    g[1::2] = (_monomials(dense, powers, 1) @ inverse)[:, 3:]
     return np.ascontiguousarray(g)
 
 
