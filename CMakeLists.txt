@@ -12,6 +12,7 @@ set(CGAL_DO_NOT_WARN_ABOUT_CMAKE_BUILD_TYPE TRUE)
 find_package(CGAL REQUIRED)
 find_package(Python REQUIRED COMPONENTS Interpreter Development.Module)
 find_package(pybind11 CONFIG REQUIRED)
+find_package(Threads REQUIRED)
 
 option(ANISOADAPT_SANITIZE "Build the core with -fsanitize=address,undefined" OFF)
 
@@ -22,7 +23,7 @@ python_add_library(_core MODULE
   cpp/src/collapse.cpp
   cpp/src/swap.cpp
   cpp/src/smooth.cpp
-  cpp/src/adapt.cpp
+  cpp/src/adapt.cpp cpp/src/parallel.cpp
   cpp/src/gradation.cpp
   cpp/src/relocate.cpp
   cpp/src/recovery.cpp
@@ -31,7 +32,7 @@ python_add_library(_core MODULE
   cpp/src/triangulate.cpp cpp/bindings/triangulate.cpp
   WITH_SOABI)
 target_include_directories(_core PRIVATE cpp/include cpp/src)
-target_link_libraries(_core PRIVATE CGAL::CGAL pybind11::headers)
+target_link_libraries(_core PRIVATE CGAL::CGAL pybind11::headers Threads::Threads)
 # CGAL's expensive checks (join_vertices scans every face) must stay off.
 target_compile_definitions(_core PRIVATE CGAL_NO_ASSERTIONS CGAL_NO_PRECONDITIONS NDEBUG)
 if(ANISOADAPT_SANITIZE)

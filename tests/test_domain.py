@@ -284,7 +284,7 @@ def test_from_gmsh_two_surfaces_share_the_interface():
 
 def test_from_gmsh_current_model_and_splines():
     gmsh = pytest.importorskip("gmsh")
-    gmsh.initialize()
+    gmsh.initialize(interruptible=False)  # gmsh would leave SIGINT at its default action
     try:
         gmsh.option.setNumber("General.Terminal", 0)
         gmsh.model.add("user")
@@ -356,3 +356,15 @@ def test_from_mesh_cell_labels_make_subdomains_and_interfaces():
     assert ends == [(1.0, 0.0), (1.0, 1.0)]
     for k in range(2):
         assert d.subdomain_area(k) == pytest.approx(1.0)
+
+
+def test_from_gmsh_keeps_python_sigint_handler():
+    """gmsh.initialize(interruptible=True), its default, sets SIGINT to the default action and
+    leaves it so: Ctrl-C in a later remesh would kill the process instead of returning the
+    mesh reached (`remesh.Interrupted`)."""
+    import signal
+
+    pytest.importorskip("gmsh")
+    before = signal.getsignal(signal.SIGINT)
+    Domain.from_gmsh(Path(__file__).parent / "data" / "square_disc.geo")
+    assert signal.getsignal(signal.SIGINT) is before

@@ -85,7 +85,7 @@ def test_msh41_is_what_meshio_and_gmsh_read_as_physical_groups(tmp_path):
         ("triangle", 16, 1), ("triangle", 16, 2), ("line", 4, 11), ("line", 4, 12), ("line", 4, 13),
         ("line", 4, 14), ("line", 4, 20)]
     gmsh = pytest.importorskip("gmsh")
-    gmsh.initialize()
+    gmsh.initialize(interruptible=False)  # gmsh would leave SIGINT at its default action
     try:
         gmsh.option.setNumber("General.Terminal", 0)
         gmsh.open(str(tmp_path / "m.msh"))
@@ -184,7 +184,7 @@ def test_gmsh22_with_edges_drops_the_cell_data(tmp_path, caplog):
 @pytest.mark.parametrize("version", [4.1, 2.2])
 def test_reads_gmsh_meshes_physical_groups(tmp_path, version):
     gmsh = pytest.importorskip("gmsh")
-    gmsh.initialize()
+    gmsh.initialize(interruptible=False)  # gmsh would leave SIGINT at its default action
     try:
         gmsh.option.setNumber("General.Terminal", 0)
         gmsh.model.add("plate")

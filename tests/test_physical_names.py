@@ -22,7 +22,7 @@ PLATE = {(1, 1): "outer", (1, 2): "hole", (2, 10): "plate"}
 def gmsh_names(path) -> dict:
     """{(dim, tag): name} of the physical groups Gmsh sees in a file."""
     gmsh = pytest.importorskip("gmsh")
-    gmsh.initialize()
+    gmsh.initialize(interruptible=False)  # gmsh would leave SIGINT at its default action
     try:
         gmsh.option.setNumber("General.Terminal", 0)
         gmsh.open(str(path))

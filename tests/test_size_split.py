@@ -70,8 +70,10 @@ def test_front_edges_are_short_in_the_mean_metric(front_call):
     # fine direction of anisotropic metrics, 16 edges were above 1.5 (up to 1.76), r 2.47;
     # now 5, r 2.07. The mean formula leaves 1 edge of 165k above 1.5 (1.67: the loop
     # stalls, a few edges cycling between split and collapse by the side x = 0), r 2.05.
+    # parts=1: the serial loop's edges (a partitioned remesh, tests/test_parallel.py, leaves
+    # one edge of 1.71 here)
     f, start, metric, integral = front_call
-    out, st = remesh(start, metric, RemeshOptions(max_size=0.0))
+    out, st = remesh(start, metric, RemeshOptions(max_size=0.0, parts=1))
     assert_valid_rectangle(out, *DOMAIN)
     assert st["size_splits"] == 0
     lengths = mean_metric_lengths(out)
@@ -79,15 +81,16 @@ def test_front_edges_are_short_in_the_mean_metric(front_call):
     assert st["max_length"] == pytest.approx(lengths.max(), rel=1e-6)
     assert figure(f, out, integral) <= 2.2  # measured 2.05
     # the geometric formula (adapt's) leaves more of them
-    old, _ = remesh(start, metric, RemeshOptions(max_size=0.0, edge_length="geometric"))
+    old, _ = remesh(start, metric, RemeshOptions(max_size=0.0, edge_length="geometric", parts=1))
     assert (mean_metric_lengths(old) > 1.5).sum() >= 4
     assert figure(f, old, integral) > 2.0  # measured 2.07
 
 
 def test_size_splits_bound_the_triangles(front_call):
     f, start, metric, integral = front_call
-    plain, st0 = remesh(start, metric, RemeshOptions(max_size=0.0))
-    out, st = remesh(start, metric)  # default max_size 1.5
+    # parts=1: one loop, so that its counts compare exactly
+    plain, st0 = remesh(start, metric, RemeshOptions(max_size=0.0, parts=1))
+    out, st = remesh(start, metric, RemeshOptions(parts=1))  # default max_size 1.5
     assert_valid_rectangle(out, *DOMAIN)
     # the loop is the same; the size splits come after it, one vertex each
     assert st["splits"] == st0["splits"] and st["collapses"] == st0["collapses"]

@@ -99,11 +99,27 @@ py::dict stats_dict(const RemeshStats& s) {
   d["max_length"] = s.max_length;
   d["min_quality"] = s.min_quality;
   d["fraction_lengths_in_range"] = s.fraction_lengths_in_range;
-  d["seconds"] = py::dict(py::arg("split") = s.seconds_split, py::arg("collapse") = s.seconds_collapse,
+  py::dict seconds = py::dict(py::arg("split") = s.seconds_split, py::arg("collapse") = s.seconds_collapse,
                           py::arg("swap") = s.seconds_swap, py::arg("smooth") = s.seconds_smooth,
                           py::arg("size_split") = s.seconds_size_split);
+  d["seconds"] = seconds;
   d["interrupted"] = s.interrupted;
   d["history"] = s.history;  // per iteration: [splits, collapses, swaps, smooths]
+  d["parts"] = s.parts;
+  if (s.parts > 1) {
+    seconds["partition"] = s.seconds_partition;
+    seconds["parts"] = s.seconds_parts;
+    seconds["zone"] = s.seconds_zone;
+    seconds["merge"] = s.seconds_merge;
+    d["zone_triangles"] = s.zone_triangles;
+    auto segments = [](const std::vector<std::array<double, 4>>& v) {
+      py::array_t<double> a({(py::ssize_t)v.size(), (py::ssize_t)4});
+      if (!v.empty()) std::memcpy(a.mutable_data(), v.data(), v.size() * sizeof(v[0]));
+      return a;
+    };
+    d["cut_edges"] = segments(s.cut_edges);
+    d["zone_edges"] = segments(s.zone_edges);
+  }
   return d;
 }
 
@@ -219,7 +235,9 @@ PYBIND11_MODULE(_core, m) {
       .def_readwrite("max_vertices", &RemeshOptions::max_vertices)
       .def_readwrite("max_size", &RemeshOptions::max_size)
       .def_readwrite("edge_length", &RemeshOptions::edge_length)
-      .def_readwrite("hausdorff", &RemeshOptions::hausdorff);
+      .def_readwrite("hausdorff", &RemeshOptions::hausdorff)
+      .def_readwrite("threads", &RemeshOptions::threads)
+      .def_readwrite("parts", &RemeshOptions::parts);
 
   m.def(
       "remesh",

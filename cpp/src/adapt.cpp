@@ -10,6 +10,7 @@
 #include <memory>
 #include <cmath>
 
+#include "driver.hpp"
 #include "operations.hpp"
 
 namespace anisoadapt {
@@ -58,16 +59,7 @@ long long timed(double& seconds, F&& f) {
   return n;
 }
 
-void check_options(const RemeshOptions& opts) {
-  if (!(opts.min_length_desired > 0.0 && opts.min_length_desired < opts.max_length_desired))
-    throw std::invalid_argument("need 0 < min_length_desired < max_length_desired");
-  if (opts.max_iterations < 0 || opts.smoothing_steps < 0)
-    throw std::invalid_argument("max_iterations and smoothing_steps must be >= 0");
-  if (!(opts.min_move >= 0.0)) throw std::invalid_argument("min_move must be >= 0");
-  if (!(opts.max_size >= 0.0)) throw std::invalid_argument("max_size must be >= 0");
-  if (!(opts.hausdorff >= 0.0) || !std::isfinite(opts.hausdorff))
-    throw std::invalid_argument("hausdorff must be finite and >= 0");
-}
+}  // namespace
 
 // Stopped while reading the input: the valid mesh to return is the input itself.
 // (With a geometry, its labels and edges, as given.)
@@ -91,20 +83,7 @@ void return_input(const MeshArrays& in, RemeshStats& stats, const OutputAllocato
   }
 }
 
-}  // namespace
-
-void remesh_into(const MeshArrays& in, const RemeshOptions& opts, RemeshStats& stats,
-                 const std::function<bool()>& should_stop, const OutputAllocator& allocate,
-                 const Geometry* geometry, GeometryOut* geometry_out) {
-  check_options(opts);
-  std::unique_ptr<Mesh> built;
-  try {
-    built = std::make_unique<Mesh>(in, should_stop, geometry);
-  } catch (const ConstructionInterrupted&) {
-    return_input(in, stats, allocate, geometry, geometry_out);
-    return;
-  }
-  Mesh& mesh = *built;
+void run_loop(Mesh& mesh, const RemeshOptions& opts, RemeshStats& stats) {
   mesh.hausdorff = opts.hausdorff;
   mesh.metric_interpolation = opts.metric_interpolation;
   mesh.edge_formula = opts.edge_length;
@@ -157,6 +136,37 @@ void remesh_into(const MeshArrays& in, const RemeshOptions& opts, RemeshStats& s
   // peak memory of a large call).
   std::vector<long long>().swap(mesh.last_change);
   std::vector<long long>().swap(mesh.last_smoothed);
+}
+
+void check_remesh_options(const RemeshOptions& opts) {
+  if (!(opts.min_length_desired > 0.0 && opts.min_length_desired < opts.max_length_desired))
+    throw std::invalid_argument("need 0 < min_length_desired < max_length_desired");
+  if (opts.max_iterations < 0 || opts.smoothing_steps < 0)
+    throw std::invalid_argument("max_iterations and smoothing_steps must be >= 0");
+  if (!(opts.min_move >= 0.0)) throw std::invalid_argument("min_move must be >= 0");
+  if (!(opts.max_size >= 0.0)) throw std::invalid_argument("max_size must be >= 0");
+  if (!(opts.hausdorff >= 0.0) || !std::isfinite(opts.hausdorff))
+    throw std::invalid_argument("hausdorff must be finite and >= 0");
+  if (opts.threads < 0 || opts.parts < 0) throw std::invalid_argument("threads and parts must be >= 0");
+}
+
+void remesh_into(const MeshArrays& in, const RemeshOptions& opts, RemeshStats& stats,
+                 const std::function<bool()>& should_stop, const OutputAllocator& allocate,
+                 const Geometry* geometry, GeometryOut* geometry_out) {
+  check_remesh_options(opts);
+  if (remesh_parts_count(in, opts) > 1) {
+    remesh_parallel(in, opts, stats, should_stop, allocate, geometry, geometry_out);
+    return;
+  }
+  std::unique_ptr<Mesh> built;
+  try {
+    built = std::make_unique<Mesh>(in, should_stop, geometry);
+  } catch (const ConstructionInterrupted&) {
+    return_input(in, stats, allocate, geometry, geometry_out);
+    return;
+  }
+  Mesh& mesh = *built;
+  run_loop(mesh, opts, stats);
   fill_histograms(mesh, opts, stats);
   mesh.export_to(allocate, geometry_out);
 }

@@ -27,31 +27,6 @@ struct Candidate {  // 12 bytes: queues hold up to about one per edge
   }
 };
 
-// Parameter t in [0, 1] that cuts the edge into halves of equal length (edge_length) when
-// v^T M v varies linearly from la^2 to lb^2 along it (the linear interpolation of the end
-// metrics): at t it is q = la^2 + (lb^2 - la^2) t, the first half measures
-// t sqrt((la^2 + q) / 2) and the second (1 - t) sqrt((q + lb^2) / 2). Bisection: the
-// difference of the halves grows with t.
-double metric_midpoint_mean(double la, double lb) {
-  const double A = la * la, B = lb * lb;
-  if (!(A > 0.0 || B > 0.0) || std::fabs(A - B) <= 1e-12 * (A + B)) return 0.5;
-  double lo = 0.0, hi = 1.0;
-  for (int k = 0; k < 40; ++k) {
-    const double t = 0.5 * (lo + hi), q = A + (B - A) * t;
-    if (t * t * (A + q) < (1.0 - t) * (1.0 - t) * (q + B)) lo = t;
-    else hi = t;
-  }
-  return 0.5 * (lo + hi);
-}
-
-// The same for the geometric formula: the unit length varies geometrically from la to lb.
-double metric_midpoint_geometric(double la, double lb) {
-  if (la <= 0.0 || lb <= 0.0) return 0.5;
-  const double r = lb / la;
-  if (std::fabs(r - 1.0) < 1e-6) return 0.5;
-  return std::log(0.5 * (1.0 + r)) / std::log(r);
-}
-
 // A constrained edge whose chord is too far from its curve (RemeshOptions::hausdorff).
 bool too_far(const Mesh& mesh, VH a, VH b) {
   if (!(mesh.hausdorff > 0.0) || !mesh.curved) return false;
@@ -95,8 +70,7 @@ bool try_split(Mesh& mesh, VH a, VH b, std::vector<Candidate>* next, double max_
   const bool boundary = Mesh::is_ghost(f) || Mesh::is_ghost(g);
   const Vec2 pa = Mesh::pos(a), pb = Mesh::pos(b), e = pb - pa;
   const double la = length(a->info().m, e), lb = length(b->info().m, e);
-  const double t = mesh.edge_formula == EdgeLength::mean ? metric_midpoint_mean(la, lb)
-                                                         : metric_midpoint_geometric(la, lb);
+  const double t = split_parameter(mesh.edge_formula, la, lb);
   Vec2 p = pa + t * e;
   const EdgeConstraint* on = boundary || mesh.interfaces ? mesh.constraint(a, b) : nullptr;
   double tp = 0.0;
@@ -124,6 +98,36 @@ bool try_split(Mesh& mesh, VH a, VH b, std::vector<Candidate>* next, double max_
 }
 
 }  // namespace
+
+// Parameter t in [0, 1] that cuts the edge into halves of equal length (edge_length) when
+// v^T M v varies linearly from la^2 to lb^2 along it (the linear interpolation of the end
+// metrics): at t it is q = la^2 + (lb^2 - la^2) t, the first half measures
+// t sqrt((la^2 + q) / 2) and the second (1 - t) sqrt((q + lb^2) / 2). Bisection: the
+// difference of the halves grows with t.
+static double metric_midpoint_mean(double la, double lb) {
+  const double A = la * la, B = lb * lb;
+  if (!(A > 0.0 || B > 0.0) || std::fabs(A - B) <= 1e-12 * (A + B)) return 0.5;
+  double lo = 0.0, hi = 1.0;
+  for (int k = 0; k < 40; ++k) {
+    const double t = 0.5 * (lo + hi), q = A + (B - A) * t;
+    if (t * t * (A + q) < (1.0 - t) * (1.0 - t) * (q + B)) lo = t;
+    else hi = t;
+  }
+  return 0.5 * (lo + hi);
+}
+
+// The same for the geometric formula: the unit length varies geometrically from la to lb.
+static double metric_midpoint_geometric(double la, double lb) {
+  if (la <= 0.0 || lb <= 0.0) return 0.5;
+  const double r = lb / la;
+  if (std::fabs(r - 1.0) < 1e-6) return 0.5;
+  return std::log(0.5 * (1.0 + r)) / std::log(r);
+}
+
+double split_parameter(EdgeLength formula, double la, double lb) {
+  return formula == EdgeLength::mean ? metric_midpoint_mean(la, lb) : metric_midpoint_geometric(la, lb);
+}
+
 
 MeshArrays split_edges(const MeshArrays& in, const std::vector<std::array<int64_t, 2>>& edges,
                        double min_angle_deg, long long& count, const Geometry* geometry,

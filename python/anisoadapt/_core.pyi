@@ -45,6 +45,8 @@ class RemeshOptions:
     max_size: float
     edge_length: EdgeLength
     hausdorff: float
+    threads: int  # 0: every core
+    parts: int  # 0: automatic (one per thread from 40000 triangles a part), 1: serial
     def __init__(self) -> None: ...
 
 def remesh(points: F64, triangles: I64, metric: F64, options: RemeshOptions,

@@ -182,7 +182,9 @@ def from_gmsh(source, spline_pieces: int):
         raise ImportError("Domain.from_gmsh needs the gmsh package (pip install gmsh)") from error
     own = not gmsh.isInitialized()
     if own:
-        gmsh.initialize(readConfigFiles=False)
+        # not interruptible: gmsh would set SIGINT to its default action (kill the
+        # process) and leave it so, and Ctrl-C in a later remesh would lose the mesh
+        gmsh.initialize(readConfigFiles=False, interruptible=False)
         gmsh.option.setNumber("General.Terminal", 0)
     previous = None
     try:

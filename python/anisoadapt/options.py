@@ -202,6 +202,13 @@ class RemeshOptions:
     off) from its curve is split even where the metric finds it short, and no collapse may
     create such a chord (MMG's ``-hausd``); None, the default, is 0.01 times the domain's
     diameter (MMG's default).
+    Partitioned remeshing (ParMmg's scheme): with `parts` > 1 the mesh is cut into that
+    many parts of equal predicted output (Hilbert order of the triangles), each remeshed by
+    the loop above on one of `threads` threads with the edges where it was cut frozen, then
+    the zone within 3 vertex rings of those cuts is remeshed again with its own border
+    frozen, so no cut remains. The result depends on `parts`, never on `threads`; parts=0
+    (default) takes one part per thread (all cores unless `threads` says otherwise) when
+    the metric asks for at least 40000 triangles a part, else fewer (one: the serial loop).
     """
 
     min_length_desired: float = _opt(1.0 / math.sqrt(2.0), "collapse edges shorter than this metric length",
@@ -236,9 +243,14 @@ class RemeshOptions:
                                          "farther than this from their curve, also when short, and make no "
                                          "collapse that creates one (absolute length; 0: off; default: 0.01 "
                                          "times the domain's diameter)")
+    threads: int = _opt(0, "remesh the parts on this many threads (0: every core of the machine)")
+    parts: int = _opt(0, "cut the mesh into this many parts, remeshed concurrently (0: one per thread once "
+                         "the metric asks for 40000 triangles a part; 1: one part, the serial loop)")
 
     def __post_init__(self):
         check_fields(self)
+        if self.threads < 0 or self.parts < 0:
+            raise ValueError(f"threads ({self.threads}) and parts ({self.parts}) must be >= 0 (0: automatic)")
         if not (0.0 < self.min_length_desired < self.max_length_desired):
             raise ValueError(
                 "need 0 < min_length_desired < max_length_desired, got "

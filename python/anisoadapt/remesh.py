@@ -60,7 +60,12 @@ def remesh(mesh: Mesh, metric: np.ndarray, options: RemeshOptions | None = None,
         (True when the vertex cap, options.max_vertices, stopped a split: the mesh may be
         coarser than the metric asks, and "converged" is then False), metric edge-length
         histogram (bins of 0.25 over [0, 3)), quality histogram (bins of 0.1), fraction
-        of lengths in range.
+        of lengths in range; "parts", the number of parts remeshed (RemeshOptions.parts:
+        1 for the serial loop). A partitioned call (parts > 1) sums the counts and
+        operation seconds over its parts, and adds the wall-clock "seconds" of the
+        "partition", the "parts", the "zone" and the "merge", "zone_triangles", and the
+        segments (k, 4) (x0, y0, x1, y1) of its "cut_edges" (frozen while the parts ran)
+        and "zone_edges" (the zone's border, frozen while it ran).
     """
     options = options or RemeshOptions()
     m = validate_metric(metric, mesh.n_points)

@@ -51,7 +51,20 @@ struct RemeshOptions {
   // is split (also when short), and no collapse makes such a chord (absolute length; 0:
   // off).
   double hausdorff = 0.0;
+  // Partitioned remeshing (parallel.cpp): the mesh is cut into `parts` parts remeshed on
+  // up to `threads` threads (0: every core of the machine); parts = 0 chooses one part per
+  // thread once the metric asks for at least kMinPartTriangles triangles a part (fewer
+  // parts below, one: the serial loop). The result depends on the number of parts, not on
+  // the threads.
+  int threads = 0;
+  int parts = 0;
 };
+
+// The automatic partition's smallest part (predicted output triangles). A partitioned
+// call also takes fewer parts (down to one) when the cuts through its input would have to
+// be split into more than 4 sqrt(parts * predicted triangles) frozen vertices: an input
+// far coarser than its metric across an anisotropic layer (parallel.cpp).
+constexpr double kMinPartTriangles = 40000.0;
 
 constexpr int kHistogramBins = 12;
 
@@ -72,9 +85,19 @@ struct RemeshStats {
   double fraction_lengths_in_range = 0;
   double seconds_split = 0, seconds_collapse = 0, seconds_swap = 0, seconds_smooth = 0;
   double seconds_size_split = 0;
-  bool interrupted = false;
+  bool interrupted = false;  // should_stop returned true: the mesh is valid but unfinished
   // per iteration: splits, collapses, swaps, smooths
-  std::vector<std::array<long long, 4>> history;  // should_stop returned true: the mesh is valid but unfinished
+  std::vector<std::array<long long, 4>> history;
+  // Partitioned runs (parts > 1; counts and operation seconds are summed over the parts
+  // and the zone, iterations is the most any part took and history the parts' sums per
+  // iteration; converged: every part and the zone converged): the wall-clock seconds of the
+  // partition, of the parts, of the zone around the cuts and of the merges; the zone's
+  // triangle count; the cuts between the parts (x0, y0, x1, y1: edges of the input,
+  // frozen while the parts ran) and the border of the zone (frozen while it ran).
+  int parts = 1;
+  double seconds_partition = 0, seconds_parts = 0, seconds_zone = 0, seconds_merge = 0;
+  long long zone_triangles = 0;
+  std::vector<std::array<double, 4>> cut_edges, zone_edges;
 };
 
 struct MeshArrays {

@@ -1,0 +1,778 @@
+// Partitioned remeshing on threads (issue 18): ParMmg's scheme, the serial loop reused.
+//
+// 1. The input is cut into parts of equal predicted output (its triangles in the Hilbert
+//    order of their centroids, CGAL's hilbert_sort, cut by the running sum of
+//    area * sqrt(det M)); a vertex where a part's triangles would meet only at a point
+//    (two fans) takes its whole star into one part.
+// 2. Every part is remeshed by the serial loop (adapt.cpp run_loop) on a thread of its
+//    own, the edges where it was cut from the mesh frozen (never split, swapped or
+//    collapsed, their ends never moved: geometry.complete = false), so the parts stay
+//    conforming and are merged by the ids of their frozen vertices.
+// 3. The zone of the triangles within kZoneRings vertex rings of those cuts (one part per
+//    connected piece) is remeshed the same way, its own border frozen: no cut survives,
+//    and the border lies in mesh already adapted.
+// The result depends on the number of parts, never on the threads or their scheduling:
+// parts are built, remeshed and merged in a fixed order. The constrained edges and labels
+// of a geometry travel with the parts; without one, the straight boundary segments the
+// serial core derives are computed once on the whole mesh and given to every part.
+#include <CGAL/Spatial_sort_traits_adapter_2.h>
+#include <CGAL/hilbert_sort.h>
+#include <CGAL/property_map.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <climits>
+#include <cstring>
+#include <condition_variable>
+#include <exception>
+#include <memory>
+#include <mutex>
+#include <numeric>
+#include <thread>
+
+#include "driver.hpp"
+#include "operations.hpp"
+
+namespace anisoadapt {
+namespace {
+
+constexpr int kZoneRings = 3;
+constexpr int kPinchRounds = 20;
+constexpr double kCutPieces = 4.0;
+constexpr double kUnitArea = 0.43301270189221932;  // the unit equilateral triangle's
+
+using Tri = std::array<int64_t, 3>;
+using Clock = std::chrono::steady_clock;
+
+double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+// A mesh between the steps: arrays, labels (empty: none), every constrained edge (its
+// edge key -> curve).
+struct Work {
+  MeshArrays m;
+  std::vector<int64_t> labels;
+  std::unordered_map<uint64_t, int64_t> constrained;
+};
+
+// Vertex -> its triangles.
+struct Stars {
+  std::vector<int64_t> start, tris;
+  Stars(size_t n, const std::vector<Tri>& t) : start(n + 1, 0), tris(3 * t.size()) {
+    for (const Tri& x : t)
+      for (int k = 0; k < 3; ++k) ++start[x[k] + 1];
+    for (size_t v = 0; v < n; ++v) start[v + 1] += start[v];
+    std::vector<int64_t> at(start.begin(), start.end() - 1);
+    for (size_t i = 0; i < t.size(); ++i)
+      for (int k = 0; k < 3; ++k) tris[at[t[i][k]]++] = (int64_t)i;
+  }
+  size_t vertices() const { return start.size() - 1; }
+};
+
+int index_in(const Tri& t, int64_t v) { return t[0] == v ? 0 : t[1] == v ? 1 : 2; }
+
+// nb[t][k]: the triangle across the edge opposite to vertex k of t (-1: boundary),
+// found on first use (a zone touches a small part of a large mesh).
+class Adjacency {
+ public:
+  Adjacency(const std::vector<Tri>& t, const Stars& s) : t_(t), s_(s), nb_(t.size()), done_(t.size(), 0) {}
+  const Tri& operator[](int64_t i) const {
+    if (!done_[i]) fill(i);
+    return nb_[i];
+  }
+
+ private:
+  void fill(int64_t i) const {
+    for (int k = 0; k < 3; ++k) {
+      const int64_t a = t_[i][ccw(k)], b = t_[i][cw(k)];
+      int64_t found = -1;
+      for (int64_t j = s_.start[a]; j < s_.start[a + 1] && found < 0; ++j) {
+        const int64_t u = s_.tris[j];
+        if (u != i && (t_[u][0] == b || t_[u][1] == b || t_[u][2] == b)) found = u;
+      }
+      nb_[i][k] = found;
+    }
+    done_[i] = 1;
+  }
+  const std::vector<Tri>& t_;
+  const Stars& s_;
+  mutable std::vector<Tri> nb_;
+  mutable std::vector<char> done_;
+};
+
+// The number of triangles the metric asks for on triangle i (its area in the mean of its
+// vertices' sqrt(det M), over the unit triangle's).
+double predicted(const MeshArrays& m, size_t i) {
+  const Tri& x = m.triangles[i];
+  const Vec2 a = m.points[x[0]], b = m.points[x[1]], c = m.points[x[2]];
+  double d = 0.0;
+  for (int k = 0; k < 3; ++k) d += std::sqrt(std::max(0.0, det(m.metric[x[k]])));
+  return 0.5 * std::abs(cross(b - a, c - a)) * d / 3.0 / kUnitArea;
+}
+
+int resolve_threads(const RemeshOptions& opts) {
+  if (opts.threads > 0) return opts.threads;
+  return std::max(1u, std::thread::hardware_concurrency());
+}
+
+// Part of each triangle: Hilbert order of the centroids, cut into `parts` runs of equal
+// predicted output.
+std::vector<int> hilbert_parts(const MeshArrays& m, int parts) {
+  const size_t nt = m.triangles.size();
+  std::vector<Point> centroid(nt);
+  std::vector<double> w(nt);
+  double total = 0.0;
+  for (size_t i = 0; i < nt; ++i) {
+    const Tri& x = m.triangles[i];
+    const Vec2 c = (1.0 / 3.0) * (m.points[x[0]] + m.points[x[1]] + m.points[x[2]]);
+    centroid[i] = Point(c.x, c.y);
+    total += w[i] = predicted(m, i);
+  }
+  if (!(total > 0.0)) std::fill(w.begin(), w.end(), 1.0), total = (double)nt;
+  std::vector<std::size_t> order(nt);
+  std::iota(order.begin(), order.end(), 0);
+  using Traits = CGAL::Spatial_sort_traits_adapter_2<Kernel, CGAL::Pointer_property_map<Point>::type>;
+  CGAL::hilbert_sort(order.begin(), order.end(), Traits(CGAL::make_property_map(centroid)));
+  std::vector<int> part(nt);
+  double acc = 0.0;
+  for (std::size_t i : order) {
+    part[i] = std::min(parts - 1, (int)(parts * (acc + 0.5 * w[i]) / total));
+    acc += w[i];
+  }
+  return part;
+}
+
+// Gives the whole star of a vertex to one part wherever a part's triangles around it form
+// more than one fan (a part's mesh must be manifold); false if that has not settled
+// after kPinchRounds sweeps. Triangles of part -1 are not remeshed and may be taken.
+bool fix_pinches(const std::vector<Tri>& t, const Stars& s, const Adjacency& nb, std::vector<int>& part) {
+  std::vector<std::pair<int, int>> starts;  // (part, fans starting at the vertex)
+  for (int round = 0; round < kPinchRounds; ++round) {
+    bool changed = false;
+    for (size_t v = 0; v < s.vertices(); ++v) {
+      starts.clear();
+      for (int64_t j = s.start[v]; j < s.start[v + 1]; ++j) {
+        const int64_t u = s.tris[j];
+        const int p = part[u];
+        if (p < 0) continue;
+        // a fan of p starts at u if the triangle across u's edge (v, next) is not p's
+        const int64_t o = nb[u][cw(index_in(t[u], (int64_t)v))];
+        const int start = o < 0 || part[o] != p;
+        auto it = std::find_if(starts.begin(), starts.end(), [p](const auto& e) { return e.first == p; });
+        if (it == starts.end()) starts.push_back({p, start});
+        else it->second += start;
+      }
+      int pinched = INT_MAX;
+      for (const auto& [p, n] : starts)
+        if (n > 1) pinched = std::min(pinched, p);
+      if (pinched == INT_MAX) continue;
+      for (int64_t j = s.start[v]; j < s.start[v + 1]; ++j) part[s.tris[j]] = pinched;
+      changed = true;
+    }
+    if (!changed) return true;
+  }
+  return false;
+}
+
+// One part: its input (local vertex numbering), its geometry, and what its run gives.
+struct Part {
+  MeshArrays in;
+  Geometry geometry;
+  std::vector<int64_t> global;  // local input vertex -> vertex of the work mesh
+  std::vector<uint64_t> owned;  // the work's constrained edges listed in the part
+  long long max_vertices = 0;
+  MeshArrays out;
+  GeometryOut geometry_out;
+  std::vector<int64_t> index;  // local input vertex -> output vertex (-1: gone)
+  RemeshStats stats;
+  std::exception_ptr error;
+};
+
+// The parts of `w` (part[t] for each triangle, -1: stays as it is), numbered 0..count-1.
+// cut[v] is set for the vertices on an edge between two parts (or a part and the rest);
+// `cut_edges` receives those edges once each.
+std::vector<Part> build_parts(const Work& w, const Adjacency& nb, const std::vector<int>& part, int count,
+                              const std::vector<Curve>& curves, long long max_vertices, std::vector<char>& cut,
+                              std::vector<std::array<int64_t, 2>>& cut_edges) {
+  const auto& t = w.m.triangles;
+  std::vector<std::vector<int64_t>> members(count);
+  std::vector<double> weight(count, 0.0);
+  double total = 0.0;
+  for (size_t i = 0; i < t.size(); ++i) {
+    if (part[i] < 0) continue;
+    members[part[i]].push_back((int64_t)i);
+    const double p = predicted(w.m, i);
+    weight[part[i]] += p;
+    total += p;
+  }
+  std::vector<Part> parts(count);
+  std::vector<int64_t> local(w.m.points.size(), -1);
+  cut.assign(w.m.points.size(), 0);
+  for (int p = 0; p < count; ++p) {
+    Part& out = parts[p];
+    for (int64_t u : members[p])
+      for (int k = 0; k < 3; ++k)
+        if (local[t[u][k]] < 0) local[t[u][k]] = (int64_t)out.global.size(), out.global.push_back(t[u][k]);
+    for (int64_t g : out.global) out.in.points.push_back(w.m.points[g]), out.in.metric.push_back(w.m.metric[g]);
+    for (int64_t u : members[p]) {
+      out.in.triangles.push_back({local[t[u][0]], local[t[u][1]], local[t[u][2]]});
+      if (!w.labels.empty()) out.geometry.labels.push_back(w.labels[u]);
+      for (int k = 0; k < 3; ++k) {
+        const int64_t a = t[u][ccw(k)], b = t[u][cw(k)], o = nb[u][k];
+        if (o >= 0 && part[o] != p) {  // a cut: frozen
+          cut[a] = cut[b] = 1;
+          if (a < b || part[o] < 0) cut_edges.push_back({a, b});
+          continue;
+        }
+        if (o >= 0 && a > b) continue;  // an inner edge, listed from its other side
+        const uint64_t key = Mesh::edge_key(a, b);
+        const auto it = w.constrained.find(key);
+        if (it == w.constrained.end()) continue;
+        out.geometry.edge_curves.push_back({local[a], local[b], it->second});
+        out.owned.push_back(key);
+      }
+    }
+    for (int64_t g : out.global) local[g] = -1;
+    out.geometry.curves = curves;
+    out.geometry.with_curves = true;
+    out.geometry.complete = false;
+    out.max_vertices =
+        std::max((long long)out.global.size() + 3, (long long)std::ceil(max_vertices * weight[p] / total));
+  }
+  return parts;
+}
+
+void run_part(Part& part, const RemeshOptions& opts, const std::function<bool()>& stop) {
+  try {
+    const size_t n_in = part.in.points.size();
+    std::unique_ptr<Mesh> mesh;
+    try {
+      mesh = std::make_unique<Mesh>(part.in, stop, &part.geometry);
+    } catch (const ConstructionInterrupted&) {  // stopped before it began: unchanged
+      part.out = std::move(part.in);
+      part.index.resize(n_in);
+      std::iota(part.index.begin(), part.index.end(), 0);
+      part.geometry_out.labels = part.geometry.labels;
+      part.geometry_out.edge_curves = part.geometry.edge_curves;
+      for (auto& e : part.geometry_out.edge_curves)
+        if (e[0] > e[1]) std::swap(e[0], e[1]);
+      part.stats.interrupted = true;
+      return;
+    }
+    part.in = MeshArrays{};  // no longer needed
+    RemeshOptions o = opts;
+    o.max_vertices = part.max_vertices;
+    run_loop(*mesh, o, part.stats);
+    part.index.assign(n_in, -1);
+    int64_t k = 0;
+    for (size_t id = 0; id < n_in; ++id)
+      if (mesh->alive[id]) part.index[id] = k++;
+    part.out = mesh->to_arrays(&part.geometry_out);
+  } catch (...) {
+    part.error = std::current_exception();
+  }
+}
+
+// Remeshes the parts on up to `threads` threads; this thread polls the caller's
+// should_stop meanwhile (the workers see its answer through `stop`).
+void run_parts(std::vector<Part>& parts, const RemeshOptions& opts, int threads,
+               const std::function<bool()>& should_stop, std::atomic<bool>& stop) {
+  std::atomic<size_t> next{0};
+  std::mutex mu;
+  std::condition_variable cv;
+  int done = 0;
+  const std::function<bool()> stopped = [&stop] { return stop.load(std::memory_order_relaxed); };
+  const int n = std::max(1, std::min(threads, (int)parts.size()));
+  std::vector<std::thread> pool;
+  for (int i = 0; i < n; ++i)
+    pool.emplace_back([&] {
+      for (size_t k; (k = next++) < parts.size();) run_part(parts[k], opts, stopped);
+      std::lock_guard<std::mutex> lock(mu);
+      ++done;
+      cv.notify_all();
+    });
+  {
+    std::unique_lock<std::mutex> lock(mu);
+    while (done < n) {
+      cv.wait_for(lock, std::chrono::milliseconds(20));
+      if (should_stop && !stop && done < n) {
+        lock.unlock();
+        if (should_stop()) stop = true;
+        lock.lock();
+      }
+    }
+  }
+  for (auto& th : pool) th.join();
+  for (auto& p : parts)
+    if (p.error) std::rethrow_exception(p.error);
+}
+
+// `w` with each part's triangles replaced by its result. The vertices of the triangles
+// left as they were and the cut vertices keep their order and come first (keep_id: their
+// new ids, -1 for the others), then each part's other vertices in order.
+Work merge(Work& w, const std::vector<int>& part, std::vector<Part>& parts, const std::vector<char>& cut,
+           std::vector<int64_t>& keep_id) {
+  const size_t n = w.m.points.size();
+  std::vector<char> keep(cut.begin(), cut.end());
+  for (size_t i = 0; i < w.m.triangles.size(); ++i)
+    if (part[i] < 0)
+      for (int k = 0; k < 3; ++k) keep[w.m.triangles[i][k]] = 1;
+  keep_id.assign(n, -1);
+  int64_t total = 0;
+  for (size_t v = 0; v < n; ++v)
+    if (keep[v]) keep_id[v] = total++;
+  std::vector<std::vector<int64_t>> map(parts.size());
+  for (size_t p = 0; p < parts.size(); ++p) {
+    Part& pt = parts[p];
+    map[p].assign(pt.out.points.size(), -1);
+    for (size_t i = 0; i < pt.global.size(); ++i) {
+      const int64_t g = pt.global[i];
+      if (pt.index[i] < 0 || !keep[g]) continue;
+      const Vec2 q = pt.out.points[pt.index[i]];
+      if (q.x != w.m.points[g].x || q.y != w.m.points[g].y)
+        throw MeshTopologyError("internal: a frozen vertex of a part moved");
+      map[p][pt.index[i]] = keep_id[g];
+    }
+    for (auto& id : map[p])
+      if (id < 0) id = total++;
+  }
+  for (size_t p = 0; p < parts.size(); ++p)
+    for (size_t i = 0; i < parts[p].global.size(); ++i)
+      if (cut[parts[p].global[i]] && parts[p].index[i] < 0)
+        throw MeshTopologyError("internal: a frozen vertex of a part was removed");
+  Work r;
+  r.m.points.resize(total);
+  r.m.metric.resize(total);
+  for (size_t v = 0; v < n; ++v)
+    if (keep[v]) r.m.points[keep_id[v]] = w.m.points[v], r.m.metric[keep_id[v]] = w.m.metric[v];
+  const bool labelled = !w.labels.empty();
+  for (size_t i = 0; i < w.m.triangles.size(); ++i) {
+    if (part[i] >= 0) continue;
+    const Tri& x = w.m.triangles[i];
+    r.m.triangles.push_back({keep_id[x[0]], keep_id[x[1]], keep_id[x[2]]});
+    if (labelled) r.labels.push_back(w.labels[i]);
+  }
+  for (const Part& pt : parts)
+    for (uint64_t key : pt.owned) w.constrained.erase(key);
+  for (const auto& [key, c] : w.constrained) {
+    const int64_t a = keep_id[(int64_t)(key >> 32)], b = keep_id[(int64_t)(key & 0xFFFFFFFFu)];
+    if (a < 0 || b < 0) throw MeshTopologyError("internal: a constrained edge of no part was lost");
+    r.constrained[Mesh::edge_key(a, b)] = c;
+  }
+  w = Work{};  // freed before the parts' results are copied
+  for (size_t p = 0; p < parts.size(); ++p) {
+    Part& pt = parts[p];
+    const auto& mp = map[p];
+    for (size_t j = 0; j < mp.size(); ++j) r.m.points[mp[j]] = pt.out.points[j], r.m.metric[mp[j]] = pt.out.metric[j];
+    for (const Tri& x : pt.out.triangles) r.m.triangles.push_back({mp[x[0]], mp[x[1]], mp[x[2]]});
+    if (labelled) r.labels.insert(r.labels.end(), pt.geometry_out.labels.begin(), pt.geometry_out.labels.end());
+    for (const auto& e : pt.geometry_out.edge_curves) r.constrained[Mesh::edge_key(mp[e[0]], mp[e[1]])] = e[2];
+    pt = Part{};
+  }
+  return r;
+}
+
+// The zone within kZoneRings vertex rings of `seeds`: part 0, the rest -1.
+std::vector<int> zone(const std::vector<Tri>& t, const Stars& s, const std::vector<int64_t>& seeds) {
+  std::vector<char> reached(s.vertices(), 0);
+  std::vector<int> part(t.size(), -1);
+  std::vector<int64_t> front = seeds, next;
+  for (int64_t v : front) reached[v] = 1;
+  for (int ring = 0; ring < kZoneRings; ++ring) {
+    next.clear();
+    for (int64_t v : front)
+      for (int64_t j = s.start[v]; j < s.start[v + 1]; ++j) {
+        const int64_t u = s.tris[j];
+        if (part[u] == 0) continue;
+        part[u] = 0;
+        for (int k = 0; k < 3; ++k)
+          if (!reached[t[u][k]]) reached[t[u][k]] = 1, next.push_back(t[u][k]);
+      }
+    front.swap(next);
+  }
+  return part;
+}
+
+// Each part split into its connected pieces (through edges), numbered 0..count-1 in the
+// order of their first triangle; returns the count.
+int split_components(const Adjacency& nb, std::vector<int>& part) {
+  std::vector<int> piece(part.size(), -1);
+  std::vector<int64_t> stack;
+  int count = 0;
+  for (size_t i = 0; i < part.size(); ++i) {
+    if (part[i] < 0 || piece[i] >= 0) continue;
+    piece[i] = count;
+    stack.assign(1, (int64_t)i);
+    while (!stack.empty()) {
+      const int64_t u = stack.back();
+      stack.pop_back();
+      for (int k = 0; k < 3; ++k) {
+        const int64_t o = nb[u][k];
+        if (o >= 0 && part[o] == part[u] && piece[o] < 0) piece[o] = count, stack.push_back(o);
+      }
+    }
+    ++count;
+  }
+  part.swap(piece);
+  return count;
+}
+
+void add_stats(RemeshStats& total, const RemeshStats& s, bool first_pass) {
+  total.splits += s.splits, total.collapses += s.collapses, total.swaps += s.swaps, total.smooths += s.smooths;
+  total.size_splits += s.size_splits;
+  total.converged = total.converged && s.converged;
+  total.stalled |= s.stalled;
+  total.capped |= s.capped;
+  total.interrupted |= s.interrupted;
+  total.seconds_split += s.seconds_split, total.seconds_collapse += s.seconds_collapse;
+  total.seconds_swap += s.seconds_swap, total.seconds_smooth += s.seconds_smooth;
+  total.seconds_size_split += s.seconds_size_split;
+  if (!first_pass) return;
+  total.iterations = std::max(total.iterations, s.iterations);
+  if (total.history.size() < s.history.size()) total.history.resize(s.history.size(), {0, 0, 0, 0});
+  for (size_t i = 0; i < s.history.size(); ++i)
+    for (int k = 0; k < 4; ++k) total.history[i][k] += s.history[i][k];
+}
+
+// The histograms of remesh's stats, on arrays: every edge once, measured from its smaller
+// vertex, and every triangle; vertex ranges on `threads` threads.
+void fill_histograms(const Work& w, const RemeshOptions& opts, int threads, RemeshStats& stats) {
+  const MeshArrays& m = w.m;
+  const Stars s(m.points.size(), m.triangles);
+  const int n = std::max(1, threads);
+  std::vector<RemeshStats> part(n);
+  std::vector<long long> edges(n, 0), in_range(n, 0);
+  auto work = [&](int k) {
+    RemeshStats& h = part[k];
+    h.min_length = 1e300, h.max_length = 0.0, h.min_quality = 1e300;
+    std::vector<int64_t> others;
+    const size_t lo = s.vertices() * k / n, hi = s.vertices() * (k + 1) / n;
+    for (size_t a = lo; a < hi; ++a) {
+      others.clear();
+      for (int64_t j = s.start[a]; j < s.start[a + 1]; ++j)
+        for (int64_t b : m.triangles[s.tris[j]])
+          if (b > (int64_t)a) others.push_back(b);
+      std::sort(others.begin(), others.end());
+      others.erase(std::unique(others.begin(), others.end()), others.end());
+      for (int64_t b : others) {
+        const double l = edge_length(opts.edge_length, m.metric[a], m.metric[b], m.points[b] - m.points[a]);
+        ++edges[k];
+        in_range[k] += (l >= opts.min_length_desired && l <= opts.max_length_desired);
+        h.min_length = std::min(h.min_length, l);
+        h.max_length = std::max(h.max_length, l);
+        ++h.length_histogram[std::min(kHistogramBins - 1, (int)std::floor(l / 0.25))];
+      }
+    }
+    const size_t t0 = m.triangles.size() * k / n, t1 = m.triangles.size() * (k + 1) / n;
+    for (size_t i = t0; i < t1; ++i) {
+      const Tri& x = m.triangles[i];
+      const double q = quality(m.points[x[0]], m.points[x[1]], m.points[x[2]],
+                               maxdet(m.metric[x[0]], m.metric[x[1]], m.metric[x[2]]));
+      h.min_quality = std::min(h.min_quality, q);
+      ++h.quality_histogram[std::clamp((int)std::floor(q * 10.0), 0, 9)];
+    }
+  };
+  std::vector<std::thread> pool;
+  for (int k = 1; k < n; ++k) pool.emplace_back(work, k);
+  work(0);
+  for (auto& th : pool) th.join();
+  stats.length_histogram.fill(0);
+  stats.quality_histogram.fill(0);
+  stats.min_length = 1e300, stats.max_length = 0.0, stats.min_quality = 1e300;
+  long long all = 0, inside = 0;
+  for (int k = 0; k < n; ++k) {
+    for (int b = 0; b < kHistogramBins; ++b)
+      stats.length_histogram[b] += part[k].length_histogram[b], stats.quality_histogram[b] += part[k].quality_histogram[b];
+    stats.min_length = std::min(stats.min_length, part[k].min_length);
+    stats.max_length = std::max(stats.max_length, part[k].max_length);
+    stats.min_quality = std::min(stats.min_quality, part[k].min_quality);
+    all += edges[k], inside += in_range[k];
+  }
+  stats.fraction_lengths_in_range = all ? (double)inside / all : 1.0;
+}
+
+// The points where the splits (split_parameter) cut the edge from (pa, ma) to (pb, mb)
+// until no piece is longer than max_length_desired, from pa to pb, with their metrics.
+struct NewPoint {
+  Vec2 p;
+  Metric2 m;
+};
+void bisect(Vec2 pa, const Metric2& ma, Vec2 pb, const Metric2& mb, const RemeshOptions& opts,
+            std::vector<NewPoint>& out, int depth) {
+  const Vec2 e = pb - pa;
+  if (depth > 40 || !(edge_length(opts.edge_length, ma, mb, e) > opts.max_length_desired)) return;
+  const double t = split_parameter(opts.edge_length, length(ma, e), length(mb, e));
+  const Metric2 ends[2] = {ma, mb};
+  const double wts[2] = {1.0 - t, t};
+  const NewPoint mid{pa + t * e, interpolate_metric(opts.metric_interpolation, ends, wts, 2)};
+  bisect(pa, ma, mid.p, mid.m, opts, out, depth + 1);
+  out.push_back(mid);
+  bisect(mid.p, mid.m, pb, mb, opts, out, depth + 1);
+}
+
+enum class Refined { none, some, too_many };
+
+// The long cuts split (bisect; the new vertices of a constrained one projected onto its
+// curve) and each triangle on one replaced by the fan from its centroid to its sides'
+// vertices: the parts' frozen edges then have about unit length, and no part builds
+// slivers against a long one. A cut whose fans would not all turn counter-clockwise
+// (a curve bulging past a centroid) is left as it is. part (and w.labels, w.constrained)
+// follow: each new triangle takes its old triangle's. More than max_pieces new vertices:
+// too_many, and w is left as it was.
+Refined refine_cuts(Work& w, std::vector<int>& part, const Adjacency& nb, const std::vector<Curve>& curves,
+                    const RemeshOptions& opts, double max_pieces) {
+  std::vector<std::pair<uint64_t, std::vector<NewPoint>>> found;  // in the order met
+  size_t pieces = 0;
+  const size_t nt = w.m.triangles.size();
+  std::vector<size_t> touched;  // triangles on a split cut
+  for (size_t i = 0; i < nt; ++i)
+    for (int k = 0; k < 3 && part[i] >= 0; ++k) {
+      const int64_t a = w.m.triangles[i][ccw(k)], b = w.m.triangles[i][cw(k)], o = nb[i][k];
+      if (o < 0 || part[o] == part[i] || a > b) continue;
+      std::vector<NewPoint> pts;
+      bisect(w.m.points[a], w.m.metric[a], w.m.points[b], w.m.metric[b], opts, pts, 0);
+      if (pts.empty()) continue;
+      pieces += pts.size();
+      if ((double)pieces > max_pieces) return Refined::too_many;
+      const auto c = w.constrained.find(Mesh::edge_key(a, b));
+      if (c != w.constrained.end())
+        for (NewPoint& q : pts) {
+          const Curve& curve = curves[c->second];
+          q.p = curve.kind() == Curve::line ? curve.line_projection(q.p) : curve.evaluate(curve.project(q.p));
+        }
+      found.push_back({Mesh::edge_key(a, b), std::move(pts)});
+      touched.push_back(i), touched.push_back((size_t)o);
+    }
+  if (found.empty()) return Refined::none;
+  std::unordered_map<uint64_t, std::vector<int64_t>> inside;  // cut -> its new vertices, from its smaller end
+  for (auto& [key, pts] : found) {
+    std::vector<int64_t>& ids = inside[key];
+    for (const NewPoint& q : pts) {
+      ids.push_back((int64_t)w.m.points.size());
+      w.m.points.push_back(q.p);
+      w.m.metric.push_back(q.m);
+    }
+  }
+  std::sort(touched.begin(), touched.end());
+  touched.erase(std::unique(touched.begin(), touched.end()), touched.end());
+  // A triangle's ring: its vertices with the new ones of its split sides, counter-clockwise.
+  std::vector<int64_t> ring;
+  auto ring_of = [&](const Tri& x) {
+    ring.clear();
+    for (int j = 0; j < 3; ++j) {
+      ring.push_back(x[j]);
+      const auto it = inside.find(Mesh::edge_key(x[j], x[ccw(j)]));
+      if (it == inside.end()) continue;
+      if (x[j] < x[ccw(j)]) ring.insert(ring.end(), it->second.begin(), it->second.end());
+      else ring.insert(ring.end(), it->second.rbegin(), it->second.rend());
+    }
+  };
+  auto centroid = [&](const Tri& x) { return (1.0 / 3.0) * (w.m.points[x[0]] + w.m.points[x[1]] + w.m.points[x[2]]); };
+  for (bool rejected = true; rejected;) {
+    rejected = false;
+    for (size_t i : touched) {
+      const Tri& x = w.m.triangles[i];
+      ring_of(x);
+      const Vec2 g = centroid(x);
+      bool fine = true;
+      for (size_t k = 0; k < ring.size() && fine; ++k)
+        fine = positive(g, w.m.points[ring[k]], w.m.points[ring[(k + 1) % ring.size()]]);
+      if (fine) continue;
+      for (int j = 0; j < 3; ++j) rejected |= inside.erase(Mesh::edge_key(x[j], x[ccw(j)])) > 0;
+    }
+  }
+  if (inside.empty()) return Refined::none;  // (the new points stay unused: no part takes them)
+  for (const auto& [key, pts] : inside) {  // a split constrained edge: its pieces on its curve
+    const auto c = w.constrained.find(key);
+    if (c == w.constrained.end()) continue;
+    const int64_t curve = c->second;
+    w.constrained.erase(c);
+    int64_t prev = (int64_t)(key >> 32);
+    for (size_t k = 0; k <= pts.size(); ++k) {
+      const int64_t next = k < pts.size() ? pts[k] : (int64_t)(key & 0xFFFFFFFFu);
+      w.constrained[Mesh::edge_key(prev, next)] = curve;
+      prev = next;
+    }
+  }
+  std::vector<Tri> tris;
+  std::vector<int64_t> labels;
+  std::vector<int> parts;
+  const bool labelled = !w.labels.empty();
+  for (size_t i = 0; i < nt; ++i) {
+    const Tri x = w.m.triangles[i];
+    ring_of(x);
+    auto add = [&](const Tri& y) {
+      tris.push_back(y);
+      parts.push_back(part[i]);
+      if (labelled) labels.push_back(w.labels[i]);
+    };
+    if (ring.size() == 3) {
+      add(x);
+      continue;
+    }
+    const int64_t g = (int64_t)w.m.points.size();
+    const Metric2 ends[3] = {w.m.metric[x[0]], w.m.metric[x[1]], w.m.metric[x[2]]};
+    const double third[3] = {1.0 / 3.0, 1.0 / 3.0, 1.0 / 3.0};
+    w.m.points.push_back(centroid(x));
+    w.m.metric.push_back(interpolate_metric(opts.metric_interpolation, ends, third, 3));
+    for (size_t k = 0; k < ring.size(); ++k) add({g, ring[k], ring[(k + 1) % ring.size()]});
+  }
+  w.m.triangles.swap(tris);
+  w.labels.swap(labels);
+  part.swap(parts);
+  return Refined::some;
+}
+
+std::array<double, 4> segment(const MeshArrays& m, const std::array<int64_t, 2>& e) {
+  return {m.points[e[0]].x, m.points[e[0]].y, m.points[e[1]].x, m.points[e[1]].y};
+}
+
+enum class Step { done, no_partition, long_cuts };
+
+// One step: the parts of `w` remeshed on threads and merged back; w is untouched unless
+// done (no manifold partition; cuts asking for more than max_pieces new vertices).
+Step remesh_step(Work& w, std::vector<int> part, const Adjacency& nb_in, const Stars& s, double max_pieces,
+                 const std::vector<Curve>& curves, const RemeshOptions& opts, int threads,
+                 const std::function<bool()>& should_stop, std::atomic<bool>& stop, RemeshStats& stats,
+                 bool first_pass, std::vector<int64_t>& cut_vertices,
+                 std::vector<std::array<double, 4>>& cut_segments) {
+  auto t0 = Clock::now();
+  if (!fix_pinches(w.m.triangles, s, nb_in, part)) return Step::no_partition;
+  // (nb_in is not used once refine_cuts has changed the triangles it reads)
+  std::unique_ptr<Stars> refined_stars;
+  std::unique_ptr<Adjacency> refined;
+  const Refined r = refine_cuts(w, part, nb_in, curves, opts, max_pieces);
+  if (r == Refined::too_many) return Step::long_cuts;
+  if (r == Refined::some) {
+    refined_stars = std::make_unique<Stars>(w.m.points.size(), w.m.triangles);
+    refined = std::make_unique<Adjacency>(w.m.triangles, *refined_stars);
+  }
+  const Adjacency& nb = refined ? *refined : nb_in;
+  const int count = split_components(nb, part);
+  std::vector<char> cut;
+  std::vector<std::array<int64_t, 2>> cut_edges;
+  long long outside = 0;
+  for (int p : part) outside += p < 0;
+  const long long cap = first_pass ? opts.max_vertices : std::max(3LL, opts.max_vertices - outside / 2);
+  std::vector<Part> parts = build_parts(w, nb, part, count, curves, cap, cut, cut_edges);
+  for (const auto& e : cut_edges) cut_segments.push_back(segment(w.m, e));
+  if (!first_pass)
+    for (const Part& p : parts) stats.zone_triangles += (long long)p.in.triangles.size();
+  (first_pass ? stats.seconds_partition : stats.seconds_merge) += since(t0);
+  t0 = Clock::now();
+  run_parts(parts, opts, threads, should_stop, stop);
+  (first_pass ? stats.seconds_parts : stats.seconds_zone) += since(t0);
+  t0 = Clock::now();
+  for (const Part& p : parts) add_stats(stats, p.stats, first_pass);
+  std::vector<int64_t> keep_id;
+  w = merge(w, part, parts, cut, keep_id);
+  cut_vertices.clear();
+  for (size_t v = 0; v < cut.size(); ++v)
+    if (cut[v]) cut_vertices.push_back(keep_id[v]);
+  stats.seconds_merge += since(t0);
+  return Step::done;
+}
+
+}  // namespace
+
+int remesh_parts_count(const MeshArrays& in, const RemeshOptions& opts) {
+  if (opts.parts > 0) return opts.parts;
+  const int threads = resolve_threads(opts);
+  if (threads <= 1 || in.metric.size() != in.points.size()) return 1;
+  const int64_t n = (int64_t)in.points.size();
+  double total = 0.0;
+  for (size_t i = 0; i < in.triangles.size(); ++i) {
+    for (int64_t v : in.triangles[i])
+      if (v < 0 || v >= n) return 1;  // the serial path says what is wrong
+    total += predicted(in, i);
+  }
+  if (!(total >= 2.0 * kMinPartTriangles)) return 1;  // also NaN
+  return (int)std::min<double>(threads, std::floor(total / kMinPartTriangles));
+}
+
+void remesh_parallel(const MeshArrays& in, const RemeshOptions& opts, RemeshStats& stats,
+                     const std::function<bool()>& should_stop, const OutputAllocator& allocate,
+                     const Geometry* geometry, GeometryOut* geometry_out) {
+  auto t0 = Clock::now();
+  const int threads = resolve_threads(opts);
+  // The whole mesh once: checked, its vertices snapped onto their curves, its straight
+  // boundary segments derived when no curves are given.
+  Work w;
+  std::vector<Curve> curves;
+  {
+    std::unique_ptr<Mesh> whole;
+    try {
+      whole = std::make_unique<Mesh>(in, should_stop, geometry);
+    } catch (const ConstructionInterrupted&) {
+      return_input(in, stats, allocate, geometry, geometry_out);
+      return;
+    }
+    GeometryOut g;
+    w.m = whole->to_arrays(&g);
+    curves = whole->curves;
+    if (whole->labelled) w.labels = std::move(g.labels);
+    for (const auto& e : g.edge_curves) w.constrained[Mesh::edge_key(e[0], e[1])] = e[2];
+  }
+  double asked = 0.0;
+  for (size_t i = 0; i < w.m.triangles.size(); ++i) asked += predicted(w.m, i);
+  stats = RemeshStats{};
+  stats.converged = true;
+  std::atomic<bool> stop{false};
+  std::vector<int64_t> cut_vertices;
+  // Fewer parts while the cuts through the input would ask for more frozen vertices than
+  // kCutPieces sqrt(parts * asked), a compact partition's few: an input far coarser than
+  // its metric across an anisotropic layer, whose parts would spend more on their frozen
+  // cuts than they save (then the serial loop).
+  Step step = Step::long_cuts;
+  int n_parts = remesh_parts_count(in, opts);
+  {
+    const Stars s(w.m.points.size(), w.m.triangles);
+    const Adjacency nb(w.m.triangles, s);
+    for (; n_parts > 1; n_parts /= 2) {
+      stats.parts = n_parts;
+      stats.seconds_partition += since(t0);
+      step = remesh_step(w, hilbert_parts(w.m, n_parts), nb, s, kCutPieces * std::sqrt(n_parts * asked), curves,
+                         opts, threads, should_stop, stop, stats, true, cut_vertices, stats.cut_edges);
+      if (step == Step::done) break;
+      t0 = Clock::now();
+    }
+  }
+  if (step != Step::done) {  // no manifold partition, or cuts too long: the serial loop
+    RemeshOptions serial = opts;
+    serial.parts = 1;
+    remesh_into(in, serial, stats, should_stop, allocate, geometry, geometry_out);
+    return;
+  }
+  if (!stop && !cut_vertices.empty()) {
+    t0 = Clock::now();
+    const Stars s(w.m.points.size(), w.m.triangles);
+    const Adjacency nb(w.m.triangles, s);
+    std::vector<int> part = zone(w.m.triangles, s, cut_vertices);
+    stats.seconds_merge += since(t0);
+    std::vector<int64_t> border;
+    if (remesh_step(w, std::move(part), nb, s, HUGE_VAL, curves, opts, threads, should_stop, stop, stats, false,
+                    border, stats.zone_edges) != Step::done)
+      stats.converged = false;  // the zone could not be cut out: the cuts stay as they are
+  }
+  stats.interrupted |= (bool)stop;
+  stats.converged = stats.converged && !stats.interrupted && !stats.capped;
+  t0 = Clock::now();
+  fill_histograms(w, opts, threads, stats);
+  const OutputBuffers out = allocate(w.m.points.size(), w.m.triangles.size());
+  for (size_t i = 0; i < w.m.points.size(); ++i) {
+    out.points[2 * i] = w.m.points[i].x, out.points[2 * i + 1] = w.m.points[i].y;
+    const Metric2& m = w.m.metric[i];
+    out.metric[3 * i] = m.xx, out.metric[3 * i + 1] = m.xy, out.metric[3 * i + 2] = m.yy;
+  }
+  std::memcpy(out.triangles, w.m.triangles.data(), w.m.triangles.size() * sizeof(Tri));
+  if (geometry && geometry_out) {
+    geometry_out->labels = w.labels.empty() ? std::vector<int64_t>(w.m.triangles.size(), 0) : w.labels;
+    geometry_out->edge_curves.clear();
+    for (const auto& [key, c] : w.constrained)
+      geometry_out->edge_curves.push_back({(int64_t)(key >> 32), (int64_t)(key & 0xFFFFFFFFu), c});
+    std::sort(geometry_out->edge_curves.begin(), geometry_out->edge_curves.end());
+  }
+  stats.seconds_merge += since(t0);
+}
+
+}  // namespace anisoadapt
