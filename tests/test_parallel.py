@@ -144,14 +144,18 @@ def plate() -> Domain:
                               labels=[1, 2, 3, 4, 5], subdomain_label=7)
 
 
-def test_curved_domain_keeps_curves_corners_and_labels():
-    domain = plate()
+def serial_and_parts(domain: Domain, expression: str, parts: int):
+    """A 2,000-triangle start of `domain` and the metric of `expression` for 20,000
+    triangles, remeshed serially and in `parts` parts on 2 threads."""
     start = mesh_domain(domain, elements=2000)
-    f = Expression("exp(-(sqrt(x**2 + y**2) - 0.5) / 0.05) + 0.1*x")
-    h = f.hessian(start.points[:, 0], start.points[:, 1])
-    metric = linf_metric(start, h, 20000)
+    f = Expression(expression)
+    metric = linf_metric(start, f.hessian(start.points[:, 0], start.points[:, 1]), 20000)
     serial, _ = remesh(start, metric, RemeshOptions(parts=1), domain=domain)
-    mesh, stats = remesh(start, metric, RemeshOptions(parts=3, threads=2), domain=domain)
+    return serial, *remesh(start, metric, RemeshOptions(parts=parts, threads=2), domain=domain)
+
+
+def test_curved_domain_keeps_curves_corners_and_labels():
+    serial, mesh, stats = serial_and_parts(plate(), "exp(-(sqrt(x**2 + y**2) - 0.5) / 0.05) + 0.1*x", 3)
     assert stats["parts"] == 3
     mesh.check()
     assert abs(mesh.n_triangles / serial.n_triangles - 1.0) <= 0.02
@@ -179,11 +183,7 @@ def square_disc():
 
 
 def test_interface_between_subdomains_stays_conforming():
-    domain = square_disc()
-    start = mesh_domain(domain, elements=2000)
-    f = Expression("sin(2*x + y) + 0.5*(x**2 + 2*y**2)")
-    h = f.hessian(start.points[:, 0], start.points[:, 1])
-    mesh, stats = remesh(start, linf_metric(start, h, 20000), RemeshOptions(parts=4, threads=2), domain=domain)
+    _, mesh, stats = serial_and_parts(square_disc(), "sin(2*x + y) + 0.5*(x**2 + 2*y**2)", 4)
     assert stats["parts"] == 4
     mesh.check()
     inner = mesh.interface_edges
@@ -201,13 +201,7 @@ def test_too_coarse_an_input_falls_back_to_the_serial_loop():
     """A 2,000-triangle start across a sharp front asked for 20,000: the cuts would have to
     be split into thousands of frozen vertices, the parts would cost far more than they
     save, so the core takes fewer parts (here one) and the result is the serial one."""
-    domain = square_disc()
-    start = mesh_domain(domain, elements=2000)
-    f = Expression("tanh(8*(x - 0.3*y))")
-    h = f.hessian(start.points[:, 0], start.points[:, 1])
-    metric = linf_metric(start, h, 20000)
-    serial, _ = remesh(start, metric, RemeshOptions(parts=1), domain=domain)
-    mesh, stats = remesh(start, metric, RemeshOptions(parts=4, threads=2), domain=domain)
+    serial, mesh, stats = serial_and_parts(square_disc(), "tanh(8*(x - 0.3*y))", 4)
     assert stats["parts"] == 1 and "cut_edges" not in stats
     assert np.array_equal(mesh.points, serial.points) and np.array_equal(mesh.triangles, serial.triangles)
 

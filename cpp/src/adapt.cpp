@@ -83,6 +83,17 @@ void return_input(const MeshArrays& in, RemeshStats& stats, const OutputAllocato
   }
 }
 
+std::unique_ptr<Mesh> build_or_return_input(const MeshArrays& in, const std::function<bool()>& should_stop,
+                                            const Geometry* geometry, RemeshStats& stats,
+                                            const OutputAllocator& allocate, GeometryOut* geometry_out) {
+  try {
+    return std::make_unique<Mesh>(in, should_stop, geometry);
+  } catch (const ConstructionInterrupted&) {
+    return_input(in, stats, allocate, geometry, geometry_out);
+    return nullptr;
+  }
+}
+
 void run_loop(Mesh& mesh, const RemeshOptions& opts, RemeshStats& stats) {
   mesh.hausdorff = opts.hausdorff;
   mesh.metric_interpolation = opts.metric_interpolation;
@@ -154,17 +165,12 @@ void remesh_into(const MeshArrays& in, const RemeshOptions& opts, RemeshStats& s
                  const std::function<bool()>& should_stop, const OutputAllocator& allocate,
                  const Geometry* geometry, GeometryOut* geometry_out) {
   check_remesh_options(opts);
-  if (remesh_parts_count(in, opts) > 1) {
-    remesh_parallel(in, opts, stats, should_stop, allocate, geometry, geometry_out);
+  if (const int parts = remesh_parts_count(in, opts); parts > 1) {
+    remesh_parallel(in, opts, parts, stats, should_stop, allocate, geometry, geometry_out);
     return;
   }
-  std::unique_ptr<Mesh> built;
-  try {
-    built = std::make_unique<Mesh>(in, should_stop, geometry);
-  } catch (const ConstructionInterrupted&) {
-    return_input(in, stats, allocate, geometry, geometry_out);
-    return;
-  }
+  const std::unique_ptr<Mesh> built = build_or_return_input(in, should_stop, geometry, stats, allocate, geometry_out);
+  if (!built) return;
   Mesh& mesh = *built;
   run_loop(mesh, opts, stats);
   fill_histograms(mesh, opts, stats);

@@ -25,10 +25,8 @@ Boundary classify_boundary(const std::vector<Vec2>& points,
     const auto& t = triangles[inc.tri[j]];
     return t[0] == from ? t[1] : t[1] == from ? t[2] : t[0];
   };
-  Boundary out;
-  out.next.assign(n, -1);
-  std::vector<int64_t> prev(n, -1), heads;
-  std::vector<int> count(n, 0);
+  std::vector<std::pair<int64_t, int64_t>> half;  // the boundary half-edges, by tail
+  std::vector<int64_t> heads;
   for (size_t a = 0; a < n; ++a) {
     if (poll) poll((int64_t)a);
     heads.clear();
@@ -38,11 +36,23 @@ Boundary classify_boundary(const std::vector<Vec2>& points,
     for (int64_t b : heads) {
       bool twin = false;
       for (int64_t j = inc.start[b]; j < inc.start[b + 1] && !twin; ++j) twin = head(j, b) == (int64_t)a;
-      if (twin) continue;
-      out.next[a] = b;
-      prev[b] = (int64_t)a;
-      if (++count[a] == 2 && out.non_manifold < 0) out.non_manifold = (int64_t)a;
+      if (!twin) half.push_back({(int64_t)a, b});
     }
+  }
+  return classify_boundary_edges(points, half);
+}
+
+Boundary classify_boundary_edges(const std::vector<Vec2>& points,
+                                 const std::vector<std::pair<int64_t, int64_t>>& half) {
+  const size_t n = points.size();
+  Boundary out;
+  out.next.assign(n, -1);
+  std::vector<int64_t> prev(n, -1);
+  std::vector<int> count(n, 0);
+  for (const auto& [a, b] : half) {
+    out.next[a] = b;
+    prev[b] = a;
+    if (++count[a] == 2 && (out.non_manifold < 0 || a < out.non_manifold)) out.non_manifold = a;
   }
   out.kind.assign(n, 0);
   out.direction.assign(n, Vec2{0.0, 0.0});

@@ -24,6 +24,11 @@ Boundary classify_boundary(const std::vector<Vec2>& points,
                            const std::vector<std::array<int64_t, 3>>& triangles,
                            const std::function<void(int64_t)>& poll = {});
 
+// The same from the boundary half-edges (tail, head), in increasing order of (tail, head)
+// (which of two half-edges leaving a vertex is kept in `next` follows that order).
+Boundary classify_boundary_edges(const std::vector<Vec2>& points,
+                                 const std::vector<std::pair<int64_t, int64_t>>& half);
+
 // Both overlap checks of a mesh that passed the topology checks (`next` from
 // classify_boundary, with no non-manifold vertex); throw std::invalid_argument naming
 // the problem.

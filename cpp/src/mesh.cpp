@@ -1,13 +1,17 @@
-// Building the TDS from a caller's triangle list (the way CGAL's own file_input does:
-// vertices, one face per triangle, one ghost face per boundary half-edge, then
-// adjacency across matching half-edges), exporting it, and the primitives shared by
-// the operations: edge split, edge collapse, edge lookup and the link condition.
+// Building the TDS from a caller's triangle list (as CGAL's own file_input does:
+// vertices, one face per triangle, one ghost face per boundary half-edge; the adjacency
+// across each half-edge found in the ball of its tail, with no hash table), exporting
+// it, and the primitives shared by the operations: edge split, edge collapse, edge
+// lookup and the link condition.
 #include <algorithm>
+#include <array>
+#include <climits>
 #include <cmath>
 #include <sstream>
 #include <unordered_map>
 
 #include "boundary.hpp"
+#include "relocate.hpp"
 #include "tds.hpp"
 
 namespace anisoadapt {
@@ -72,10 +76,13 @@ Mesh::Mesh(const MeshArrays& in, std::function<bool()> stop, const Geometry* geo
   labelled = geometry && !geometry->labels.empty();
   if (geometry && geometry->with_curves && geometry->curves.empty())
     throw std::invalid_argument("curves is empty: a geometry needs the curves of the boundary");
-  HalfEdgeMap half = create_faces(in, labelled ? &geometry->labels : nullptr);
+  const std::vector<FH> faces = create_faces(in, labelled ? &geometry->labels : nullptr);
+  const Incidence inc((size_t)n, in.triangles);
+  std::vector<std::pair<int64_t, int64_t>> half;  // the boundary half-edges
+  const std::vector<std::pair<FH, int>> leaving = link_faces(in, faces, inc, half);
   const bool derive = !(geometry && geometry->with_curves);  // the straight boundary segments
-  // Boundary half-edges, corners and sliding vertices: boundary.cpp's classification.
-  const Boundary boundary = classify_boundary(in.points, in.triangles, [this](int64_t i) { construction_poll(i); });
+  // Corners and sliding vertices: boundary.cpp's classification of those half-edges.
+  const Boundary boundary = classify_boundary_edges(in.points, half);
   if (boundary.non_manifold >= 0)
     throw std::invalid_argument("point " + std::to_string(boundary.non_manifold) +
                                 " is a non-manifold boundary vertex (two boundary fans meet)");
@@ -90,15 +97,7 @@ Mesh::Mesh(const MeshArrays& in, std::function<bool()> stop, const Geometry* geo
       loop.push_back(a);
       if (next[next[a]] < 0) throw std::invalid_argument("boundary is not closed");
     }
-    close_loop(loop, boundary, in.points, half, derive);
-  }
-  // Adjacency across every half-edge.
-  int64_t visited = 0;
-  for (const auto& [key, fi] : half) {
-    construction_poll(++visited);
-    auto it = half.find({key.second, key.first});
-    if (it == half.end()) throw MeshTopologyError("internal: unmatched half-edge");
-    fi.first->set_neighbor(fi.second, it->second.first);
+    close_loop(loop, boundary, in.points, leaving, derive);
   }
   alive.assign(by_id.size(), 1);
   last_change.assign(by_id.size(), tick);
@@ -108,7 +107,7 @@ Mesh::Mesh(const MeshArrays& in, std::function<bool()> stop, const Geometry* geo
   else if (labelled) derive_interfaces();
 }
 
-HalfEdgeMap Mesh::create_faces(const MeshArrays& in, const std::vector<int64_t>* labels) {
+std::vector<FH> Mesh::create_faces(const MeshArrays& in, const std::vector<int64_t>* labels) {
   if (labels && labels->size() != in.triangles.size())
     throw std::invalid_argument("triangle_labels has " + std::to_string(labels->size()) + " entries for " +
                                 std::to_string(in.triangles.size()) + " triangles");
@@ -121,45 +120,100 @@ HalfEdgeMap Mesh::create_faces(const MeshArrays& in, const std::vector<int64_t>*
     by_id.push_back(v);
   }
   n_real_vertices = (int64_t)in.points.size();
-  HalfEdgeMap half;
-  half.reserve(in.triangles.size() * 4);
+  std::vector<FH> faces;
+  faces.reserve(in.triangles.size());
   for (size_t t = 0; t < in.triangles.size(); ++t) {
     construction_poll((int64_t)t);
     const auto& tri = in.triangles[t];
     FH f = tds.create_face(by_id[tri[0]], by_id[tri[1]], by_id[tri[2]]);
     f->info() = labels ? (*labels)[t] : 0;
-    for (int k = 0; k < 3; ++k) {
-      by_id[tri[k]]->set_face(f);
-      // half-edge vertex(ccw(k)) -> vertex(cw(k)) is opposite to k
-      auto key = std::make_pair(tri[ccw(k)], tri[cw(k)]);
-      if (!half.emplace(key, std::make_pair(f, k)).second)
-        throw std::invalid_argument("edge (" + std::to_string(key.first) + ", " +
-                                    std::to_string(key.second) +
-                                    ") is used twice in the same direction: the mesh is "
-                                    "non-manifold or not consistently oriented");
+    for (int k = 0; k < 3; ++k) by_id[tri[k]]->set_face(f);
+    faces.push_back(f);
+  }
+  return faces;
+}
+
+std::vector<std::pair<FH, int>> Mesh::link_faces(const MeshArrays& in, const std::vector<FH>& faces,
+                                                 const Incidence& inc,
+                                                 std::vector<std::pair<int64_t, int64_t>>& boundary_half) {
+  const auto& tris = in.triangles;
+  const size_t n = in.points.size();
+  std::vector<std::pair<FH, int>> leaving(n, {FH(), -1});
+  struct End {  // a half-edge at vertex a: its other end, its triangle, the index opposite it
+    int64_t v, t;
+    int k;
+    bool operator<(const End& o) const { return v < o.v || (v == o.v && t < o.t); }
+  };
+  std::vector<End> outs, ins;
+  // a half-edge used twice in the same direction: the first (triangle, index) in triangle
+  // order that repeats one of an earlier triangle
+  std::array<int64_t, 4> repeat{INT64_MAX, 0, 0, 0};  // (t, k, a, b)
+  for (size_t a = 0; a < n; ++a) {
+    construction_poll((int64_t)a);
+    outs.clear(), ins.clear();
+    for (int64_t j = inc.start[a]; j < inc.start[a + 1]; ++j) {
+      const int64_t u = inc.tri[j];
+      const auto& t = tris[u];
+      const int i = t[0] == (int64_t)a ? 0 : t[1] == (int64_t)a ? 1 : 2;
+      outs.push_back({t[ccw(i)], u, cw(i)});  // a -> t[ccw(i)], opposite cw(i)
+      ins.push_back({t[cw(i)], u, ccw(i)});   // t[cw(i)] -> a, opposite ccw(i)
+    }
+    std::sort(outs.begin(), outs.end());
+    std::sort(ins.begin(), ins.end());
+    bool twice = false;
+    for (size_t i = 1; i < outs.size(); ++i)
+      if (outs[i].v == outs[i - 1].v) {
+        twice = true;
+        if (std::make_pair(outs[i].t, (int64_t)outs[i].k) < std::make_pair(repeat[0], repeat[1]))
+          repeat = {outs[i].t, outs[i].k, (int64_t)a, outs[i].v};
+      }
+    if (twice) continue;
+    // the twin of a -> h is h -> a, in the same ball
+    size_t w = 0;
+    for (const End& o : outs) {
+      while (w < ins.size() && ins[w].v < o.v) ++w;
+      if (w < ins.size() && ins[w].v == o.v) {
+        faces[o.t]->set_neighbor(o.k, faces[ins[w].t]);
+        continue;
+      }
+      if (leaving[a].second < 0) leaving[a] = {faces[o.t], o.k};
+      boundary_half.push_back({(int64_t)a, o.v});
     }
   }
-  return half;
+  if (repeat[0] != INT64_MAX)
+    throw std::invalid_argument("edge (" + std::to_string(repeat[2]) + ", " + std::to_string(repeat[3]) +
+                                ") is used twice in the same direction: the mesh is "
+                                "non-manifold or not consistently oriented");
+  return leaving;
 }
 
 void Mesh::close_loop(const std::vector<int64_t>& loop, const Boundary& boundary,
-                      const std::vector<Vec2>& points, HalfEdgeMap& half, bool derive) {
+                      const std::vector<Vec2>& points, const std::vector<std::pair<FH, int>>& leaving,
+                      bool derive) {
   VH g = tds.create_vertex();
   g->info().ghost = true;
   g->info().id = (int64_t)by_id.size();
   by_id.push_back(g);
-  for (size_t k = 0; k < loop.size(); ++k) {
+  // ghost face k = (b, a, g) on boundary edge a -> b = loop[k] -> loop[k + 1]: across
+  // b -> a the real face, across a -> g ghost face k - 1, across g -> b ghost face k + 1
+  const size_t m = loop.size();
+  std::vector<FH> ghosts(m);
+  for (size_t k = 0; k < m; ++k) {
     const int64_t a = loop[k], b = boundary.next[a];
-    FH f = tds.create_face(by_id[b], by_id[a], g);
-    f->info() = -1;
-    g->set_face(f);
-    half.emplace(std::make_pair(b, a), std::make_pair(f, 2));
-    half.emplace(std::make_pair(a, g->info().id), std::make_pair(f, 0));
-    half.emplace(std::make_pair(g->info().id, b), std::make_pair(f, 1));
+    ghosts[k] = tds.create_face(by_id[b], by_id[a], g);
+    ghosts[k]->info() = -1;
+    const auto [real, i] = leaving[a];
+    if (i < 0 || real->vertex(cw(i)) != by_id[b]) throw MeshTopologyError("internal: unmatched half-edge");
+    ghosts[k]->set_neighbor(2, real);
+    real->set_neighbor(i, ghosts[k]);
+  }
+  g->set_face(ghosts[m - 1]);  // the last one made, as the circulators always began
+  for (size_t k = 0; k < m; ++k) {
+    ghosts[k]->set_neighbor(0, ghosts[(k + m - 1) % m]);
+    ghosts[k]->set_neighbor(1, ghosts[(k + 1) % m]);
   }
   if (!derive) return;  // apply_curves classifies the boundary vertices
   // Corners: boundary vertices where the boundary turns; the segments run between them.
-  const size_t m = loop.size();
   std::vector<size_t> corner_pos;
   for (size_t k = 0; k < m; ++k)
     if (boundary.kind[loop[k]] == 2) {

@@ -32,6 +32,7 @@
 #include <thread>
 
 #include "driver.hpp"
+#include "relocate.hpp"
 #include "operations.hpp"
 
 namespace anisoadapt {
@@ -55,27 +56,13 @@ struct Work {
   std::unordered_map<uint64_t, int64_t> constrained;
 };
 
-// Vertex -> its triangles.
-struct Stars {
-  std::vector<int64_t> start, tris;
-  Stars(size_t n, const std::vector<Tri>& t) : start(n + 1, 0), tris(3 * t.size()) {
-    for (const Tri& x : t)
-      for (int k = 0; k < 3; ++k) ++start[x[k] + 1];
-    for (size_t v = 0; v < n; ++v) start[v + 1] += start[v];
-    std::vector<int64_t> at(start.begin(), start.end() - 1);
-    for (size_t i = 0; i < t.size(); ++i)
-      for (int k = 0; k < 3; ++k) tris[at[t[i][k]]++] = (int64_t)i;
-  }
-  size_t vertices() const { return start.size() - 1; }
-};
-
 int index_in(const Tri& t, int64_t v) { return t[0] == v ? 0 : t[1] == v ? 1 : 2; }
 
 // nb[t][k]: the triangle across the edge opposite to vertex k of t (-1: boundary),
 // found on first use (a zone touches a small part of a large mesh).
 class Adjacency {
  public:
-  Adjacency(const std::vector<Tri>& t, const Stars& s) : t_(t), s_(s), nb_(t.size()), done_(t.size(), 0) {}
+  Adjacency(const std::vector<Tri>& t, const Incidence& s) : t_(t), s_(s), nb_(t.size()), done_(t.size(), 0) {}
   const Tri& operator[](int64_t i) const {
     if (!done_[i]) fill(i);
     return nb_[i];
@@ -87,7 +74,7 @@ class Adjacency {
       const int64_t a = t_[i][ccw(k)], b = t_[i][cw(k)];
       int64_t found = -1;
       for (int64_t j = s_.start[a]; j < s_.start[a + 1] && found < 0; ++j) {
-        const int64_t u = s_.tris[j];
+        const int64_t u = s_.tri[j];
         if (u != i && (t_[u][0] == b || t_[u][1] == b || t_[u][2] == b)) found = u;
       }
       nb_[i][k] = found;
@@ -95,7 +82,7 @@ class Adjacency {
     done_[i] = 1;
   }
   const std::vector<Tri>& t_;
-  const Stars& s_;
+  const Incidence& s_;
   mutable std::vector<Tri> nb_;
   mutable std::vector<char> done_;
 };
@@ -142,21 +129,35 @@ std::vector<int> hilbert_parts(const MeshArrays& m, int parts) {
   return part;
 }
 
+// mixed[v]: v's triangles are not all of one part (only such a vertex can end a cut or
+// be pinched).
+std::vector<char> mixed_vertices(const Incidence& s, const std::vector<int>& part) {
+  std::vector<char> mixed(s.start.size() - 1, 0);
+  for (size_t v = 0; v + 1 < s.start.size(); ++v)
+    for (int64_t j = s.start[v] + 1; j < s.start[v + 1] && !mixed[v]; ++j)
+      mixed[v] = part[s.tri[j]] != part[s.tri[s.start[v]]];
+  return mixed;
+}
+
 // Gives the whole star of a vertex to one part wherever a part's triangles around it form
 // more than one fan (a part's mesh must be manifold); false if that has not settled
 // after kPinchRounds sweeps. Triangles of part -1 are not remeshed and may be taken.
-bool fix_pinches(const std::vector<Tri>& t, const Stars& s, const Adjacency& nb, std::vector<int>& part) {
+bool fix_pinches(const std::vector<Tri>& t, const Incidence& s, const Adjacency& nb, std::vector<int>& part) {
   std::vector<std::pair<int, int>> starts;  // (part, fans starting at the vertex)
+  const std::vector<char> mixed = mixed_vertices(s, part);
+  std::vector<int64_t> todo, next;
+  for (size_t v = 0; v < mixed.size(); ++v)
+    if (mixed[v]) todo.push_back((int64_t)v);
   for (int round = 0; round < kPinchRounds; ++round) {
-    bool changed = false;
-    for (size_t v = 0; v < s.vertices(); ++v) {
+    next.clear();
+    for (int64_t v : todo) {
       starts.clear();
       for (int64_t j = s.start[v]; j < s.start[v + 1]; ++j) {
-        const int64_t u = s.tris[j];
+        const int64_t u = s.tri[j];
         const int p = part[u];
         if (p < 0) continue;
         // a fan of p starts at u if the triangle across u's edge (v, next) is not p's
-        const int64_t o = nb[u][cw(index_in(t[u], (int64_t)v))];
+        const int64_t o = nb[u][cw(index_in(t[u], v))];
         const int start = o < 0 || part[o] != p;
         auto it = std::find_if(starts.begin(), starts.end(), [p](const auto& e) { return e.first == p; });
         if (it == starts.end()) starts.push_back({p, start});
@@ -166,10 +167,15 @@ bool fix_pinches(const std::vector<Tri>& t, const Stars& s, const Adjacency& nb,
       for (const auto& [p, n] : starts)
         if (n > 1) pinched = std::min(pinched, p);
       if (pinched == INT_MAX) continue;
-      for (int64_t j = s.start[v]; j < s.start[v + 1]; ++j) part[s.tris[j]] = pinched;
-      changed = true;
+      for (int64_t j = s.start[v]; j < s.start[v + 1]; ++j) {  // its neighbours may now be pinched
+        part[s.tri[j]] = pinched;
+        for (int64_t x : t[s.tri[j]]) next.push_back(x);
+      }
     }
-    if (!changed) return true;
+    if (next.empty()) return true;
+    std::sort(next.begin(), next.end());
+    next.erase(std::unique(next.begin(), next.end()), next.end());
+    todo.swap(next);
   }
   return false;
 }
@@ -191,22 +197,20 @@ struct Part {
 // The parts of `w` (part[t] for each triangle, -1: stays as it is), numbered 0..count-1.
 // cut[v] is set for the vertices on an edge between two parts (or a part and the rest);
 // `cut_edges` receives those edges once each.
-std::vector<Part> build_parts(const Work& w, const Adjacency& nb, const std::vector<int>& part, int count,
-                              const std::vector<Curve>& curves, long long max_vertices, std::vector<char>& cut,
+std::vector<Part> build_parts(const Work& w, const Adjacency& nb, const std::vector<char>& mixed,
+                              const std::vector<int>& part, int count, const std::vector<Curve>& curves,
+                              long long max_vertices, std::vector<char>& cut,
                               std::vector<std::array<int64_t, 2>>& cut_edges) {
   const auto& t = w.m.triangles;
   std::vector<std::vector<int64_t>> members(count);
-  std::vector<double> weight(count, 0.0);
+  for (size_t i = 0; i < t.size(); ++i)
+    if (part[i] >= 0) members[part[i]].push_back((int64_t)i);
   double total = 0.0;
-  for (size_t i = 0; i < t.size(); ++i) {
-    if (part[i] < 0) continue;
-    members[part[i]].push_back((int64_t)i);
-    const double p = predicted(w.m, i);
-    weight[part[i]] += p;
-    total += p;
-  }
+  for (const auto& m : members) total += (double)m.size();
   std::vector<Part> parts(count);
   std::vector<int64_t> local(w.m.points.size(), -1);
+  std::vector<char> on_constrained(w.m.points.size(), 0);
+  for (const auto& [key, c] : w.constrained) on_constrained[key >> 32] = on_constrained[key & 0xFFFFFFFFu] = 1;
   cut.assign(w.m.points.size(), 0);
   for (int p = 0; p < count; ++p) {
     Part& out = parts[p];
@@ -218,13 +222,18 @@ std::vector<Part> build_parts(const Work& w, const Adjacency& nb, const std::vec
       out.in.triangles.push_back({local[t[u][0]], local[t[u][1]], local[t[u][2]]});
       if (!w.labels.empty()) out.geometry.labels.push_back(w.labels[u]);
       for (int k = 0; k < 3; ++k) {
-        const int64_t a = t[u][ccw(k)], b = t[u][cw(k)], o = nb[u][k];
+        // only an edge between two mixed vertices can be a cut, only one between two
+        // vertices of constrained edges constrained
+        const int64_t a = t[u][ccw(k)], b = t[u][cw(k)];
+        const bool maybe_cut = mixed[a] && mixed[b], maybe_constrained = on_constrained[a] && on_constrained[b];
+        if (!maybe_cut && !maybe_constrained) continue;
+        const int64_t o = nb[u][k];
         if (o >= 0 && part[o] != p) {  // a cut: frozen
           cut[a] = cut[b] = 1;
           if (a < b || part[o] < 0) cut_edges.push_back({a, b});
           continue;
         }
-        if (o >= 0 && a > b) continue;  // an inner edge, listed from its other side
+        if (!maybe_constrained || (o >= 0 && a > b)) continue;  // an inner edge is listed from its smaller end
         const uint64_t key = Mesh::edge_key(a, b);
         const auto it = w.constrained.find(key);
         if (it == w.constrained.end()) continue;
@@ -237,7 +246,7 @@ std::vector<Part> build_parts(const Work& w, const Adjacency& nb, const std::vec
     out.geometry.with_curves = true;
     out.geometry.complete = false;
     out.max_vertices =
-        std::max((long long)out.global.size() + 3, (long long)std::ceil(max_vertices * weight[p] / total));
+        std::max((long long)out.global.size() + 3, (long long)std::ceil(max_vertices * members[p].size() / total));
   }
   return parts;
 }
@@ -373,8 +382,8 @@ Work merge(Work& w, const std::vector<int>& part, std::vector<Part>& parts, cons
 }
 
 // The zone within kZoneRings vertex rings of `seeds`: part 0, the rest -1.
-std::vector<int> zone(const std::vector<Tri>& t, const Stars& s, const std::vector<int64_t>& seeds) {
-  std::vector<char> reached(s.vertices(), 0);
+std::vector<int> zone(const std::vector<Tri>& t, const Incidence& s, const std::vector<int64_t>& seeds) {
+  std::vector<char> reached((s.start.size() - 1), 0);
   std::vector<int> part(t.size(), -1);
   std::vector<int64_t> front = seeds, next;
   for (int64_t v : front) reached[v] = 1;
@@ -382,7 +391,7 @@ std::vector<int> zone(const std::vector<Tri>& t, const Stars& s, const std::vect
     next.clear();
     for (int64_t v : front)
       for (int64_t j = s.start[v]; j < s.start[v + 1]; ++j) {
-        const int64_t u = s.tris[j];
+        const int64_t u = s.tri[j];
         if (part[u] == 0) continue;
         part[u] = 0;
         for (int k = 0; k < 3; ++k)
@@ -393,9 +402,10 @@ std::vector<int> zone(const std::vector<Tri>& t, const Stars& s, const std::vect
   return part;
 }
 
-// Each part split into its connected pieces (through edges), numbered 0..count-1 in the
-// order of their first triangle; returns the count.
-int split_components(const Adjacency& nb, std::vector<int>& part) {
+// Each part split into its connected pieces, numbered 0..count-1 in the order of their
+// first triangle; returns the count. (Through vertices: once no part is pinched, two
+// triangles of a part that share a vertex are joined through edges around it.)
+int split_components(const std::vector<Tri>& t, const Incidence& s, std::vector<int>& part) {
   std::vector<int> piece(part.size(), -1);
   std::vector<int64_t> stack;
   int count = 0;
@@ -406,10 +416,11 @@ int split_components(const Adjacency& nb, std::vector<int>& part) {
     while (!stack.empty()) {
       const int64_t u = stack.back();
       stack.pop_back();
-      for (int k = 0; k < 3; ++k) {
-        const int64_t o = nb[u][k];
-        if (o >= 0 && part[o] == part[u] && piece[o] < 0) piece[o] = count, stack.push_back(o);
-      }
+      for (int64_t v : t[u])
+        for (int64_t j = s.start[v]; j < s.start[v + 1]; ++j) {
+          const int64_t o = s.tri[j];
+          if (part[o] == part[u] && piece[o] < 0) piece[o] = count, stack.push_back(o);
+        }
     }
     ++count;
   }
@@ -438,7 +449,7 @@ void add_stats(RemeshStats& total, const RemeshStats& s, bool first_pass) {
 // vertex, and every triangle; vertex ranges on `threads` threads.
 void fill_histograms(const Work& w, const RemeshOptions& opts, int threads, RemeshStats& stats) {
   const MeshArrays& m = w.m;
-  const Stars s(m.points.size(), m.triangles);
+  const Incidence s(m.points.size(), m.triangles);
   const int n = std::max(1, threads);
   std::vector<RemeshStats> part(n);
   std::vector<long long> edges(n, 0), in_range(n, 0);
@@ -446,11 +457,11 @@ void fill_histograms(const Work& w, const RemeshOptions& opts, int threads, Reme
     RemeshStats& h = part[k];
     h.min_length = 1e300, h.max_length = 0.0, h.min_quality = 1e300;
     std::vector<int64_t> others;
-    const size_t lo = s.vertices() * k / n, hi = s.vertices() * (k + 1) / n;
+    const size_t lo = (s.start.size() - 1) * k / n, hi = (s.start.size() - 1) * (k + 1) / n;
     for (size_t a = lo; a < hi; ++a) {
       others.clear();
       for (int64_t j = s.start[a]; j < s.start[a + 1]; ++j)
-        for (int64_t b : m.triangles[s.tris[j]])
+        for (int64_t b : m.triangles[s.tri[j]])
           if (b > (int64_t)a) others.push_back(b);
       std::sort(others.begin(), others.end());
       others.erase(std::unique(others.begin(), others.end()), others.end());
@@ -519,16 +530,18 @@ enum class Refined { none, some, too_many };
 // (a curve bulging past a centroid) is left as it is. part (and w.labels, w.constrained)
 // follow: each new triangle takes its old triangle's. More than max_pieces new vertices:
 // too_many, and w is left as it was.
-Refined refine_cuts(Work& w, std::vector<int>& part, const Adjacency& nb, const std::vector<Curve>& curves,
-                    const RemeshOptions& opts, double max_pieces) {
+Refined refine_cuts(Work& w, std::vector<int>& part, const Adjacency& nb, const std::vector<char>& mixed,
+                    const std::vector<Curve>& curves, const RemeshOptions& opts, double max_pieces) {
   std::vector<std::pair<uint64_t, std::vector<NewPoint>>> found;  // in the order met
   size_t pieces = 0;
   const size_t nt = w.m.triangles.size();
   std::vector<size_t> touched;  // triangles on a split cut
   for (size_t i = 0; i < nt; ++i)
     for (int k = 0; k < 3 && part[i] >= 0; ++k) {
-      const int64_t a = w.m.triangles[i][ccw(k)], b = w.m.triangles[i][cw(k)], o = nb[i][k];
-      if (o < 0 || part[o] == part[i] || a > b) continue;
+      const int64_t a = w.m.triangles[i][ccw(k)], b = w.m.triangles[i][cw(k)];
+      if (a > b || !mixed[a] || !mixed[b]) continue;
+      const int64_t o = nb[i][k];
+      if (o < 0 || part[o] == part[i]) continue;
       std::vector<NewPoint> pts;
       bisect(w.m.points[a], w.m.metric[a], w.m.points[b], w.m.metric[b], opts, pts, 0);
       if (pts.empty()) continue;
@@ -631,7 +644,7 @@ enum class Step { done, no_partition, long_cuts };
 
 // One step: the parts of `w` remeshed on threads and merged back; w is untouched unless
 // done (no manifold partition; cuts asking for more than max_pieces new vertices).
-Step remesh_step(Work& w, std::vector<int> part, const Adjacency& nb_in, const Stars& s, double max_pieces,
+Step remesh_step(Work& w, std::vector<int> part, const Adjacency& nb_in, const Incidence& s, double max_pieces,
                  const std::vector<Curve>& curves, const RemeshOptions& opts, int threads,
                  const std::function<bool()>& should_stop, std::atomic<bool>& stop, RemeshStats& stats,
                  bool first_pass, std::vector<int64_t>& cut_vertices,
@@ -639,22 +652,23 @@ Step remesh_step(Work& w, std::vector<int> part, const Adjacency& nb_in, const S
   auto t0 = Clock::now();
   if (!fix_pinches(w.m.triangles, s, nb_in, part)) return Step::no_partition;
   // (nb_in is not used once refine_cuts has changed the triangles it reads)
-  std::unique_ptr<Stars> refined_stars;
+  std::unique_ptr<Incidence> refined_stars;
   std::unique_ptr<Adjacency> refined;
-  const Refined r = refine_cuts(w, part, nb_in, curves, opts, max_pieces);
+  const Refined r = refine_cuts(w, part, nb_in, mixed_vertices(s, part), curves, opts, max_pieces);
   if (r == Refined::too_many) return Step::long_cuts;
   if (r == Refined::some) {
-    refined_stars = std::make_unique<Stars>(w.m.points.size(), w.m.triangles);
+    refined_stars = std::make_unique<Incidence>(w.m.points.size(), w.m.triangles);
     refined = std::make_unique<Adjacency>(w.m.triangles, *refined_stars);
   }
   const Adjacency& nb = refined ? *refined : nb_in;
-  const int count = split_components(nb, part);
+  const Incidence& balls = refined ? *refined_stars : s;
+  const int count = split_components(w.m.triangles, balls, part);
   std::vector<char> cut;
   std::vector<std::array<int64_t, 2>> cut_edges;
   long long outside = 0;
   for (int p : part) outside += p < 0;
   const long long cap = first_pass ? opts.max_vertices : std::max(3LL, opts.max_vertices - outside / 2);
-  std::vector<Part> parts = build_parts(w, nb, part, count, curves, cap, cut, cut_edges);
+  std::vector<Part> parts = build_parts(w, nb, mixed_vertices(balls, part), part, count, curves, cap, cut, cut_edges);
   for (const auto& e : cut_edges) cut_segments.push_back(segment(w.m, e));
   if (!first_pass)
     for (const Part& p : parts) stats.zone_triangles += (long long)p.in.triangles.size();
@@ -690,7 +704,7 @@ int remesh_parts_count(const MeshArrays& in, const RemeshOptions& opts) {
   return (int)std::min<double>(threads, std::floor(total / kMinPartTriangles));
 }
 
-void remesh_parallel(const MeshArrays& in, const RemeshOptions& opts, RemeshStats& stats,
+void remesh_parallel(const MeshArrays& in, const RemeshOptions& opts, int parts, RemeshStats& stats,
                      const std::function<bool()>& should_stop, const OutputAllocator& allocate,
                      const Geometry* geometry, GeometryOut* geometry_out) {
   auto t0 = Clock::now();
@@ -700,13 +714,8 @@ void remesh_parallel(const MeshArrays& in, const RemeshOptions& opts, RemeshStat
   Work w;
   std::vector<Curve> curves;
   {
-    std::unique_ptr<Mesh> whole;
-    try {
-      whole = std::make_unique<Mesh>(in, should_stop, geometry);
-    } catch (const ConstructionInterrupted&) {
-      return_input(in, stats, allocate, geometry, geometry_out);
-      return;
-    }
+    const std::unique_ptr<Mesh> whole = build_or_return_input(in, should_stop, geometry, stats, allocate, geometry_out);
+    if (!whole) return;
     GeometryOut g;
     w.m = whole->to_arrays(&g);
     curves = whole->curves;
@@ -724,9 +733,9 @@ void remesh_parallel(const MeshArrays& in, const RemeshOptions& opts, RemeshStat
   // its metric across an anisotropic layer, whose parts would spend more on their frozen
   // cuts than they save (then the serial loop).
   Step step = Step::long_cuts;
-  int n_parts = remesh_parts_count(in, opts);
+  int n_parts = parts;
   {
-    const Stars s(w.m.points.size(), w.m.triangles);
+    const Incidence s(w.m.points.size(), w.m.triangles);
     const Adjacency nb(w.m.triangles, s);
     for (; n_parts > 1; n_parts /= 2) {
       stats.parts = n_parts;
@@ -745,7 +754,7 @@ void remesh_parallel(const MeshArrays& in, const RemeshOptions& opts, RemeshStat
   }
   if (!stop && !cut_vertices.empty()) {
     t0 = Clock::now();
-    const Stars s(w.m.points.size(), w.m.triangles);
+    const Incidence s(w.m.points.size(), w.m.triangles);
     const Adjacency nb(w.m.triangles, s);
     std::vector<int> part = zone(w.m.triangles, s, cut_vertices);
     stats.seconds_merge += since(t0);

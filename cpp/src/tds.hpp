@@ -55,16 +55,8 @@ struct EdgeConstraint {
 inline int ccw(int i) { return (i + 1) % 3; }
 inline int cw(int i) { return (i + 2) % 3; }
 
-// Half-edge (tail id, head id) -> (face, index of the vertex opposite to it), while the
-// TDS is built.
-struct HalfEdgeKey {
-  size_t operator()(const std::pair<int64_t, int64_t>& k) const {
-    return std::hash<int64_t>()(k.first * 0x9E3779B97F4A7C15LL ^ k.second);
-  }
-};
-using HalfEdgeMap = std::unordered_map<std::pair<int64_t, int64_t>, std::pair<FH, int>, HalfEdgeKey>;
-
 struct Boundary;  // boundary.hpp
+struct Incidence;  // relocate.hpp
 
 // Thrown by the Mesh constructor when its should_stop callback asks to stop (Ctrl-C while a
 // large input is being read): no mesh was built.
@@ -224,10 +216,18 @@ class Mesh {
   // The constructor's steps: the vertices and real faces (their half-edges returned), one
   // boundary loop closed by a ghost vertex (corners and segments marked), and the check
   // that each of the n real vertices has a single fan of faces.
-  HalfEdgeMap create_faces(const MeshArrays& in, const std::vector<int64_t>* labels);
+  std::vector<FH> create_faces(const MeshArrays& in, const std::vector<int64_t>* labels);
+  // Each real face's neighbours across the half-edges whose twin is another triangle's
+  // (both are in the ball of the tail, `inc`); throws if a half-edge is used twice in the
+  // same direction. Returns, per vertex, the face and index of the boundary half-edge
+  // leaving it (index -1: none), and the boundary half-edges (tail, head) sorted.
+  std::vector<std::pair<FH, int>> link_faces(const MeshArrays& in, const std::vector<FH>& faces,
+                                             const Incidence& inc,
+                                             std::vector<std::pair<int64_t, int64_t>>& boundary_half);
   void export_geometry(const std::vector<int64_t>& index, GeometryOut& out) const;
-  void close_loop(const std::vector<int64_t>& loop, const Boundary& boundary,
-                  const std::vector<Vec2>& points, HalfEdgeMap& half, bool derive);
+  // The ghost vertex of a boundary loop, its faces and their adjacency.
+  void close_loop(const std::vector<int64_t>& loop, const Boundary& boundary, const std::vector<Vec2>& points,
+                  const std::vector<std::pair<FH, int>>& leaving, bool derive);
   void check_single_fans(int64_t n);
   // constraints.cpp: the caller's geometry (checked, vertices snapped), or without curves
   // the label interfaces as straight segments between the corners they make.
