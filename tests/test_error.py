@@ -397,3 +397,37 @@ def test_figure_of_merit():
     np.testing.assert_allclose(r[1] / r[0], 2.0)
     with pytest.raises(ValueError):
         figure_of_merit(1e-2, 1000, 0.0)
+
+
+def test_threads_give_the_same_errors_and_only_thread_safe_functions_get_them():
+    """L-infinity chunks on several threads: the same per-triangle errors bit for bit; a plain
+    callable is called from one thread only, one marked thread_safe (as Expression is) from
+    several."""
+    import threading
+
+    from anisoadapt.expression import Expression
+    from anisoadapt.generators import grid
+
+    mesh = grid(0.0, 1.0, 0.0, 1.0, 60, 60)
+    expr = Expression("exp(x) * sin(3*y) + x*y**2")
+    seen = []
+
+    class Plain:
+        def __call__(self, x, y):
+            seen.append(threading.get_ident())
+            return expr(x, y)
+
+    class Safe(Plain):
+        thread_safe = True
+
+    one = interpolation_error(mesh.points, mesh.triangles, expr, order=8, chunk=500, threads=1)[1]
+    two = interpolation_error(mesh.points, mesh.triangles, expr, order=8, chunk=500, threads=2)[1]
+    assert np.array_equal(one, two)
+    interpolation_error(mesh.points, mesh.triangles, Plain(), order=8, chunk=500)
+    assert len(set(seen)) == 1
+    seen.clear()
+    safe = interpolation_error(mesh.points, mesh.triangles, Safe(), order=8, chunk=500, threads=3)[1]
+    assert np.array_equal(safe, one) and len(set(seen)) >= 2  # the vertex values here, the chunks on workers
+    for bad in (0, -1, 1.5, True):
+        with pytest.raises(ValueError, match="threads"):
+            interpolation_error(mesh.points, mesh.triangles, expr, order=8, threads=bad)

@@ -59,13 +59,15 @@ def pair(tmp_path):
     return tmp_path
 
 
-def test_remesh_command_does_not_import_sympy(pair):
+def test_remesh_command_does_not_import_sympy_or_scipy(pair):
     # the CLI's main, as python -m anisoadapt runs it, then what it had imported
     main = "import sys\nfrom anisoadapt.cli import main\nassert main(sys.argv[1:]) == 0\n"
     for argv in (["remesh", "-q", "--mesh-in", "start.mesh", "--metric-in", "start.sol", "--mesh-out", "out.mesh"],
                  ["remesh", "-q", "--mesh-in", "start.mesh", "--mesh-out", "out.vtu", "--ridge-angle", "30"]):
         seen = python(main, *argv, cwd=pair)
         assert not set(seen["heavy"]) & set(NOT_FOR_REMESHING), (argv, seen)
+        # a polygon of few curves needs no scipy (about 1 s and 40 MB of a fresh process)
+        assert not [m for m in seen["heavy"] if m.startswith("scipy")], (argv, seen)
         assert not set(seen["modules"]) & set(ADAPT_ONLY), (argv, seen)
     assert (pair / "out.mesh").is_file() and (pair / "out.sol").is_file() and (pair / "out.vtu").is_file()
     p = subprocess.run([sys.executable, "-m", "anisoadapt", "remesh", "--help"], capture_output=True, text=True,

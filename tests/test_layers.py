@@ -119,12 +119,17 @@ GRAPH = {name: _top_level_imports(name, tree) for name, tree in MODULES.items()}
 #: Where an import inside a function is the design: the package's PEP 562 ``__getattr__``
 #: (the names of `_lazy_exports`).
 LAZY_LOADER = ("anisoadapt", "<computed>")
+#: scipy where the remesh path (Domain.from_mesh of a labelled polygon) may get by without
+#: it: imported by the functions that need it (tests/test_imports.py: a remesh of a
+#: labelled rectangle imports no scipy, about 1 s and 40 MB of a fresh process).
+DEFERRED = {("anisoadapt.domain", "scipy.spatial"), ("anisoadapt.curves", "scipy.spatial"),
+            ("anisoadapt.domain_readers", "scipy.sparse"), ("anisoadapt.domain_readers", "scipy.sparse.csgraph")}
 
 
 @pytest.mark.parametrize("name", sorted(MODULES))
 def test_no_import_inside_a_function(name):
     bad = [(line, mod) for line, mod in _function_imports(MODULES[name])
-           if mod.split(".")[0] not in OPTIONAL and (name, mod) != LAZY_LOADER]
+           if mod.split(".")[0] not in OPTIONAL and (name, mod) != LAZY_LOADER and (name, mod) not in DEFERRED]
     assert not bad, f"{name} imports inside functions (line, module): {bad}"
 
 

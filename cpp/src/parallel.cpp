@@ -30,6 +30,9 @@
 #include <mutex>
 #include <numeric>
 #include <thread>
+#ifdef __GLIBC__
+#include <malloc.h>
+#endif
 
 #include "driver.hpp"
 #include "relocate.hpp"
@@ -643,13 +646,18 @@ std::array<double, 4> segment(const MeshArrays& m, const std::array<int64_t, 2>&
 enum class Step { done, no_partition, long_cuts };
 
 // One step: the parts of `w` remeshed on threads and merged back; w is untouched unless
-// done (no manifold partition; cuts asking for more than max_pieces new vertices).
-Step remesh_step(Work& w, std::vector<int> part, const Adjacency& nb_in, const Incidence& s, double max_pieces,
+// done (no manifold partition; cuts asking for more than max_pieces new vertices). Once
+// the parts are cut out, the balls `balls_in` and adjacency `nb_own` of w are freed (the
+// merge then holds two meshes at once).
+Step remesh_step(Work& w, std::vector<int> part, std::unique_ptr<Adjacency>& nb_own,
+                 std::unique_ptr<Incidence>& balls_in, double max_pieces,
                  const std::vector<Curve>& curves, const RemeshOptions& opts, int threads,
                  const std::function<bool()>& should_stop, std::atomic<bool>& stop, RemeshStats& stats,
                  bool first_pass, std::vector<int64_t>& cut_vertices,
                  std::vector<std::array<double, 4>>& cut_segments) {
   auto t0 = Clock::now();
+  const Incidence& s = *balls_in;
+  const Adjacency& nb_in = *nb_own;
   if (!fix_pinches(w.m.triangles, s, nb_in, part)) return Step::no_partition;
   // (nb_in is not used once refine_cuts has changed the triangles it reads)
   std::unique_ptr<Incidence> refined_stars;
@@ -669,12 +677,18 @@ Step remesh_step(Work& w, std::vector<int> part, const Adjacency& nb_in, const I
   for (int p : part) outside += p < 0;
   const long long cap = first_pass ? opts.max_vertices : std::max(3LL, opts.max_vertices - outside / 2);
   std::vector<Part> parts = build_parts(w, nb, mixed_vertices(balls, part), part, count, curves, cap, cut, cut_edges);
+  refined.reset(), refined_stars.reset(), nb_own.reset(), balls_in.reset();
   for (const auto& e : cut_edges) cut_segments.push_back(segment(w.m, e));
   if (!first_pass)
     for (const Part& p : parts) stats.zone_triangles += (long long)p.in.triangles.size();
   (first_pass ? stats.seconds_partition : stats.seconds_merge) += since(t0);
   t0 = Clock::now();
   run_parts(parts, opts, threads, should_stop, stop);
+#ifdef __GLIBC__
+  // the parts' meshes were freed in the workers' malloc arenas, which glibc keeps: given
+  // back, so that the merge's arrays do not come on top of them (peak memory)
+  malloc_trim(0);
+#endif
   (first_pass ? stats.seconds_parts : stats.seconds_zone) += since(t0);
   t0 = Clock::now();
   for (const Part& p : parts) add_stats(stats, p.stats, first_pass);
@@ -735,8 +749,8 @@ void remesh_parallel(const MeshArrays& in, const RemeshOptions& opts, int parts,
   Step step = Step::long_cuts;
   int n_parts = parts;
   {
-    const Incidence s(w.m.points.size(), w.m.triangles);
-    const Adjacency nb(w.m.triangles, s);
+    auto s = std::make_unique<Incidence>(w.m.points.size(), w.m.triangles);
+    auto nb = std::make_unique<Adjacency>(w.m.triangles, *s);
     for (; n_parts > 1; n_parts /= 2) {
       stats.parts = n_parts;
       stats.seconds_partition += since(t0);
@@ -754,9 +768,9 @@ void remesh_parallel(const MeshArrays& in, const RemeshOptions& opts, int parts,
   }
   if (!stop && !cut_vertices.empty()) {
     t0 = Clock::now();
-    const Incidence s(w.m.points.size(), w.m.triangles);
-    const Adjacency nb(w.m.triangles, s);
-    std::vector<int> part = zone(w.m.triangles, s, cut_vertices);
+    auto s = std::make_unique<Incidence>(w.m.points.size(), w.m.triangles);
+    auto nb = std::make_unique<Adjacency>(w.m.triangles, *s);
+    std::vector<int> part = zone(w.m.triangles, *s, cut_vertices);
     stats.seconds_merge += since(t0);
     std::vector<int64_t> border;
     if (remesh_step(w, std::move(part), nb, s, HUGE_VAL, curves, opts, threads, should_stop, stop, stats, false,

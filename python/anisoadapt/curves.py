@@ -17,7 +17,6 @@ Newton for splines).
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 TWO_PI = 2.0 * np.pi
 #: Gauss-Legendre rule on [0, 1] with 4 points (exact for degree 7: a cubic's x y' terms).
@@ -364,6 +363,8 @@ class Spline(Curve):
             u = np.arange(m) / m
             t = (self.knots[:-1, None] + u[None, :] * np.diff(self.knots)[:, None]).ravel()
             t = np.append(t, self.knots[-1])
+            from scipy.spatial import cKDTree  # imported here: lines and arcs never need it
+
             self._search = (t, cKDTree(self.evaluate(t)))
         return self._search
 

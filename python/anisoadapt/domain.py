@@ -21,7 +21,6 @@ import functools
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import ConvexHull, cKDTree
 
 from anisoadapt import domain_readers, fitting
 from anisoadapt.curves import Arc, Curve, Line
@@ -40,6 +39,18 @@ from anisoadapt.polylines import (
     polyline_parameters,
     spacing_parameters,
 )
+
+
+def first_within(points: np.ndarray, tolerance: float) -> np.ndarray:
+    """For each point, the smallest index of the points within `tolerance` of it (itself
+    included): pairwise for up to 1024 points, else by a k-d tree (scipy, imported only
+    then: a remesh of a polygon with few curves imports no scipy)."""
+    if len(points) <= 1024:
+        d2 = np.sum((points[:, None, :] - points[None, :, :]) ** 2, axis=-1)
+        return np.argmax(d2 <= tolerance * tolerance, axis=1)
+    from scipy.spatial import cKDTree
+
+    return np.array([min(g) for g in cKDTree(points).query_ball_point(points, tolerance)])
 
 
 @dataclass(frozen=True)
@@ -225,7 +236,11 @@ class Domain:
         """Largest distance between two points of the domain (from a dense sampling of its
         curves: 1e-5 relative)."""
         p = self._dense_points()
-        h = p[ConvexHull(p).vertices] if len(p) > 500 else p
+        if len(p) > 1024:  # the same maximum over the hull's vertices
+            from scipy.spatial import ConvexHull  # imported here: a polygon of few curves needs none
+
+            p = p[ConvexHull(p).vertices]
+        h = p
         d = h[:, None, :] - h[None, :, :]
         return float(np.sqrt(np.max(np.sum(d * d, axis=-1))))
 
@@ -348,8 +363,7 @@ class Domain:
         """Points and segments of a polyline of every curve, with the curve of each segment;
         curve ends that coincide are one point."""
         ends = np.array([[c.start, c.end] for c in self.curves]).reshape(-1, 2)
-        near = cKDTree(ends).query_ball_point(ends, self._tolerance)
-        corner = np.array([min(g) for g in near])
+        corner = first_within(ends, self._tolerance)
         points, segments, owner = [ends], [], []
         count = len(ends)
         for i, c in enumerate(self.curves):

@@ -11,8 +11,6 @@ import logging
 from pathlib import Path
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 
 from anisoadapt.curves import Arc, Line, Spline
 from anisoadapt.mesh_arrays import edge_keys, find_keys, half_edges
@@ -303,6 +301,9 @@ def from_mesh(mesh, ridge_angle: float, labels):
     n_boundary = int(boundary.sum())
     edge_labels = _mesh_edge_labels(mesh, edges, n_boundary, labels, n)
     if not np.any(edge_labels[:n_boundary]):  # no boundary labels: 1, 2, ... per boundary loop
+        from scipy.sparse import coo_matrix  # imported here: only a mesh without labels needs it
+        from scipy.sparse.csgraph import connected_components
+
         graph = coo_matrix((np.ones(n_boundary), (edges[:n_boundary, 0], edges[:n_boundary, 1])),
                            shape=(len(p), len(p)))
         _, component = connected_components(graph, directed=True, connection="weak")

@@ -24,6 +24,8 @@ from __future__ import annotations
 
 import functools
 import math
+import os
+from concurrent.futures import ThreadPoolExecutor
 from typing import Callable
 
 import numpy as np
@@ -104,6 +106,7 @@ def interpolation_error(
     norm: float | str = np.inf,
     gradient: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
     subdivisions: int | None = None,
+    threads: int | None = None,
 ) -> tuple[float, np.ndarray]:
     """Norm of the P1 interpolation error ``f - Pi_h f``: L-infinity (sampled), Lp or H1.
 
@@ -154,6 +157,12 @@ def interpolation_error(
         Sub-triangles per edge of the composite rule (``>= 1``; ``7 subdivisions^2`` points
         per triangle), for the integral norms only. Default
         `anisoadapt.error_norms.DEFAULT_SUBDIVISIONS` (4).
+    threads : int, optional
+        L-infinity only: the chunks are evaluated on this many threads at once. Default:
+        every core if ``f`` says it may be called from several threads at once (a true
+        attribute ``f.thread_safe``, as `anisoadapt.Expression` has: numpy releases the
+        GIL in its loops), else 1: a plain callable is always called from one thread.
+        The result is the same for any count.
 
     Returns
     -------
@@ -187,13 +196,26 @@ def interpolation_error(
     if m == 0 or k == 0:  # order 1: only the vertices, where the error vanishes
         return 0.0, per_triangle
     chunk = chunk_size(chunk, k, m)
-    _sample_errors(points, triangles, f, fvert, lam, chunk, per_triangle)
+    starts = list(range(0, m, chunk))
+    if threads is None:
+        threads = (os.cpu_count() or 1) if getattr(f, "thread_safe", False) is True else 1
+    if not (isinstance(threads, (int, np.integer)) and not isinstance(threads, bool) and threads >= 1):
+        raise ValueError(f"threads must be an int >= 1, got {threads!r}")
+    groups = [starts[i::threads] for i in range(min(threads, len(starts)))]
+    if len(groups) == 1:
+        _sample_errors(points, triangles, f, fvert, lam, chunk, per_triangle, starts)
+    else:  # disjoint slices of per_triangle; the first error in chunk order is raised
+        with ThreadPoolExecutor(len(groups)) as pool:
+            jobs = [pool.submit(_sample_errors, points, triangles, f, fvert, lam, chunk, per_triangle, g)
+                    for g in groups]
+            for job in jobs:
+                job.result()
     return float(per_triangle.max()), per_triangle
 
 
-def _sample_errors(points, triangles, f, fvert, lam, chunk: int, per_triangle) -> None:
+def _sample_errors(points, triangles, f, fvert, lam, chunk: int, per_triangle, starts) -> None:
     """max |f - Pi_h f| over the lattice `lam` (k, 3) of each triangle, into `per_triangle`
-    (m,), `chunk` triangles per call of f."""
+    (m,), for the chunks of `chunk` triangles beginning at `starts`, one call of f each."""
     m = triangles.shape[0]
     k = lam.shape[0]
     lam_t = np.ascontiguousarray(lam.T)  # (3, k)
@@ -204,7 +226,7 @@ def _sample_errors(points, triangles, f, fvert, lam, chunk: int, per_triangle) -
     xbuf = np.empty((chunk, k), dtype=np.float64)
     ybuf = np.empty((chunk, k), dtype=np.float64)
 
-    for start in range(0, m, chunk):
+    for start in starts:
         stop = min(start + chunk, m)
         c = stop - start
         tri = triangles[start:stop]

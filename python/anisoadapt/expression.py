@@ -11,6 +11,8 @@ refused with a ValueError before sympy sees the expression.
 
 from __future__ import annotations
 
+from typing import ClassVar
+
 import ast
 import operator
 from dataclasses import dataclass
@@ -144,9 +146,12 @@ class Expression:
     Values are computed with numpy's floating-point warnings off: where f is not defined
     (log(0), sqrt(-1)) the result holds inf or NaN, which the callers report with the
     point (`adapt`: "f is not finite at ... vertices, first at (x, y)").
+    An Expression is pure numpy: it may be called from several threads at once
+    (`thread_safe`; `interpolation_error` then evaluates its chunks on every core).
     """
 
     text: str
+    thread_safe: ClassVar[bool] = True
 
     def __post_init__(self):
         expr = parse(self.text)

@@ -19,7 +19,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from anisoadapt import _core
-from anisoadapt.domain import Domain
+from anisoadapt.domain import Domain, first_within
 from anisoadapt.domain_readers import CORNER_TOLERANCE
 from anisoadapt.generators import MAX_ELEMENTS
 from anisoadapt.mesh import Mesh, signed_areas
@@ -104,8 +104,7 @@ def discretise(domain: Domain, spacing: float) -> _Boundary:
     curves = domain.curves
     ends = np.array([[c.start, c.end] for c in curves]).reshape(-1, 2)
     scale = max(float(np.ptp(ends, axis=0).max()), domain.diameter)
-    near = cKDTree(ends).query_ball_point(ends, CORNER_TOLERANCE * scale)
-    rep = np.array([min(g) for g in near])
+    rep = first_within(ends, CORNER_TOLERANCE * scale)
     unique, corner = np.unique(rep, return_inverse=True)
     points, segments, owner, ts = [ends[unique]], [], [], []
     count = len(unique)
