@@ -423,7 +423,7 @@ def test_threads_give_the_same_errors_and_only_thread_safe_functions_get_them():
     one = interpolation_error(mesh.points, mesh.triangles, expr, order=8, chunk=500, threads=1)[1]
     two = interpolation_error(mesh.points, mesh.triangles, expr, order=8, chunk=500, threads=2)[1]
     assert np.array_equal(one, two)
-    interpolation_error(mesh.points, mesh.triangles, Plain(), order=8, chunk=500)
+    interpolation_error(mesh.points, mesh.triangles, Plain(), order=8, chunk=500, threads=3)
     assert len(set(seen)) == 1
     seen.clear()
     safe = interpolation_error(mesh.points, mesh.triangles, Safe(), order=8, chunk=500, threads=3)[1]

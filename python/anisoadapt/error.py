@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import functools
 import math
-import os
 from concurrent.futures import ThreadPoolExecutor
 from typing import Callable
 
@@ -158,11 +157,14 @@ def interpolation_error(
         per triangle), for the integral norms only. Default
         `anisoadapt.error_norms.DEFAULT_SUBDIVISIONS` (4).
     threads : int, optional
-        L-infinity only: the chunks are evaluated on this many threads at once. Default:
-        every core if ``f`` says it may be called from several threads at once (a true
-        attribute ``f.thread_safe``, as `anisoadapt.Expression` has: numpy releases the
-        GIL in its loops), else 1: a plain callable is always called from one thread.
-        The result is the same for any count.
+        L-infinity only: the chunks are evaluated on this many threads at once (default
+        1) if ``f`` says it may be called from several threads at once (a true attribute
+        ``f.thread_safe``, as `anisoadapt.Expression` has: numpy releases the GIL in its
+        loops); a plain callable is always called from one thread. The result is the same
+        for any count. Run with ``OPENBLAS_NUM_THREADS=1`` (or threadpoolctl's limit): the
+        chunks' matrix products otherwise make OpenBLAS's own threads contend with these
+        (measured at 1M triangles, order 16, 2 cores: 2.9 s on 1 thread, 5.2 s on 2; with
+        OPENBLAS_NUM_THREADS=1, 2.5 s and 1.4 s).
 
     Returns
     -------
@@ -197,10 +199,11 @@ def interpolation_error(
         return 0.0, per_triangle
     chunk = chunk_size(chunk, k, m)
     starts = list(range(0, m, chunk))
-    if threads is None:
-        threads = (os.cpu_count() or 1) if getattr(f, "thread_safe", False) is True else 1
+    threads = 1 if threads is None else threads
     if not (isinstance(threads, (int, np.integer)) and not isinstance(threads, bool) and threads >= 1):
         raise ValueError(f"threads must be an int >= 1, got {threads!r}")
+    if getattr(f, "thread_safe", False) is not True:
+        threads = 1
     groups = [starts[i::threads] for i in range(min(threads, len(starts)))]
     if len(groups) == 1:
         _sample_errors(points, triangles, f, fvert, lam, chunk, per_triangle, starts)

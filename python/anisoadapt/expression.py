@@ -147,7 +147,7 @@ class Expression:
     (log(0), sqrt(-1)) the result holds inf or NaN, which the callers report with the
     point (`adapt`: "f is not finite at ... vertices, first at (x, y)").
     An Expression is pure numpy: it may be called from several threads at once
-    (`thread_safe`; `interpolation_error` then evaluates its chunks on every core).
+    (`thread_safe`: `interpolation_error(..., threads=N)` evaluates its chunks on N threads).
     """
 
     text: str
