@@ -62,7 +62,6 @@ from pathlib import Path
 
 import numpy as np
 from checks import Checks  # benchmarks/checks.py, beside this script
-from peers import mmg_binary  # benchmarks/peers.py, beside this script
 from scale import (
     DOMAIN,
     FUNCTIONS,
@@ -72,8 +71,10 @@ from scale import (
     fail_row,
     hessian_integral_fine,
     measure,
+    mmg_or_skip,
     row,
     run,
+    write_start,
 )
 
 CONFIGS = [(1, 1), (1, 2), (2, 2)]  # threads, parts of the call rows
@@ -193,12 +194,8 @@ def main(argv=None) -> int:
 
     from anisoadapt.expression import Expression
     from anisoadapt.generators import grid
-    from anisoadapt.io import write_mesh, write_sol
-    from anisoadapt.metric import linf_metric, pack
 
-    mmg = None if args.no_mmg else mmg_binary()
-    if mmg is None:
-        print("MMG2D: skipped (" + ("--no-mmg" if args.no_mmg else "mmgpy not installed: pip install .[bench]") + ")")
+    mmg = mmg_or_skip(args.no_mmg)
     configs = CONFIGS + (MORE if args.more else [])
     args.output.mkdir(parents=True, exist_ok=True)
     rows = []
@@ -210,8 +207,7 @@ def main(argv=None) -> int:
         h = f.hessian(start.points[:, 0], start.points[:, 1])
         for target in args.targets:
             work = Path(tempfile.mkdtemp(prefix=f"parallel-{name}-{target}-"))
-            write_mesh(start, work / "start.mesh")
-            write_sol(work / "start.sol", pack(linf_metric(start, h, target, gradation=GRADATION, sign_aware=False)))
+            write_start(work, start, h, target)
             rows += target_rows(name, f, I, target, work, configs, mmg, args.timeout)
             shutil.rmtree(work, ignore_errors=True)
             print_rows([r for r in rows if r["function"] == name and r["target"] == target])

@@ -179,6 +179,25 @@ def fail_row(tool, kind, name, target, res) -> dict:
     return {"tool": tool, "kind": kind, "function": name, "target": target, "failed": lines[-1][:200]}
 
 
+def mmg_or_skip(no_mmg: bool) -> str | None:
+    """mmg2d_O3's path, or None, said why (--no-mmg, or mmgpy not installed)."""
+    mmg = None if no_mmg else mmg_binary()
+    if mmg is None:
+        print("MMG2D: skipped (" + ("--no-mmg" if no_mmg else "mmgpy not installed: pip install .[bench]") + ")")
+    return mmg
+
+
+def write_start(work: Path, start, hessian, target: int) -> None:
+    """The start files every tool reads: `start` as work/start.mesh and its exact metric for
+    `target` triangles (Hessian `hessian` at its vertices, gradation GRADATION) as
+    work/start.sol."""
+    from anisoadapt.io import write_mesh, write_sol
+    from anisoadapt.metric import linf_metric, pack
+
+    write_mesh(start, work / "start.mesh")
+    write_sol(work / "start.sol", pack(linf_metric(start, hessian, target, gradation=GRADATION, sign_aware=False)))
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -194,13 +213,8 @@ def main(argv=None) -> int:
 
     from anisoadapt.expression import Expression
     from anisoadapt.generators import grid
-    from anisoadapt.io import write_mesh, write_sol
-    from anisoadapt.metric import linf_metric, pack
 
-    mmg = None if args.no_mmg else mmg_binary()
-    if mmg is None:
-        print("MMG2D: skipped (" + ("--no-mmg" if args.no_mmg else
-              "mmgpy not installed: pip install .[bench]") + ")")
+    mmg = mmg_or_skip(args.no_mmg)
     adapt_targets = args.adapt_targets if args.adapt_targets is not None else list(args.targets)
     args.output.mkdir(parents=True, exist_ok=True)
     rows = []
@@ -212,9 +226,7 @@ def main(argv=None) -> int:
         h = f.hessian(start.points[:, 0], start.points[:, 1])
         for target in args.targets:
             work = Path(tempfile.mkdtemp(prefix=f"scale-{name}-{target}-"))
-            metric = linf_metric(start, h, target, gradation=GRADATION, sign_aware=False)
-            write_mesh(start, work / "start.mesh")
-            write_sol(work / "start.sol", pack(metric))
+            write_start(work, start, h, target)
             # ours, the call alone in a fresh process
             res = run([sys.executable, "-c", CALL, "start.mesh", "start.sol", "call.mesh"], work, args.timeout)
             if res["rc"] == 0:

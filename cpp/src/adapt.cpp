@@ -22,33 +22,18 @@ constexpr double kStallFraction = 0.01;
 constexpr int kStallIterations = 3;
 
 void fill_histograms(const Mesh& mesh, const RemeshOptions& opts, RemeshStats& stats) {
-  stats.length_histogram.fill(0);
-  stats.quality_histogram.fill(0);
-  long long in_range = 0, edges = 0;
-  stats.min_length = 1e300;
-  stats.max_length = 0.0;
-  stats.min_quality = 1e300;
+  Histograms h;
   for (auto e = mesh.tds.edges_begin(); e != mesh.tds.edges_end(); ++e) {
     VH a = e->first->vertex(ccw(e->second)), b = e->first->vertex(cw(e->second));
     if (a->info().ghost || b->info().ghost) continue;
     // the geometric formula's near-equal branch is not exactly symmetric: measure each edge
     // from its smaller id, not in the direction CGAL's edge iterator (face addresses) gives
     if (a->info().id > b->info().id) std::swap(a, b);
-    const double l = mesh.edge_length(a, b);
-    ++edges;
-    in_range += (l >= opts.min_length_desired && l <= opts.max_length_desired);
-    stats.min_length = std::min(stats.min_length, l);
-    stats.max_length = std::max(stats.max_length, l);
-    const int bin = std::min(kHistogramBins - 1, (int)std::floor(l / 0.25));
-    ++stats.length_histogram[bin];
+    h.add_length(mesh.edge_length(a, b), opts);
   }
-  for (auto f = mesh.tds.faces_begin(); f != mesh.tds.faces_end(); ++f) {
-    if (Mesh::is_ghost(f)) continue;
-    const double q = Mesh::face_quality(f);
-    stats.min_quality = std::min(stats.min_quality, q);
-    ++stats.quality_histogram[std::clamp((int)std::floor(q * 10.0), 0, 9)];
-  }
-  stats.fraction_lengths_in_range = edges ? (double)in_range / edges : 1.0;
+  for (auto f = mesh.tds.faces_begin(); f != mesh.tds.faces_end(); ++f)
+    if (!Mesh::is_ghost(f)) h.add_quality(Mesh::face_quality(f));
+  h.write(stats);
 }
 
 template <class F>
@@ -71,16 +56,19 @@ void return_input(const MeshArrays& in, RemeshStats& stats, const OutputAllocato
   std::memcpy(out.points, in.points.data(), in.points.size() * sizeof(Vec2));
   std::memcpy(out.triangles, in.triangles.data(), in.triangles.size() * 3 * sizeof(int64_t));
   std::memcpy(out.metric, in.metric.data(), in.metric.size() * sizeof(Metric2));
-  if (geometry && geometry_out) {
-    geometry_out->labels = geometry->labels;
-    if (geometry_out->labels.empty()) geometry_out->labels.assign(in.triangles.size(), 0);
-    geometry_out->edge_curves.clear();
-    for (auto e : geometry->edge_curves) {
-      if (e[0] > e[1]) std::swap(e[0], e[1]);
-      geometry_out->edge_curves.push_back(e);
-    }
-    std::sort(geometry_out->edge_curves.begin(), geometry_out->edge_curves.end());
+  if (geometry && geometry_out) *geometry_out = unchanged_geometry(*geometry, in.triangles.size());
+}
+
+GeometryOut unchanged_geometry(const Geometry& geometry, size_t n_triangles) {
+  GeometryOut out;
+  out.labels = geometry.labels;
+  if (out.labels.empty()) out.labels.assign(n_triangles, 0);
+  for (auto e : geometry.edge_curves) {
+    if (e[0] > e[1]) std::swap(e[0], e[1]);
+    out.edge_curves.push_back(e);
   }
+  std::sort(out.edge_curves.begin(), out.edge_curves.end());
+  return out;
 }
 
 std::unique_ptr<Mesh> build_or_return_input(const MeshArrays& in, const std::function<bool()>& should_stop,

@@ -94,8 +94,9 @@ struct OnCurve {
 std::vector<OnCurve> incidences(const Mesh& mesh, double mesh_size) {
   std::vector<std::pair<int64_t, int>> pairs;
   for (const auto& [key, c] : mesh.constrained) {
-    pairs.push_back({(int64_t)(key >> 32), c.curve});
-    pairs.push_back({(int64_t)(key & 0xFFFFFFFFu), c.curve});
+    const auto [a, b] = Mesh::edge_ends(key);
+    pairs.push_back({a, c.curve});
+    pairs.push_back({b, c.curve});
   }
   std::sort(pairs.begin(), pairs.end());
   pairs.erase(std::unique(pairs.begin(), pairs.end()), pairs.end());
@@ -143,7 +144,7 @@ void assign_parameters(Mesh& mesh, const std::vector<OnCurve>& on) {
   };
   for (auto& [key, ec] : mesh.constrained) {
     if (ec.curve < 0) continue;
-    const int64_t a = (int64_t)(key >> 32), b = (int64_t)(key & 0xFFFFFFFFu);
+    const auto [a, b] = Mesh::edge_ends(key);
     const OnCurve &oa = find(a, ec.curve), &ob = find(b, ec.curve);
     const auto& ts = inside[ec.curve];
     const Curve& curve = mesh.curves[ec.curve];
@@ -189,7 +190,10 @@ void Mesh::apply_curves(const Geometry& g) {
   for (const Curve& c : curves) curved |= c.kind() != Curve::line;
   if (curved) param.assign(by_id.size(), 0.0);
   std::vector<int> count(n_real_vertices, 0);
-  for (const auto& [key, c] : constrained) ++count[key >> 32], ++count[key & 0xFFFFFFFFu];
+  for (const auto& [key, c] : constrained) {
+    const auto [a, b] = edge_ends(key);
+    ++count[a], ++count[b];
+  }
   // corners and snapped positions, per vertex (its incidences are consecutive in `on`)
   std::vector<std::pair<int64_t, Vec2>> moves;
   for (size_t k = 0, e = 0; k < on.size(); k = e) {

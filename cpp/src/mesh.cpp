@@ -281,7 +281,8 @@ void Mesh::export_geometry(const std::vector<int64_t>& index, GeometryOut& out) 
   out.edge_curves.clear();
   for (const auto& [key, c] : constrained) {
     if (c.curve < 0) continue;  // frozen: not the caller's
-    const int64_t a = index[(int64_t)(key >> 32)], b = index[(int64_t)(key & 0xFFFFFFFFu)];
+    const auto [lo, hi] = edge_ends(key);
+    const int64_t a = index[lo], b = index[hi];
     out.edge_curves.push_back({std::min(a, b), std::max(a, b), (int64_t)c.curve});
   }
   std::sort(out.edge_curves.begin(), out.edge_curves.end());

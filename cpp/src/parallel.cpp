@@ -106,17 +106,14 @@ int resolve_threads(const RemeshOptions& opts) {
 }
 
 // Part of each triangle: Hilbert order of the centroids, cut into `parts` runs of equal
-// predicted output.
-std::vector<int> hilbert_parts(const MeshArrays& m, int parts) {
+// weight (`weights`: the predicted output of each triangle, summing to `total`).
+std::vector<int> hilbert_parts(const MeshArrays& m, std::vector<double> w, double total, int parts) {
   const size_t nt = m.triangles.size();
   std::vector<Point> centroid(nt);
-  std::vector<double> w(nt);
-  double total = 0.0;
   for (size_t i = 0; i < nt; ++i) {
     const Tri& x = m.triangles[i];
     const Vec2 c = (1.0 / 3.0) * (m.points[x[0]] + m.points[x[1]] + m.points[x[2]]);
     centroid[i] = Point(c.x, c.y);
-    total += w[i] = predicted(m, i);
   }
   if (!(total > 0.0)) std::fill(w.begin(), w.end(), 1.0), total = (double)nt;
   std::vector<std::size_t> order(nt);
@@ -213,7 +210,10 @@ std::vector<Part> build_parts(const Work& w, const Adjacency& nb, const std::vec
   std::vector<Part> parts(count);
   std::vector<int64_t> local(w.m.points.size(), -1);
   std::vector<char> on_constrained(w.m.points.size(), 0);
-  for (const auto& [key, c] : w.constrained) on_constrained[key >> 32] = on_constrained[key & 0xFFFFFFFFu] = 1;
+  for (const auto& [key, c] : w.constrained) {
+    const auto [a, b] = Mesh::edge_ends(key);
+    on_constrained[a] = on_constrained[b] = 1;
+  }
   cut.assign(w.m.points.size(), 0);
   for (int p = 0; p < count; ++p) {
     Part& out = parts[p];
@@ -264,10 +264,7 @@ void run_part(Part& part, const RemeshOptions& opts, const std::function<bool()>
       part.out = std::move(part.in);
       part.index.resize(n_in);
       std::iota(part.index.begin(), part.index.end(), 0);
-      part.geometry_out.labels = part.geometry.labels;
-      part.geometry_out.edge_curves = part.geometry.edge_curves;
-      for (auto& e : part.geometry_out.edge_curves)
-        if (e[0] > e[1]) std::swap(e[0], e[1]);
+      part.geometry_out = unchanged_geometry(part.geometry, part.out.triangles.size());
       part.stats.interrupted = true;
       return;
     }
@@ -367,7 +364,8 @@ Work merge(Work& w, const std::vector<int>& part, std::vector<Part>& parts, cons
   for (const Part& pt : parts)
     for (uint64_t key : pt.owned) w.constrained.erase(key);
   for (const auto& [key, c] : w.constrained) {
-    const int64_t a = keep_id[(int64_t)(key >> 32)], b = keep_id[(int64_t)(key & 0xFFFFFFFFu)];
+    const auto [lo, hi] = Mesh::edge_ends(key);
+    const int64_t a = keep_id[lo], b = keep_id[hi];
     if (a < 0 || b < 0) throw MeshTopologyError("internal: a constrained edge of no part was lost");
     r.constrained[Mesh::edge_key(a, b)] = c;
   }
@@ -453,56 +451,34 @@ void add_stats(RemeshStats& total, const RemeshStats& s, bool first_pass) {
 void fill_histograms(const Work& w, const RemeshOptions& opts, int threads, RemeshStats& stats) {
   const MeshArrays& m = w.m;
   const Incidence s(m.points.size(), m.triangles);
+  const size_t nv = s.start.size() - 1, nt = m.triangles.size();
   const int n = std::max(1, threads);
-  std::vector<RemeshStats> part(n);
-  std::vector<long long> edges(n, 0), in_range(n, 0);
+  std::vector<Histograms> part(n);
   auto work = [&](int k) {
-    RemeshStats& h = part[k];
-    h.min_length = 1e300, h.max_length = 0.0, h.min_quality = 1e300;
+    Histograms& h = part[k];
     std::vector<int64_t> others;
-    const size_t lo = (s.start.size() - 1) * k / n, hi = (s.start.size() - 1) * (k + 1) / n;
-    for (size_t a = lo; a < hi; ++a) {
+    for (size_t a = nv * k / n; a < nv * (k + 1) / n; ++a) {
       others.clear();
       for (int64_t j = s.start[a]; j < s.start[a + 1]; ++j)
         for (int64_t b : m.triangles[s.tri[j]])
           if (b > (int64_t)a) others.push_back(b);
       std::sort(others.begin(), others.end());
       others.erase(std::unique(others.begin(), others.end()), others.end());
-      for (int64_t b : others) {
-        const double l = edge_length(opts.edge_length, m.metric[a], m.metric[b], m.points[b] - m.points[a]);
-        ++edges[k];
-        in_range[k] += (l >= opts.min_length_desired && l <= opts.max_length_desired);
-        h.min_length = std::min(h.min_length, l);
-        h.max_length = std::max(h.max_length, l);
-        ++h.length_histogram[std::min(kHistogramBins - 1, (int)std::floor(l / 0.25))];
-      }
+      for (int64_t b : others)
+        h.add_length(edge_length(opts.edge_length, m.metric[a], m.metric[b], m.points[b] - m.points[a]), opts);
     }
-    const size_t t0 = m.triangles.size() * k / n, t1 = m.triangles.size() * (k + 1) / n;
-    for (size_t i = t0; i < t1; ++i) {
+    for (size_t i = nt * k / n; i < nt * (k + 1) / n; ++i) {
       const Tri& x = m.triangles[i];
-      const double q = quality(m.points[x[0]], m.points[x[1]], m.points[x[2]],
-                               maxdet(m.metric[x[0]], m.metric[x[1]], m.metric[x[2]]));
-      h.min_quality = std::min(h.min_quality, q);
-      ++h.quality_histogram[std::clamp((int)std::floor(q * 10.0), 0, 9)];
+      h.add_quality(quality(m.points[x[0]], m.points[x[1]], m.points[x[2]],
+                            maxdet(m.metric[x[0]], m.metric[x[1]], m.metric[x[2]])));
     }
   };
   std::vector<std::thread> pool;
   for (int k = 1; k < n; ++k) pool.emplace_back(work, k);
   work(0);
   for (auto& th : pool) th.join();
-  stats.length_histogram.fill(0);
-  stats.quality_histogram.fill(0);
-  stats.min_length = 1e300, stats.max_length = 0.0, stats.min_quality = 1e300;
-  long long all = 0, inside = 0;
-  for (int k = 0; k < n; ++k) {
-    for (int b = 0; b < kHistogramBins; ++b)
-      stats.length_histogram[b] += part[k].length_histogram[b], stats.quality_histogram[b] += part[k].quality_histogram[b];
-    stats.min_length = std::min(stats.min_length, part[k].min_length);
-    stats.max_length = std::max(stats.max_length, part[k].max_length);
-    stats.min_quality = std::min(stats.min_quality, part[k].min_quality);
-    all += edges[k], inside += in_range[k];
-  }
-  stats.fraction_lengths_in_range = all ? (double)inside / all : 1.0;
+  for (int k = 1; k < n; ++k) part[0].add(part[k]);
+  part[0].write(stats);
 }
 
 // The points where the splits (split_parameter) cut the edge from (pa, ma) to (pb, mb)
@@ -603,9 +579,9 @@ Refined refine_cuts(Work& w, std::vector<int>& part, const Adjacency& nb, const 
     if (c == w.constrained.end()) continue;
     const int64_t curve = c->second;
     w.constrained.erase(c);
-    int64_t prev = (int64_t)(key >> 32);
+    auto [prev, last] = Mesh::edge_ends(key);
     for (size_t k = 0; k <= pts.size(); ++k) {
-      const int64_t next = k < pts.size() ? pts[k] : (int64_t)(key & 0xFFFFFFFFu);
+      const int64_t next = k < pts.size() ? pts[k] : last;
       w.constrained[Mesh::edge_key(prev, next)] = curve;
       prev = next;
     }
@@ -736,8 +712,9 @@ void remesh_parallel(const MeshArrays& in, const RemeshOptions& opts, int parts,
     if (whole->labelled) w.labels = std::move(g.labels);
     for (const auto& e : g.edge_curves) w.constrained[Mesh::edge_key(e[0], e[1])] = e[2];
   }
+  std::vector<double> weights(w.m.triangles.size());
   double asked = 0.0;
-  for (size_t i = 0; i < w.m.triangles.size(); ++i) asked += predicted(w.m, i);
+  for (size_t i = 0; i < weights.size(); ++i) asked += weights[i] = predicted(w.m, i);
   stats = RemeshStats{};
   stats.converged = true;
   std::atomic<bool> stop{false};
@@ -754,7 +731,7 @@ void remesh_parallel(const MeshArrays& in, const RemeshOptions& opts, int parts,
     for (; n_parts > 1; n_parts /= 2) {
       stats.parts = n_parts;
       stats.seconds_partition += since(t0);
-      step = remesh_step(w, hilbert_parts(w.m, n_parts), nb, s, kCutPieces * std::sqrt(n_parts * asked), curves,
+      step = remesh_step(w, hilbert_parts(w.m, weights, asked, n_parts), nb, s, kCutPieces * std::sqrt(n_parts * asked), curves,
                          opts, threads, should_stop, stop, stats, true, cut_vertices, stats.cut_edges);
       if (step == Step::done) break;
       t0 = Clock::now();
@@ -791,8 +768,10 @@ void remesh_parallel(const MeshArrays& in, const RemeshOptions& opts, int parts,
   if (geometry && geometry_out) {
     geometry_out->labels = w.labels.empty() ? std::vector<int64_t>(w.m.triangles.size(), 0) : w.labels;
     geometry_out->edge_curves.clear();
-    for (const auto& [key, c] : w.constrained)
-      geometry_out->edge_curves.push_back({(int64_t)(key >> 32), (int64_t)(key & 0xFFFFFFFFu), c});
+    for (const auto& [key, c] : w.constrained) {
+      const auto [a, b] = Mesh::edge_ends(key);
+      geometry_out->edge_curves.push_back({a, b, c});
+    }
     std::sort(geometry_out->edge_curves.begin(), geometry_out->edge_curves.end());
   }
   stats.seconds_merge += since(t0);

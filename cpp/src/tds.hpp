@@ -163,6 +163,10 @@ class Mesh {
   static uint64_t edge_key(int64_t a, int64_t b) {
     return a < b ? ((uint64_t)a << 32) | (uint64_t)b : ((uint64_t)b << 32) | (uint64_t)a;
   }
+  // The ends (a < b) of the edge of key `key`.
+  static std::pair<int64_t, int64_t> edge_ends(uint64_t key) {
+    return {(int64_t)(key >> 32), (int64_t)(key & 0xFFFFFFFFu)};
+  }
   // The constraint of edge (a, b), or null if it is not constrained.
   const EdgeConstraint* constraint(VH a, VH b) const {
     if (!on_curve(a) || !on_curve(b)) return nullptr;

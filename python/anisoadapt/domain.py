@@ -236,8 +236,8 @@ class Domain:
         """Largest distance between two points of the domain (from a dense sampling of its
         curves: 1e-5 relative)."""
         p = self._dense_points()
-        if len(p) > 1024:  # the same maximum over the hull's vertices
-            from scipy.spatial import ConvexHull  # imported here: a polygon of few curves needs none
+        if len(p) > 1024:  # the same maximum over the hull's vertices (scipy imported only then)
+            from scipy.spatial import ConvexHull
 
             p = p[ConvexHull(p).vertices]
         h = p

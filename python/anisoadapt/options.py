@@ -209,6 +209,10 @@ class RemeshOptions:
     frozen, so no cut remains. The result depends on `parts`, never on `threads`; parts=0
     (default) takes one part per thread (all cores unless `threads` says otherwise) when
     the metric asks for at least 40000 triangles a part, else fewer (one: the serial loop).
+    Any `parts` is lowered (down to one) when the cuts through the input would have to be
+    split into more than 4 sqrt(parts * N) frozen vertices, N the triangles asked for (an
+    input far coarser than its metric across an anisotropic layer); the stats' "parts"
+    says how many were used.
     """
 
     min_length_desired: float = _opt(1.0 / math.sqrt(2.0), "collapse edges shorter than this metric length",
