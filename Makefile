@@ -3,9 +3,11 @@
 PYTHON ?= python3
 # freefem++: BAMG (ffbamg), the second peer of the tests and benchmarks beside MMG2D.
 # libglu1-mesa ... libgomp1: the shared libraries that the gmsh wheel's libgmsh links to.
+# openmpi-bin: mpirun and Open MPI's libmpi, which the mpi4py wheel loads (anisoadapt.parallel).
 APT_PACKAGES := build-essential cmake libcgal-dev libgmp-dev libmpfr-dev libboost-dev \
                 libegl1 libegl-mesa0 libgl1-mesa-dri freefem++ \
-                libglu1-mesa libgl1 libxcursor1 libxft2 libxinerama1 libxrender1 libfontconfig1 libgomp1
+                libglu1-mesa libgl1 libxcursor1 libxft2 libxinerama1 libxrender1 libfontconfig1 libgomp1 \
+                openmpi-bin
 OUT ?= out
 
 .PHONY: all deps install dev demo test test-fast bench clean
@@ -37,8 +39,9 @@ dev: deps
 demo: install
 	$(PYTHON) benchmarks/paper.py --output $(OUT)/paper
 
+# ANISOADAPT_REQUIRE_MPI: the MPI tests fail, not skip, if mpirun or mpi4py is missing.
 test: install
-	$(PYTHON) -m pytest -q -p no:cacheprovider
+	ANISOADAPT_REQUIRE_MPI=1 $(PYTHON) -m pytest -q -p no:cacheprovider
 
 bench: install
 	$(PYTHON) -m pip install --quiet ".[bench]"

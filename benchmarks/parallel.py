@@ -111,6 +111,36 @@ print(json.dumps({"seconds": times[median], "cpu_seconds": cpu[median], "times":
 """
 
 
+# The same under mpirun: rank 0 reads the files, every rank enters anisoadapt.parallel.remesh
+# at a barrier (one call, timed on rank 0; the CPU seconds are summed over the ranks).
+MPI_CALL = r"""
+import json, os, sys, time
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+import numpy as np
+from mpi4py import MPI
+from anisoadapt import parallel
+from anisoadapt.io import read_mesh, read_sol, write_mesh
+comm = MPI.COMM_WORLD
+mesh = metric = None
+if comm.rank == 0:
+    mesh = read_mesh(sys.argv[1]); metric = read_sol(sys.argv[2])
+comm.Barrier()
+t, c = time.perf_counter(), time.process_time()
+out, stats = parallel.remesh(mesh, metric, comm=comm)
+wall = time.perf_counter() - t
+cpu = comm.reduce(time.process_time() - c, root=0)
+if comm.rank == 0:
+    write_mesh(out, sys.argv[3] + ".mesh")
+    np.savez(sys.argv[3] + ".npz", points=out.points, triangles=out.triangles, metric=out.point_data["metric"],
+             **{k: stats[k] for k in ("cut_edges", "zone_edges") if k in stats})
+    print(json.dumps({"seconds": wall, "cpu_seconds": cpu, "times": [wall], "parts_used": stats["parts"],
+                      "phases": stats["seconds"], "zone_triangles": stats.get("zone_triangles", 0)}))
+"""
+MPI_RANKS = [1, 2, 4]  # 4 on 2 cores: oversubscribed (validity, count and r, not speed)
+MPI_CLI_RANKS = [2]
+MPIRUN = ["mpirun", "--allow-run-as-root", "--oversubscribe", "--bind-to", "none"]
+
+
 def qualities(points, triangles, metric) -> np.ndarray:
     """Mean-ratio quality of each triangle in the largest-determinant metric of its vertices."""
     m = metric[triangles]  # (t, 3, 2, 2)
@@ -189,6 +219,7 @@ def main(argv=None) -> int:
     ap.add_argument("--more", action="store_true", help="also the call with 2 threads, 4 parts")
     ap.add_argument("--check-at", type=int, default=1_000_000, help="target of the checks (default 1M, the issue's)")
     ap.add_argument("--no-mmg", action="store_true", help="skip MMG2D even if installed")
+    ap.add_argument("--no-mpi", action="store_true", help="skip the mpirun rows")
     ap.add_argument("--timeout", type=float, default=3600.0, help="per child process, seconds")
     args = ap.parse_args(argv)
 
@@ -196,6 +227,9 @@ def main(argv=None) -> int:
     from anisoadapt.generators import grid
 
     mmg = mmg_or_skip(args.no_mmg)
+    mpi = not args.no_mpi and shutil.which("mpirun") is not None
+    if not mpi:
+        print("no mpirun rows" + ("" if args.no_mpi else " (mpirun not found: make test installs Open MPI)"))
     configs = CONFIGS + (MORE if args.more else [])
     args.output.mkdir(parents=True, exist_ok=True)
     rows = []
@@ -208,7 +242,7 @@ def main(argv=None) -> int:
         for target in args.targets:
             work = Path(tempfile.mkdtemp(prefix=f"parallel-{name}-{target}-"))
             write_start(work, start, h, target)
-            rows += target_rows(name, f, I, target, work, configs, mmg, args.timeout)
+            rows += target_rows(name, f, I, target, work, configs, mmg, mpi, args.timeout)
             shutil.rmtree(work, ignore_errors=True)
             print_rows([r for r in rows if r["function"] == name and r["target"] == target])
     ratios = ratio_rows(rows)
@@ -224,10 +258,10 @@ def main(argv=None) -> int:
     (args.output / "parallel.json").write_text(json.dumps(out, indent=1))
     print(f"\nwrote {args.output / 'parallel.json'} ({out['seconds']:.0f} s; load average "
           f"{out['load_average'][0]:.1f})")
-    return check(rows, ratios, args.functions, args.check_at).report()
+    return check(rows, ratios, args.functions, args.check_at, mpi).report()
 
 
-def target_rows(name, f, I, target, work: Path, configs, mmg, timeout) -> list:
+def target_rows(name, f, I, target, work: Path, configs, mmg, mpi, timeout) -> list:
     """The rows of one function and target, from the start files in `work`."""
     measured = {}  # sha1 of a mesh file: its measurement
 
@@ -236,7 +270,7 @@ def target_rows(name, f, I, target, work: Path, configs, mmg, timeout) -> list:
         res = run(cmd, work, timeout)
         if res["rc"] != 0:
             return {**fail_row(tool, "remesh", name, target, res), **extra}
-        if tool == "ours (call)":
+        if tool in ("ours (call)", "ours (MPI)"):
             extra.update(json.loads(res["stdout"].strip().splitlines()[-1]))
             extra["seam"] = seam_report((work / mesh).with_suffix(".npz")) if extra["parts_used"] > 1 else None
         digest = hashlib.sha1((work / mesh).read_bytes()).hexdigest()
@@ -250,6 +284,13 @@ def target_rows(name, f, I, target, work: Path, configs, mmg, timeout) -> list:
                                 "--metric-in", "start.sol", "--mesh-out", f"cli-{t}-{p}.mesh", "--threads", str(t),
                                 "--parts", str(p)], f"cli-{t}-{p}.mesh", config=f"{t}/{p}", threads=t, parts=p)
              for t, p in CLI_CONFIGS]
+    if mpi:
+        rows += [one("ours (MPI)", [*MPIRUN, "-n", str(n), sys.executable, "-c", MPI_CALL, "start.mesh", "start.sol",
+                                    f"mpi-{n}"], f"mpi-{n}.mesh", config=f"{n}r", ranks=n) for n in MPI_RANKS]
+        rows += [one("MPI CLI", [*MPIRUN, "-n", str(n), sys.executable, "-m", "anisoadapt", "remesh", "-q",
+                                 "--mesh-in", "start.mesh", "--metric-in", "start.sol", "--mesh-out",
+                                 f"mpicli-{n}.mesh"], f"mpicli-{n}.mesh", config=f"{n}r", ranks=n)
+                 for n in MPI_CLI_RANKS]
     if mmg:
         rows.append(one("mmg2d", [mmg, "-v", "-1", "-in", "start.mesh", "-sol", "start.sol", "-out", "mmg.mesh"],
                         "mmg.mesh", config=""))
@@ -293,8 +334,11 @@ def ratio_rows(rows) -> list:
     for r in ok_rows(rows):
         if r["tool"] == "ours (call)" and r["config"] != "1/1":
             label, base = f"call {r['config']}", ("ours (call)", "1/1", "call 1/1")
-        elif r["tool"] == "ours (CLI)":
-            label, base = f"CLI {r['config']}", ("mmg2d", "", "mmg2d")
+        elif r["tool"] in ("ours (CLI)", "MPI CLI"):
+            label = ("CLI " if r["tool"] == "ours (CLI)" else "MPICLI ") + r["config"]
+            base = ("mmg2d", "", "mmg2d")
+        elif r["tool"] == "ours (MPI)" and r["config"] != "1r":
+            label, base = f"MPI {r['config']}", ("ours (MPI)", "1r", "MPI 1r")
         else:
             continue
         b = find(rows, base[0], r["function"], r["target"], base[1])
@@ -345,9 +389,11 @@ R_WITHIN = 0.03  # r of 2/2 against the serial r
 SEAM_MEAN, SEAM_Q01, SEAM_BAND = 0.98, 0.9, 0.01  # near the cuts against the rest (item 2)
 CLI_SPEEDUP = {"2/2": 7.0, "1/1": 4.0}  # MMG2D's whole process / ours (item 3)
 CLI_MEMORY = 1.0  # peak RSS of the 2-thread CLI / MMG2D's
+MPI_SPEEDUP = 1.7  # mpirun -n 2 against -n 1 (item 4)
+MPI_COUNT = 0.01  # -n 4's count against the serial call's
 
 
-def check(rows, ratios, functions, n) -> Checks:
+def check(rows, ratios, functions, n, mpi=True) -> Checks:
     """Issue 18's bars (fixed: the README states no figure of this) at target n; those of
     MMG2D are "not run" without it."""
     c = Checks()
@@ -383,6 +429,21 @@ def check(rows, ratios, functions, n) -> Checks:
             c.at_least(f"{where}: MMG2D process time / CLI {config}", q.get("speedup"), bar=bar)
             if config == "2/2":
                 c.at_most(f"{where}: CLI 2/2 peak RSS / MMG2D's", q.get("memory"), bar=CLI_MEMORY)
+        if not mpi:
+            c.not_run(f"{where}: MPI checks", "no mpirun")
+            continue
+        q = next((q for q in ratios if (q["function"], q["target"], q["row"]) == (name, n, "MPI 2r")), {})
+        c.at_least(f"{where}: MPI call time -n 1 / -n 2", q.get("speedup"), bar=MPI_SPEEDUP)
+        two = find(rows, "ours (MPI)", name, n, "2r")
+        c.at_least(f"{where}: MPI -n 2 gives call 2/2's mesh (1: yes)",
+                   float(two["digest"] == par["digest"]) if two and par else None, bar=1)
+        four = find(rows, "ours (MPI)", name, n, "4r")
+        if four and four["parts_used"] != 4:
+            c.fail(f"{where}: MPI -n 4 used 4 parts", f"the core used {four['parts_used']}")
+        c.at_most(f"{where}: MPI -n 4 count / serial - 1 (abs)",
+                  abs(four["triangles"] / serial["triangles"] - 1) if four and serial else None, bar=MPI_COUNT)
+        c.at_most(f"{where}: r of MPI -n 4 (bar {1 + R_WITHIN:g} x the serial r)",
+                  four.get("r") if serial else None, bar=(1.0 + R_WITHIN) * serial.get("r", 1.0))
     return c
 
 

@@ -111,6 +111,17 @@ py::tuple geometry_result(const GeometryOut& out) {
   return py::make_tuple(labels, edges);
 }
 
+py::list curves_result(const std::vector<Curve>& curves) {
+  py::list out;
+  for (const Curve& c : curves) {
+    const std::vector<double> d = c.data();
+    py::array_t<double> a((py::ssize_t)d.size());
+    if (!d.empty()) std::memcpy(a.mutable_data(), d.data(), d.size() * sizeof(double));
+    out.append(py::make_tuple((int)c.kind(), a));
+  }
+  return out;
+}
+
 void bind_curves(py::module_& m) {
   m.def(
       "curve_evaluate",

@@ -19,6 +19,9 @@ std::unique_ptr<Geometry> geometry_from(const py::object& curves, const py::obje
 // (triangle_labels (m,) int64, edge_curves (k, 3) int64)
 py::tuple geometry_result(const GeometryOut& out);
 
+// The curves as the list of (kind, data (d,) float64) pairs that geometry_from reads.
+py::list curves_result(const std::vector<Curve>& curves);
+
 // _core.curve_evaluate and _core.curve_project.
 void bind_curves(py::module_& m);
 

@@ -18,6 +18,7 @@
 namespace py = pybind11;
 using namespace anisoadapt;
 void bind_locate(py::module_& m);
+void bind_partition(py::module_& m);
 void bind_polish(py::module_& m);
 void bind_triangulate(py::module_& m);
 
@@ -26,22 +27,14 @@ namespace {
 using bindings::F64;
 using bindings::I64;
 using bindings::shape_of;
-
-void require_shape(const py::array& a, const char* name, py::ssize_t cols) {
-  if (a.ndim() != 2 || a.shape(1) != cols)
-    throw std::invalid_argument(std::string(name) + " has shape " + shape_of(a) + ", expected (N, " +
-                                std::to_string(cols) + ")");
-}
-
-template <class T, class A>
-std::vector<T> to_vector(const A& a, const char* name, py::ssize_t cols) {
-  require_shape(a, name, cols);
-  if (sizeof(T) != (size_t)cols * sizeof(typename A::value_type))
-    throw std::logic_error(std::string("internal: row type does not match ") + name);
-  std::vector<T> out(a.shape(0));
-  if (!out.empty()) std::memcpy(out.data(), a.data(), a.size() * sizeof(typename A::value_type));
-  return out;
-}
+using bindings::require_shape;
+using bindings::to_vector;
+using bindings::rows;
+using bindings::vec2_rows;
+using bindings::metric_rows;
+using bindings::mesh_arrays;
+using bindings::stats_dict;
+using Tri = std::array<int64_t, 3>;
 
 template <class T>
 std::vector<T> to_vector1(const py::array_t<T, py::array::c_style | py::array::forcecast>& a,
@@ -53,75 +46,6 @@ std::vector<T> to_vector1(const py::array_t<T, py::array::c_style | py::array::f
 }
 
 using I8 = py::array_t<int8_t, py::array::c_style | py::array::forcecast>;
-
-template <class T>
-py::array_t<typename T::value_type> rows(const std::vector<T>& v, py::ssize_t cols) {
-  py::array_t<typename T::value_type> out({(py::ssize_t)v.size(), cols});
-  if (!v.empty()) std::memcpy(out.mutable_data(), v.data(), v.size() * sizeof(T));
-  return out;
-}
-
-py::array_t<double> vec2_rows(const std::vector<Vec2>& v) {
-  py::array_t<double> out({(py::ssize_t)v.size(), (py::ssize_t)2});
-  if (!v.empty()) std::memcpy(out.mutable_data(), v.data(), v.size() * sizeof(Vec2));
-  return out;
-}
-
-py::array_t<double> metric_rows(const std::vector<Metric2>& v) {
-  py::array_t<double> out({(py::ssize_t)v.size(), (py::ssize_t)3});
-  if (!v.empty()) std::memcpy(out.mutable_data(), v.data(), v.size() * sizeof(Metric2));
-  return out;
-}
-
-using Tri = std::array<int64_t, 3>;
-
-// The arrays of a mesh and its per-vertex metric (packed xx, xy, yy), checked.
-MeshArrays mesh_arrays(const F64& points, const I64& triangles, const F64& metric) {
-  return MeshArrays{to_vector<Vec2>(points, "points", 2), to_vector<Tri>(triangles, "triangles", 3),
-                    to_vector<Metric2>(metric, "metric", 3)};
-}
-
-py::dict stats_dict(const RemeshStats& s) {
-  py::dict d;
-  d["splits"] = s.splits;
-  d["collapses"] = s.collapses;
-  d["swaps"] = s.swaps;
-  d["smooths"] = s.smooths;
-  d["size_splits"] = s.size_splits;
-  d["iterations"] = s.iterations;
-  d["converged"] = s.converged;
-  d["stalled"] = s.stalled;
-  d["capped"] = s.capped;
-  d["length_histogram"] = std::vector<long long>(s.length_histogram.begin(), s.length_histogram.end());
-  d["quality_histogram"] =
-      std::vector<long long>(s.quality_histogram.begin(), s.quality_histogram.begin() + 10);
-  d["min_length"] = s.min_length;
-  d["max_length"] = s.max_length;
-  d["min_quality"] = s.min_quality;
-  d["fraction_lengths_in_range"] = s.fraction_lengths_in_range;
-  py::dict seconds = py::dict(py::arg("split") = s.seconds_split, py::arg("collapse") = s.seconds_collapse,
-                          py::arg("swap") = s.seconds_swap, py::arg("smooth") = s.seconds_smooth,
-                          py::arg("size_split") = s.seconds_size_split);
-  d["seconds"] = seconds;
-  d["interrupted"] = s.interrupted;
-  d["history"] = s.history;  // per iteration: [splits, collapses, swaps, smooths]
-  d["parts"] = s.parts;
-  if (s.parts > 1) {
-    seconds["partition"] = s.seconds_partition;
-    seconds["parts"] = s.seconds_parts;
-    seconds["zone"] = s.seconds_zone;
-    seconds["merge"] = s.seconds_merge;
-    d["zone_triangles"] = s.zone_triangles;
-    auto segments = [](const std::vector<std::array<double, 4>>& v) {
-      py::array_t<double> a({(py::ssize_t)v.size(), (py::ssize_t)4});
-      if (!v.empty()) std::memcpy(a.mutable_data(), v.data(), v.size() * sizeof(v[0]));
-      return a;
-    };
-    d["cut_edges"] = segments(s.cut_edges);
-    d["zone_edges"] = segments(s.zone_edges);
-  }
-  return d;
-}
 
 // A real (float or integer) array as C-contiguous float64; other dtypes are refused
 // rather than cast (forcecast would drop the imaginary part of a complex array).
@@ -197,11 +121,58 @@ py::bytes text_rows(const F64& reals, const I64& integers) {
 
 }  // namespace
 
+namespace anisoadapt::bindings {
+
+py::dict stats_dict(const RemeshStats& s) {
+  py::dict d;
+  d["splits"] = s.splits;
+  d["collapses"] = s.collapses;
+  d["swaps"] = s.swaps;
+  d["smooths"] = s.smooths;
+  d["size_splits"] = s.size_splits;
+  d["iterations"] = s.iterations;
+  d["converged"] = s.converged;
+  d["stalled"] = s.stalled;
+  d["capped"] = s.capped;
+  d["length_histogram"] = std::vector<long long>(s.length_histogram.begin(), s.length_histogram.end());
+  d["quality_histogram"] =
+      std::vector<long long>(s.quality_histogram.begin(), s.quality_histogram.begin() + 10);
+  d["min_length"] = s.min_length;
+  d["max_length"] = s.max_length;
+  d["min_quality"] = s.min_quality;
+  d["fraction_lengths_in_range"] = s.fraction_lengths_in_range;
+  py::dict seconds = py::dict(py::arg("split") = s.seconds_split, py::arg("collapse") = s.seconds_collapse,
+                          py::arg("swap") = s.seconds_swap, py::arg("smooth") = s.seconds_smooth,
+                          py::arg("size_split") = s.seconds_size_split);
+  d["seconds"] = seconds;
+  d["interrupted"] = s.interrupted;
+  d["history"] = s.history;  // per iteration: [splits, collapses, swaps, smooths]
+  d["parts"] = s.parts;
+  if (s.parts > 1) {
+    seconds["partition"] = s.seconds_partition;
+    seconds["parts"] = s.seconds_parts;
+    seconds["zone"] = s.seconds_zone;
+    seconds["merge"] = s.seconds_merge;
+    d["zone_triangles"] = s.zone_triangles;
+    auto segments = [](const std::vector<std::array<double, 4>>& v) {
+      py::array_t<double> a({(py::ssize_t)v.size(), (py::ssize_t)4});
+      if (!v.empty()) std::memcpy(a.mutable_data(), v.data(), v.size() * sizeof(v[0]));
+      return a;
+    };
+    d["cut_edges"] = segments(s.cut_edges);
+    d["zone_edges"] = segments(s.zone_edges);
+  }
+  return d;
+}
+
+}  // namespace anisoadapt::bindings
+
 PYBIND11_MODULE(_core, m) {
   m.doc() = "anisoadapt C++ core: metric-based remeshing on CGAL's TDS_2";
   static py::exception<MeshTopologyError> topo(m, "MeshTopologyError", PyExc_RuntimeError);
   static_assert(sizeof(Vec2) == 2 * sizeof(double) && sizeof(Metric2) == 3 * sizeof(double));
   bind_locate(m);
+  bind_partition(m);
   bind_polish(m);
   bindings::bind_curves(m);
   bind_triangulate(m);
@@ -252,14 +223,8 @@ PYBIND11_MODULE(_core, m) {
         py::array_t<double> m_out;
         {
           py::gil_scoped_release release;
-          // Ctrl-C: take the GIL briefly to let Python run its signal handlers; a raised
-          // KeyboardInterrupt is cleared here and reported as stats["interrupted"].
-          auto stop = [] {
-            py::gil_scoped_acquire acquire;
-            if (PyErr_CheckSignals() == 0) return false;
-            PyErr_Clear();
-            return true;
-          };
+          // Ctrl-C: stats["interrupted"]
+          const std::function<bool()> stop = bindings::python_interrupted;
           // The result is written straight into the numpy arrays returned.
           auto allocate = [&](size_t n_points, size_t n_triangles) {
             py::gil_scoped_acquire acquire;

@@ -99,6 +99,16 @@ Curve Curve::from_data(long kind, const double* data, size_t n, size_t index) {
   return c;
 }
 
+std::vector<double> Curve::data() const {
+  if (kind_ == line) return {a_.x, a_.y, b_.x, b_.y};
+  if (kind_ == arc) return {c_.x, c_.y, r_, t0_, t1_};
+  std::vector<double> d{(double)(s_.size() - 1)};
+  d.insert(d.end(), s_.begin(), s_.end());
+  for (const Vec2& q : p_) d.push_back(q.x), d.push_back(q.y);
+  for (const Vec2& q : d_) d.push_back(q.x), d.push_back(q.y);
+  return d;
+}
+
 void Curve::finish() {
   double x0 = std::numeric_limits<double>::infinity(), y0 = x0, x1 = -x0, y1 = -x0;
   auto add = [&](Vec2 q) { x0 = std::min(x0, q.x), y0 = std::min(y0, q.y), x1 = std::max(x1, q.x), y1 = std::max(y1, q.y); };

@@ -34,6 +34,7 @@
 #include <malloc.h>
 #endif
 
+#include "anisoadapt/partition.hpp"
 #include "driver.hpp"
 #include "relocate.hpp"
 #include "operations.hpp"
@@ -180,17 +181,14 @@ bool fix_pinches(const std::vector<Tri>& t, const Incidence& s, const Adjacency&
   return false;
 }
 
-// One part: its input (local vertex numbering), its geometry, and what its run gives.
+// One part: what its remesh takes and gives, and where it sits in the work mesh.
 struct Part {
-  MeshArrays in;
-  Geometry geometry;
+  PartInput in;
+  PartResult out;
   std::vector<int64_t> global;  // local input vertex -> vertex of the work mesh
   std::vector<uint64_t> owned;  // the work's constrained edges listed in the part
-  long long max_vertices = 0;
-  MeshArrays out;
-  GeometryOut geometry_out;
-  std::vector<int64_t> index;  // local input vertex -> output vertex (-1: gone)
-  RemeshStats stats;
+  double weight = 0.0;          // its predicted output triangles
+  bool done = false;
   std::exception_ptr error;
 };
 
@@ -220,10 +218,11 @@ std::vector<Part> build_parts(const Work& w, const Adjacency& nb, const std::vec
     for (int64_t u : members[p])
       for (int k = 0; k < 3; ++k)
         if (local[t[u][k]] < 0) local[t[u][k]] = (int64_t)out.global.size(), out.global.push_back(t[u][k]);
-    for (int64_t g : out.global) out.in.points.push_back(w.m.points[g]), out.in.metric.push_back(w.m.metric[g]);
+    for (int64_t g : out.global) out.in.mesh.points.push_back(w.m.points[g]), out.in.mesh.metric.push_back(w.m.metric[g]);
     for (int64_t u : members[p]) {
-      out.in.triangles.push_back({local[t[u][0]], local[t[u][1]], local[t[u][2]]});
-      if (!w.labels.empty()) out.geometry.labels.push_back(w.labels[u]);
+      out.weight += predicted(w.m, (size_t)u);
+      out.in.mesh.triangles.push_back({local[t[u][0]], local[t[u][1]], local[t[u][2]]});
+      if (!w.labels.empty()) out.in.geometry.labels.push_back(w.labels[u]);
       for (int k = 0; k < 3; ++k) {
         // only an edge between two mixed vertices can be a cut, only one between two
         // vertices of constrained edges constrained
@@ -240,15 +239,15 @@ std::vector<Part> build_parts(const Work& w, const Adjacency& nb, const std::vec
         const uint64_t key = Mesh::edge_key(a, b);
         const auto it = w.constrained.find(key);
         if (it == w.constrained.end()) continue;
-        out.geometry.edge_curves.push_back({local[a], local[b], it->second});
+        out.in.geometry.edge_curves.push_back({local[a], local[b], it->second});
         out.owned.push_back(key);
       }
     }
     for (int64_t g : out.global) local[g] = -1;
-    out.geometry.curves = curves;
-    out.geometry.with_curves = true;
-    out.geometry.complete = false;
-    out.max_vertices =
+    out.in.geometry.curves = curves;
+    out.in.geometry.with_curves = true;
+    out.in.geometry.complete = false;
+    out.in.max_vertices =
         std::max((long long)out.global.size() + 3, (long long)std::ceil(max_vertices * members[p].size() / total));
   }
   return parts;
@@ -256,27 +255,8 @@ std::vector<Part> build_parts(const Work& w, const Adjacency& nb, const std::vec
 
 void run_part(Part& part, const RemeshOptions& opts, const std::function<bool()>& stop) {
   try {
-    const size_t n_in = part.in.points.size();
-    std::unique_ptr<Mesh> mesh;
-    try {
-      mesh = std::make_unique<Mesh>(part.in, stop, &part.geometry);
-    } catch (const ConstructionInterrupted&) {  // stopped before it began: unchanged
-      part.out = std::move(part.in);
-      part.index.resize(n_in);
-      std::iota(part.index.begin(), part.index.end(), 0);
-      part.geometry_out = unchanged_geometry(part.geometry, part.out.triangles.size());
-      part.stats.interrupted = true;
-      return;
-    }
-    part.in = MeshArrays{};  // no longer needed
-    RemeshOptions o = opts;
-    o.max_vertices = part.max_vertices;
-    run_loop(*mesh, o, part.stats);
-    part.index.assign(n_in, -1);
-    int64_t k = 0;
-    for (size_t id = 0; id < n_in; ++id)
-      if (mesh->alive[id]) part.index[id] = k++;
-    part.out = mesh->to_arrays(&part.geometry_out);
+    part.out = remesh_part(part.in, opts, stop);
+    part.done = true;
   } catch (...) {
     part.error = std::current_exception();
   }
@@ -333,21 +313,21 @@ Work merge(Work& w, const std::vector<int>& part, std::vector<Part>& parts, cons
   std::vector<std::vector<int64_t>> map(parts.size());
   for (size_t p = 0; p < parts.size(); ++p) {
     Part& pt = parts[p];
-    map[p].assign(pt.out.points.size(), -1);
+    map[p].assign(pt.out.mesh.points.size(), -1);
     for (size_t i = 0; i < pt.global.size(); ++i) {
       const int64_t g = pt.global[i];
-      if (pt.index[i] < 0 || !keep[g]) continue;
-      const Vec2 q = pt.out.points[pt.index[i]];
+      if (pt.out.index[i] < 0 || !keep[g]) continue;
+      const Vec2 q = pt.out.mesh.points[pt.out.index[i]];
       if (q.x != w.m.points[g].x || q.y != w.m.points[g].y)
         throw MeshTopologyError("internal: a frozen vertex of a part moved");
-      map[p][pt.index[i]] = keep_id[g];
+      map[p][pt.out.index[i]] = keep_id[g];
     }
     for (auto& id : map[p])
       if (id < 0) id = total++;
   }
   for (size_t p = 0; p < parts.size(); ++p)
     for (size_t i = 0; i < parts[p].global.size(); ++i)
-      if (cut[parts[p].global[i]] && parts[p].index[i] < 0)
+      if (cut[parts[p].global[i]] && parts[p].out.index[i] < 0)
         throw MeshTopologyError("internal: a frozen vertex of a part was removed");
   Work r;
   r.m.points.resize(total);
@@ -373,10 +353,10 @@ Work merge(Work& w, const std::vector<int>& part, std::vector<Part>& parts, cons
   for (size_t p = 0; p < parts.size(); ++p) {
     Part& pt = parts[p];
     const auto& mp = map[p];
-    for (size_t j = 0; j < mp.size(); ++j) r.m.points[mp[j]] = pt.out.points[j], r.m.metric[mp[j]] = pt.out.metric[j];
-    for (const Tri& x : pt.out.triangles) r.m.triangles.push_back({mp[x[0]], mp[x[1]], mp[x[2]]});
-    if (labelled) r.labels.insert(r.labels.end(), pt.geometry_out.labels.begin(), pt.geometry_out.labels.end());
-    for (const auto& e : pt.geometry_out.edge_curves) r.constrained[Mesh::edge_key(mp[e[0]], mp[e[1]])] = e[2];
+    for (size_t j = 0; j < mp.size(); ++j) r.m.points[mp[j]] = pt.out.mesh.points[j], r.m.metric[mp[j]] = pt.out.mesh.metric[j];
+    for (const Tri& x : pt.out.mesh.triangles) r.m.triangles.push_back({mp[x[0]], mp[x[1]], mp[x[2]]});
+    if (labelled) r.labels.insert(r.labels.end(), pt.out.geometry.labels.begin(), pt.out.geometry.labels.end());
+    for (const auto& e : pt.out.geometry.edge_curves) r.constrained[Mesh::edge_key(mp[e[0]], mp[e[1]])] = e[2];
     pt = Part{};
   }
   return r;
@@ -621,63 +601,242 @@ std::array<double, 4> segment(const MeshArrays& m, const std::array<int64_t, 2>&
 
 enum class Step { done, no_partition, long_cuts };
 
-// One step: the parts of `w` remeshed on threads and merged back; w is untouched unless
-// done (no manifold partition; cuts asking for more than max_pieces new vertices). Once
-// the parts are cut out, the balls `balls_in` and adjacency `nb_own` of w are freed (the
-// merge then holds two meshes at once).
-Step remesh_step(Work& w, std::vector<int> part, std::unique_ptr<Adjacency>& nb_own,
-                 std::unique_ptr<Incidence>& balls_in, double max_pieces,
-                 const std::vector<Curve>& curves, const RemeshOptions& opts, int threads,
-                 const std::function<bool()>& should_stop, std::atomic<bool>& stop, RemeshStats& stats,
-                 bool first_pass, std::vector<int64_t>& cut_vertices,
-                 std::vector<std::array<double, 4>>& cut_segments) {
-  auto t0 = Clock::now();
-  const Incidence& s = *balls_in;
-  const Adjacency& nb_in = *nb_own;
-  if (!fix_pinches(w.m.triangles, s, nb_in, part)) return Step::no_partition;
-  // (nb_in is not used once refine_cuts has changed the triangles it reads)
-  std::unique_ptr<Incidence> refined_stars;
-  std::unique_ptr<Adjacency> refined;
-  const Refined r = refine_cuts(w, part, nb_in, mixed_vertices(s, part), curves, opts, max_pieces);
-  if (r == Refined::too_many) return Step::long_cuts;
-  if (r == Refined::some) {
-    refined_stars = std::make_unique<Incidence>(w.m.points.size(), w.m.triangles);
-    refined = std::make_unique<Adjacency>(w.m.triangles, *refined_stars);
+// A result that came from elsewhere (another process) fits its part: one index per input
+// vertex, every vertex number in range.
+void check_result(const Part& part, const PartResult& r, const std::vector<Curve>& curves, bool labelled) {
+  const int64_t n = (int64_t)r.mesh.points.size();
+  auto fail = [](const std::string& what) { throw std::invalid_argument("part result: " + what); };
+  if (r.mesh.metric.size() != r.mesh.points.size()) fail("metric and points differ in length");
+  if (r.index.size() != part.global.size())
+    fail("index has " + std::to_string(r.index.size()) + " entries for the part's " +
+         std::to_string(part.global.size()) + " input vertices");
+  for (int64_t i : r.index)
+    if (i < -1 || i >= n) fail("index entry " + std::to_string(i) + " out of range");
+  for (const Tri& x : r.mesh.triangles)
+    for (int64_t v : x)
+      if (v < 0 || v >= n) fail("triangle vertex " + std::to_string(v) + " out of range");
+  if (labelled && r.geometry.labels.size() != r.mesh.triangles.size()) fail("one label per triangle expected");
+  for (const auto& e : r.geometry.edge_curves)
+    if (e[0] < 0 || e[0] >= n || e[1] < 0 || e[1] >= n || e[2] < 0 || e[2] >= (int64_t)curves.size())
+      fail("edge_curves row out of range");
+}
+
+}  // namespace
+
+PartResult remesh_part(PartInput& in, const RemeshOptions& opts, const std::function<bool()>& should_stop) {
+  check_remesh_options(opts);
+  PartResult r;
+  const size_t n_in = in.mesh.points.size();
+  std::unique_ptr<Mesh> mesh;
+  try {
+    mesh = std::make_unique<Mesh>(in.mesh, should_stop, &in.geometry);
+  } catch (const ConstructionInterrupted&) {  // stopped before it began: unchanged
+    r.geometry = unchanged_geometry(in.geometry, in.mesh.triangles.size());
+    r.mesh = std::move(in.mesh);
+    r.index.resize(n_in);
+    std::iota(r.index.begin(), r.index.end(), 0);
+    r.stats.interrupted = true;
+    return r;
   }
-  const Adjacency& nb = refined ? *refined : nb_in;
-  const Incidence& balls = refined ? *refined_stars : s;
-  const int count = split_components(w.m.triangles, balls, part);
+  in.mesh = MeshArrays{};  // no longer needed
+  RemeshOptions o = opts;
+  if (in.max_vertices > 0) o.max_vertices = in.max_vertices;
+  run_loop(*mesh, o, r.stats);
+  r.index.assign(n_in, -1);
+  int64_t k = 0;
+  for (size_t id = 0; id < n_in; ++id)
+    if (mesh->alive[id]) r.index[id] = k++;
+  r.mesh = mesh->to_arrays(&r.geometry);
+  return r;
+}
+
+struct PartitionedRemesh::State {
+  RemeshOptions opts;
+  bool built = false;
+  Work w;
+  std::vector<Curve> curves;
+  std::vector<double> weights;  // predicted output of each input triangle
+  double asked = 0.0;
+  RemeshStats stats;
+  // the last cut: its parts, the part of each triangle (-1: not cut out), its cut vertices
+  std::vector<Part> parts;
+  std::vector<int> part;
   std::vector<char> cut;
-  std::vector<std::array<int64_t, 2>> cut_edges;
-  long long outside = 0;
-  for (int p : part) outside += p < 0;
-  const long long cap = first_pass ? opts.max_vertices : std::max(3LL, opts.max_vertices - outside / 2);
-  std::vector<Part> parts = build_parts(w, nb, mixed_vertices(balls, part), part, count, curves, cap, cut, cut_edges);
-  refined.reset(), refined_stars.reset(), nb_own.reset(), balls_in.reset();
-  for (const auto& e : cut_edges) cut_segments.push_back(segment(w.m, e));
-  if (!first_pass)
-    for (const Part& p : parts) stats.zone_triangles += (long long)p.in.triangles.size();
-  (first_pass ? stats.seconds_partition : stats.seconds_merge) += since(t0);
-  t0 = Clock::now();
-  run_parts(parts, opts, threads, should_stop, stop);
+  bool first_pass = true, zone_done = false;
+  Clock::time_point cut_at;
+  std::vector<int64_t> cut_vertices;  // the first cut's, numbered in the merged mesh
+  std::atomic<bool> stop{false};
+
+  // Cuts `part` out of w; w is untouched unless done (no manifold partition; cuts asking
+  // for more than max_pieces new vertices). Once the parts are cut out, the balls and
+  // adjacency of w are freed (the merge then holds two meshes at once).
+  Step cut_step(std::vector<int> p, std::unique_ptr<Adjacency>& nb_own, std::unique_ptr<Incidence>& balls_in,
+                double max_pieces, std::vector<std::array<double, 4>>& cut_segments) {
+    const Incidence& s = *balls_in;
+    const Adjacency& nb_in = *nb_own;
+    if (!fix_pinches(w.m.triangles, s, nb_in, p)) return Step::no_partition;
+    // (nb_in is not used once refine_cuts has changed the triangles it reads)
+    std::unique_ptr<Incidence> refined_stars;
+    std::unique_ptr<Adjacency> refined;
+    const Refined r = refine_cuts(w, p, nb_in, mixed_vertices(s, p), curves, opts, max_pieces);
+    if (r == Refined::too_many) return Step::long_cuts;
+    if (r == Refined::some) {
+      refined_stars = std::make_unique<Incidence>(w.m.points.size(), w.m.triangles);
+      refined = std::make_unique<Adjacency>(w.m.triangles, *refined_stars);
+    }
+    const Adjacency& nb = refined ? *refined : nb_in;
+    const Incidence& balls = refined ? *refined_stars : s;
+    const int count = split_components(w.m.triangles, balls, p);
+    std::vector<std::array<int64_t, 2>> cut_edges;
+    long long outside = 0;
+    for (int x : p) outside += x < 0;
+    const long long cap = first_pass ? opts.max_vertices : std::max(3LL, opts.max_vertices - outside / 2);
+    parts = build_parts(w, nb, mixed_vertices(balls, p), p, count, curves, cap, cut, cut_edges);
+    refined.reset(), refined_stars.reset(), nb_own.reset(), balls_in.reset();
+    for (const auto& e : cut_edges) cut_segments.push_back(segment(w.m, e));
+    if (!first_pass)
+      for (const Part& x : parts) stats.zone_triangles += (long long)x.in.mesh.triangles.size();
+    part.swap(p);
+    cut_at = Clock::now();
+    return Step::done;
+  }
+};
+
+PartitionedRemesh::PartitionedRemesh(const MeshArrays& in, const RemeshOptions& opts, const Geometry* geometry,
+                                     const std::function<bool()>& should_stop)
+    : s_(std::make_unique<State>()) {
+  check_remesh_options(opts);
+  State& s = *s_;
+  s.opts = opts;
+  std::unique_ptr<Mesh> whole;
+  try {
+    whole = std::make_unique<Mesh>(in, should_stop, geometry);
+  } catch (const ConstructionInterrupted&) {
+    return;  // built() is false
+  }
+  s.built = true;
+  GeometryOut g;
+  s.w.m = whole->to_arrays(&g);
+  s.curves = whole->curves;
+  if (whole->labelled) s.w.labels = std::move(g.labels);
+  for (const auto& e : g.edge_curves) s.w.constrained[Mesh::edge_key(e[0], e[1])] = e[2];
+  whole.reset();
+  s.weights.resize(s.w.m.triangles.size());
+  for (size_t i = 0; i < s.weights.size(); ++i) s.asked += s.weights[i] = predicted(s.w.m, i);
+  s.stats.converged = true;
+}
+
+PartitionedRemesh::~PartitionedRemesh() = default;
+
+bool PartitionedRemesh::built() const { return s_->built; }
+
+bool PartitionedRemesh::cut(int parts) {
+  State& s = *s_;
+  if (!s.built || !s.first_pass || !s.parts.empty()) throw std::logic_error("PartitionedRemesh::cut: not the first step");
+  const auto t0 = Clock::now();
+  // Fewer parts while the cuts through the input would ask for more frozen vertices than
+  // kCutPieces sqrt(parts * asked), a compact partition's few: an input far coarser than
+  // its metric across an anisotropic layer, whose parts would spend more on their frozen
+  // cuts than they save (then the serial loop).
+  auto balls = std::make_unique<Incidence>(s.w.m.points.size(), s.w.m.triangles);
+  auto nb = std::make_unique<Adjacency>(s.w.m.triangles, *balls);
+  Step step = Step::long_cuts;
+  for (int n = parts; n > 1 && step != Step::done; n /= 2) {
+    s.stats.parts = n;
+    step = s.cut_step(hilbert_parts(s.w.m, s.weights, s.asked, n), nb, balls, kCutPieces * std::sqrt(n * s.asked),
+                      s.stats.cut_edges);
+  }
+  s.stats.seconds_partition += since(t0);
+  if (step != Step::done) s.stats.parts = 1;
+  return step == Step::done;
+}
+
+bool PartitionedRemesh::cut_zone() {
+  State& s = *s_;
+  if (s.first_pass || !s.parts.empty()) throw std::logic_error("PartitionedRemesh::cut_zone: not after the first merge");
+  if (s.stop || s.stats.interrupted || s.cut_vertices.empty() || s.zone_done) return false;
+  s.zone_done = true;
+  const auto t0 = Clock::now();
+  auto balls = std::make_unique<Incidence>(s.w.m.points.size(), s.w.m.triangles);
+  auto nb = std::make_unique<Adjacency>(s.w.m.triangles, *balls);
+  std::vector<int> part = zone(s.w.m.triangles, *balls, s.cut_vertices);
+  const Step step = s.cut_step(std::move(part), nb, balls, HUGE_VAL, s.stats.zone_edges);
+  s.stats.seconds_merge += since(t0);
+  if (step != Step::done) s.stats.converged = false;  // the zone could not be cut out: the cuts stay
+  return step == Step::done;
+}
+
+size_t PartitionedRemesh::pending() const { return s_->parts.size(); }
+const PartInput& PartitionedRemesh::input(size_t k) const { return s_->parts.at(k).in; }
+double PartitionedRemesh::weight(size_t k) const { return s_->parts.at(k).weight; }
+void PartitionedRemesh::release_input(size_t k) { s_->parts.at(k).in.mesh = MeshArrays{}; }
+const std::vector<Curve>& PartitionedRemesh::curves() const { return s_->curves; }
+
+void PartitionedRemesh::set_result(size_t k, PartResult result) {
+  State& s = *s_;
+  Part& p = s.parts.at(k);
+  check_result(p, result, s.curves, !s.w.labels.empty());
+  p.out = std::move(result);
+  p.done = true;
+}
+
+void PartitionedRemesh::run_pending(int threads, const std::function<bool()>& should_stop) {
+  State& s = *s_;
+  run_parts(s.parts, s.opts, threads, should_stop, s.stop);
 #ifdef __GLIBC__
   // the parts' meshes were freed in the workers' malloc arenas, which glibc keeps: given
   // back, so that the merge's arrays do not come on top of them (peak memory)
   malloc_trim(0);
 #endif
-  (first_pass ? stats.seconds_parts : stats.seconds_zone) += since(t0);
-  t0 = Clock::now();
-  for (const Part& p : parts) add_stats(stats, p.stats, first_pass);
-  std::vector<int64_t> keep_id;
-  w = merge(w, part, parts, cut, keep_id);
-  cut_vertices.clear();
-  for (size_t v = 0; v < cut.size(); ++v)
-    if (cut[v]) cut_vertices.push_back(keep_id[v]);
-  stats.seconds_merge += since(t0);
-  return Step::done;
 }
 
-}  // namespace
+void PartitionedRemesh::merge() {
+  State& s = *s_;
+  if (s.parts.empty()) throw std::logic_error("PartitionedRemesh::merge: nothing was cut");
+  for (size_t k = 0; k < s.parts.size(); ++k)
+    if (!s.parts[k].done) throw std::invalid_argument("part " + std::to_string(k) + " has no result");
+  (s.first_pass ? s.stats.seconds_parts : s.stats.seconds_zone) += since(s.cut_at);
+  const auto t0 = Clock::now();
+  for (const Part& p : s.parts) add_stats(s.stats, p.out.stats, s.first_pass);
+  std::vector<int64_t> keep_id;
+  s.w = anisoadapt::merge(s.w, s.part, s.parts, s.cut, keep_id);
+  if (s.first_pass)
+    for (size_t v = 0; v < s.cut.size(); ++v)
+      if (s.cut[v]) s.cut_vertices.push_back(keep_id[v]);
+  s.parts.clear(), s.part.clear(), s.cut.clear();
+  s.first_pass = false;
+  s.stats.seconds_merge += since(t0);
+}
+
+void PartitionedRemesh::finish(int threads, const OutputAllocator& allocate, GeometryOut* geometry_out) {
+  State& s = *s_;
+  if (!s.parts.empty()) throw std::logic_error("PartitionedRemesh::finish: parts pending");
+  const auto t0 = Clock::now();
+  RemeshStats& stats = s.stats;
+  stats.interrupted |= (bool)s.stop;
+  stats.converged = stats.converged && !stats.interrupted && !stats.capped;
+  const Work& w = s.w;
+  fill_histograms(w, s.opts, threads, stats);
+  const OutputBuffers out = allocate(w.m.points.size(), w.m.triangles.size());
+  for (size_t i = 0; i < w.m.points.size(); ++i) {
+    out.points[2 * i] = w.m.points[i].x, out.points[2 * i + 1] = w.m.points[i].y;
+    const Metric2& m = w.m.metric[i];
+    out.metric[3 * i] = m.xx, out.metric[3 * i + 1] = m.xy, out.metric[3 * i + 2] = m.yy;
+  }
+  if (!w.m.triangles.empty()) std::memcpy(out.triangles, w.m.triangles.data(), w.m.triangles.size() * sizeof(Tri));
+  if (geometry_out) {
+    geometry_out->labels = w.labels.empty() ? std::vector<int64_t>(w.m.triangles.size(), 0) : w.labels;
+    geometry_out->edge_curves.clear();
+    for (const auto& [key, c] : w.constrained) {
+      const auto [a, b] = Mesh::edge_ends(key);
+      geometry_out->edge_curves.push_back({a, b, c});
+    }
+    std::sort(geometry_out->edge_curves.begin(), geometry_out->edge_curves.end());
+  }
+  stats.seconds_merge += since(t0);
+}
+
+const RemeshStats& PartitionedRemesh::stats() const { return s_->stats; }
 
 int remesh_parts_count(const MeshArrays& in, const RemeshOptions& opts) {
   if (opts.parts > 0) return opts.parts;
@@ -697,84 +856,26 @@ int remesh_parts_count(const MeshArrays& in, const RemeshOptions& opts) {
 void remesh_parallel(const MeshArrays& in, const RemeshOptions& opts, int parts, RemeshStats& stats,
                      const std::function<bool()>& should_stop, const OutputAllocator& allocate,
                      const Geometry* geometry, GeometryOut* geometry_out) {
-  auto t0 = Clock::now();
   const int threads = resolve_threads(opts);
-  // The whole mesh once: checked, its vertices snapped onto their curves, its straight
-  // boundary segments derived when no curves are given.
-  Work w;
-  std::vector<Curve> curves;
-  {
-    const std::unique_ptr<Mesh> whole = build_or_return_input(in, should_stop, geometry, stats, allocate, geometry_out);
-    if (!whole) return;
-    GeometryOut g;
-    w.m = whole->to_arrays(&g);
-    curves = whole->curves;
-    if (whole->labelled) w.labels = std::move(g.labels);
-    for (const auto& e : g.edge_curves) w.constrained[Mesh::edge_key(e[0], e[1])] = e[2];
+  PartitionedRemesh run(in, opts, geometry, should_stop);
+  if (!run.built()) {  // stopped while reading the input
+    return_input(in, stats, allocate, geometry, geometry_out);
+    return;
   }
-  std::vector<double> weights(w.m.triangles.size());
-  double asked = 0.0;
-  for (size_t i = 0; i < weights.size(); ++i) asked += weights[i] = predicted(w.m, i);
-  stats = RemeshStats{};
-  stats.converged = true;
-  std::atomic<bool> stop{false};
-  std::vector<int64_t> cut_vertices;
-  // Fewer parts while the cuts through the input would ask for more frozen vertices than
-  // kCutPieces sqrt(parts * asked), a compact partition's few: an input far coarser than
-  // its metric across an anisotropic layer, whose parts would spend more on their frozen
-  // cuts than they save (then the serial loop).
-  Step step = Step::long_cuts;
-  int n_parts = parts;
-  {
-    auto s = std::make_unique<Incidence>(w.m.points.size(), w.m.triangles);
-    auto nb = std::make_unique<Adjacency>(w.m.triangles, *s);
-    for (; n_parts > 1; n_parts /= 2) {
-      stats.parts = n_parts;
-      stats.seconds_partition += since(t0);
-      step = remesh_step(w, hilbert_parts(w.m, weights, asked, n_parts), nb, s, kCutPieces * std::sqrt(n_parts * asked), curves,
-                         opts, threads, should_stop, stop, stats, true, cut_vertices, stats.cut_edges);
-      if (step == Step::done) break;
-      t0 = Clock::now();
-    }
-  }
-  if (step != Step::done) {  // no manifold partition, or cuts too long: the serial loop
+  if (!run.cut(parts)) {  // no manifold partition, or cuts too long: the serial loop
     RemeshOptions serial = opts;
     serial.parts = 1;
     remesh_into(in, serial, stats, should_stop, allocate, geometry, geometry_out);
     return;
   }
-  if (!stop && !cut_vertices.empty()) {
-    t0 = Clock::now();
-    auto s = std::make_unique<Incidence>(w.m.points.size(), w.m.triangles);
-    auto nb = std::make_unique<Adjacency>(w.m.triangles, *s);
-    std::vector<int> part = zone(w.m.triangles, *s, cut_vertices);
-    stats.seconds_merge += since(t0);
-    std::vector<int64_t> border;
-    if (remesh_step(w, std::move(part), nb, s, HUGE_VAL, curves, opts, threads, should_stop, stop, stats, false,
-                    border, stats.zone_edges) != Step::done)
-      stats.converged = false;  // the zone could not be cut out: the cuts stay as they are
+  run.run_pending(threads, should_stop);
+  run.merge();
+  if (run.cut_zone()) {
+    run.run_pending(threads, should_stop);
+    run.merge();
   }
-  stats.interrupted |= (bool)stop;
-  stats.converged = stats.converged && !stats.interrupted && !stats.capped;
-  t0 = Clock::now();
-  fill_histograms(w, opts, threads, stats);
-  const OutputBuffers out = allocate(w.m.points.size(), w.m.triangles.size());
-  for (size_t i = 0; i < w.m.points.size(); ++i) {
-    out.points[2 * i] = w.m.points[i].x, out.points[2 * i + 1] = w.m.points[i].y;
-    const Metric2& m = w.m.metric[i];
-    out.metric[3 * i] = m.xx, out.metric[3 * i + 1] = m.xy, out.metric[3 * i + 2] = m.yy;
-  }
-  std::memcpy(out.triangles, w.m.triangles.data(), w.m.triangles.size() * sizeof(Tri));
-  if (geometry && geometry_out) {
-    geometry_out->labels = w.labels.empty() ? std::vector<int64_t>(w.m.triangles.size(), 0) : w.labels;
-    geometry_out->edge_curves.clear();
-    for (const auto& [key, c] : w.constrained) {
-      const auto [a, b] = Mesh::edge_ends(key);
-      geometry_out->edge_curves.push_back({a, b, c});
-    }
-    std::sort(geometry_out->edge_curves.begin(), geometry_out->edge_curves.end());
-  }
-  stats.seconds_merge += since(t0);
+  run.finish(threads, allocate, geometry && geometry_out ? geometry_out : nullptr);
+  stats = run.stats();
 }
 
 }  // namespace anisoadapt

@@ -14,7 +14,7 @@ The main API, importable from here::
 - `Expression` (anisoadapt.expression), `NodalFunction` (anisoadapt.nodal)
 - `read_mesh`, `write_mesh`, `read_metric`, `write_metric` (anisoadapt.io)
 - `MeshTopologyError` (the C++ core's invariant error)
-- the modules `options` and `plot`
+- the modules `options`, `parallel` (remesh on the ranks of an MPI communicator) and `plot`
 
 These names are loaded lazily (PEP 562, the SPEC-1 pattern of numpy and scipy): ``import
 anisoadapt`` imports no submodule, and the first use of a name (``anisoadapt.adapt``, ``from
@@ -57,7 +57,7 @@ _EXPORTS = {
     "anisoadapt.remesh": ("Interrupted", "remesh"),
 }
 #: The exported modules.
-_SUBMODULES = ("options", "plot")
+_SUBMODULES = ("options", "parallel", "plot")
 #: Functions named as the module that defines them (see the module's doc).
 _SHADOWING = ("adapt", "remesh")
 _WHERE = {name: module for module, names in _EXPORTS.items() for name in names}
@@ -65,7 +65,7 @@ _WHERE = {name: module for module, names in _EXPORTS.items() for name in names}
 __all__ = [
     "AdaptResult", "Expression", "Interrupted", "Iteration", "Mesh", "MeshTopologyError",
     "MetricOptions", "NodalFunction", "PolishOptions", "RemeshOptions", "adapt", "error_norm", "grid",
-    "interpolation_error", "linf_metric", "options", "plot", "read_mesh", "read_metric",
+    "interpolation_error", "linf_metric", "options", "parallel", "plot", "read_mesh", "read_metric",
     "rectangle", "remesh", "write_mesh", "write_metric",
 ]
 

@@ -73,6 +73,35 @@ def remesh(points: F64, triangles: I64, metric: F64, options: RemeshOptions,
     With `triangle_labels` and no curves, the edges between different labels are kept as
     straight interfaces and the returned edge_curves number the straight segments the core
     derived (boundary segments first). Returned edge_curves rows are (a < b, curve), sorted."""
+class PartInput:
+    """A part cut out by Partition (own vertex numbering, curves, constrained edges, labels,
+    vertex cap); pickles, and is checked again when unpickled."""
+    n_points: int
+    n_triangles: int
+class PartResult:
+    """What remesh_part gives; pickles; Partition.set_result checks it against its part."""
+    n_points: int
+    n_triangles: int
+    stats: dict
+def remesh_part(part: PartInput, options: RemeshOptions) -> PartResult:
+    """The part remeshed by the serial loop, its cut edges frozen; consumes its arrays."""
+class Partition:
+    """A partitioned remesh step by step (remesh's arguments): cut(parts); for k in
+    range(pending): set_result(k, remesh_part(input(k), options)); merge(); the same after
+    cut_zone(); finish(). With P parts: remesh's result with options.parts = P, bit for bit."""
+    def __init__(self, points: F64, triangles: I64, metric: F64, options: RemeshOptions,
+                 curves: Sequence[CurveData] | None = None, edge_curves: I64 | None = None,
+                 triangle_labels: I64 | None = None) -> None: ...
+    def cut(self, parts: int) -> bool: ...
+    def cut_zone(self) -> bool: ...
+    @property
+    def pending(self) -> int: ...
+    def weight(self, k: int) -> float: ...
+    def input(self, k: int) -> PartInput: ...
+    def release_input(self, k: int) -> None: ...
+    def set_result(self, k: int, result: PartResult) -> None: ...
+    def merge(self) -> None: ...
+    def finish(self, threads: int = 1, with_geometry: bool = False) -> tuple: ...
 def split_edges(points: F64, triangles: I64, metric: F64, edges: I64, min_angle_deg: float = 0.0, *,
                 curves: Sequence[CurveData] | None = None, edge_curves: I64 | None = None,
                 triangle_labels: I64 | None = None) -> tuple:

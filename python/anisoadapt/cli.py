@@ -42,7 +42,7 @@ import meshio
 import numpy as np
 
 import anisoadapt  # its names adapt and Expression load at their first use (sympy with them)
-from anisoadapt import _core, plot
+from anisoadapt import _core, parallel, plot
 from anisoadapt.domain import Domain
 from anisoadapt.error import interpolation_error
 from anisoadapt.io import read_mesh, read_metric, write_mesh, write_metric
@@ -484,16 +484,30 @@ def _print_remesh_summary(mesh, out, stats, options, interrupted, written, timin
 def _remesh(args) -> int:
     t_start = time.perf_counter()
     options = _options_of(args, RemeshOptions)
-    _check_output(args.mesh_out, "mesh")
-    _check_output(args.metric_out, "metric")
-    _check_output(args.report, "report")
-    mesh, metric = _remesh_input(args)
+    comm = None
+    if parallel.launched_by_mpi() > 1:  # under mpirun: the parts on the ranks, the files on rank 0
+        comm = parallel.world()
+        if comm.rank != 0:
+            parallel.remesh(None, None, comm=comm)
+            return 0
+    try:
+        _check_output(args.mesh_out, "mesh")
+        _check_output(args.metric_out, "metric")
+        _check_output(args.report, "report")
+        mesh, metric = _remesh_input(args)
+        domain = _domain_of(args, mesh)
+    except BaseException:
+        if comm is not None:
+            parallel.release(comm)
+        raise
     timings = {"read": time.perf_counter() - t_start}
     t0 = time.perf_counter()
     interrupted = False
-    domain = _domain_of(args, mesh)
     try:
-        out, stats = remesh(mesh, metric, options, domain=domain)
+        if comm is None:
+            out, stats = remesh(mesh, metric, options, domain=domain)
+        else:
+            out, stats = parallel.remesh(mesh, metric, options, comm=comm, domain=domain)
     except Interrupted as exc:
         out, stats, interrupted = exc.mesh, exc.stats, True
     timings["remesh"] = time.perf_counter() - t0
@@ -669,7 +683,9 @@ def _add_remesh(sub) -> None:
         description="Remesh --mesh-in until its edges have unit length in the metric (split, collapse, "
                     "swap, smooth), and write --mesh-out. Prints the counts, the time and the remesher's "
                     "summary. A .mesh output is Medit, with the metric written as a .sol beside it, as "
-                    "mmg2d does.",
+                    "mmg2d does. Under mpirun (mpirun -n N anisoadapt remesh ...) the parts are remeshed "
+                    "on the N ranks (anisoadapt.parallel; --parts default: N), rank 0 reading and "
+                    "writing the files.",
     )
     r.add_argument("--mesh-in", required=True, metavar="FILE", help="mesh file (.mesh, .vtu, .msh, ...)")
     r.add_argument("--metric-in", metavar="FILE",

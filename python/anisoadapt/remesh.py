@@ -68,6 +68,17 @@ def remesh(mesh: Mesh, metric: np.ndarray, options: RemeshOptions | None = None,
         and "zone_edges" (the zone's border, frozen while it ran).
     """
     options = options or RemeshOptions()
+    m = check_request(mesh, metric, options)
+    out, stats = _remesh_core(mesh, pack(m), options, domain)
+    out = out.carry_from(mesh)
+    if stats["interrupted"]:
+        raise Interrupted(out, stats)
+    return out, stats
+
+
+def check_request(mesh: Mesh, metric: np.ndarray, options: RemeshOptions) -> np.ndarray:
+    """The metric (n, 2, 2) checked for `mesh` (`validate_metric`); ValueError if it asks for
+    more than 4 * options.max_vertices triangles."""
     m = validate_metric(metric, mesh.n_points)
     t = mesh.triangles
     in_range = t.size and t.min() >= 0 and t.max() < mesh.n_points  # else C++ says what is wrong
@@ -77,11 +88,7 @@ def remesh(mesh: Mesh, metric: np.ndarray, options: RemeshOptions | None = None,
             f"the metric asks for about {expected:.3g} triangles, more than the "
             f"{options.max_vertices} vertices allowed (RemeshOptions.max_vertices)"
         )
-    out, stats = _remesh_core(mesh, pack(m), options, domain)
-    out = out.carry_from(mesh)
-    if stats["interrupted"]:
-        raise Interrupted(out, stats)
-    return out, stats
+    return m
 
 
 def geometry_of(mesh: Mesh, domain: Domain | None = None) -> Domain | None:
@@ -135,4 +142,4 @@ def _remesh_core(mesh: Mesh, packed: np.ndarray, options: RemeshOptions, domain:
     return labelled(p, t, mm, cells, edges, domain), stats
 
 
-__all__ = ["Interrupted", "core_geometry", "geometry_of", "labelled", "remesh", "unpack"]
+__all__ = ["Interrupted", "check_request", "core_geometry", "geometry_of", "labelled", "remesh", "unpack"]

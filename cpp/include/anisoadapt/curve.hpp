@@ -32,6 +32,8 @@ class Curve {
   // increasing knots.
   static Curve from_data(long kind, const double* data, size_t n, size_t index);
   static Curve make_line(Vec2 a, Vec2 b);
+  // The numbers from_data takes for this curve (with kind(): the curve again, bit for bit).
+  std::vector<double> data() const;
 
   Kind kind() const { return kind_; }
   double t_start() const;
