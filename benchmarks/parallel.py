@@ -61,7 +61,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from checks import Checks  # benchmarks/checks.py, beside this script
+from checks import SPEED_MARGIN, Checks  # benchmarks/checks.py, beside this script
 from scale import (
     DOMAIN,
     FUNCTIONS,
@@ -394,8 +394,9 @@ MPI_COUNT = 0.01  # -n 4's count against the serial call's
 
 
 def check(rows, ratios, functions, n, mpi=True) -> Checks:
-    """Issue 18's bars (fixed: the README states no figure of this) at target n; those of
-    MMG2D are "not run" without it."""
+    """Issue 18's bars at target n (fixed), and at 1M the README's MPI figures (its speed-up
+    within SPEED_MARGIN, the -n 4 count and r to their rounding); those of MMG2D are "not
+    run" without it, those of MPI without mpirun."""
     c = Checks()
     for name in functions:
         serial, par = find(rows, "ours (call)", name, n, "1/1"), find(rows, "ours (call)", name, n, "2/2")
@@ -444,6 +445,12 @@ def check(rows, ratios, functions, n, mpi=True) -> Checks:
                   abs(four["triangles"] / serial["triangles"] - 1) if four and serial else None, bar=MPI_COUNT)
         c.at_most(f"{where}: r of MPI -n 4 (bar {1 + R_WITHIN:g} x the serial r)",
                   four.get("r") if serial else None, bar=(1.0 + R_WITHIN) * serial.get("r", 1.0))
+        if n == 1_000_000:  # the README's MPI figures (1M): the count and r are deterministic
+            c.at_least(f"{where}: MPI -n 1 / -n 2 against the README's", q.get("speedup"),
+                       key=f"mpi speedup {name}", factor=SPEED_MARGIN)
+            c.within(f"{where}: MPI -n 4 count against the README's", four.get("triangles"),
+                     key=f"mpi4 count {name}", rel=0.0005)
+            c.within(f"{where}: MPI -n 4 r against the README's", four.get("r"), key=f"mpi4 r {name}", rel=0.002)
     return c
 
 

@@ -79,6 +79,13 @@ PROSE = {
     "scale adapt cost f2 4M": (r"\([\d.]+ and ([\d.]+) of that at 100k at 1M and 4M for f2", 1),
     "scale adapt cost front 1M": (r"at 1M and 4M for f2, ([\d.]+) and [\d.]+ for the front\)", 1),
     "scale adapt cost front 4M": (r"at 1M and 4M for f2, [\d.]+ and ([\d.]+) for the front\)", 1),
+    # benchmarks/parallel.py (MPI)
+    "mpi speedup f2": (r"for `-n 1` on f2 \(([\d.]+)×\)", 1),
+    "mpi speedup front": (r"for `-n 1` on f2 \([\d.]+×\) and [\d.]+ s against [\d.]+ s on the front \(([\d.]+)×", 1),
+    "mpi4 count f2": (r"`-n 4`, oversubscribed, gave ([\d,]+) and", 1),
+    "mpi4 count front": (r"`-n 4`, oversubscribed, gave [\d,]+ and ([\d,]+) triangles", 1),
+    "mpi4 r f2": (r"\+0\.1%\) at r ([\d.]+) and", 1),
+    "mpi4 r front": (r"\+0\.1%\) at r [\d.]+ and ([\d.]+) \(serial", 1),
 }
 
 # Single table cells: (row pattern, column index after the row's label cell).
