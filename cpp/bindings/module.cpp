@@ -148,6 +148,10 @@ py::dict stats_dict(const RemeshStats& s) {
   d["interrupted"] = s.interrupted;
   d["history"] = s.history;  // per iteration: [splits, collapses, swaps, smooths]
   d["parts"] = s.parts;
+  if (s.vertex_slots > 0)
+    d["memory"] = py::dict(py::arg("vertex_slots") = s.vertex_slots, py::arg("face_slots") = s.face_slots,
+                           py::arg("vertex_bytes") = s.vertex_bytes, py::arg("face_bytes") = s.face_bytes,
+                           py::arg("side_bytes") = s.side_bytes);
   if (s.parts > 1) {
     seconds["partition"] = s.seconds_partition;
     seconds["parts"] = s.seconds_parts;

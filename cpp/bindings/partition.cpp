@@ -46,7 +46,8 @@ py::tuple stats_state(const RemeshStats& s) {
   py::array_t<int64_t> history({(py::ssize_t)s.history.size(), (py::ssize_t)4});
   if (!s.history.empty()) std::memcpy(history.mutable_data(), s.history.data(), s.history.size() * 32);
   return py::make_tuple(std::vector<long long>{s.splits, s.collapses, s.swaps, s.smooths, s.size_splits, s.iterations,
-                                               s.converged, s.stalled, s.capped, s.interrupted},
+                                               s.converged, s.stalled, s.capped, s.interrupted, s.vertex_slots,
+                                               s.face_slots, s.side_bytes, s.vertex_bytes, s.face_bytes},
                         std::vector<double>{s.seconds_split, s.seconds_collapse, s.seconds_swap, s.seconds_smooth,
                                             s.seconds_size_split},
                         history);
@@ -57,11 +58,13 @@ RemeshStats stats_from(const py::handle& state) {
   if (t.size() != 3) throw std::invalid_argument("part stats must be (counts, seconds, history)");
   const auto c = t[0].cast<std::vector<long long>>();
   const auto sec = t[1].cast<std::vector<double>>();
-  if (c.size() != 10 || sec.size() != 5) throw std::invalid_argument("part stats have the wrong length");
+  if (c.size() != 15 || sec.size() != 5) throw std::invalid_argument("part stats have the wrong length");
   RemeshStats s;
   s.splits = c[0], s.collapses = c[1], s.swaps = c[2], s.smooths = c[3], s.size_splits = c[4];
   s.iterations = (int)c[5];
   s.converged = c[6], s.stalled = c[7], s.capped = c[8], s.interrupted = c[9];
+  s.vertex_slots = c[10], s.face_slots = c[11], s.side_bytes = c[12];
+  s.vertex_bytes = (int)c[13], s.face_bytes = (int)c[14];
   s.seconds_split = sec[0], s.seconds_collapse = sec[1], s.seconds_swap = sec[2], s.seconds_smooth = sec[3];
   s.seconds_size_split = sec[4];
   const I64 h = I64::ensure(t[2]);

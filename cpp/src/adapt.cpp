@@ -131,6 +131,13 @@ void run_loop(Mesh& mesh, const RemeshOptions& opts, RemeshStats& stats) {
   // At the vertex cap the splits stop, so an iteration without change does not mean done
   // (in the loop or in the size splits).
   stats.converged = stats.converged && !mesh.capped;
+  stats.vertex_slots = (long long)mesh.tds.vertices().capacity();
+  stats.face_slots = (long long)mesh.tds.faces().capacity();
+  stats.vertex_bytes = (int)sizeof(TDS::Vertex);
+  stats.face_bytes = (int)sizeof(TDS::Face);
+  stats.side_bytes = (long long)(mesh.by_id.capacity() * sizeof(VH) + mesh.alive.capacity() +
+                                 mesh.param.capacity() * sizeof(double) +
+                                 (mesh.last_change.capacity() + mesh.last_smoothed.capacity()) * sizeof(long long));
   // The change stamps are done with: freed before the output arrays are allocated (the
   // peak memory of a large call).
   std::vector<long long>().swap(mesh.last_change);

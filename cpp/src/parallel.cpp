@@ -419,6 +419,8 @@ void add_stats(RemeshStats& total, const RemeshStats& s, bool first_pass) {
   total.seconds_split += s.seconds_split, total.seconds_collapse += s.seconds_collapse;
   total.seconds_swap += s.seconds_swap, total.seconds_smooth += s.seconds_smooth;
   total.seconds_size_split += s.seconds_size_split;
+  total.vertex_slots += s.vertex_slots, total.face_slots += s.face_slots, total.side_bytes += s.side_bytes;
+  total.vertex_bytes = s.vertex_bytes, total.face_bytes = s.face_bytes;
   if (!first_pass) return;
   total.iterations = std::max(total.iterations, s.iterations);
   if (total.history.size() < s.history.size()) total.history.resize(s.history.size(), {0, 0, 0, 0});

@@ -65,7 +65,10 @@ def remesh(mesh: Mesh, metric: np.ndarray, options: RemeshOptions | None = None,
         operation seconds over its parts, and adds the wall-clock "seconds" of the
         "partition", the "parts", the "zone" and the "merge", "zone_triangles", and the
         segments (k, 4) (x0, y0, x1, y1) of its "cut_edges" (frozen while the parts ran)
-        and "zone_edges" (the zone's border, frozen while it ran).
+        and "zone_edges" (the zone's border, frozen while it ran). "memory": the loop's
+        mesh at its end, {"vertex_slots", "face_slots"} (CGAL's TDS keeps the most slots
+        ever in use, ghosts included), "vertex_bytes", "face_bytes" (one slot's) and
+        "side_bytes" (the per-vertex arrays beside it), summed over the parts and the zone.
     """
     options = options or RemeshOptions()
     m = check_request(mesh, metric, options)

@@ -98,6 +98,12 @@ struct RemeshStats {
   double seconds_partition = 0, seconds_parts = 0, seconds_zone = 0, seconds_merge = 0;
   long long zone_triangles = 0;
   std::vector<std::array<double, 4>> cut_edges, zone_edges;
+  // Where the memory of the loop's mesh goes: the TDS's vertex and face slots at the end
+  // (its containers never shrink: the most ever in use, ghosts included), the bytes of
+  // one slot, and the bytes of the per-vertex arrays beside it (their capacity). Summed
+  // over the parts and the zone of a partitioned call.
+  long long vertex_slots = 0, face_slots = 0, side_bytes = 0;
+  int vertex_bytes = 0, face_bytes = 0;
 };
 
 struct MeshArrays {
