@@ -27,6 +27,8 @@ from anisoadapt.options import RemeshOptions
 from anisoadapt.tensor import pack
 
 HERE = Path(__file__).parent
+# the children import anisoadapt from where this process does (the sources or the install)
+ENV = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path), "OPENBLAS_NUM_THREADS": "1"}
 REQUIRED = os.environ.get("ANISOADAPT_REQUIRE_MPI") == "1"  # make test: MPI must be there
 
 
@@ -43,9 +45,8 @@ needs_mpi = pytest.mark.skipif(not REQUIRED and not _mpi_available(),
 
 
 def mpirun(n: int, *args: str, timeout: float = 240) -> subprocess.CompletedProcess:
-    env = {**os.environ, "OMPI_ALLOW_RUN_AS_ROOT": "1", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1",
-           "OMPI_MCA_rmaps_base_oversubscribe": "1", "OPENBLAS_NUM_THREADS": "1",
-           "PYTHONPATH": os.pathsep.join([str(HERE.parent / "python"), os.environ.get("PYTHONPATH", "")])}
+    env = {**ENV, "OMPI_ALLOW_RUN_AS_ROOT": "1", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1",
+           "OMPI_MCA_rmaps_base_oversubscribe": "1"}
     return subprocess.run(["mpirun", "-n", str(n), sys.executable, *args], env=env, capture_output=True,
                           text=True, timeout=timeout)
 
@@ -114,7 +115,7 @@ def test_cli_under_mpirun(medit_input):
     assert r.stdout.count("triangles") == 1  # one summary, from rank 0
     serial = subprocess.run([sys.executable, "-m", "anisoadapt", "remesh", "--mesh-in", str(d / "in.mesh"),
                              "--mesh-out", str(d / "out1.mesh"), "--parts", "2", "--threads", "2"],
-                            capture_output=True, text=True, timeout=240, env={**os.environ, "PYTHONPATH": str(HERE.parent / "python")})
+                            capture_output=True, text=True, timeout=240, env=ENV)
     assert serial.returncode == 0, serial.stderr
     a, b = read_mesh(d / "out2.mesh"), read_mesh(d / "out1.mesh")
     a.check()
