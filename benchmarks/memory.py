@@ -41,7 +41,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from checks import Checks  # benchmarks/checks.py, beside this script
+from checks import MARGIN, Checks  # benchmarks/checks.py, beside this script
 from scale import DOMAIN, FUNCTIONS, GRADATION, START, mmg_or_skip, run, write_start
 
 CONFIGS = [(1, 1), (2, 0)]  # threads, parts of the CLI rows
@@ -114,7 +114,7 @@ def main(argv=None) -> int:
            "cores": os.cpu_count(), "load_average": os.getloadavg()}
     (args.output / "memory.json").write_text(json.dumps(out, indent=1))
     print(f"\nwrote {args.output / 'memory.json'} ({out['seconds']:.0f} s)")
-    return check(rows, args.targets).report()
+    return check(rows, breakdowns, args.targets, args.function).report()
 
 
 def process_row(work: Path, target: int, tool: str, cmd: list, timeout: float, report: bool) -> dict:
@@ -173,9 +173,20 @@ def find(rows, tool, target) -> dict:
     return next((r for r in rows if r["tool"] == tool and r["target"] == target and "failed" not in r), {})
 
 
-def check(rows, targets) -> Checks:
+def check(rows, breakdowns, targets, function) -> Checks:
+    """The issue's bars, and for f2 the README's figures: the TDS at 1M (to its rounding),
+    the 10M serial count (0.1%) and peak memory (within MARGIN)."""
     c = Checks()
     small, big = 1_000_000, 10_000_000
+    if function == "f2":
+        b = next((b for b in breakdowns if b["target"] == small and "failed" not in b), None)
+        c.within("1M serial call: TDS MB against the README's", parts_of(b)["TDS slots"] if b else None,
+                 key="memory TDS 1M MB", rel=0.001)
+        ten = find(rows, "CLI 1/1", big)
+        c.within("10M serial CLI: triangles against the README's", ten.get("triangles"), key="memory 10M triangles",
+                 rel=0.001)
+        c.at_most("10M serial CLI: peak GB against the README's", ten["rss_mb"] / 1024 if ten else None,
+                  key="memory 10M peak GB", factor=MARGIN)
     for threads, parts in CONFIGS:
         tool = f"CLI {threads}/{parts}"
         if big not in targets or small not in targets:
