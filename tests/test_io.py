@@ -209,3 +209,32 @@ def test_text_rows_round_trip_and_shape_check():
     assert _core.text_rows(np.zeros((2, 0)), np.array([[7], [8]])) == b"7\n8\n"
     with pytest.raises(ValueError, match="text_rows needs"):
         _core.text_rows(np.zeros((3, 2)), np.zeros((2, 1), dtype=np.int64))
+
+
+def test_medit_text_is_the_same_on_threads_and_parses_back(tmp_path, monkeypatch):
+    """The Medit writers format blocks on threads (write_mesh(..., threads=)) and the reader
+    parses numbers in the core (_core.parse_numbers): the bytes do not depend on the
+    threads, and what is read back is exactly what was written."""
+    import anisoadapt.io_medit as io_medit
+    from anisoadapt import _core
+
+    monkeypatch.setattr(io_medit, "ROWS_PER_BLOCK", 37)  # many blocks on a small mesh
+    mesh = grid(0.0, 1.0, 0.0, 1.0, 13, 9)
+    rng = np.random.default_rng(3)
+    mesh = mesh.replace(points=mesh.points + rng.normal(scale=1e-3, size=mesh.points.shape) * [[0, 1]])
+    metric = pack(np.tile(np.diag([3.0, 1.0 / 7.0]), (mesh.n_points, 1, 1)))
+    for threads in (1, 3):
+        write_mesh(mesh, tmp_path / f"m{threads}.mesh", threads=threads)
+        write_metric(tmp_path / f"m{threads}.sol", metric, mesh, threads=threads)
+    for suffix in (".mesh", ".sol"):
+        assert (tmp_path / f"m1{suffix}").read_bytes() == (tmp_path / f"m3{suffix}").read_bytes()
+    back = read_mesh(tmp_path / "m3.mesh")
+    assert np.array_equal(back.points, mesh.points) and np.array_equal(back.triangles, mesh.triangles)
+    assert np.array_equal(pack(read_metric(tmp_path / "m3.sol", mesh.n_points)), metric)
+    # the parser: signs, exponents, a word or a number glued to text ends the numbers
+    values, end = _core.parse_numbers(b" 1 +2\n-3e2\t4.5e-1 5x 6", 0, 10)
+    assert values.tolist() == [1.0, 2.0, -300.0, 0.45] and end == len(b" 1 +2\n-3e2\t4.5e-1")
+    assert _core.parse_numbers(b"1 2 3", 2, 1)[0].tolist() == [2.0]
+    assert _core.parse_numbers(b"", 0, 5)[0].size == 0
+    with pytest.raises(ValueError, match="offset"):
+        _core.parse_numbers(b"1 2", 9, 1)

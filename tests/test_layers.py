@@ -123,7 +123,8 @@ LAZY_LOADER = ("anisoadapt", "<computed>")
 #: it: imported by the functions that need it (tests/test_imports.py: a remesh of a
 #: labelled rectangle imports no scipy, about 1 s and 40 MB of a fresh process).
 DEFERRED = {("anisoadapt.domain", "scipy.spatial"), ("anisoadapt.curves", "scipy.spatial"),
-            ("anisoadapt.domain_readers", "scipy.sparse"), ("anisoadapt.domain_readers", "scipy.sparse.csgraph")}
+            ("anisoadapt.domain_readers", "scipy.sparse"), ("anisoadapt.domain_readers", "scipy.sparse.csgraph"),
+            ("anisoadapt.error", "threadpoolctl")}
 
 
 @pytest.mark.parametrize("name", sorted(MODULES))

@@ -465,3 +465,19 @@ def test_core_validation_errors():
     np.testing.assert_array_equal(
         call(np.asfortranarray(points), triangles.astype(np.int32), f),
         call(points, triangles, f))
+
+
+def test_quadratic_recovery_is_the_same_on_threads():
+    """The fits are spread over threads by vertex ranges (from 20,000 vertices a thread):
+    bit-identical to one thread."""
+    from anisoadapt.generators import grid
+    from anisoadapt.recovery import recover_hessian
+
+    mesh = grid(0.0, 1.0, 0.0, 1.0, 220, 220)  # 48,841 vertices: 2 threads
+    x, y = mesh.points[:, 0], mesh.points[:, 1]
+    values = np.sin(3 * x) * np.cos(2 * y) + x * y**2
+    one = recover_hessian(mesh.points, mesh.triangles, values, threads=1)
+    for threads in (2, 0):
+        assert np.array_equal(recover_hessian(mesh.points, mesh.triangles, values, threads=threads), one)
+    with pytest.raises(ValueError, match="threads"):
+        recover_hessian(mesh.points, mesh.triangles, values, threads=-1)

@@ -69,7 +69,8 @@ I64 as_int(const py::array& a, const char* name) {
 
 py::array_t<double> recover_hessian_quadratic_binding(const py::array& points_in,
                                                       const py::array& triangles_in,
-                                                      const py::array& values_in) {
+                                                      const py::array& values_in, int threads) {
+  if (threads < 0) throw std::invalid_argument("threads must be >= 0 (0: every core), got " + std::to_string(threads));
   const F64 points = as_float(points_in, "points");
   const I64 triangles = as_int(triangles_in, "triangles");
   const F64 values = as_float(values_in, "values");
@@ -87,7 +88,7 @@ py::array_t<double> recover_hessian_quadratic_binding(const py::array& points_in
   Hessian2* hessian = reinterpret_cast<Hessian2*>(out.mutable_data());
   {
     py::gil_scoped_release release;
-    recover_hessian_quadratic(p, (size_t)n, t, (size_t)triangles.shape(0), f, hessian);
+    recover_hessian_quadratic(p, (size_t)n, t, (size_t)triangles.shape(0), f, hessian, threads);
   }
   return out;
 }
@@ -104,20 +105,57 @@ py::bytes text_rows(const F64& reals, const I64& integers) {
   const double* r = reals.data();
   const int64_t* z = integers.data();
   std::string out;
-  out.reserve((size_t)n * (size_t)(25 * k + 12 * j + 1));
-  char buf[32];
-  for (py::ssize_t row = 0; row < n; ++row) {
-    for (py::ssize_t c = 0; c < k + j; ++c) {
-      if (c) out.push_back(' ');
-      const auto res = c < k ? std::to_chars(buf, buf + sizeof buf, r[row * k + c])
-                             : std::to_chars(buf, buf + sizeof buf, z[row * j + (c - k)]);
-      out.append(buf, res.ptr);
+  {
+    py::gil_scoped_release release;  // blocks are formatted on threads (io_medit.write_rows)
+    out.reserve((size_t)n * (size_t)(25 * k + 12 * j + 1));
+    char buf[32];
+    for (py::ssize_t row = 0; row < n; ++row) {
+      for (py::ssize_t c = 0; c < k + j; ++c) {
+        if (c) out.push_back(' ');
+        const auto res = c < k ? std::to_chars(buf, buf + sizeof buf, r[row * k + c])
+                               : std::to_chars(buf, buf + sizeof buf, z[row * j + (c - k)]);
+        out.append(buf, res.ptr);
+      }
+      out.push_back('\n');
     }
-    out.push_back('\n');
   }
   return py::bytes(out);
 }
 
+// Up to `count` whitespace-separated numbers of `data` from byte `offset` (std::from_chars,
+// a leading '+' allowed): the reading stops at the end, at a word, or at a number glued
+// to other text. -> (float64 array of the numbers read, the offset just after the last).
+// numpy.fromfile(sep=" ") took 0.35 s for the 600k numbers of an 82k-triangle mesh.
+py::tuple parse_numbers(const py::buffer& data, py::ssize_t offset, py::ssize_t count) {
+  const py::buffer_info info = data.request();
+  if (info.ndim != 1 || info.itemsize != 1) throw std::invalid_argument("parse_numbers needs a buffer of bytes");
+  if (offset < 0 || offset > info.size) throw std::invalid_argument("parse_numbers: offset out of range");
+  if (count < 0) throw std::invalid_argument("parse_numbers: count must be >= 0");
+  const char* const begin = static_cast<const char*>(info.ptr);
+  const char* const end = begin + info.size;
+  // at most one number per two bytes: no need to allocate `count` for a short buffer
+  std::vector<double> out((size_t)std::min<py::ssize_t>(count, (info.size - offset + 1) / 2));
+  size_t k = 0;
+  const char* last = begin + offset;
+  {
+    py::gil_scoped_release release;
+    auto space = [](char c) { return c == ' ' || c == '\n' || c == '\t' || c == '\r' || c == '\v' || c == '\f'; };
+    const char* p = last;
+    while (k < out.size()) {
+      while (p < end && space(*p)) ++p;
+      if (p == end) break;
+      const char* q = (*p == '+' && p + 1 < end) ? p + 1 : p;
+      double v;
+      const auto res = std::from_chars(q, end, v);
+      if (res.ec != std::errc() || (res.ptr < end && !space(*res.ptr))) break;
+      out[k++] = v;
+      p = last = res.ptr;
+    }
+  }
+  py::array_t<double> values((py::ssize_t)k);
+  if (k) std::memcpy(values.mutable_data(), out.data(), k * sizeof(double));
+  return py::make_tuple(values, (py::ssize_t)(last - begin));
+}
 
 }  // namespace
 
@@ -387,9 +425,13 @@ PYBIND11_MODULE(_core, m) {
         "text_rows(reals (n, k) float64, integers (n, j) int64) -> bytes: each row's reals in\n"
         "shortest round-trip form, then its integers, space-separated, one line per row.");
 
+  m.def("parse_numbers", &parse_numbers, py::arg("data"), py::arg("offset"), py::arg("count"),
+        "parse_numbers(data: bytes-like, offset, count) -> (float64 array, end offset): up to count\n"
+        "whitespace-separated numbers from data[offset:], stopping at the end or at a word.");
+
   m.def("recover_hessian_quadratic", &recover_hessian_quadratic_binding, py::arg("points"),
-        py::arg("triangles"), py::arg("values"),
-        "recover_hessian_quadratic(points (n,2), triangles (m,3), values (n,)) -> (n,2,2)\n"
+        py::arg("triangles"), py::arg("values"), py::arg("threads") = 1,
+        "recover_hessian_quadratic(points (n,2), triangles (m,3), values (n,), threads=1) -> (n,2,2)\n"
         "Hessians by a weighted least-squares quadratic fit on each vertex's 2-ring (3-ring\n"
         "where that is too small or ill-conditioned); see anisoadapt.recovery.");
 

@@ -14,6 +14,7 @@
 #include <limits>
 #include <stdexcept>
 #include <string>
+#include <thread>
 #include <vector>
 
 namespace anisoadapt {
@@ -23,6 +24,7 @@ namespace {
 constexpr double kRcondFallback = 1e-8;     // lambda_min <= this * lambda_max: widen the ring
 constexpr double kRcondRegularise = 1e-10;  // Tikhonov term, relative to lambda_max
 constexpr int kMinStencil = 8;              // fewer stencil points: widen the ring
+constexpr size_t kVerticesPerThread = 20000;  // fewer: one thread (start-up costs more)
 constexpr int kUnknowns = 5;                // design row (x, y, x^2/2, x y, y^2/2)
 constexpr int kMaxJacobiSweeps = 50;        // 2-6 are typical
 
@@ -300,35 +302,46 @@ void check_input(const Vec2* points, size_t n, const Triangle* triangles, size_t
 }  // namespace
 
 void recover_hessian_quadratic(const Vec2* points, size_t n_points, const Triangle* triangles,
-                               size_t n_triangles, const double* values, Hessian2* hessian) {
+                               size_t n_triangles, const double* values, Hessian2* hessian, int threads) {
   check_input(points, n_points, triangles, n_triangles, values);
   const Adjacency adj = vertex_adjacency(triangles, n_triangles, n_points);
   const std::vector<double> h = local_lengths(points, adj, n_points);
-  Rings rings(n_points);
-  for (const int32_t i : spatial_order(points, n_points)) {
-    const size_t v = (size_t)i;
-    rings.start(adj, i);
-    rings.widen(adj);  // the 2-ring
-    NormalEquations eq;
-    const int32_t* members = rings.members().data();
-    const size_t in_2ring = rings.members().size();
-    accumulate(points, values, i, h[v], members, members + in_2ring, eq);
-    EigenRange range{0.0, 0.0};
-    bool well = eq.points >= kMinStencil && well_conditioned(eq.a, range);
-    if (!well) {
-      rings.widen(adj);  // the 3-ring: its outer layer is added to the 2-ring's sums
-      members = rings.members().data();
-      accumulate(points, values, i, h[v], members + in_2ring, members + rings.members().size(), eq);
-      well = well_conditioned(eq.a, range);
+  const std::vector<int32_t> order = spatial_order(points, n_points);
+  // Each vertex's fit reads only its rings: a range of the (spatial) order per thread.
+  auto fit = [&](size_t lo, size_t hi) {
+    Rings rings(n_points);
+    for (size_t j = lo; j < hi; ++j) {
+      const int32_t i = order[j];
+      const size_t v = (size_t)i;
+      rings.start(adj, i);
+      rings.widen(adj);  // the 2-ring
+      NormalEquations eq;
+      const int32_t* members = rings.members().data();
+      const size_t in_2ring = rings.members().size();
+      accumulate(points, values, i, h[v], members, members + in_2ring, eq);
+      EigenRange range{0.0, 0.0};
+      bool well = eq.points >= kMinStencil && well_conditioned(eq.a, range);
+      if (!well) {
+        rings.widen(adj);  // the 3-ring: its outer layer is added to the 2-ring's sums
+        members = rings.members().data();
+        accumulate(points, values, i, h[v], members + in_2ring, members + rings.members().size(), eq);
+        well = well_conditioned(eq.a, range);
+      }
+      if (!well) {
+        const double reg = range.max > 0.0 ? kRcondRegularise * range.max : 1.0;
+        for (int k = 0; k < kUnknowns; ++k) eq.a[k][k] += reg;
+      }
+      const Vector5 x = solve(eq.a, eq.b);
+      const double s = 1.0 / (h[v] * h[v]);  // back from scaled coordinates
+      hessian[v] = {x[2] * s, x[3] * s, x[3] * s, x[4] * s};
     }
-    if (!well) {
-      const double reg = range.max > 0.0 ? kRcondRegularise * range.max : 1.0;
-      for (int k = 0; k < kUnknowns; ++k) eq.a[k][k] += reg;
-    }
-    const Vector5 x = solve(eq.a, eq.b);
-    const double s = 1.0 / (h[v] * h[v]);  // back from scaled coordinates
-    hessian[v] = {x[2] * s, x[3] * s, x[3] * s, x[4] * s};
-  }
+  };
+  const size_t wanted = threads > 0 ? (size_t)threads : std::max(1u, std::thread::hardware_concurrency());
+  const size_t n = std::max<size_t>(1, std::min(wanted, n_points / kVerticesPerThread));
+  std::vector<std::thread> pool;
+  for (size_t t = 1; t < n; ++t) pool.emplace_back(fit, n_points * t / n, n_points * (t + 1) / n);
+  fit(0, n_points / n);
+  for (auto& th : pool) th.join();
 }
 
 }  // namespace anisoadapt

@@ -150,6 +150,9 @@ def adapt(f, mesh: Mesh | None = None, elements: int | None = None, iterations: 
     hessian : "recovered" (from the nodal values of f, `recovery` "quadratic" or the
         paper's "lsq"), "exact" (``f.hessian``) or a callable hessian(x, y) -> (n, 2, 2).
     metric_options, remesh_options : default ``MetricOptions()``, `ADAPT_REMESH_OPTIONS`.
+        ``remesh_options.threads`` (0: every core) also sets the threads of the L-infinity
+        error evaluation of each iterate, for a thread-safe f (an `Expression`; same
+        result on any count).
     polish_options : the final polishing (`anisoadapt.polish_stage`); None skips it.
     order : sampling order of the measured L-infinity error.
     error_correction : the measured-error correction of the metric (`anisoadapt.metric_step`).
@@ -169,7 +172,7 @@ def adapt(f, mesh: Mesh | None = None, elements: int | None = None, iterations: 
                                 remesh_options, polish_options, error_correction, ramp)
     mo, ro = metric_options or MetricOptions(), remesh_options or ADAPT_REMESH_OPTIONS
     mo = mo if norm is None else dataclasses.replace(mo, norm=norm)
-    problem = Problem(f, hessian, recovery, mo.norm, order)
+    problem = Problem(f, hessian, recovery, mo.norm, order, threads=ro.threads)  # the remeshes' threads
     budget = Budget(elements, error, mo, ro.max_vertices)
     history, best, last, stopped, overrides = [], BestIterate(count_rate(mo.norm)), None, "callback", {}
     try:

@@ -518,9 +518,9 @@ def _remesh(args) -> int:
     metric_out = args.metric_out
     if metric_out is None and Path(args.mesh_out).suffix.lower() == ".mesh":
         metric_out = Path(args.mesh_out).with_suffix(".sol")  # as mmg2d writes it
-    write_mesh(out, args.mesh_out)
+    write_mesh(out, args.mesh_out, threads=options.threads)  # --threads also formats the text
     if metric_out is not None:
-        write_metric(metric_out, out.point_data["metric"], out)
+        write_metric(metric_out, out.point_data["metric"], out, threads=options.threads)
     timings["write"] = time.perf_counter() - t0
     timings["total"] = time.perf_counter() - t_start
     if args.report:

@@ -22,6 +22,7 @@ same (arbitrary) shape and returns an array of that shape.
 """
 from __future__ import annotations
 
+import contextlib
 import functools
 import math
 from concurrent.futures import ThreadPoolExecutor
@@ -161,10 +162,9 @@ def interpolation_error(
         1) if ``f`` says it may be called from several threads at once (a true attribute
         ``f.thread_safe``, as `anisoadapt.Expression` has: numpy releases the GIL in its
         loops); a plain callable is always called from one thread. The result is the same
-        for any count. Run with ``OPENBLAS_NUM_THREADS=1`` (or threadpoolctl's limit): the
-        chunks' matrix products otherwise make OpenBLAS's own threads contend with these
-        (measured at 1M triangles, order 16, 2 cores: 2.9 s on 1 thread, 5.2 s on 2; with
-        OPENBLAS_NUM_THREADS=1, 2.5 s and 1.4 s).
+        for any count. BLAS is kept on one thread meanwhile (threadpoolctl), and for any
+        evaluation of a million samples or more: the chunks' small matrix products gain
+        nothing from OpenBLAS's own threads, which contend with these.
 
     Returns
     -------
@@ -205,15 +205,36 @@ def interpolation_error(
     if getattr(f, "thread_safe", False) is not True:
         threads = 1
     groups = [starts[i::threads] for i in range(min(threads, len(starts)))]
-    if len(groups) == 1:
-        _sample_errors(points, triangles, f, fvert, lam, chunk, per_triangle, starts)
-    else:  # disjoint slices of per_triangle; the first error in chunk order is raised
-        with ThreadPoolExecutor(len(groups)) as pool:
-            jobs = [pool.submit(_sample_errors, points, triangles, f, fvert, lam, chunk, per_triangle, g)
-                    for g in groups]
-            for job in jobs:
-                job.result()
+    with _blas_on_one_thread(m * k >= BLAS_LIMIT_SAMPLES or len(groups) > 1):
+        if len(groups) == 1:
+            _sample_errors(points, triangles, f, fvert, lam, chunk, per_triangle, starts)
+        else:  # disjoint slices of per_triangle; the first error in chunk order is raised
+            with ThreadPoolExecutor(len(groups)) as pool:
+                jobs = [pool.submit(_sample_errors, points, triangles, f, fvert, lam, chunk, per_triangle, g)
+                        for g in groups]
+                for job in jobs:
+                    job.result()
     return float(per_triangle.max()), per_triangle
+
+
+#: From this many lattice samples on, the L-infinity evaluation keeps BLAS on one thread.
+BLAS_LIMIT_SAMPLES = 1_000_000
+_BLAS = []  # threadpoolctl's controller, made at the first use
+
+
+def _blas_on_one_thread(wanted: bool):
+    """A context in which BLAS (OpenBLAS, MKL: threadpoolctl) runs on one thread, if
+    `wanted`. The lattice products are (c, 3) @ (3, k): OpenBLAS's own threads gain nothing
+    there and cost much, and they contend with our chunk threads (at 1M triangles, order 16,
+    2 cores: 2.9 s with them, 2.5 s without; on 2 chunk threads 5.2 s against 1.4 s). The
+    values do not change: each entry is the same 3-term dot product."""
+    if not wanted:
+        return contextlib.nullcontext()
+    if not _BLAS:
+        from threadpoolctl import ThreadpoolController  # (30 ms: not in the remesh CLI's start-up)
+
+        _BLAS.append(ThreadpoolController())
+    return _BLAS[0].limit(limits=1, user_api="blas")
 
 
 def _sample_errors(points, triangles, f, fvert, lam, chunk: int, per_triangle, starts) -> None:

@@ -145,7 +145,7 @@ def read_mesh(path) -> Mesh:
     return mesh
 
 
-def write_mesh(mesh: Mesh, path, file_format: str | None = None, **kwargs) -> None:
+def write_mesh(mesh: Mesh, path, file_format: str | None = None, *, threads: int = 1, **kwargs) -> None:
     """Write `mesh` with its point and cell data and labels; the format follows the
     suffix unless `file_format` (a meshio format name) is given.
 
@@ -155,14 +155,15 @@ def write_mesh(mesh: Mesh, path, file_format: str | None = None, **kwargs) -> No
     fields cannot be stored in Medit, write the metric with `write_metric`; ``Corners``
     and ``RequiredVertices`` sections of `Mesh.corners` and `required_vertices`).
     ``.msh``: Gmsh 4.1 binary (``file_format="gmsh22"``: Gmsh 2.2 binary), with the
-    `label_names` of its labels as $PhysicalNames. Anything else:
+    `label_names` of its labels as $PhysicalNames. `threads` (Medit only): format the text
+    on that many threads (0: every core; the same bytes). Anything else:
     meshio's writer for the suffix (``.vtu`` and other VTK formats with z = 0), labels
     as the cell data ``"label"``. `kwargs` go to meshio's writer. The module docstring
     says how each format stores the labels.
     """
     suffix = _suffix(path)
     if file_format is None and suffix == ".mesh":
-        write_medit(Path(path), mesh)
+        write_medit(Path(path), mesh, threads)
         return
     if file_format is None and suffix == ".msh":
         file_format = "gmsh"
@@ -187,18 +188,18 @@ def write_mesh(mesh: Mesh, path, file_format: str | None = None, **kwargs) -> No
 
 
 # ------------------------------------------------------------------ Medit .sol
-def write_sol(path, packed: np.ndarray) -> None:
+def write_sol(path, packed: np.ndarray, threads: int = 1) -> None:
     """Medit .sol with one symmetric 2x2 tensor per vertex (type 3), order m11 m12 m22.
 
     `packed` is the (n, 3) metric (xx, xy, yy), written as is (see `write_metric` for
-    a validated write).
+    a validated write); `threads` as for `write_mesh`.
     """
     packed = np.asarray(packed, dtype=np.float64)
     if packed.ndim != 2 or packed.shape[1] != 3:
         raise ValueError(f"packed metric has shape {packed.shape}, expected (N, 3)")
     with open(path, "wb") as fh:
         fh.write(f"MeshVersionFormatted 2\n\nDimension 2\n\nSolAtVertices\n{len(packed)}\n1 3\n\n".encode())
-        write_rows(fh, packed, np.zeros((len(packed), 0), dtype=np.int64))
+        write_rows(fh, packed, np.zeros((len(packed), 0), dtype=np.int64), threads)
         fh.write(b"\nEnd\n")
 
 
@@ -326,14 +327,15 @@ def read_metric(path, n_points: int | None = None) -> np.ndarray:
         raise ValueError(f"{path}: {exc}") from None
 
 
-def write_metric(path, metric: np.ndarray, mesh: Mesh | None = None) -> None:
-    """Write a metric (validated first): ``.sol`` (Medit, type 3), ``.npy`` (packed (n, 3)),
-    or a mesh file carrying it as point data ``"metric"`` (needs `mesh`)."""
+def write_metric(path, metric: np.ndarray, mesh: Mesh | None = None, *, threads: int = 1) -> None:
+    """Write a metric (validated first): ``.sol`` (Medit, type 3; `threads` as for
+    `write_mesh`), ``.npy`` (packed (n, 3)), or a mesh file carrying it as point data
+    ``"metric"`` (needs `mesh`)."""
     n = len(metric) if mesh is None else mesh.n_points
     packed = pack(validate_metric(metric, n))
     suffix = _suffix(path)
     if suffix == ".sol":
-        write_sol(path, packed)
+        write_sol(path, packed, threads)
     elif suffix == ".npy":
         np.save(path, packed)
     else:

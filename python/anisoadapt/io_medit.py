@@ -15,7 +15,11 @@ sections (Ridges, Normals, RequiredTriangles, ...) skipped.
 
 from __future__ import annotations
 
+import io
 import logging
+import mmap
+import os
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import meshio
@@ -42,14 +46,26 @@ SKIPPED = {"Ridges": 1, "RequiredTriangles": 1, "RequiredQuadrilaterals": 1, "Re
            "VertexOnGeometricEdge": 3, "EdgeOnGeometricEdge": 2, "SubDomainFromMesh": 4}
 
 
-def write_rows(fh, reals: np.ndarray, integers: np.ndarray) -> None:
+def write_rows(fh, reals: np.ndarray, integers: np.ndarray, threads: int = 1) -> None:
     """Rows of `reals` (n, k) then `integers` (n, j) to the binary file `fh`, one line a
-    row (`_core.text_rows`), a block at a time."""
+    row (`_core.text_rows`), a block at a time; with `threads` > 1 (0: every core) that
+    many blocks are formatted at once, and written in order."""
     reals = np.ascontiguousarray(reals, dtype=np.float64)
     integers = np.ascontiguousarray(integers, dtype=np.int64)
-    for start in range(0, len(reals), ROWS_PER_BLOCK):
-        stop = start + ROWS_PER_BLOCK
-        fh.write(_core.text_rows(reals[start:stop], integers[start:stop]))
+    starts = range(0, len(reals), ROWS_PER_BLOCK)
+
+    def block(start: int) -> bytes:
+        return _core.text_rows(reals[start:start + ROWS_PER_BLOCK], integers[start:start + ROWS_PER_BLOCK])
+
+    workers = min(len(starts), threads if threads > 0 else os.cpu_count() or 1)
+    if workers <= 1:
+        for start in starts:
+            fh.write(block(start))
+        return
+    with ThreadPoolExecutor(workers) as pool:
+        for wave in range(0, len(starts), workers):  # at most `workers` blocks held at once
+            for text in pool.map(block, starts[wave:wave + workers]):
+                fh.write(text)
 
 
 def tokens(fh):
@@ -63,19 +79,22 @@ def tokens(fh):
 
 def read_numbers(fh, count: int, dtype=np.float64) -> np.ndarray:
     """Up to `count` whitespace-separated numbers from the binary file's position (fewer
-    if the file or its numbers end first)."""
+    if the file or its numbers end first: at a word, the file is left at that word),
+    parsed by the core (`_core.parse_numbers`) from a memory map of the file."""
     start = fh.tell()
     try:
-        return np.fromfile(fh, dtype=dtype, count=count, sep=" ")  # stops short at EOF
-    except ValueError:  # a word before `count` numbers: count the numbers there are
-        fh.seek(start)
-        numbers = []
-        for tok in fh.read().split():
-            try:
-                numbers.append(float(tok))
-            except ValueError:
-                break
-        return np.asarray(numbers[:count]).astype(dtype)
+        data = mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ)
+    except (ValueError, OSError, io.UnsupportedOperation):  # an empty file, a pipe, an in-memory file
+        data, base = fh.read(), start
+    else:
+        base = 0
+    try:
+        values, end = _core.parse_numbers(data, start - base, count)
+    finally:
+        if isinstance(data, mmap.mmap):
+            data.close()
+    fh.seek(base + end)
+    return values.astype(dtype)
 
 
 def _refs(data: dict, name: str, n: int) -> np.ndarray:
@@ -87,21 +106,21 @@ def _refs(data: dict, name: str, n: int) -> np.ndarray:
     return np.ones(n, dtype=np.int64)
 
 
-def write_medit(path: Path, mesh) -> None:
+def write_medit(path: Path, mesh, threads: int = 1) -> None:
     """Medit ASCII: coordinates in shortest exact round-trip form, 1-based indices; the
     corners and required vertices after the vertices (MMG's order), the labels as the
-    triangles' references and an Edges section."""
+    triangles' references and an Edges section. `threads`: see `write_rows`."""
     n, m, k = mesh.n_points, mesh.n_triangles, len(mesh.labelled_edges)
     refs = mesh.cell_labels if mesh.has_labels else _refs(mesh.cell_data, "medit:ref", m)
     with open(path, "wb") as fh:
         fh.write(f"MeshVersionFormatted 2\n\nDimension 2\n\nVertices\n{n}\n".encode())
-        write_rows(fh, mesh.points, _refs(mesh.point_data, "medit:ref", n)[:, None])
+        write_rows(fh, mesh.points, _refs(mesh.point_data, "medit:ref", n)[:, None], threads)
         for keyword, vertices in (("Corners", mesh.corners), ("RequiredVertices", mesh.required_vertices)):
             if len(vertices):
                 fh.write(f"\n{keyword}\n{len(vertices)}\n".encode())
                 write_rows(fh, np.zeros((len(vertices), 0)), vertices[:, None] + 1)
         fh.write(f"\nTriangles\n{m}\n".encode())
-        write_rows(fh, np.zeros((m, 0)), np.column_stack([mesh.triangles + 1, refs]))
+        write_rows(fh, np.zeros((m, 0)), np.column_stack([mesh.triangles + 1, refs]), threads)
         if k:
             fh.write(f"\nEdges\n{k}\n".encode())
             write_rows(fh, np.zeros((k, 0)), np.column_stack([mesh.labelled_edges + 1, mesh.edge_labels]))

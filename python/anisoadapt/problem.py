@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 
 from anisoadapt.error import interpolation_error
@@ -16,9 +18,11 @@ class Problem:
     Hessian: "recovered" from the nodal values of f (`recovery` method), "exact" (the
     `hessian` method of f, e.g. an `Expression`), or a callable hessian(x, y) -> (n, 2, 2);
     its interpolation error is measured in `norm` (`anisoadapt.interpolation_error`, sampling
-    order `order` for L-infinity). Raises ValueError for a bad argument."""
+    order `order` for L-infinity, on `threads` threads when f is thread-safe: 0 every
+    core; the quadratic recovery on as many). Raises ValueError for a bad argument."""
 
-    def __init__(self, f, hessian="recovered", recovery: str = "quadratic", norm=np.inf, order: int = 16):
+    def __init__(self, f, hessian="recovered", recovery: str = "quadratic", norm=np.inf, order: int = 16,
+                 threads: int = 1):
         if isinstance(f, str):
             f = Expression(f)
         if not callable(f):
@@ -37,10 +41,12 @@ class Problem:
             raise ValueError(f"recovery must be one of {', '.join(map(repr, METHODS))}, got {recovery!r}")
         self.f, self.exact, self.recovery = f, hessian if callable(hessian) else None, recovery
         self.norm, self.order = check_norm(norm), order
+        self.threads = threads if threads > 0 else os.cpu_count() or 1
 
     def error(self, mesh: Mesh) -> tuple[float, np.ndarray]:
         """(global error, (m,) per-triangle contributions) of f's interpolant on `mesh`."""
-        return interpolation_error(mesh.points, mesh.triangles, self.f, self.order, norm=self.norm)
+        return interpolation_error(mesh.points, mesh.triangles, self.f, self.order, norm=self.norm,
+                                   threads=self.threads)
 
     def values(self, mesh: Mesh) -> np.ndarray:
         """(n,) float64 values of f at the vertices; ValueError where they are not real and finite."""
@@ -67,4 +73,5 @@ class Problem:
             if h.shape != (mesh.n_points, 2, 2):
                 raise ValueError(f"hessian(x, y) returned shape {h.shape}, expected ({mesh.n_points}, 2, 2)")
             return h
-        return recover_hessian(mesh.points, mesh.triangles, self.values(mesh), method=self.recovery)
+        return recover_hessian(mesh.points, mesh.triangles, self.values(mesh), method=self.recovery,
+                               threads=self.threads)

@@ -389,7 +389,7 @@ def recover_hessian_lsq(points, triangles, values):
     return _to_hessian(hs[:, 0], hs[:, 1], hs[:, 2], h)
 
 
-def recover_hessian_quadratic(points, triangles, values):
+def recover_hessian_quadratic(points, triangles, values, threads: int = 1):
     """Hessian recovery by a local weighted least-squares quadratic fit.
 
     At every vertex ``i`` the five unknowns ``(g, H)`` minimise
@@ -399,7 +399,8 @@ def recover_hessian_quadratic(points, triangles, values):
     conditioning).  Where the 2-ring has fewer than 8 vertices (at nonzero
     distance) or its system is ill-conditioned (corners, coarse meshes) the
     3-ring is used; a system still rank-deficient there gets a tiny Tikhonov
-    term.  Computed by the C++ core (single-threaded, without the GIL).
+    term.  Computed by the C++ core without the GIL, the vertices spread over
+    `threads` threads (0: every core; the same result on any count).
 
     Parameters
     ----------
@@ -427,7 +428,7 @@ def recover_hessian_quadratic(points, triangles, values):
     boundary included (``O(h^2)`` at interior vertices of symmetric stencils).
     """
     pts, tri, f = _validate(points, triangles, values)
-    return _core.recover_hessian_quadratic(pts, tri, f)
+    return _core.recover_hessian_quadratic(pts, tri, f, threads)
 
 
 def _recover_hessian_quadratic_numpy(points, triangles, values):
@@ -456,7 +457,7 @@ _DISPATCH = {
 }
 
 
-def recover_hessian(points, triangles, values, method="quadratic"):
+def recover_hessian(points, triangles, values, method="quadratic", threads: int = 1):
     """Recover nodal Hessians of a P1 field.
 
     Parameters
@@ -471,6 +472,8 @@ def recover_hessian(points, triangles, values, method="quadratic"):
         ``"quadratic"`` (default): :func:`recover_hessian_quadratic`, accurate
         up to the boundary.  ``"lsq"``: the paper's two-step weighted least
         squares, :func:`recover_hessian_lsq`.
+    threads : int, optional
+        ``"quadratic"`` only: threads of the fits (0: every core); same result.
 
     Returns
     -------
@@ -488,4 +491,6 @@ def recover_hessian(points, triangles, values, method="quadratic"):
             f"unknown Hessian recovery method {method!r}; expected one of "
             + ", ".join(repr(m) for m in METHODS)
         )
+    if method == "quadratic":
+        return recover_hessian_quadratic(points, triangles, values, threads)
     return _DISPATCH[method](points, triangles, values)
