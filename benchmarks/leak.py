@@ -61,19 +61,28 @@ def lsan(preload: str, calls: int, reference: int, elements: int, output: Path) 
            "UBSAN_OPTIONS": "halt_on_error=1:print_stacktrace=1"}
     result = {}
     for n in (reference, calls):
-        with tempfile.TemporaryDirectory() as tmp:
-            t0 = time.perf_counter()
-            cmd = [sys.executable, __file__, "--calls", str(n), "--reference", str(max(1, n // 10)),
-                   "--elements", str(elements), "--output", tmp]
-            run = subprocess.run(cmd, env=env, capture_output=True, text=True, check=False)
-            seconds = time.perf_counter() - t0
+        # LeakSanitizer's own tracer sometimes dies ("Tracer caught signal 11 ... has
+        # encountered a fatal error": seen once in CI, not reproduced): no verdict, so the
+        # run is made again, at most twice, and the failures are counted in the report
+        tracer_failures = 0
+        while True:
+            with tempfile.TemporaryDirectory() as tmp:
+                t0 = time.perf_counter()
+                cmd = [sys.executable, __file__, "--calls", str(n), "--reference", str(max(1, n // 10)),
+                       "--elements", str(elements), "--output", tmp]
+                run = subprocess.run(cmd, env=env, capture_output=True, text=True, check=False)
+                seconds = time.perf_counter() - t0
+            if "LeakSanitizer has encountered a fatal error" not in run.stderr or tracer_failures == 2:
+                break
+            tracer_failures += 1
+            print(f"{n} remesh calls: LeakSanitizer's tracer failed (no verdict); running again")
         leaked, core = lsan_report(run.stderr)
         other = [line for line in run.stderr.splitlines()
                  if "runtime error" in line or "ERROR: AddressSanitizer" in line]
         core_file = re.search(r"^core: (.*)$", run.stdout, re.MULTILINE)
         result[n] = dict(returncode=run.returncode, leaked_bytes=leaked, core_leaks=core, other_reports=other,
                          seconds=seconds, core=core_file.group(1) if core_file else None,
-                         finished="wrote " in run.stdout)
+                         finished="wrote " in run.stdout, tracer_failures=tracer_failures)
         print(f"{n} remesh calls under ASan: exit {run.returncode}, {leaked} bytes leaked at exit, "
               f"{len(core)} leak records from the core, {len(other)} other reports, {seconds:.0f} s "
               f"(core {result[n]['core']})")
