@@ -89,6 +89,22 @@ inline bool python_interrupted() {
   return true;
 }
 
+// The numpy arrays a remesh writes its result into (points (n, 2), triangles (m, 3),
+// metric (n, 3)): `allocator()` makes them, taking the GIL, when the core knows the sizes.
+struct OutputArrays {
+  py::array_t<double> points, metric;
+  py::array_t<int64_t> triangles;
+  OutputAllocator allocator() {
+    return [this](size_t n_points, size_t n_triangles) {
+      py::gil_scoped_acquire acquire;
+      points = py::array_t<double>({(py::ssize_t)n_points, (py::ssize_t)2});
+      triangles = py::array_t<int64_t>({(py::ssize_t)n_triangles, (py::ssize_t)3});
+      metric = py::array_t<double>({(py::ssize_t)n_points, (py::ssize_t)3});
+      return OutputBuffers{points.mutable_data(), triangles.mutable_data(), metric.mutable_data()};
+    };
+  }
+};
+
 // remesh's stats as the dict the Python side reads (module.cpp).
 py::dict stats_dict(const RemeshStats& s);
 

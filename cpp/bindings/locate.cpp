@@ -21,21 +21,6 @@ using bindings::F64;
 using bindings::I64;
 using bindings::shape_of;
 
-void require_rows(const py::array& a, const char* name, py::ssize_t cols) {
-  if (a.ndim() != 2 || a.shape(1) != cols)
-    throw std::invalid_argument(std::string(name) + " has shape " + shape_of(a) + ", expected (N, " +
-                                std::to_string(cols) + ")");
-}
-
-template <class T, class A>
-std::vector<T> copy_rows(const A& a, const char* name, py::ssize_t cols) {
-  require_rows(a, name, cols);
-  static_assert(sizeof(T) % sizeof(typename A::value_type) == 0);
-  std::vector<T> out(a.shape(0));
-  if (!out.empty()) std::memcpy(out.data(), a.data(), a.size() * sizeof(typename A::value_type));
-  return out;
-}
-
 F64 as_float_rows(const py::array& a, const char* name) {
   bindings::require_kind(a, name, "fiu", "a real");
   return F64::ensure(a);
@@ -46,15 +31,15 @@ std::unique_ptr<PointLocator> make_locator(const py::array& points, const py::ar
   const F64 p = as_float_rows(points, "points");
   bindings::require_kind(triangles, "triangles", "iu", "an integer");
   const I64 t = I64::ensure(triangles);
-  auto pv = copy_rows<Vec2>(p, "points", 2);
-  auto tv = copy_rows<std::array<int64_t, 3>>(t, "triangles", 3);
+  auto pv = bindings::to_vector<Vec2>(p, "points", 2);
+  auto tv = bindings::to_vector<std::array<int64_t, 3>>(t, "triangles", 3);
   py::gil_scoped_release release;
   return std::make_unique<PointLocator>(std::move(pv), std::move(tv), tolerance);
 }
 
 py::tuple locate(const PointLocator& self, const py::array& queries, bool nearest) {
   const F64 q = as_float_rows(queries, "queries");
-  require_rows(q, "queries", 2);
+  bindings::require_shape(q, "queries", 2);
   const py::ssize_t n = q.shape(0);
   py::array_t<int64_t> tri(n);
   py::array_t<double> bary({n, (py::ssize_t)3}), dist(n);

@@ -260,24 +260,14 @@ PYBIND11_MODULE(_core, m) {
         const auto geometry = bindings::geometry_from(curves, edge_curves, triangle_labels, in.triangles.size(), true);
         GeometryOut geometry_out;
         RemeshStats stats;
-        py::array_t<double> p_out;
-        py::array_t<int64_t> t_out;
-        py::array_t<double> m_out;
+        bindings::OutputArrays out;  // the result is written straight into the arrays returned
         {
           py::gil_scoped_release release;
           // Ctrl-C: stats["interrupted"]
           const std::function<bool()> stop = bindings::python_interrupted;
-          // The result is written straight into the numpy arrays returned.
-          auto allocate = [&](size_t n_points, size_t n_triangles) {
-            py::gil_scoped_acquire acquire;
-            p_out = py::array_t<double>({(py::ssize_t)n_points, (py::ssize_t)2});
-            t_out = py::array_t<int64_t>({(py::ssize_t)n_triangles, (py::ssize_t)3});
-            m_out = py::array_t<double>({(py::ssize_t)n_points, (py::ssize_t)3});
-            return OutputBuffers{p_out.mutable_data(), t_out.mutable_data(), m_out.mutable_data()};
-          };
-          remesh_into(in, opts, stats, stop, allocate, geometry.get(), geometry ? &geometry_out : nullptr);
+          remesh_into(in, opts, stats, stop, out.allocator(), geometry.get(), geometry ? &geometry_out : nullptr);
         }
-        py::tuple base = py::make_tuple(p_out, t_out, m_out, stats_dict(stats));
+        py::tuple base = py::make_tuple(out.points, out.triangles, out.metric, stats_dict(stats));
         if (!geometry) return base;
         return py::tuple(base + bindings::geometry_result(geometry_out));
       },

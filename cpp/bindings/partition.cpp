@@ -181,21 +181,13 @@ void bind_partition(py::module_& m) {
       .def(
           "finish",
           [](PartitionedRemesh& r, int threads, bool with_geometry) {
-            py::array_t<double> p_out, m_out;
-            py::array_t<int64_t> t_out;
+            bindings::OutputArrays out;
             GeometryOut geometry_out;
             released([&] {
-              auto allocate = [&](size_t n_points, size_t n_triangles) {
-                py::gil_scoped_acquire acquire;
-                p_out = py::array_t<double>({(py::ssize_t)n_points, (py::ssize_t)2});
-                t_out = py::array_t<int64_t>({(py::ssize_t)n_triangles, (py::ssize_t)3});
-                m_out = py::array_t<double>({(py::ssize_t)n_points, (py::ssize_t)3});
-                return OutputBuffers{p_out.mutable_data(), t_out.mutable_data(), m_out.mutable_data()};
-              };
-              r.finish(std::max(1, threads), allocate, with_geometry ? &geometry_out : nullptr);
+              r.finish(std::max(1, threads), out.allocator(), with_geometry ? &geometry_out : nullptr);
               return 0;
             });
-            py::tuple base = py::make_tuple(p_out, t_out, m_out, bindings::stats_dict(r.stats()));
+            py::tuple base = py::make_tuple(out.points, out.triangles, out.metric, bindings::stats_dict(r.stats()));
             if (!with_geometry) return base;
             return py::tuple(base + bindings::geometry_result(geometry_out));
           },
