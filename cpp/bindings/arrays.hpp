@@ -91,7 +91,8 @@ inline bool python_interrupted() {
 
 // The numpy arrays a remesh writes its result into (points (n, 2), triangles (m, 3),
 // metric (n, 3)): `allocator()` makes them, taking the GIL, when the core knows the sizes.
-struct OutputArrays {
+// (Hidden, as pybind11's own types are: it holds them.)
+struct __attribute__((visibility("hidden"))) OutputArrays {
   py::array_t<double> points, metric;
   py::array_t<int64_t> triangles;
   OutputAllocator allocator() {
