@@ -39,7 +39,15 @@ from anisoadapt import _core
 from anisoadapt.domain import Domain
 from anisoadapt.mesh import Mesh
 from anisoadapt.options import RemeshOptions
-from anisoadapt.remesh import Interrupted, _remesh_core, check_request, core_geometry, geometry_of, labelled
+from anisoadapt.remesh import (
+    _remesh_core,
+    check_request,
+    core_geometry,
+    core_mesh,
+    core_options,
+    finished,
+    geometry_of,
+)
 from anisoadapt.tensor import pack
 
 #: The launchers' variables that give a process's world size (Open MPI, PMI/MPICH/Slurm).
@@ -112,7 +120,7 @@ def _serve(comm, root: int, core) -> None:
         comm.send(_remesh_parts(work, core), dest=root, tag=_TAG_RESULT)
 
 
-def _run_round(comm, root: int, plan: "_core.Partition", core, seconds: dict) -> None:
+def _run_round(comm, root: int, plan: _core.Partition, core, seconds: dict) -> None:
     """The pending parts of `plan` remeshed on the ranks and set back."""
     t0 = time.perf_counter()
     given = spread([plan.weight(k) for k in range(plan.pending)], comm.size)
@@ -176,9 +184,7 @@ def remesh(mesh: Mesh | None, metric: np.ndarray | None, options: RemeshOptions 
     plan = None
     try:
         domain, packed = _check(mesh, metric, options, domain)
-        core = options.to_core()
-        if domain is not None:
-            core.hausdorff = 0.01 * domain.diameter if options.hausdorff is None else options.hausdorff
+        core = core_options(options, domain)
         core.parts = 1  # (the parts' own loops)
         parts = options.parts if options.parts > 1 else comm.size
         if parts > 1:
@@ -195,7 +201,7 @@ def remesh(mesh: Mesh | None, metric: np.ndarray | None, options: RemeshOptions 
     if plan is None:  # one part: the serial loop, on the root
         out, stats = _remesh_core(mesh, packed, dataclasses.replace(options, parts=1), domain)
         stats["ranks"] = comm.size
-        return _finish(mesh, out, stats)
+        return finished(mesh, out, stats)
     seconds = {"send": 0.0, "root_parts": 0.0, "receive": 0.0}
     try:
         _run_round(comm, root, plan, core, seconds)
@@ -207,11 +213,10 @@ def remesh(mesh: Mesh | None, metric: np.ndarray | None, options: RemeshOptions 
         for r in range(comm.size):
             if r != root:
                 comm.send(None, dest=r, tag=_TAG_WORK)
-    p, t, mm, stats, *geometry = plan.finish(threads=max(1, options.threads), with_geometry=domain is not None)
-    out = Mesh(p, t, point_data={"metric": mm}) if domain is None else labelled(p, t, mm, *geometry, domain)
+    out, stats = core_mesh(plan.finish(threads=max(1, options.threads), with_geometry=domain is not None), domain)
     stats["ranks"] = comm.size
     stats["seconds"].update(seconds)
-    return _finish(mesh, out, stats)
+    return finished(mesh, out, stats)
 
 
 def _check(mesh, metric, options, domain):
@@ -220,13 +225,6 @@ def _check(mesh, metric, options, domain):
         raise ValueError(f"mesh must be an anisoadapt Mesh on the root rank, got {type(mesh).__name__}")
     m = check_request(mesh, metric, options)
     return geometry_of(mesh, domain), pack(m)
-
-
-def _finish(mesh: Mesh, out: Mesh, stats: dict):
-    out = out.carry_from(mesh)
-    if stats["interrupted"]:
-        raise Interrupted(out, stats)
-    return out, stats
 
 
 __all__ = ["launched_by_mpi", "release", "remesh", "spread", "world"]

@@ -8,8 +8,8 @@ from anisoadapt import _core
 from anisoadapt.domain import Domain
 from anisoadapt.mesh import Mesh
 from anisoadapt.metric import predicted_triangles, validate_metric
-from anisoadapt.tensor import pack, unpack
 from anisoadapt.options import RemeshOptions
+from anisoadapt.tensor import pack, unpack
 
 
 class Interrupted(KeyboardInterrupt):
@@ -72,7 +72,12 @@ def remesh(mesh: Mesh, metric: np.ndarray, options: RemeshOptions | None = None,
     """
     options = options or RemeshOptions()
     m = check_request(mesh, metric, options)
-    out, stats = _remesh_core(mesh, pack(m), options, domain)
+    return finished(mesh, *_remesh_core(mesh, pack(m), options, domain))
+
+
+def finished(mesh: Mesh, out: Mesh, stats: dict) -> tuple[Mesh, dict]:
+    """remesh's (out, stats), `out` carrying what `mesh` keeps (`Mesh.carry_from`);
+    `Interrupted` if the core was stopped by Ctrl-C."""
     out = out.carry_from(mesh)
     if stats["interrupted"]:
         raise Interrupted(out, stats)
@@ -133,16 +138,27 @@ def labelled(points, triangles, metric, cell_labels, edge_curves, domain: Domain
                 domain=domain, label_names=domain.label_names)
 
 
+def core_options(options: RemeshOptions, domain: Domain | None) -> _core.RemeshOptions:
+    """`options` for the core; on a domain, hausdorff defaults to 0.01 times its diameter."""
+    core = options.to_core()
+    if domain is not None:
+        core.hausdorff = 0.01 * domain.diameter if options.hausdorff is None else options.hausdorff
+    return core
+
+
+def core_mesh(result: tuple, domain: Domain | None) -> tuple[Mesh, dict]:
+    """(Mesh, stats) of a core remesh's result: (points, triangles, metric, stats), and on a
+    domain its (triangle labels, edge_curves) after them."""
+    p, t, mm, stats, *geometry = result
+    return (Mesh(p, t, point_data={"metric": mm}) if domain is None else labelled(p, t, mm, *geometry, domain)), stats
+
+
 def _remesh_core(mesh: Mesh, packed: np.ndarray, options: RemeshOptions, domain: Domain | None):
     domain = geometry_of(mesh, domain)
-    core = options.to_core()
-    if domain is None:
-        p, t, mm, stats = _core.remesh(mesh.points, mesh.triangles, packed, core)
-        return Mesh(p, t, point_data={"metric": mm}), stats
-    core.hausdorff = 0.01 * domain.diameter if options.hausdorff is None else options.hausdorff
-    p, t, mm, stats, cells, edges = _core.remesh(mesh.points, mesh.triangles, packed, core,
-                                                  **core_geometry(mesh, domain))
-    return labelled(p, t, mm, cells, edges, domain), stats
+    geometry = core_geometry(mesh, domain) if domain is not None else {}
+    result = _core.remesh(mesh.points, mesh.triangles, packed, core_options(options, domain), **geometry)
+    return core_mesh(result, domain)
 
 
-__all__ = ["Interrupted", "check_request", "core_geometry", "geometry_of", "labelled", "remesh", "unpack"]
+__all__ = ["Interrupted", "check_request", "core_geometry", "core_mesh", "core_options", "finished", "geometry_of",
+           "labelled", "remesh", "unpack"]
