@@ -35,14 +35,12 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before numpy is imported
 
 import argparse
 import json
-import shutil
 import sys
-import tempfile
 import time
 from pathlib import Path
 
 from checks import MARGIN, Checks  # benchmarks/checks.py, beside this script
-from scale import DOMAIN, FUNCTIONS, GRADATION, START, mmg_or_skip, run, write_start
+from scale import DOMAIN, FUNCTIONS, GRADATION, START, mmg_or_skip, run, start_cases
 
 CONFIGS = [(1, 1), (2, 0)]  # threads, parts of the CLI rows
 TIME_RATIO, MEMORY_RATIO = 1.2, 1.1  # 10M's per-triangle cost against 1M's (issue 18, item 3)
@@ -77,19 +75,11 @@ def main(argv=None) -> int:
     ap.add_argument("--timeout", type=float, default=3600.0, help="per child process, seconds")
     args = ap.parse_args(argv)
 
-    from anisoadapt.expression import Expression
-    from anisoadapt.generators import grid
-
     mmg = mmg_or_skip(args.no_mmg)
     args.output.mkdir(parents=True, exist_ok=True)
-    f = Expression(FUNCTIONS[args.function])
-    start = grid(*DOMAIN, *START)
-    h = f.hessian(start.points[:, 0], start.points[:, 1])
     rows, breakdowns = [], []
     t_all = time.perf_counter()
-    for target in args.targets:
-        work = Path(tempfile.mkdtemp(prefix=f"memory-{target}-"))
-        write_start(work, start, h, target)
+    for _, _, _, target, work in start_cases([args.function], args.targets, "memory", integral=False):
         for threads, parts in CONFIGS:
             rows.append(process_row(work, target, f"CLI {threads}/{parts}", [
                 sys.executable, "-m", "anisoadapt", "remesh", "-q", "--mesh-in", "start.mesh", "--metric-in",
@@ -103,7 +93,6 @@ def main(argv=None) -> int:
             breakdowns.append({"target": target, **json.loads(res["stdout"].strip().splitlines()[-1])})
         else:
             breakdowns.append({"target": target, "failed": (res["stderr"] or res["stdout"]).strip()[-200:]})
-        shutil.rmtree(work, ignore_errors=True)
         print_rows([r for r in rows if r["target"] == target])
     print("\n== Summary")
     print_rows(rows)

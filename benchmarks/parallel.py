@@ -56,7 +56,6 @@ import hashlib
 import json
 import shutil
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -69,12 +68,11 @@ from scale import (
     ORDER,
     START,
     fail_row,
-    hessian_integral_fine,
     measure,
     mmg_or_skip,
     row,
     run,
-    write_start,
+    start_cases,
 )
 
 CONFIGS = [(1, 1), (1, 2), (2, 2)]  # threads, parts of the call rows
@@ -223,9 +221,6 @@ def main(argv=None) -> int:
     ap.add_argument("--timeout", type=float, default=3600.0, help="per child process, seconds")
     args = ap.parse_args(argv)
 
-    from anisoadapt.expression import Expression
-    from anisoadapt.generators import grid
-
     mmg = mmg_or_skip(args.no_mmg)
     mpi = not args.no_mpi and shutil.which("mpirun") is not None
     if not mpi:
@@ -234,17 +229,9 @@ def main(argv=None) -> int:
     args.output.mkdir(parents=True, exist_ok=True)
     rows = []
     t_all = time.perf_counter()
-    for name in args.functions:
-        f = Expression(FUNCTIONS[name])
-        I = hessian_integral_fine(f)
-        start = grid(*DOMAIN, *START)
-        h = f.hessian(start.points[:, 0], start.points[:, 1])
-        for target in args.targets:
-            work = Path(tempfile.mkdtemp(prefix=f"parallel-{name}-{target}-"))
-            write_start(work, start, h, target)
-            rows += target_rows(name, f, I, target, work, configs, mmg, mpi, args.timeout)
-            shutil.rmtree(work, ignore_errors=True)
-            print_rows([r for r in rows if r["function"] == name and r["target"] == target])
+    for name, f, I, target, work in start_cases(args.functions, args.targets, "parallel"):
+        rows += target_rows(name, f, I, target, work, configs, mmg, mpi, args.timeout)
+        print_rows([r for r in rows if r["function"] == name and r["target"] == target])
     ratios = ratio_rows(rows)
     print("\n== Summary")
     print_rows(rows)

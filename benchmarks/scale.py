@@ -187,6 +187,27 @@ def mmg_or_skip(no_mmg: bool) -> str | None:
     return mmg
 
 
+def start_cases(functions, targets, prefix: str, integral: bool = True):
+    """For each function name and target: (name, f, I, target, work), `work` a temporary
+    folder holding the start files of every tool (`write_start` from the START grid),
+    removed when the caller moves on; I the Hessian integral (None without `integral`)."""
+    from anisoadapt.expression import Expression
+    from anisoadapt.generators import grid
+
+    for name in functions:
+        f = Expression(FUNCTIONS[name])
+        I = hessian_integral_fine(f) if integral else None
+        start = grid(*DOMAIN, *START)
+        h = f.hessian(start.points[:, 0], start.points[:, 1])
+        for elements in targets:
+            work = Path(tempfile.mkdtemp(prefix=f"{prefix}-{name}-{elements}-"))
+            try:
+                write_start(work, start, h, elements)
+                yield name, f, I, elements, work
+            finally:
+                shutil.rmtree(work, ignore_errors=True)
+
+
 def write_start(work: Path, start, hessian, target: int) -> None:
     """The start files every tool reads: `start` as work/start.mesh and its exact metric for
     `target` triangles (Hessian `hessian` at its vertices, gradation GRADATION) as
@@ -211,53 +232,42 @@ def main(argv=None) -> int:
     ap.add_argument("--timeout", type=float, default=3600.0, help="per child process, seconds")
     args = ap.parse_args(argv)
 
-    from anisoadapt.expression import Expression
-    from anisoadapt.generators import grid
-
     mmg = mmg_or_skip(args.no_mmg)
     adapt_targets = args.adapt_targets if args.adapt_targets is not None else list(args.targets)
     args.output.mkdir(parents=True, exist_ok=True)
     rows = []
     t_all = time.perf_counter()
-    for name in args.functions:
-        f = Expression(FUNCTIONS[name])
-        I = hessian_integral_fine(f)
-        start = grid(*DOMAIN, *START)
-        h = f.hessian(start.points[:, 0], start.points[:, 1])
-        for target in args.targets:
-            work = Path(tempfile.mkdtemp(prefix=f"scale-{name}-{target}-"))
-            write_start(work, start, h, target)
-            # ours, the call alone in a fresh process
-            res = run([sys.executable, "-c", CALL, "start.mesh", "start.sol", "call.mesh"], work, args.timeout)
+    for name, f, I, target, work in start_cases(args.functions, args.targets, "scale"):
+        # ours, the call alone in a fresh process
+        res = run([sys.executable, "-c", CALL, "start.mesh", "start.sol", "call.mesh"], work, args.timeout)
+        if res["rc"] == 0:
+            info = json.loads(res["stdout"].strip().splitlines()[-1])
+            rows.append(row("ours (call)", "remesh", name, target, res, measure(work / "call.mesh", f, I),
+                            seconds=info["seconds"], rss_before_mb=info["rss_before"],
+                            phases=info["phases"], iterations=info["iterations"]))
+        else:
+            rows.append(fail_row("ours (call)", "remesh", name, target, res))
+        # ours, the whole CLI process
+        res = run([sys.executable, "-m", "anisoadapt", "remesh", "-q", "--mesh-in", "start.mesh",
+                   "--metric-in", "start.sol", "--mesh-out", "cli.mesh"], work, args.timeout)
+        rows.append(row("ours (CLI)", "remesh", name, target, res, measure(work / "cli.mesh", f, I))
+                    if res["rc"] == 0 else fail_row("ours (CLI)", "remesh", name, target, res))
+        if mmg:
+            res = run([mmg, "-v", "-1", "-in", "start.mesh", "-sol", "start.sol", "-out", "mmg.mesh"],
+                      work, args.timeout)
+            rows.append(row("mmg2d", "remesh", name, target, res, measure(work / "mmg.mesh", f, I))
+                        if res["rc"] == 0 else fail_row("mmg2d", "remesh", name, target, res))
+        if target in adapt_targets:
+            res = run([sys.executable, "-c", ADAPT, FUNCTIONS[name], *map(str, DOMAIN), *map(str, START),
+                       str(target), str(args.iterations), "adapt.mesh"], work, args.timeout)
             if res["rc"] == 0:
                 info = json.loads(res["stdout"].strip().splitlines()[-1])
-                rows.append(row("ours (call)", "remesh", name, target, res, measure(work / "call.mesh", f, I),
-                                seconds=info["seconds"], rss_before_mb=info["rss_before"],
-                                phases=info["phases"], iterations=info["iterations"]))
+                rows.append(row("ours", "adapt", name, target, res, measure(work / "adapt.mesh", f, I),
+                                seconds=info["seconds"], phases=info["phases"],
+                                iterations=info["iterations"]))
             else:
-                rows.append(fail_row("ours (call)", "remesh", name, target, res))
-            # ours, the whole CLI process
-            res = run([sys.executable, "-m", "anisoadapt", "remesh", "-q", "--mesh-in", "start.mesh",
-                       "--metric-in", "start.sol", "--mesh-out", "cli.mesh"], work, args.timeout)
-            rows.append(row("ours (CLI)", "remesh", name, target, res, measure(work / "cli.mesh", f, I))
-                        if res["rc"] == 0 else fail_row("ours (CLI)", "remesh", name, target, res))
-            if mmg:
-                res = run([mmg, "-v", "-1", "-in", "start.mesh", "-sol", "start.sol", "-out", "mmg.mesh"],
-                          work, args.timeout)
-                rows.append(row("mmg2d", "remesh", name, target, res, measure(work / "mmg.mesh", f, I))
-                            if res["rc"] == 0 else fail_row("mmg2d", "remesh", name, target, res))
-            if target in adapt_targets:
-                res = run([sys.executable, "-c", ADAPT, FUNCTIONS[name], *map(str, DOMAIN), *map(str, START),
-                           str(target), str(args.iterations), "adapt.mesh"], work, args.timeout)
-                if res["rc"] == 0:
-                    info = json.loads(res["stdout"].strip().splitlines()[-1])
-                    rows.append(row("ours", "adapt", name, target, res, measure(work / "adapt.mesh", f, I),
-                                    seconds=info["seconds"], phases=info["phases"],
-                                    iterations=info["iterations"]))
-                else:
-                    rows.append(fail_row("ours", "adapt", name, target, res))
-            shutil.rmtree(work, ignore_errors=True)
-            print_table([r for r in rows if r["function"] == name and r["target"] == target])
+                rows.append(fail_row("ours", "adapt", name, target, res))
+        print_table([r for r in rows if r["function"] == name and r["target"] == target])
     ratios = ratio_rows(rows)
     print("\n== Summary")
     print_table(rows)
