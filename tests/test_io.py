@@ -238,3 +238,5 @@ def test_medit_text_is_the_same_on_threads_and_parses_back(tmp_path, monkeypatch
     assert _core.parse_numbers(b"", 0, 5)[0].size == 0
     with pytest.raises(ValueError, match="offset"):
         _core.parse_numbers(b"1 2", 9, 1)
+    with pytest.raises(ValueError, match="threads"):
+        write_mesh(mesh, tmp_path / "bad.mesh", threads=-1)

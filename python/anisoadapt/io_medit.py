@@ -50,6 +50,8 @@ def write_rows(fh, reals: np.ndarray, integers: np.ndarray, threads: int = 1) ->
     """Rows of `reals` (n, k) then `integers` (n, j) to the binary file `fh`, one line a
     row (`_core.text_rows`), a block at a time; with `threads` > 1 (0: every core) that
     many blocks are formatted at once, and written in order."""
+    if not (isinstance(threads, (int, np.integer)) and threads >= 0):
+        raise ValueError(f"threads must be an int >= 0 (0: every core), got {threads!r}")
     reals = np.ascontiguousarray(reals, dtype=np.float64)
     integers = np.ascontiguousarray(integers, dtype=np.int64)
     starts = range(0, len(reals), ROWS_PER_BLOCK)
