@@ -685,7 +685,7 @@ def _add_remesh(sub) -> None:
                     "summary. A .mesh output is Medit, with the metric written as a .sol beside it, as "
                     "mmg2d does. Under mpirun (mpirun -n N anisoadapt remesh ...) the parts are remeshed "
                     "on the N ranks (anisoadapt.parallel; --parts default: N), rank 0 reading and "
-                    "writing the files.",
+                    "writing the files. --threads also formats the Medit output text on that many threads.",
     )
     r.add_argument("--mesh-in", required=True, metavar="FILE", help="mesh file (.mesh, .vtu, .msh, ...)")
     r.add_argument("--metric-in", metavar="FILE",
