@@ -22,7 +22,7 @@ python_add_library(_core MODULE
   cpp/src/split.cpp
   cpp/src/collapse.cpp
   cpp/src/swap.cpp
-  cpp/src/smooth.cpp
+  cpp/src/smooth.cpp cpp/src/reorder.cpp
   cpp/src/adapt.cpp cpp/src/parallel.cpp cpp/bindings/partition.cpp
   cpp/src/gradation.cpp
   cpp/src/relocate.cpp

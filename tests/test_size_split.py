@@ -68,8 +68,10 @@ def test_front_edges_are_short_in_the_mean_metric(front_call):
     # x = 6.5 into the front keep mean-metric lengths up to 1.65 (one end on the centre
     # line, where |H| vanishes: la 0.1-0.8 against lb 2.1). Before gradation graded the
     # fine direction of anisotropic metrics, 16 edges were above 1.5 (up to 1.76), r 2.47;
-    # now 5, r 2.07. The mean formula leaves 1 edge of 165k above 1.5 (1.67: the loop
-    # stalls, a few edges cycling between split and collapse by the side x = 0), r 2.05.
+    # now 5, r 2.07. The mean formula left 1 edge of 165k above 1.5 (1.67: the loop
+    # stalled, a few edges cycling between split and collapse by the side x = 0), r 2.05;
+    # since the loop reorders its vertices (Mesh::reorder, other visiting orders) none,
+    # r 1.97, and the geometric formula 8 edges above 1.5 (up to 1.79), r 1.98.
     # parts=1: the serial loop's edges (a partitioned remesh, tests/test_parallel.py, leaves
     # one edge of 1.71 here)
     f, start, metric, integral = front_call
@@ -79,11 +81,12 @@ def test_front_edges_are_short_in_the_mean_metric(front_call):
     lengths = mean_metric_lengths(out)
     assert (lengths > 1.5).sum() <= 2 and lengths.max() <= 1.7, lengths.max()
     assert st["max_length"] == pytest.approx(lengths.max(), rel=1e-6)
-    assert figure(f, out, integral) <= 2.2  # measured 2.05
-    # the geometric formula (adapt's) leaves more of them
+    r = figure(f, out, integral)
+    assert r <= 2.05  # measured 1.97
+    # the geometric formula (adapt's) leaves more of them, and a worse r
     old, _ = remesh(start, metric, RemeshOptions(max_size=0.0, edge_length="geometric", parts=1))
     assert (mean_metric_lengths(old) > 1.5).sum() >= 4
-    assert figure(f, old, integral) > 2.0  # measured 2.07
+    assert figure(f, old, integral) > r
 
 
 def test_size_splits_bound_the_triangles(front_call):
@@ -100,7 +103,7 @@ def test_size_splits_bound_the_triangles(front_call):
     assert (sizes(out) > 1.5).sum() <= 0.001 * (sizes(plain) > 1.5).sum() + 2
     assert mean_metric_lengths(out).max() <= np.sqrt(2) * 1.01  # measured 1.414
     r0, r = figure(f, plain, integral), figure(f, out, integral)
-    assert r <= 2.0 and r <= 0.96 * r0  # measured 1.88 against 2.06
+    assert r <= 1.95 and r <= 0.97 * r0  # measured 1.89 against 1.97 (2.06 before the loop's reorder)
 
 
 @pytest.mark.parametrize("how", ["mean", "geometric"])

@@ -181,7 +181,8 @@ py::dict stats_dict(const RemeshStats& s) {
   d["fraction_lengths_in_range"] = s.fraction_lengths_in_range;
   py::dict seconds = py::dict(py::arg("split") = s.seconds_split, py::arg("collapse") = s.seconds_collapse,
                           py::arg("swap") = s.seconds_swap, py::arg("smooth") = s.seconds_smooth,
-                          py::arg("size_split") = s.seconds_size_split);
+                          py::arg("size_split") = s.seconds_size_split,
+                          py::arg("reorder") = s.seconds_reorder);
   d["seconds"] = seconds;
   d["interrupted"] = s.interrupted;
   d["history"] = s.history;  // per iteration: [splits, collapses, swaps, smooths]

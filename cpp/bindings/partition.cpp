@@ -49,7 +49,7 @@ py::tuple stats_state(const RemeshStats& s) {
                                                s.converged, s.stalled, s.capped, s.interrupted, s.vertex_slots,
                                                s.face_slots, s.side_bytes, s.vertex_bytes, s.face_bytes},
                         std::vector<double>{s.seconds_split, s.seconds_collapse, s.seconds_swap, s.seconds_smooth,
-                                            s.seconds_size_split},
+                                            s.seconds_size_split, s.seconds_reorder},
                         history);
 }
 
@@ -58,7 +58,7 @@ RemeshStats stats_from(const py::handle& state) {
   if (t.size() != 3) throw std::invalid_argument("part stats must be (counts, seconds, history)");
   const auto c = t[0].cast<std::vector<long long>>();
   const auto sec = t[1].cast<std::vector<double>>();
-  if (c.size() != 15 || sec.size() != 5) throw std::invalid_argument("part stats have the wrong length");
+  if (c.size() != 15 || sec.size() != 6) throw std::invalid_argument("part stats have the wrong length");
   RemeshStats s;
   s.splits = c[0], s.collapses = c[1], s.swaps = c[2], s.smooths = c[3], s.size_splits = c[4];
   s.iterations = (int)c[5];
@@ -66,7 +66,7 @@ RemeshStats stats_from(const py::handle& state) {
   s.vertex_slots = c[10], s.face_slots = c[11], s.side_bytes = c[12];
   s.vertex_bytes = (int)c[13], s.face_bytes = (int)c[14];
   s.seconds_split = sec[0], s.seconds_collapse = sec[1], s.seconds_swap = sec[2], s.seconds_smooth = sec[3];
-  s.seconds_size_split = sec[4];
+  s.seconds_size_split = sec[4], s.seconds_reorder = sec[5];
   const I64 h = I64::ensure(t[2]);
   if (!h || h.ndim() != 2 || h.shape(1) != 4) throw std::invalid_argument("part stats history must be (k, 4)");
   s.history.resize(h.shape(0));

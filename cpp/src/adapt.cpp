@@ -21,6 +21,12 @@ namespace {
 constexpr double kStallFraction = 0.01;
 constexpr int kStallIterations = 3;
 
+// An iteration begins with Mesh::reorder (cache locality of the ball walks) once the mesh
+// has kReorderMinVertices ids and kReorderGrowth times those of the last reorder (the
+// first: the input, in whatever order it came).
+constexpr size_t kReorderMinVertices = 32768;
+constexpr double kReorderGrowth = 1.5;
+
 void fill_histograms(const Mesh& mesh, const RemeshOptions& opts, RemeshStats& stats) {
   Histograms h;
   for (auto e = mesh.tds.edges_begin(); e != mesh.tds.edges_end(); ++e) {
@@ -90,7 +96,12 @@ void run_loop(Mesh& mesh, const RemeshOptions& opts, RemeshStats& stats) {
   // Each iteration looks only at what changed since the start of the previous one
   // (0: everything).
   long long since = 0;
+  size_t sorted_ids = 0;  // by_id's size after the last reorder
   for (int it = 0; it < opts.max_iterations && !mesh.stopped; ++it) {
+    if (mesh.by_id.size() >= kReorderMinVertices && (double)mesh.by_id.size() >= kReorderGrowth * (double)sorted_ids) {
+      timed(stats.seconds_reorder, [&] { return mesh.reorder(), 0LL; });
+      sorted_ids = mesh.by_id.size();
+    }
     const long long start = mesh.tick;
     const long long s = timed(stats.seconds_split, [&] { return opts.should_split && !mesh.stopped ? split_long_edges(mesh, opts, since) : 0; });
     const long long c = timed(stats.seconds_collapse, [&] { return opts.should_collapse && !mesh.stopped ? collapse_short_edges(mesh, opts, since) : 0; });

@@ -119,7 +119,7 @@ std::vector<FH> Mesh::create_faces(const MeshArrays& in, const std::vector<int64
     set_metric(v, in.metric[i]);
     by_id.push_back(v);
   }
-  n_real_vertices = (int64_t)in.points.size();
+  n_real_vertices = n_input = (int64_t)in.points.size();
   std::vector<FH> faces;
   faces.reserve(in.triangles.size());
   for (size_t t = 0; t < in.triangles.size(); ++t) {
@@ -322,6 +322,7 @@ VH Mesh::split_edge(FH f, int i, Vec2 p, const Metric2& m, const EdgeConstraint*
   alive.push_back(1);
   last_change.push_back(++tick);
   if (curved) param.push_back(t);
+  if (!origin.empty()) origin.push_back(-1);
   ++n_real_vertices;
   if (on) {
     const auto [ta, tb] = params(c, a, b);

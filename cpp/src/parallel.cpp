@@ -418,7 +418,7 @@ void add_stats(RemeshStats& total, const RemeshStats& s, bool first_pass) {
   total.interrupted |= s.interrupted;
   total.seconds_split += s.seconds_split, total.seconds_collapse += s.seconds_collapse;
   total.seconds_swap += s.seconds_swap, total.seconds_smooth += s.seconds_smooth;
-  total.seconds_size_split += s.seconds_size_split;
+  total.seconds_size_split += s.seconds_size_split, total.seconds_reorder += s.seconds_reorder;
   total.vertex_slots += s.vertex_slots, total.face_slots += s.face_slots, total.side_bytes += s.side_bytes;
   total.vertex_bytes = s.vertex_bytes, total.face_bytes = s.face_bytes;
   if (!first_pass) return;
@@ -645,9 +645,12 @@ PartResult remesh_part(PartInput& in, const RemeshOptions& opts, const std::func
   if (in.max_vertices > 0) o.max_vertices = in.max_vertices;
   run_loop(*mesh, o, r.stats);
   r.index.assign(n_in, -1);
-  int64_t k = 0;
-  for (size_t id = 0; id < n_in; ++id)
-    if (mesh->alive[id]) r.index[id] = k++;
+  int64_t k = 0;  // the output numbers the live real vertices in id order (to_arrays)
+  for (size_t id = 0; id < mesh->by_id.size(); ++id) {
+    if (!mesh->alive[id] || mesh->by_id[id]->info().ghost) continue;
+    if (const int64_t i = mesh->input_index(id); i >= 0) r.index[i] = k;
+    ++k;
+  }
   r.mesh = mesh->to_arrays(&r.geometry);
   return r;
 }

@@ -86,6 +86,18 @@ class Mesh {
   std::vector<VH> by_id;  // vertex handle by id; ghosts included
   std::vector<char> alive;
   long long n_real_vertices = 0;
+  int64_t n_input = 0;  // the input's vertex count
+  // Empty until the first reorder: then, by id, the input vertex it is (-1: created).
+  std::vector<int64_t> origin;
+  // The input vertex that vertex `id` is, or -1 for one created by the remesh.
+  int64_t input_index(size_t id) const {
+    if (!origin.empty()) return origin[id];
+    return (int64_t)id < n_input ? (int64_t)id : -1;
+  }
+  // reorder.cpp: the TDS rebuilt in a Hilbert order of its vertices, ids renumbered in
+  // that order (dead ids dropped; every by-id array, the constraints and `origin` follow).
+  // Polls should_stop: stopped, it leaves the mesh as it was.
+  void reorder();
 
   // Change tracking, so that a sweep visits only what may have changed: every change of
   // a vertex's position, metric or ball stamps it with a new tick.

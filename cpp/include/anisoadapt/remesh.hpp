@@ -85,6 +85,7 @@ struct RemeshStats {
   double fraction_lengths_in_range = 0;
   double seconds_split = 0, seconds_collapse = 0, seconds_swap = 0, seconds_smooth = 0;
   double seconds_size_split = 0;
+  double seconds_reorder = 0;  // Mesh::reorder, at the start of some iterations
   bool interrupted = false;  // should_stop returned true: the mesh is valid but unfinished
   // per iteration: splits, collapses, swaps, smooths
   std::vector<std::array<long long, 4>> history;
