@@ -70,8 +70,9 @@ def test_front_edges_are_short_in_the_mean_metric(front_call):
     # fine direction of anisotropic metrics, 16 edges were above 1.5 (up to 1.76), r 2.47;
     # now 5, r 2.07. The mean formula left 1 edge of 165k above 1.5 (1.67: the loop
     # stalled, a few edges cycling between split and collapse by the side x = 0), r 2.05;
-    # since the loop reorders its vertices (Mesh::reorder, other visiting orders) none,
-    # r 1.97, and the geometric formula 8 edges above 1.5 (up to 1.79), r 1.98.
+    # since the loop keeps large meshes in space order (Mesh::reorder: other visiting
+    # orders) 2 (up to 1.57), r 1.98, and the geometric formula about as many, r 1.96:
+    # here the two formulas' results differ by what the visiting order moves them.
     # parts=1: the serial loop's edges (a partitioned remesh, tests/test_parallel.py, leaves
     # one edge of 1.71 here)
     f, start, metric, integral = front_call
@@ -81,12 +82,11 @@ def test_front_edges_are_short_in_the_mean_metric(front_call):
     lengths = mean_metric_lengths(out)
     assert (lengths > 1.5).sum() <= 2 and lengths.max() <= 1.7, lengths.max()
     assert st["max_length"] == pytest.approx(lengths.max(), rel=1e-6)
-    r = figure(f, out, integral)
-    assert r <= 2.05  # measured 1.97
-    # the geometric formula (adapt's) leaves more of them, and a worse r
+    assert figure(f, out, integral) <= 2.05  # measured 1.98
+    # the geometric formula (adapt's): its edges in the mean metric, and r
     old, _ = remesh(start, metric, RemeshOptions(max_size=0.0, edge_length="geometric", parts=1))
-    assert (mean_metric_lengths(old) > 1.5).sum() >= 4
-    assert figure(f, old, integral) > r
+    assert mean_metric_lengths(old).max() <= 1.7  # measured 1.59
+    assert figure(f, old, integral) <= 2.05  # measured 1.96
 
 
 def test_size_splits_bound_the_triangles(front_call):

@@ -22,9 +22,8 @@ constexpr double kStallFraction = 0.01;
 constexpr int kStallIterations = 3;
 
 // An iteration begins with Mesh::reorder (cache locality of the ball walks) once the mesh
-// has kReorderMinVertices ids and kReorderGrowth times those of the last reorder (the
-// first: the input, in whatever order it came).
-constexpr size_t kReorderMinVertices = 32768;
+// has kSpaceOrderMinVertices ids and kReorderGrowth times those of the last reorder (the
+// first: the input, unless it is in space order already).
 constexpr double kReorderGrowth = 1.5;
 
 void fill_histograms(const Mesh& mesh, const RemeshOptions& opts, RemeshStats& stats) {
@@ -98,8 +97,11 @@ void run_loop(Mesh& mesh, const RemeshOptions& opts, RemeshStats& stats) {
   long long since = 0;
   size_t sorted_ids = 0;  // by_id's size after the last reorder
   for (int it = 0; it < opts.max_iterations && !mesh.stopped; ++it) {
-    if (mesh.by_id.size() >= kReorderMinVertices && (double)mesh.by_id.size() >= kReorderGrowth * (double)sorted_ids) {
-      timed(stats.seconds_reorder, [&] { return mesh.reorder(), 0LL; });
+    if (mesh.by_id.size() >= kSpaceOrderMinVertices && (double)mesh.by_id.size() >= kReorderGrowth * (double)sorted_ids) {
+      timed(stats.seconds_reorder, [&] {
+        if (it > 0 || !mesh.in_space_order()) mesh.reorder();
+        return 0LL;
+      });
       sorted_ids = mesh.by_id.size();
     }
     const long long start = mesh.tick;
@@ -180,7 +182,7 @@ void remesh_into(const MeshArrays& in, const RemeshOptions& opts, RemeshStats& s
   Mesh& mesh = *built;
   run_loop(mesh, opts, stats);
   fill_histograms(mesh, opts, stats);
-  mesh.export_to(allocate, geometry_out);
+  mesh.export_to(allocate, geometry_out, true);
 }
 
 MeshArrays remesh(const MeshArrays& in, const RemeshOptions& opts, RemeshStats& stats,

@@ -250,13 +250,44 @@ void Mesh::check_single_fans(int64_t n) {
   }
 }
 
-void Mesh::export_to(const OutputAllocator& allocate, GeometryOut* geometry) const {
+std::vector<int64_t> Mesh::output_numbering(bool space_order) const {
   std::vector<int64_t> index(by_id.size(), -1);
-  size_t n_points = 0, n_triangles = 0;
+  std::vector<size_t> real;
   for (size_t id = 0; id < by_id.size(); ++id)
-    if (alive[id] && !by_id[id]->info().ghost) index[id] = (int64_t)n_points++;
-  for (auto f = tds.faces_begin(); f != tds.faces_end(); ++f) n_triangles += !is_ghost(f);
-  const OutputBuffers out = allocate(n_points, n_triangles);
+    if (alive[id] && !by_id[id]->info().ghost) real.push_back(id);
+  if (!space_order || real.size() < kSpaceOrderMinVertices) {
+    for (size_t k = 0; k < real.size(); ++k) index[real[k]] = (int64_t)k;
+    return index;
+  }
+  std::vector<Point> points;
+  points.reserve(real.size());
+  for (size_t id : real) points.push_back(by_id[id]->point());
+  const std::vector<std::size_t> rank = hilbert_order(points);
+  for (size_t k = 0; k < rank.size(); ++k) index[real[rank[k]]] = (int64_t)k;
+  return index;
+}
+
+void Mesh::export_to(const OutputAllocator& allocate, GeometryOut* geometry, bool space_order,
+                     std::vector<int64_t>* numbering) const {
+  const std::vector<int64_t> index = output_numbering(space_order);
+  size_t n_points = 0;
+  for (int64_t i : index) n_points += i >= 0;
+  // The real faces: in the TDS's order, or by their first vertex (a counting sort).
+  std::vector<FH> faces;
+  for (auto f = tds.faces_begin(); f != tds.faces_end(); ++f)
+    if (!is_ghost(f)) faces.push_back(f);
+  if (space_order && n_points >= kSpaceOrderMinVertices) {
+    auto first = [&index](FH f) {
+      return std::min({index[f->vertex(0)->info().id], index[f->vertex(1)->info().id], index[f->vertex(2)->info().id]});
+    };
+    std::vector<size_t> start(n_points + 1, 0);
+    for (FH f : faces) ++start[first(f) + 1];
+    for (size_t i = 0; i < n_points; ++i) start[i + 1] += start[i];
+    std::vector<FH> sorted(faces.size());
+    for (FH f : faces) sorted[start[first(f)]++] = f;
+    faces.swap(sorted);
+  }
+  const OutputBuffers out = allocate(n_points, faces.size());
   for (size_t id = 0; id < by_id.size(); ++id) {
     if (index[id] < 0) continue;
     const VH v = by_id[id];
@@ -267,17 +298,16 @@ void Mesh::export_to(const OutputAllocator& allocate, GeometryOut* geometry) con
     mm[0] = m.xx, mm[1] = m.xy, mm[2] = m.yy;
   }
   int64_t* t = out.triangles;
-  for (auto f = tds.faces_begin(); f != tds.faces_end(); ++f) {
-    if (is_ghost(f)) continue;
+  for (FH f : faces)
     for (int k = 0; k < 3; ++k) *t++ = index[f->vertex(k)->info().id];
-  }
-  if (geometry) export_geometry(index, *geometry);
+  if (geometry) export_geometry(index, faces, *geometry);
+  if (numbering) *numbering = index;
 }
 
-void Mesh::export_geometry(const std::vector<int64_t>& index, GeometryOut& out) const {
+void Mesh::export_geometry(const std::vector<int64_t>& index, const std::vector<FH>& faces, GeometryOut& out) const {
   out.labels.clear();
-  for (auto f = tds.faces_begin(); f != tds.faces_end(); ++f)
-    if (!is_ghost(f)) out.labels.push_back(labelled ? f->info() : 0);
+  out.labels.reserve(faces.size());
+  for (FH f : faces) out.labels.push_back(labelled ? f->info() : 0);
   out.edge_curves.clear();
   for (const auto& [key, c] : constrained) {
     if (c.curve < 0) continue;  // frozen: not the caller's
@@ -287,8 +317,6 @@ void Mesh::export_geometry(const std::vector<int64_t>& index, GeometryOut& out) 
   }
   std::sort(out.edge_curves.begin(), out.edge_curves.end());
 }
-
-
 
 OutputAllocator into_arrays(MeshArrays& out) {
   return [&out](size_t n_points, size_t n_triangles) {
@@ -301,9 +329,9 @@ OutputAllocator into_arrays(MeshArrays& out) {
   };
 }
 
-MeshArrays Mesh::to_arrays(GeometryOut* geometry) const {
+MeshArrays Mesh::to_arrays(GeometryOut* geometry, bool space_order, std::vector<int64_t>* numbering) const {
   MeshArrays out;
-  export_to(into_arrays(out), geometry);
+  export_to(into_arrays(out), geometry, space_order, numbering);
   return out;
 }
 

@@ -644,14 +644,11 @@ PartResult remesh_part(PartInput& in, const RemeshOptions& opts, const std::func
   RemeshOptions o = opts;
   if (in.max_vertices > 0) o.max_vertices = in.max_vertices;
   run_loop(*mesh, o, r.stats);
+  std::vector<int64_t> numbering;
+  r.mesh = mesh->to_arrays(&r.geometry, true, &numbering);
   r.index.assign(n_in, -1);
-  int64_t k = 0;  // the output numbers the live real vertices in id order (to_arrays)
-  for (size_t id = 0; id < mesh->by_id.size(); ++id) {
-    if (!mesh->alive[id] || mesh->by_id[id]->info().ghost) continue;
-    if (const int64_t i = mesh->input_index(id); i >= 0) r.index[i] = k;
-    ++k;
-  }
-  r.mesh = mesh->to_arrays(&r.geometry);
+  for (size_t id = 0; id < numbering.size(); ++id)
+    if (const int64_t i = mesh->input_index(id); i >= 0 && numbering[id] >= 0) r.index[i] = numbering[id];
   return r;
 }
 

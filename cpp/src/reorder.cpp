@@ -19,6 +19,25 @@
 
 namespace anisoadapt {
 
+std::vector<std::size_t> hilbert_order(const std::vector<Point>& points) {
+  std::vector<std::size_t> rank(points.size());  // the property map's key type
+  for (size_t k = 0; k < rank.size(); ++k) rank[k] = k;
+  using Traits = CGAL::Spatial_sort_traits_adapter_2<Kernel, CGAL::Pointer_property_map<Point>::const_type>;
+  CGAL::hilbert_sort(rank.begin(), rank.end(), Traits(CGAL::make_property_map(points)));
+  return rank;
+}
+
+bool Mesh::in_space_order() const {
+  size_t far = 0, all = 0;
+  for (auto f = tds.faces_begin(); f != tds.faces_end(); ++f) {
+    if (is_ghost(f)) continue;
+    const int64_t a = f->vertex(0)->info().id, b = f->vertex(1)->info().id, c = f->vertex(2)->info().id;
+    far += std::max({a, b, c}) - std::min({a, b, c}) > kFarIds;
+    ++all;
+  }
+  return (double)far <= kFarFraction * (double)all;
+}
+
 void Mesh::reorder() {
   // Memory: the old TDS is copied into arrays (about 0.8 of its size), cleared, and the
   // new one built from them; indices are 32-bit (ids stay below 2^32, split_edge).
@@ -41,10 +60,7 @@ void Mesh::reorder() {
         points.push_back(by_id[id]->point());
       }
     }
-    std::vector<std::size_t> rank(real.size());  // the property map's key type
-    for (size_t k = 0; k < rank.size(); ++k) rank[k] = k;
-    using Traits = CGAL::Spatial_sort_traits_adapter_2<Kernel, CGAL::Pointer_property_map<Point>::type>;
-    CGAL::hilbert_sort(rank.begin(), rank.end(), Traits(CGAL::make_property_map(points)));
+    const std::vector<std::size_t> rank = hilbert_order(points);
     order.reserve(real.size() + ghosts.size());
     for (std::size_t k : rank) order.push_back(real[k]);
     order.insert(order.end(), ghosts.begin(), ghosts.end());

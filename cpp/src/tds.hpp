@@ -55,6 +55,14 @@ struct EdgeConstraint {
 inline int ccw(int i) { return (i + 1) % 3; }
 inline int cw(int i) { return (i + 2) % 3; }
 
+// From this many vertices on, the loop keeps its mesh in space order (Mesh::reorder) and
+// writes its result in that order (Mesh::export_to); smaller meshes fit the cache.
+constexpr size_t kSpaceOrderMinVertices = 32768;
+
+// The order of `points` along a Hilbert curve (CGAL's hilbert_sort, median policy):
+// rank[k] is the index of the k-th point (reorder.cpp).
+std::vector<std::size_t> hilbert_order(const std::vector<Point>& points);
+
 struct Boundary;  // boundary.hpp
 struct Incidence;  // relocate.hpp
 
@@ -70,9 +78,15 @@ class Mesh {
   // their curves) or without: straight segments between the corners the boundary makes.
   explicit Mesh(const MeshArrays& in, std::function<bool()> should_stop = {},
                 const Geometry* geometry = nullptr);
-  MeshArrays to_arrays(GeometryOut* geometry = nullptr) const;
-  // Real vertices and faces; with `geometry`, also the labels and constrained edges.
-  void export_to(const OutputAllocator& allocate, GeometryOut* geometry = nullptr) const;
+  // Real vertices and faces; with `geometry`, also the labels and constrained edges. In
+  // id order (the listed-edge operations: vertices keep their numbers, new ones come
+  // last), or with `space_order` (the loop's result) from kSpaceOrderMinVertices vertices on
+  // in a Hilbert order, the triangles by their first vertex. `numbering`, if given,
+  // receives the output number of each id (-1: dead or ghost).
+  MeshArrays to_arrays(GeometryOut* geometry = nullptr, bool space_order = false,
+                       std::vector<int64_t>* numbering = nullptr) const;
+  void export_to(const OutputAllocator& allocate, GeometryOut* geometry = nullptr, bool space_order = false,
+                 std::vector<int64_t>* numbering = nullptr) const;
 
   TDS tds;
   std::vector<Curve> curves;
@@ -98,6 +112,11 @@ class Mesh {
   // that order (dead ids dropped; every by-id array, the constraints and `origin` follow).
   // Polls should_stop: stopped, it leaves the mesh as it was.
   void reorder();
+  // Whether the ids already follow space (an input that a remesh wrote, in Hilbert
+  // order): at most kFarFraction of the faces have ids more than kFarIds apart.
+  bool in_space_order() const;
+  static constexpr int64_t kFarIds = 4096;
+  static constexpr double kFarFraction = 0.2;
 
   // Change tracking, so that a sweep visits only what may have changed: every change of
   // a vertex's position, metric or ball stamps it with a new tick.
@@ -240,7 +259,9 @@ class Mesh {
   std::vector<std::pair<FH, int>> link_faces(const MeshArrays& in, const std::vector<FH>& faces,
                                              const Incidence& inc,
                                              std::vector<std::pair<int64_t, int64_t>>& boundary_half);
-  void export_geometry(const std::vector<int64_t>& index, GeometryOut& out) const;
+  void export_geometry(const std::vector<int64_t>& index, const std::vector<FH>& faces, GeometryOut& out) const;
+  // The output number of each id: export_to's (see there).
+  std::vector<int64_t> output_numbering(bool space_order) const;
   // The ghost vertex of a boundary loop, its faces and their adjacency.
   void close_loop(const std::vector<int64_t>& loop, const Boundary& boundary, const std::vector<Vec2>& points,
                   const std::vector<std::pair<FH, int>>& leaving, bool derive);
