@@ -84,11 +84,11 @@ PROSE = {
     "mpi speedup front": (r"for `-n 1` on f2 \([\d.]+×\) and [\d.]+ s against [\d.]+ s on the front \(([\d.]+)×", 1),
     "mpi4 count f2": (r"`-n 4`, oversubscribed, gave ([\d,]+) and", 1),
     "mpi4 count front": (r"`-n 4`, oversubscribed, gave [\d,]+ and ([\d,]+) triangles", 1),
-    "mpi4 r f2": (r"\+0\.1%\) at r ([\d.]+) and", 1),
+    "mpi4 r f2": (r"%\) at r ([\d.]+) and [\d.]+ \(serial", 1),
     "memory TDS 1M MB": (r"CGAL's TDS ([\d.]+) MB \(", 1),
     "memory 10M triangles": (r"from the same 82k start, ([\d,]+) triangles in", 1),
     "memory 10M peak GB": (r"triangles in [\d.]+ s with a ([\d.]+) GB peak on one thread", 1),
-    "mpi4 r front": (r"\+0\.1%\) at r [\d.]+ and ([\d.]+) \(serial", 1),
+    "mpi4 r front": (r"%\) at r [\d.]+ and ([\d.]+) \(serial", 1),
 }
 
 # Single table cells: (row pattern, column index after the row's label cell).

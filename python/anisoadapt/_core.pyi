@@ -59,7 +59,8 @@ def remesh(points: F64, triangles: I64, metric: F64, options: RemeshOptions,
     stats: splits, collapses, swaps, smooths, size_splits, iterations, converged, stalled,
     capped (the vertex cap stopped a split; converged is then False), length_histogram,
     quality_histogram, min_length, max_length, min_quality, fraction_lengths_in_range,
-    seconds, interrupted, history.
+    seconds (per operation, and "reorder"), interrupted, history. From 32768 vertices on
+    the output is in a Hilbert order of its vertices, the triangles by their first vertex.
 
     edge_curves rows (a, b, curve): every boundary edge exactly once, and every interface
     edge (between triangles of different labels, or any interior edge to keep on a curve).

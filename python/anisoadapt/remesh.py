@@ -56,7 +56,9 @@ def remesh(mesh: Mesh, metric: np.ndarray, options: RemeshOptions | None = None,
         says: linear by default).
     stats : dict
         Operation counts (and "history": per iteration [splits, collapses, swaps,
-        smooths]), seconds per operation, iterations, "converged", "stalled", "capped"
+        smooths]), seconds per operation (and "reorder": from 32768 vertices on, the loop
+        keeps its mesh in a Hilbert order for the cache and writes the result in that
+        order; smaller meshes keep the id order), iterations, "converged", "stalled", "capped"
         (True when the vertex cap, options.max_vertices, stopped a split: the mesh may be
         coarser than the metric asks, and "converged" is then False), metric edge-length
         histogram (bins of 0.25 over [0, 3)), quality histogram (bins of 0.1), fraction
