@@ -132,6 +132,23 @@ def test_automatic_parts_stay_serial_for_small_meshes(f2_input):
     assert stats["parts"] == 1 and "cut_edges" not in stats
 
 
+def test_automatic_parts_stay_serial_for_a_touch_up():
+    # 100k triangles asked: two parts when the count grows (every edge out of the length
+    # band); a remesh of that result with its own metric is a touch-up (a few % of its
+    # edges out of band): the serial loop
+    f = Expression(F2)
+    start = grid(0.0, 6.5, 0.0, 2.5, 80, 32)
+    metric = linf_metric(start, f.hessian(start.points[:, 0], start.points[:, 1]), 100_000, gradation=1.6,
+                         sign_aware=False)
+    grown, st = remesh(start, metric, RemeshOptions(threads=2))
+    assert st["parts"] == 2
+    again, st2 = remesh(grown, grown.point_data["metric"], RemeshOptions(threads=2))
+    assert st2["parts"] == 1 and "cut_edges" not in st2
+    assert again.n_triangles == pytest.approx(grown.n_triangles, rel=0.01)
+    _, st3 = remesh(grown, grown.point_data["metric"], RemeshOptions(threads=2, parts=2))  # asked: kept
+    assert st3["parts"] == 2
+
+
 def test_bad_thread_options():
     for kw in ({"threads": -1}, {"parts": -2}):
         with pytest.raises(ValueError, match="threads"):

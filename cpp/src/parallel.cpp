@@ -852,6 +852,18 @@ int remesh_parts_count(const MeshArrays& in, const RemeshOptions& opts) {
     total += predicted(in, i);
   }
   if (!(total >= 2.0 * kMinPartTriangles)) return 1;  // also NaN
+  // A touch-up (few edges outside the length band: the loop's work is in proportion to
+  // them) stays serial: the partitioned driver's own serial work (the whole mesh built
+  // for its checks, the merge) costs about a serial touch-up, more than the threads save.
+  long long edges = 0, outside = 0;
+  for (const Tri& x : in.triangles)
+    for (int k = 0; k < 3; ++k) {
+      const int64_t a = x[k], b = x[(k + 1) % 3];
+      const double l = edge_length(opts.edge_length, in.metric[a], in.metric[b], in.points[b] - in.points[a]);
+      ++edges;
+      outside += !(l >= opts.min_length_desired && l <= opts.max_length_desired);
+    }
+  if ((double)outside < kMinChangeFraction * (double)edges) return 1;
   return (int)std::min<double>(threads, std::floor(total / kMinPartTriangles));
 }
 

@@ -208,7 +208,10 @@ class RemeshOptions:
     the zone within 3 vertex rings of those cuts is remeshed again with its own border
     frozen, so no cut remains. The result depends on `parts`, never on `threads`; parts=0
     (default) takes one part per thread (all cores unless `threads` says otherwise) when
-    the metric asks for at least 40000 triangles a part, else fewer (one: the serial loop).
+    the metric asks for at least 40000 triangles a part, else fewer (one: the serial loop),
+    and the serial loop for a touch-up: an input with fewer than a quarter of its edges
+    outside the length band, where the partitioned driver's own serial work (about that
+    of a serial touch-up) outweighs what the threads save.
     Any `parts` is lowered (down to one) when the cuts through the input would have to be
     split into more than 4 sqrt(parts * N) frozen vertices, N the triangles asked for (an
     input far coarser than its metric across an anisotropic layer); the stats' "parts"
@@ -249,7 +252,8 @@ class RemeshOptions:
                                          "times the domain's diameter)")
     threads: int = _opt(0, "remesh the parts on this many threads (0: every core of the machine)")
     parts: int = _opt(0, "cut the mesh into this many parts, remeshed concurrently (0: one per thread once "
-                         "the metric asks for 40000 triangles a part; 1: one part, the serial loop)")
+                         "the metric asks for 40000 triangles a part and a quarter of the edges are out of "
+                         "the length band; 1: one part, the serial loop)")
 
     def __post_init__(self):
         check_fields(self)

@@ -54,11 +54,18 @@ struct RemeshOptions {
   // Partitioned remeshing (parallel.cpp): the mesh is cut into `parts` parts remeshed on
   // up to `threads` threads (0: every core of the machine); parts = 0 chooses one part per
   // thread once the metric asks for at least kMinPartTriangles triangles a part (fewer
-  // parts below, one: the serial loop). The result depends on the number of parts, not on
+  // parts below, one: the serial loop) unless the input is a touch-up
+  // (kMinChangeFraction). The result depends on the number of parts, not on
   // the threads.
   int threads = 0;
   int parts = 0;
 };
+
+// The automatic partition (parts = 0) keeps the serial loop for an input with fewer than
+// this fraction of its edges outside [min_length_desired, max_length_desired] (a
+// touch-up, as adapt's later remeshes: 0.1-4% there, against 92-100% when the count
+// grows).
+constexpr double kMinChangeFraction = 0.25;
 
 // The automatic partition's smallest part (predicted output triangles). A partitioned
 // call also takes fewer parts (down to one) when the cuts through its input would have to
