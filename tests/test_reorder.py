@@ -60,6 +60,17 @@ def test_a_shuffled_input_comes_out_in_space_order(start):
     assert st["min_quality"] > 0.5 and st["fraction_lengths_in_range"] > 0.95
 
 
+def test_reorder_off_keeps_the_id_order(start):
+    mixed = shuffled(start)
+    out, st = remesh(mixed, iso_metric(mixed.points), RemeshOptions(parts=1, reorder=False))
+    out.check()
+    assert st["seconds"]["reorder"] == 0.0
+    # the input's vertices that stay come first, in their input order (ids never move)
+    n = mixed.n_points
+    kept = out.points[: min(n, out.n_points) // 2]
+    assert step_lengths(kept) > 50 * median_edge(out)
+
+
 def test_a_small_mesh_is_not_reordered():
     small = grid(0.0, 1.0, 0.0, 1.0, 40, 40)
     _, st = remesh(small, iso_metric(small.points) * 0.05, RemeshOptions(parts=1))

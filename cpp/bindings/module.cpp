@@ -251,7 +251,8 @@ PYBIND11_MODULE(_core, m) {
       .def_readwrite("edge_length", &RemeshOptions::edge_length)
       .def_readwrite("hausdorff", &RemeshOptions::hausdorff)
       .def_readwrite("threads", &RemeshOptions::threads)
-      .def_readwrite("parts", &RemeshOptions::parts);
+      .def_readwrite("parts", &RemeshOptions::parts)
+      .def_readwrite("reorder", &RemeshOptions::reorder);
 
   m.def(
       "remesh",

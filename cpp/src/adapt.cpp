@@ -97,7 +97,8 @@ void run_loop(Mesh& mesh, const RemeshOptions& opts, RemeshStats& stats) {
   long long since = 0;
   size_t sorted_ids = 0;  // by_id's size after the last reorder
   for (int it = 0; it < opts.max_iterations && !mesh.stopped; ++it) {
-    if (mesh.by_id.size() >= kSpaceOrderMinVertices && (double)mesh.by_id.size() >= kReorderGrowth * (double)sorted_ids) {
+    if (opts.reorder && mesh.by_id.size() >= kSpaceOrderMinVertices &&
+        (double)mesh.by_id.size() >= kReorderGrowth * (double)sorted_ids) {
       timed(stats.seconds_reorder, [&] {
         if (it > 0 || !mesh.in_space_order()) mesh.reorder();
         return 0LL;
@@ -182,7 +183,7 @@ void remesh_into(const MeshArrays& in, const RemeshOptions& opts, RemeshStats& s
   Mesh& mesh = *built;
   run_loop(mesh, opts, stats);
   fill_histograms(mesh, opts, stats);
-  mesh.export_to(allocate, geometry_out, true);
+  mesh.export_to(allocate, geometry_out, opts.reorder);
 }
 
 MeshArrays remesh(const MeshArrays& in, const RemeshOptions& opts, RemeshStats& stats,

@@ -645,7 +645,7 @@ PartResult remesh_part(PartInput& in, const RemeshOptions& opts, const std::func
   if (in.max_vertices > 0) o.max_vertices = in.max_vertices;
   run_loop(*mesh, o, r.stats);
   std::vector<int64_t> numbering;
-  r.mesh = mesh->to_arrays(&r.geometry, true, &numbering);
+  r.mesh = mesh->to_arrays(&r.geometry, o.reorder, &numbering);
   r.index.assign(n_in, -1);
   for (size_t id = 0; id < numbering.size(); ++id)
     if (const int64_t i = mesh->input_index(id); i >= 0 && numbering[id] >= 0) r.index[i] = numbering[id];

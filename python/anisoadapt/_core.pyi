@@ -47,6 +47,7 @@ class RemeshOptions:
     hausdorff: float
     threads: int  # 0: every core
     parts: int  # 0: automatic (one per thread from 40000 triangles a part), 1: serial
+    reorder: bool  # keep large meshes in a Hilbert order (Mesh::reorder)
     def __init__(self) -> None: ...
 
 def remesh(points: F64, triangles: I64, metric: F64, options: RemeshOptions,

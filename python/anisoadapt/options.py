@@ -250,6 +250,8 @@ class RemeshOptions:
                                          "farther than this from their curve, also when short, and make no "
                                          "collapse that creates one (absolute length; 0: off; default: 0.01 "
                                          "times the domain's diameter)")
+    reorder: bool = _opt(True, "from 32768 vertices on, keep the mesh in a Hilbert order for the cache and "
+                               "write the result in that order (off: the id order, slower)", flag="--reorder")
     threads: int = _opt(0, "remesh the parts on this many threads (0: every core of the machine)")
     parts: int = _opt(0, "cut the mesh into this many parts, remeshed concurrently (0: one per thread once "
                          "the metric asks for 40000 triangles a part and a quarter of the edges are out of "

@@ -59,6 +59,9 @@ struct RemeshOptions {
   // the threads.
   int threads = 0;
   int parts = 0;
+  // From kSpaceOrderMinVertices on, the loop keeps its mesh in a Hilbert order
+  // (Mesh::reorder) and writes its result in that order; false: the id order.
+  bool reorder = true;
 };
 
 // The automatic partition (parts = 0) keeps the serial loop for an input with fewer than
