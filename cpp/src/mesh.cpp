@@ -259,11 +259,8 @@ std::vector<int64_t> Mesh::output_numbering(bool space_order) const {
     for (size_t k = 0; k < real.size(); ++k) index[real[k]] = (int64_t)k;
     return index;
   }
-  std::vector<Point> points;
-  points.reserve(real.size());
-  for (size_t id : real) points.push_back(by_id[id]->point());
-  const std::vector<std::size_t> rank = hilbert_order(points);
-  for (size_t k = 0; k < rank.size(); ++k) index[real[rank[k]]] = (int64_t)k;
+  const std::vector<size_t> ordered = along_hilbert(real);
+  for (size_t k = 0; k < ordered.size(); ++k) index[ordered[k]] = (int64_t)k;
   return index;
 }
 

@@ -2,10 +2,9 @@
 // hilbert_sort) and its faces in the order their vertices are first met, the vertex ids
 // renumbered in that order. The loop visits vertices in id order and walks their balls;
 // refinement appends new vertices and faces wherever a free slot is, so after a few
-// sweeps consecutive ids are far apart in memory and every ball walk misses the cache.
-// Measured on a 1M-triangle mesh remeshed to 2M: its own output order 34 s, a Morton
-// order 18 s, a random order 58 s. The mesh is the same mesh; only the order of the
-// loop's visits (ids) changes, so results stay deterministic.
+// sweeps consecutive ids are far apart in memory and every ball walk misses the cache
+// (benchmarks/cache_order.py measures it). The mesh is the same mesh; only the order of
+// the loop's visits (ids) changes, so results stay deterministic.
 // Refs: CGAL Spatial_sorting (hilbert_sort); Omega_h's reorder_by_hilbert.
 #include <CGAL/Spatial_sort_traits_adapter_2.h>
 #include <CGAL/hilbert_sort.h>
@@ -27,6 +26,17 @@ std::vector<std::size_t> hilbert_order(const std::vector<Point>& points) {
   return rank;
 }
 
+std::vector<size_t> Mesh::along_hilbert(const std::vector<size_t>& ids) const {
+  std::vector<Point> points;
+  points.reserve(ids.size());
+  for (size_t id : ids) points.push_back(by_id[id]->point());
+  const std::vector<std::size_t> rank = hilbert_order(points);
+  std::vector<size_t> out;
+  out.reserve(ids.size());
+  for (std::size_t k : rank) out.push_back(ids[k]);
+  return out;
+}
+
 bool Mesh::in_space_order() const {
   size_t far = 0, all = 0;
   for (auto f = tds.faces_begin(); f != tds.faces_end(); ++f) {
@@ -45,24 +55,13 @@ void Mesh::reorder() {
   const size_t n_faces = tds.number_of_faces();
   if (n_faces >= (size_t)UINT32_MAX) throw MeshTopologyError("reorder: more than 2^32 faces");
   // The new order: the real vertices along the curve, then the ghosts (as they were).
-  std::vector<uint32_t> order;  // new id -> old id
+  std::vector<size_t> order;  // new id -> old id
   {
-    std::vector<Point> points;
-    std::vector<uint32_t> real, ghosts;
-    points.reserve((size_t)n_real_vertices);
+    std::vector<size_t> real, ghosts;
     real.reserve((size_t)n_real_vertices);
-    for (size_t id = 0; id < n_ids; ++id) {
-      if (!alive[id]) continue;
-      if (by_id[id]->info().ghost) {
-        ghosts.push_back((uint32_t)id);
-      } else {
-        real.push_back((uint32_t)id);
-        points.push_back(by_id[id]->point());
-      }
-    }
-    const std::vector<std::size_t> rank = hilbert_order(points);
-    order.reserve(real.size() + ghosts.size());
-    for (std::size_t k : rank) order.push_back(real[k]);
+    for (size_t id = 0; id < n_ids; ++id)
+      if (alive[id]) (by_id[id]->info().ghost ? ghosts : real).push_back(id);
+    order = along_hilbert(real);
     order.insert(order.end(), ghosts.begin(), ghosts.end());
   }
   const size_t n = order.size();
@@ -95,7 +94,7 @@ void Mesh::reorder() {
   };
   std::vector<uint32_t> face_rank(n_faces, UINT32_MAX);
   uint32_t ranked = 0;
-  for (uint32_t old : order) {
+  for (size_t old : order) {
     if (poll()) return abandon();
     TDS::Face_circulator fc(by_id[old]), done = fc;
     do {

@@ -115,6 +115,8 @@ class Mesh {
   // Whether the ids already follow space (an input that a remesh wrote, in Hilbert
   // order): at most kFarFraction of the faces have ids more than kFarIds apart.
   bool in_space_order() const;
+  // The vertices `ids` sorted along a Hilbert curve of their positions (hilbert_order).
+  std::vector<size_t> along_hilbert(const std::vector<size_t>& ids) const;
   static constexpr int64_t kFarIds = 4096;
   static constexpr double kFarFraction = 0.2;
 
