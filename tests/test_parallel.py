@@ -194,6 +194,35 @@ def test_curved_domain_keeps_curves_corners_and_labels():
     assert abs(areas(mesh).sum() - area) < 0.01 * area
 
 
+def test_stats_histograms_count_every_edge_and_triangle_once(f2_runs):
+    """The partitioned driver's histograms (on arrays, boundary edges found without a
+    TDS) are those of its output: every edge once (boundary edges of the outer loop and
+    of a hole, in either direction), every triangle once."""
+    _, mesh_plate, stats_plate = serial_and_parts(plate(), "exp(-(sqrt(x**2 + y**2) - 0.5) / 0.05) + 0.1*x", 3)
+    mesh_f2, stats_f2 = f2_runs[(2, 2)]
+    for mesh, stats in ((mesh_f2, stats_f2), (mesh_plate, stats_plate)):
+        assert stats["parts"] > 1
+        e = np.sort(mesh.edges, axis=1)
+        m = mesh.point_data["metric"]
+        v = mesh.points[e[:, 1]] - mesh.points[e[:, 0]]
+
+        def length(q):
+            return np.sqrt(q[:, 0] * v[:, 0] * v[:, 0] + 2.0 * q[:, 1] * v[:, 0] * v[:, 1] + q[:, 2] * v[:, 1] * v[:, 1])
+
+        lengths = np.sqrt(0.5 * (length(m[e[:, 0]]) ** 2 + length(m[e[:, 1]]) ** 2))
+        expected = np.bincount(np.minimum(len(stats["length_histogram"]) - 1, (lengths / 0.25).astype(int)),
+                               minlength=len(stats["length_histogram"]))
+        assert np.abs(np.array(stats["length_histogram"]) - expected).max() <= 1
+        assert sum(stats["length_histogram"]) == len(e)
+        assert stats["min_length"] == pytest.approx(lengths.min(), rel=1e-9)
+        assert stats["max_length"] == pytest.approx(lengths.max(), rel=1e-9)
+        q = qualities(mesh)
+        expected = np.bincount(np.clip((q * 10.0).astype(int), 0, 9), minlength=10)
+        assert np.abs(np.array(stats["quality_histogram"][:10]) - expected).max() <= 1
+        assert sum(stats["quality_histogram"]) == mesh.n_triangles
+        assert stats["min_quality"] == pytest.approx(q.min(), rel=1e-9)
+
+
 def square_disc():
     pytest.importorskip("gmsh")
     return Domain.from_gmsh(Path(__file__).parent / "data" / "square_disc.geo")

@@ -52,6 +52,15 @@ using Clock = std::chrono::steady_clock;
 
 double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
+// Runs work(k) for k = 0 .. n-1 on n threads (this one doing k = 0).
+template <class F>
+void on_threads(int n, F&& work) {
+  std::vector<std::thread> pool;
+  for (int k = 1; k < n; ++k) pool.emplace_back(work, k);
+  work(0);
+  for (auto& th : pool) th.join();
+}
+
 // A mesh between the steps: arrays, labels (empty: none), every constrained edge (its
 // edge key -> curve).
 struct Work {
@@ -66,7 +75,10 @@ int index_in(const Tri& t, int64_t v) { return t[0] == v ? 0 : t[1] == v ? 1 : 2
 // found on first use (a zone touches a small part of a large mesh).
 class Adjacency {
  public:
-  Adjacency(const std::vector<Tri>& t, const Incidence& s) : t_(t), s_(s), nb_(t.size()), done_(t.size(), 0) {}
+  // (nb_ left uninitialised: only the rows filled are read, so a zone's pages of a large
+  // mesh are the only ones touched)
+  Adjacency(const std::vector<Tri>& t, const Incidence& s)
+      : t_(t), s_(s), nb_(new Tri[t.size()]), done_(t.size(), 0) {}
   const Tri& operator[](int64_t i) const {
     if (!done_[i]) fill(i);
     return nb_[i];
@@ -87,7 +99,7 @@ class Adjacency {
   }
   const std::vector<Tri>& t_;
   const Incidence& s_;
-  mutable std::vector<Tri> nb_;
+  std::unique_ptr<Tri[]> nb_;
   mutable std::vector<char> done_;
 };
 
@@ -300,7 +312,7 @@ void run_parts(std::vector<Part>& parts, const RemeshOptions& opts, int threads,
 // left as they were and the cut vertices keep their order and come first (keep_id: their
 // new ids, -1 for the others), then each part's other vertices in order.
 Work merge(Work& w, const std::vector<int>& part, std::vector<Part>& parts, const std::vector<char>& cut,
-           std::vector<int64_t>& keep_id) {
+           int threads, std::vector<int64_t>& keep_id) {
   const size_t n = w.m.points.size();
   std::vector<char> keep(cut.begin(), cut.end());
   for (size_t i = 0; i < w.m.triangles.size(); ++i)
@@ -310,6 +322,7 @@ Work merge(Work& w, const std::vector<int>& part, std::vector<Part>& parts, cons
   int64_t total = 0;
   for (size_t v = 0; v < n; ++v)
     if (keep[v]) keep_id[v] = total++;
+  const int64_t kept = total;
   std::vector<std::vector<int64_t>> map(parts.size());
   for (size_t p = 0; p < parts.size(); ++p) {
     Part& pt = parts[p];
@@ -329,18 +342,26 @@ Work merge(Work& w, const std::vector<int>& part, std::vector<Part>& parts, cons
     for (size_t i = 0; i < parts[p].global.size(); ++i)
       if (cut[parts[p].global[i]] && parts[p].out.index[i] < 0)
         throw MeshTopologyError("internal: a frozen vertex of a part was removed");
+  // w becomes the result in place: keep_id never exceeds a vertex's id, nor a kept
+  // triangle's new place its old one, so the forward copies below read before they write
   Work r;
+  r.m = std::move(w.m);
+  r.labels = std::move(w.labels);
+  const bool labelled = !r.labels.empty();
+  for (size_t v = 0; v < n; ++v)
+    if (keep[v]) r.m.points[keep_id[v]] = r.m.points[v], r.m.metric[keep_id[v]] = r.m.metric[v];
   r.m.points.resize(total);
   r.m.metric.resize(total);
-  for (size_t v = 0; v < n; ++v)
-    if (keep[v]) r.m.points[keep_id[v]] = w.m.points[v], r.m.metric[keep_id[v]] = w.m.metric[v];
-  const bool labelled = !w.labels.empty();
-  for (size_t i = 0; i < w.m.triangles.size(); ++i) {
+  size_t left = 0;
+  for (size_t i = 0; i < r.m.triangles.size(); ++i) {
     if (part[i] >= 0) continue;
-    const Tri& x = w.m.triangles[i];
-    r.m.triangles.push_back({keep_id[x[0]], keep_id[x[1]], keep_id[x[2]]});
-    if (labelled) r.labels.push_back(w.labels[i]);
+    const Tri& x = r.m.triangles[i];
+    r.m.triangles[left] = {keep_id[x[0]], keep_id[x[1]], keep_id[x[2]]};
+    if (labelled) r.labels[left] = r.labels[i];
+    ++left;
   }
+  r.m.triangles.resize(left);
+  if (labelled) r.labels.resize(left);
   for (const Part& pt : parts)
     for (uint64_t key : pt.owned) w.constrained.erase(key);
   for (const auto& [key, c] : w.constrained) {
@@ -349,16 +370,28 @@ Work merge(Work& w, const std::vector<int>& part, std::vector<Part>& parts, cons
     if (a < 0 || b < 0) throw MeshTopologyError("internal: a constrained edge of no part was lost");
     r.constrained[Mesh::edge_key(a, b)] = c;
   }
-  w = Work{};  // freed before the parts' results are copied
-  for (size_t p = 0; p < parts.size(); ++p) {
-    Part& pt = parts[p];
-    const auto& mp = map[p];
-    for (size_t j = 0; j < mp.size(); ++j) r.m.points[mp[j]] = pt.out.mesh.points[j], r.m.metric[mp[j]] = pt.out.mesh.metric[j];
-    for (const Tri& x : pt.out.mesh.triangles) r.m.triangles.push_back({mp[x[0]], mp[x[1]], mp[x[2]]});
-    if (labelled) r.labels.insert(r.labels.end(), pt.out.geometry.labels.begin(), pt.out.geometry.labels.end());
-    for (const auto& e : pt.out.geometry.edge_curves) r.constrained[Mesh::edge_key(mp[e[0]], mp[e[1]])] = e[2];
-    pt = Part{};
-  }
+  w = Work{};
+  for (size_t p = 0; p < parts.size(); ++p)
+    for (const auto& e : parts[p].out.geometry.edge_curves) r.constrained[Mesh::edge_key(map[p][e[0]], map[p][e[1]])] = e[2];
+  // each part's vertices and triangles copied by one thread into its own ranges (a
+  // frozen vertex, kept above, is not written again); each part freed once copied
+  std::vector<size_t> first(parts.size() + 1, r.m.triangles.size());
+  for (size_t p = 0; p < parts.size(); ++p) first[p + 1] = first[p] + parts[p].out.mesh.triangles.size();
+  r.m.triangles.resize(first.back());
+  if (labelled) r.labels.resize(first.back());
+  const int workers = std::max(1, std::min(threads, (int)parts.size()));
+  on_threads(workers, [&](int k) {
+    for (size_t p = k; p < parts.size(); p += workers) {
+      Part& pt = parts[p];
+      const auto& mp = map[p];
+      for (size_t j = 0; j < mp.size(); ++j)
+        if (mp[j] >= kept) r.m.points[mp[j]] = pt.out.mesh.points[j], r.m.metric[mp[j]] = pt.out.mesh.metric[j];
+      Tri* out = r.m.triangles.data() + first[p];
+      for (const Tri& x : pt.out.mesh.triangles) *out++ = {mp[x[0]], mp[x[1]], mp[x[2]]};
+      if (labelled) std::copy(pt.out.geometry.labels.begin(), pt.out.geometry.labels.end(), r.labels.begin() + first[p]);
+      pt = Part{};
+    }
+  });
   return r;
 }
 
@@ -428,37 +461,44 @@ void add_stats(RemeshStats& total, const RemeshStats& s, bool first_pass) {
     for (int k = 0; k < 4; ++k) total.history[i][k] += s.history[i][k];
 }
 
-// The histograms of remesh's stats, on arrays: every edge once, measured from its smaller
-// vertex, and every triangle; vertex ranges on `threads` threads.
+// The histograms of remesh's stats, on arrays: every triangle, and every edge once,
+// measured from its smaller vertex; triangle ranges on `threads` threads. An inner edge is
+// counted by the triangle that has it as (a, b) counter-clockwise with a < b, a boundary
+// edge by its only triangle. Boundary edges join two vertices whose stars do not close:
+// around a vertex of a manifold mesh the next and previous vertices of its triangles are
+// the same set, so their difference of sums is zero, except at a boundary vertex, where
+// it is the difference of its two boundary neighbours. Among the directed edges between
+// such vertices (few), a boundary edge is one whose reverse is missing.
 void fill_histograms(const Work& w, const RemeshOptions& opts, int threads, RemeshStats& stats) {
   const MeshArrays& m = w.m;
-  const Incidence s(m.points.size(), m.triangles);
-  const size_t nv = s.start.size() - 1, nt = m.triangles.size();
+  const size_t nt = m.triangles.size();
+  std::vector<int64_t> turn(m.points.size(), 0);
+  for (const Tri& x : m.triangles)
+    for (int j = 0; j < 3; ++j) turn[x[j]] += x[ccw(j)] - x[cw(j)];
+  std::vector<std::array<int64_t, 2>> rim;  // directed edges between boundary vertices
+  for (const Tri& x : m.triangles)
+    for (int j = 0; j < 3; ++j)
+      if (turn[x[j]] != 0 && turn[x[ccw(j)]] != 0) rim.push_back({x[j], x[ccw(j)]});
+  std::sort(rim.begin(), rim.end());
+  auto boundary = [&](int64_t a, int64_t b) {  // (a, b) is an edge of a triangle
+    return turn[a] != 0 && turn[b] != 0 && !std::binary_search(rim.begin(), rim.end(), std::array<int64_t, 2>{b, a});
+  };
   const int n = std::max(1, threads);
   std::vector<Histograms> part(n);
-  auto work = [&](int k) {
+  on_threads(n, [&](int k) {
     Histograms& h = part[k];
-    std::vector<int64_t> others;
-    for (size_t a = nv * k / n; a < nv * (k + 1) / n; ++a) {
-      others.clear();
-      for (int64_t j = s.start[a]; j < s.start[a + 1]; ++j)
-        for (int64_t b : m.triangles[s.tri[j]])
-          if (b > (int64_t)a) others.push_back(b);
-      std::sort(others.begin(), others.end());
-      others.erase(std::unique(others.begin(), others.end()), others.end());
-      for (int64_t b : others)
-        h.add_length(edge_length(opts.edge_length, m.metric[a], m.metric[b], m.points[b] - m.points[a]), opts);
-    }
     for (size_t i = nt * k / n; i < nt * (k + 1) / n; ++i) {
       const Tri& x = m.triangles[i];
+      for (int j = 0; j < 3; ++j) {
+        const int64_t a = x[j], b = x[ccw(j)];
+        if (a < b) h.add_length(edge_length(opts.edge_length, m.metric[a], m.metric[b], m.points[b] - m.points[a]), opts);
+        else if (boundary(a, b))
+          h.add_length(edge_length(opts.edge_length, m.metric[b], m.metric[a], m.points[a] - m.points[b]), opts);
+      }
       h.add_quality(quality(m.points[x[0]], m.points[x[1]], m.points[x[2]],
                             maxdet(m.metric[x[0]], m.metric[x[1]], m.metric[x[2]])));
     }
-  };
-  std::vector<std::thread> pool;
-  for (int k = 1; k < n; ++k) pool.emplace_back(work, k);
-  work(0);
-  for (auto& th : pool) th.join();
+  });
   for (int k = 1; k < n; ++k) part[0].add(part[k]);
   part[0].write(stats);
 }
@@ -801,7 +841,7 @@ void PartitionedRemesh::merge() {
   const auto t0 = Clock::now();
   for (const Part& p : s.parts) add_stats(s.stats, p.out.stats, s.first_pass);
   std::vector<int64_t> keep_id;
-  s.w = anisoadapt::merge(s.w, s.part, s.parts, s.cut, keep_id);
+  s.w = anisoadapt::merge(s.w, s.part, s.parts, s.cut, resolve_threads(s.opts), keep_id);
   if (s.first_pass)
     for (size_t v = 0; v < s.cut.size(); ++v)
       if (s.cut[v]) s.cut_vertices.push_back(keep_id[v]);
@@ -820,12 +860,19 @@ void PartitionedRemesh::finish(int threads, const OutputAllocator& allocate, Geo
   const Work& w = s.w;
   fill_histograms(w, s.opts, threads, stats);
   const OutputBuffers out = allocate(w.m.points.size(), w.m.triangles.size());
-  for (size_t i = 0; i < w.m.points.size(); ++i) {
-    out.points[2 * i] = w.m.points[i].x, out.points[2 * i + 1] = w.m.points[i].y;
-    const Metric2& m = w.m.metric[i];
-    out.metric[3 * i] = m.xx, out.metric[3 * i + 1] = m.xy, out.metric[3 * i + 2] = m.yy;
-  }
-  if (!w.m.triangles.empty()) std::memcpy(out.triangles, w.m.triangles.data(), w.m.triangles.size() * sizeof(Tri));
+  // in ranges on the threads (the first touch of fresh output pages costs about what the
+  // copy does)
+  const int n = std::max(1, threads);
+  const size_t nv = w.m.points.size(), nt = w.m.triangles.size();
+  on_threads(n, [&](int k) {
+    for (size_t i = nv * k / n; i < nv * (k + 1) / n; ++i) {
+      out.points[2 * i] = w.m.points[i].x, out.points[2 * i + 1] = w.m.points[i].y;
+      const Metric2& m = w.m.metric[i];
+      out.metric[3 * i] = m.xx, out.metric[3 * i + 1] = m.xy, out.metric[3 * i + 2] = m.yy;
+    }
+    const size_t a = nt * k / n, b = nt * (k + 1) / n;
+    if (b > a) std::memcpy(out.triangles + 3 * a, w.m.triangles.data() + a, (b - a) * sizeof(Tri));
+  });
   if (geometry_out) {
     geometry_out->labels = w.labels.empty() ? std::vector<int64_t>(w.m.triangles.size(), 0) : w.labels;
     geometry_out->edge_curves.clear();
