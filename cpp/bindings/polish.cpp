@@ -154,17 +154,20 @@ void bind_polish(py::module_& m) {
                        "inside an arc or spline along the curve between its two curve neighbours (no\n"
                        "chord to them farther than hausdorff > 0 from the curve); corners stay.\n"
                        "Without curves but with triangle_labels, the label interfaces are\n"
-                       "straight curves of their own. The triangles never change, nor do their labels.")
+                       "straight curves of their own. The triangles never change, nor do their labels.\n"
+                       "threads: the threads of each pass (candidates, estimates, queries); the result\n"
+                       "does not depend on them.")
       .def(py::init([](const py::object& points, const py::object& triangles, const py::object& fv,
                        const py::object& errors, const py::object& shapes, const py::object& nodes,
                        const py::object& fit, const py::object& active, double min_angle,
                        double fraction, double tail, int directions, int iterations, int patience,
                        double norm, const py::object& weights, const py::object& gradient,
                        const py::object& curves, const py::object& edge_curves,
-                       const py::object& triangle_labels, double hausdorff) {
+                       const py::object& triangle_labels, double hausdorff, int threads) {
+             if (threads < 1) throw std::invalid_argument("threads must be >= 1, got " + std::to_string(threads));
              return make_polisher(points, triangles, fv, errors, shapes, nodes, fit, active,
                                   PolishSettings{min_angle, fraction, tail, directions, iterations, patience,
-                                                 hausdorff},
+                                                 hausdorff, threads},
                                   norm, weights, gradient, curves, edge_curves, triangle_labels);
            }),
            py::arg("points"), py::arg("triangles"), py::arg("vertex_values"), py::arg("errors"),
@@ -175,7 +178,7 @@ void bind_polish(py::module_& m) {
            py::arg("patience") = defaults.patience,
            py::arg("norm") = std::numeric_limits<double>::infinity(), py::arg("weights") = py::none(),
            py::arg("gradient") = py::none(), py::arg("curves") = py::none(), py::arg("edge_curves") = py::none(),
-           py::arg("triangle_labels") = py::none(), py::arg("hausdorff") = 0.0)
+           py::arg("triangle_labels") = py::none(), py::arg("hausdorff") = 0.0, py::arg("threads") = 1)
       .def("propose", &propose, py::arg("theta_offset"),
            "propose(theta_offset) -> (x (q,), y (q,)): where f is needed for the next pass, its\n"
            "directions rotated by theta_offset (in [0, 1): a fraction of the angle between two):\n"

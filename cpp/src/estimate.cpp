@@ -13,6 +13,7 @@
 #include <stdexcept>
 
 #include "anisoadapt/polish.hpp"
+#include "threads.hpp"
 
 namespace anisoadapt {
 namespace {
@@ -95,7 +96,7 @@ double h1_sum(const double* blocks, size_t grows, const Vec2 q[3], const double*
 // the id numbers the distinct weight pairs on such edges) or interior.
 void Polisher::prepare_estimator() {
   const size_t k = est_.nodes.size(), blocks = (est_.rows + kBlock - 1) / kBlock;
-  node_err_.resize(k);
+  node_err_.assign(std::max(1, opts_.threads), std::vector<double>(k));
   fit_blocks_.assign(blocks * k * kBlock, 0.0);  // zero rows pad the last block
   for (size_t r = 0; r < est_.rows; ++r)
     for (size_t j = 0; j < k; ++j)
@@ -218,25 +219,31 @@ void Polisher::write_queries(double* x, double* y) const {
   size_t at = 0;
   for (const Vec2& p : cand_) x[at] = p.x, y[at++] = p.y;
   for (const Vec2& p : fixed_pts_) x[at] = p.x, y[at++] = p.y;
-  for (size_t c = 0; c < cand_.size(); ++c) {
-    const size_t i = cand_slot_[c];
-    const Vec2 p = cand_[c];
-    for (int64_t s = moving_start_[i]; s < moving_start_[i + 1]; ++s) {
-      // node_point with the moving corner at p: the same sum in the same order
-      const MovingNode& node = moving_[s];
-      double tx[3] = {node.tx[0], node.tx[1], node.tx[2]}, ty[3] = {node.ty[0], node.ty[1], node.ty[2]};
-      tx[node.corner] = p.x * node.weight;
-      ty[node.corner] = p.y * node.weight;
-      x[at] = tx[0] + tx[1] + tx[2];
-      y[at++] = ty[0] + ty[1] + ty[2];
+  // each candidate's moving nodes from cand_base_[c] on: candidate ranges on the threads
+  const size_t nc = cand_.size();
+  const int n = workers(nc);
+  on_threads(n, [&](int k) {
+    for (size_t c = nc * k / n; c < nc * (k + 1) / n; ++c) {
+      const size_t i = cand_slot_[c];
+      const Vec2 p = cand_[c];
+      int64_t to = cand_base_[c];
+      for (int64_t s = moving_start_[i]; s < moving_start_[i + 1]; ++s) {
+        // node_point with the moving corner at p: the same sum in the same order
+        const MovingNode& node = moving_[s];
+        double tx[3] = {node.tx[0], node.tx[1], node.tx[2]}, ty[3] = {node.ty[0], node.ty[1], node.ty[2]};
+        tx[node.corner] = p.x * node.weight;
+        ty[node.corner] = p.y * node.weight;
+        x[to] = tx[0] + tx[1] + tx[2];
+        y[to++] = ty[0] + ty[1] + ty[2];
+      }
     }
-  }
+  });
 }
 
 // The estimated error of ball triangle bp of candidate c from f at its nodes: for
 // L-infinity its maximum, stopping early (returning a value >= bound) once it reaches
 // `bound`; for Lp its contribution area x sum_r w_r |ê_r|^p (see ErrorEstimator), in full.
-double Polisher::pair_error(size_t c, int64_t bp, const double* values, double bound) {
+double Polisher::pair_error(size_t c, int64_t bp, const double* values, double bound, double* scratch) const {
   const size_t k = est_.nodes.size(), i = cand_slot_[c];
   const int64_t v = verts_[i];
   const auto& tri = tris_[ball_[ball_start_[v] + bp]];
@@ -245,7 +252,7 @@ double Polisher::pair_error(size_t c, int64_t bp, const double* values, double b
   const int32_t* ref = node_ref_.data() + node_ref_start_[i] + bp * k;
   const double* fixed = values + cand_.size() + fixed_start_[i];
   const double* moving = values + cand_base_[c];
-  double* e = node_err_.data();
+  double* e = scratch;
   double worst = 0.0;
   for (size_t j = 0; j < k; ++j) {
     const auto& b = est_.nodes[j];

@@ -38,6 +38,7 @@
 #include "driver.hpp"
 #include "relocate.hpp"
 #include "operations.hpp"
+#include "threads.hpp"
 
 namespace anisoadapt {
 namespace {
@@ -51,15 +52,6 @@ using Tri = std::array<int64_t, 3>;
 using Clock = std::chrono::steady_clock;
 
 double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
-
-// Runs work(k) for k = 0 .. n-1 on n threads (this one doing k = 0).
-template <class F>
-void on_threads(int n, F&& work) {
-  std::vector<std::thread> pool;
-  for (int k = 1; k < n; ++k) pool.emplace_back(work, k);
-  work(0);
-  for (auto& th : pool) th.join();
-}
 
 // A mesh between the steps: arrays, labels (empty: none), every constrained edge (its
 // edge key -> curve).

@@ -23,6 +23,7 @@
 
 #include "anisoadapt/remesh.hpp"
 #include "relocate.hpp"
+#include "threads.hpp"
 
 namespace anisoadapt {
 namespace {
@@ -291,56 +292,79 @@ void Polisher::make_candidates(double theta_offset) {
   }
   const double floor = opts_.min_angle * M_PI / 180.0;
   const double scales[2] = {1.0, 0.5};
+  // vertex ranges on the threads, each listing its candidates; joined in vertex order
+  struct Found {
+    std::vector<int32_t> slot;
+    std::vector<Vec2> cand;
+    std::vector<std::pair<int64_t, double>> t;  // (index in cand, curve parameter)
+  };
+  const size_t nv = verts_.size();
+  const int n = workers(nv);
+  std::vector<Found> found(n);
+  on_threads(n, [&](int k) {
+    Found& out = found[k];
+    for (size_t i = nv * k / n; i < nv * (k + 1) / n; ++i) {
+      const int64_t v = verts_[i];
+      const int64_t* ball = ball_.data() + ball_start_[v];
+      const size_t count = ball_start_[v + 1] - ball_start_[v];
+      const double old_min = ball_min_angle(points_, tris_, ball, count);
+      const auto& s = shape_[v];
+      // inside a curve that is not a line: the tangent direction, the neighbours' parameters
+      const bool on_curve = kind_[v] == 3;
+      const Curve* curve = on_curve ? &lines_[curve_[v].curve] : nullptr;
+      double tn[2] = {0.0, 0.0};
+      Vec2 tangent_slide{0.0, 0.0};
+      if (on_curve) {
+        const CurveSlide& cs = curve_[v];
+        for (int j = 0; j < 2; ++j) {
+          const int64_t u = cs.nb[j];
+          tn[j] = kind_[u] == 3 && std::isfinite(cs.off[j]) ? curve_[u].t + cs.off[j] : cs.tn[j];
+        }
+        const Vec2 dt = curve->derivative(cs.t);
+        const double len = norm(dt);
+        if (len > 0.0) tangent_slide = unit_slide(s, (1.0 / len) * dt);
+      }
+      for (double scale : scales)
+        for (int j = 0; j < d; ++j) {
+          const Vec2 dv = kind_[v] == 1 ? signs[j] * slide_[v]
+                          : on_curve    ? signs[j] * tangent_slide
+                                        : Vec2{s[0] * dirs[j].x + s[1] * dirs[j].y,
+                                               s[2] * dirs[j].x + s[3] * dirs[j].y};
+          Vec2 p = points_[v] + (scale * step_[v]) * dv;
+          if (!line_.empty() && line_[v] >= 0) p = lines_[line_[v]].line_projection(p);
+          double t = 0.0;
+          if (on_curve) {
+            if (!std::isfinite(p.x) || !std::isfinite(p.y)) continue;
+            t = curve->project_local(p, tn[0], tn[1], curve_[v].t);
+            if (t == tn[0] || t == tn[1]) continue;  // onto a neighbour
+            if (opts_.hausdorff > 0.0 && (curve->chord_deviation(tn[0], t) > opts_.hausdorff ||
+                                          curve->chord_deviation(t, tn[1]) > opts_.hausdorff))
+              continue;  // a chord beyond the Hausdorff bound
+            p = curve->evaluate(t);
+          }
+          if (!std::isfinite(p.x) || !std::isfinite(p.y)) continue;
+          if (p.x == points_[v].x && p.y == points_[v].y) continue;  // no move
+          if (!move_is_valid(points_, tris_, ball, count, v, p, floor, old_min)) continue;
+          out.slot.push_back((int32_t)i);
+          out.cand.push_back(p);
+          if (on_curve) out.t.push_back({(int64_t)(out.cand.size() - 1), t});
+        }
+    }
+  });
   cand_slot_.clear();
   cand_.clear();
   cand_t_.clear();
-  for (size_t i = 0; i < verts_.size(); ++i) {
-    const int64_t v = verts_[i];
-    const int64_t* ball = ball_.data() + ball_start_[v];
-    const size_t count = ball_start_[v + 1] - ball_start_[v];
-    const double old_min = ball_min_angle(points_, tris_, ball, count);
-    const auto& s = shape_[v];
-    // inside a curve that is not a line: the tangent direction, the neighbours' parameters
-    const bool on_curve = kind_[v] == 3;
-    const Curve* curve = on_curve ? &lines_[curve_[v].curve] : nullptr;
-    double tn[2] = {0.0, 0.0};
-    Vec2 tangent_slide{0.0, 0.0};
-    if (on_curve) {
-      const CurveSlide& cs = curve_[v];
-      for (int k = 0; k < 2; ++k) {
-        const int64_t u = cs.nb[k];
-        tn[k] = kind_[u] == 3 && std::isfinite(cs.off[k]) ? curve_[u].t + cs.off[k] : cs.tn[k];
-      }
-      const Vec2 dt = curve->derivative(cs.t);
-      const double len = norm(dt);
-      if (len > 0.0) tangent_slide = unit_slide(s, (1.0 / len) * dt);
-    }
-    for (double scale : scales)
-      for (int j = 0; j < d; ++j) {
-        const Vec2 dv = kind_[v] == 1 ? signs[j] * slide_[v]
-                        : on_curve    ? signs[j] * tangent_slide
-                                      : Vec2{s[0] * dirs[j].x + s[1] * dirs[j].y,
-                                             s[2] * dirs[j].x + s[3] * dirs[j].y};
-        Vec2 p = points_[v] + (scale * step_[v]) * dv;
-        if (!line_.empty() && line_[v] >= 0) p = lines_[line_[v]].line_projection(p);
-        double t = 0.0;
-        if (on_curve) {
-          if (!std::isfinite(p.x) || !std::isfinite(p.y)) continue;
-          t = curve->project_local(p, tn[0], tn[1], curve_[v].t);
-          if (t == tn[0] || t == tn[1]) continue;  // onto a neighbour
-          if (opts_.hausdorff > 0.0 && (curve->chord_deviation(tn[0], t) > opts_.hausdorff ||
-                                        curve->chord_deviation(t, tn[1]) > opts_.hausdorff))
-            continue;  // a chord beyond the Hausdorff bound
-          p = curve->evaluate(t);
-        }
-        if (!std::isfinite(p.x) || !std::isfinite(p.y)) continue;
-        if (p.x == points_[v].x && p.y == points_[v].y) continue;  // no move
-        if (!move_is_valid(points_, tris_, ball, count, v, p, floor, old_min)) continue;
-        cand_slot_.push_back((int32_t)i);
-        cand_.push_back(p);
-        if (on_curve) cand_t_.push_back({(int64_t)(cand_.size() - 1), t});
-      }
+  for (const Found& f : found) {
+    const int64_t offset = (int64_t)cand_.size();
+    cand_slot_.insert(cand_slot_.end(), f.slot.begin(), f.slot.end());
+    cand_.insert(cand_.end(), f.cand.begin(), f.cand.end());
+    for (const auto& [c, t] : f.t) cand_t_.push_back({c + offset, t});
   }
+}
+
+int Polisher::workers(size_t work) const {
+  constexpr size_t kMinWorkPerThread = 1024;
+  return (int)std::max<size_t>(1, std::min<size_t>(std::max(1, opts_.threads), work / kMinWorkPerThread));
 }
 
 size_t Polisher::propose(double theta_offset) {
@@ -378,21 +402,31 @@ size_t Polisher::accept(const double* values, size_t count) {
   std::vector<int64_t> best(nv, -1);
   std::vector<double> bound(nv);
   for (size_t i = 0; i < nv; ++i) bound[i] = ball_max_[i] * (1.0 - (sum ? kSumAcceptMargin : kAcceptMargin));
-  for (size_t c = 0; c < cand_.size(); ++c) {
-    const int32_t i = cand_slot_[c];
-    const int64_t pairs = cand_pairs_[c + 1] - cand_pairs_[c];
-    double ball = sum ? 0.0 : -std::numeric_limits<double>::infinity();
-    // from the ball's worst triangle on: a candidate that does not lower it stops there
-    // (for a sum, once the partial sum reaches the bound: contributions are >= 0)
-    for (int64_t t = 0, bp = ball_first_[i]; t < pairs && ball < bound[i]; ++t, bp = (bp + 1) % pairs) {
-      const double e = pair_err_[cand_pairs_[c] + bp] = pair_error(c, bp, values, bound[i]);
-      ball = sum ? ball + e : std::max(ball, e);
+  // candidates in ranges of whole vertices (their candidates are listed together, in
+  // vertex order) on the threads
+  const size_t nc = cand_.size();
+  const int n = workers(nc);
+  std::vector<size_t> first(n + 1, nc);
+  for (int k = 0; k < n; ++k)
+    first[k] = std::lower_bound(cand_slot_.begin(), cand_slot_.end(), (int32_t)(nv * k / n)) - cand_slot_.begin();
+  on_threads(n, [&](int k) {
+    double* scratch = node_err_[k].data();
+    for (size_t c = first[k]; c < first[k + 1]; ++c) {
+      const int32_t i = cand_slot_[c];
+      const int64_t pairs = cand_pairs_[c + 1] - cand_pairs_[c];
+      double ball = sum ? 0.0 : -std::numeric_limits<double>::infinity();
+      // from the ball's worst triangle on: a candidate that does not lower it stops there
+      // (for a sum, once the partial sum reaches the bound: contributions are >= 0)
+      for (int64_t t = 0, bp = ball_first_[i]; t < pairs && ball < bound[i]; ++t, bp = (bp + 1) % pairs) {
+        const double e = pair_err_[cand_pairs_[c] + bp] = pair_error(c, bp, values, bound[i], scratch);
+        ball = sum ? ball + e : std::max(ball, e);
+      }
+      if (ball < bound[i]) {
+        best[i] = (int64_t)c;
+        bound[i] = ball;
+      }
     }
-    if (ball < bound[i]) {
-      best[i] = (int64_t)c;
-      bound[i] = ball;
-    }
-  }
+  });
   std::vector<uint8_t> improved(nv, 0);
   size_t moved = 0;
   for (size_t i = 0; i < nv; ++i) {

@@ -152,7 +152,8 @@ class Polisher:
     edge: an unlisted one's vertices stay) and/or `triangle_labels`: a vertex inside a line
     curve (boundary or interface) slides along the line, one inside an arc or spline along the
     curve between its two curve neighbours (no chord to them farther than `hausdorff` > 0 from
-    the curve); corners stay. The triangles (and labels) never change."""
+    the curve); corners stay. The triangles (and labels) never change. `threads`: the threads
+    of each pass (candidates, estimates, queries); the result does not depend on them."""
 
     points: F64
     vertex_values: F64
@@ -170,7 +171,7 @@ class Polisher:
                  weights: F64 | None = None, gradient: F64 | None = None,
                  curves: Sequence[CurveData] | None = None,
                  edge_curves: I64 | None = None, triangle_labels: I64 | None = None,
-                 hausdorff: float = 0.0) -> None: ...
+                 hausdorff: float = 0.0, threads: int = 1) -> None: ...
     def propose(self, theta_offset: float) -> tuple[F64, F64]: ...
     def accept(self, values: F64) -> int: ...
 

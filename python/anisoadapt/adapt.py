@@ -34,6 +34,7 @@ from anisoadapt.problem import Problem
 from anisoadapt.remesh import Interrupted, remesh
 from anisoadapt.schedule import BestIterate, Schedule, StopRule, ramp_target  # noqa: F401 (re-export)
 from anisoadapt.start import Budget, choose_start, count_for_error  # noqa: F401 (re-export)
+from anisoadapt.tensor import eigen_threads
 
 log = logging.getLogger("anisoadapt")
 DEFAULT_POLISH = PolishOptions()
@@ -151,8 +152,8 @@ def adapt(f, mesh: Mesh | None = None, elements: int | None = None, iterations: 
         paper's "lsq"), "exact" (``f.hessian``) or a callable hessian(x, y) -> (n, 2, 2).
     metric_options, remesh_options : default ``MetricOptions()``, `ADAPT_REMESH_OPTIONS`.
         ``remesh_options.threads`` (0: every core) also sets the threads of the L-infinity
-        error evaluation of each iterate, for a thread-safe f (an `Expression`; same
-        result on any count).
+        error evaluation of each iterate and of the polishing's evaluations of f, for a
+        thread-safe f (an `Expression`; same result on any count).
     polish_options : the final polishing (`anisoadapt.polish_stage`); None skips it.
     order : sampling order of the measured L-infinity error.
     error_correction : the measured-error correction of the metric (`anisoadapt.metric_step`).
@@ -173,42 +174,44 @@ def adapt(f, mesh: Mesh | None = None, elements: int | None = None, iterations: 
     mo, ro = metric_options or MetricOptions(), remesh_options or ADAPT_REMESH_OPTIONS
     mo = mo if norm is None else dataclasses.replace(mo, norm=norm)
     problem = Problem(f, hessian, recovery, mo.norm, order, threads=ro.threads)  # the remeshes' threads
-    budget = Budget(elements, error, mo, ro.max_vertices)
-    history, best, last, stopped, overrides = [], BestIterate(count_rate(mo.norm)), None, "callback", {}
-    try:
-        start = choose_start(problem, mesh, domain, budget, Schedule(iterations, ramp), mo, ro, error_correction)
-        mesh, h, elements, schedule = start.mesh, start.hessian, start.elements, start.schedule
-        step = MetricStep(start.metric_options, schedule, not start.aligned, start.error_correction)
-        stop, overrides = StopRule(schedule, any_iteration=start.aligned), start.overrides
-        clock.lap("hessian")
-        for it in itertools.count():
-            target = schedule.target(elements, it)
-            m = clock.timed("metric", step.metric, mesh, h, elements, it)
-            old, (mesh, stats) = mesh, remesh(mesh, m, start.remesh_options, domain=start.domain)
-            clock.lap("remesh")
-            step.count_feedback(target, mesh.n_triangles)
-            err, tri_err = clock.timed("error", problem.error, mesh)
-            clock.timed("transfer", step.error_feedback, old, mesh, tri_err, it)
-            h = clock.timed("hessian", problem.hessian, mesh)  # for gamma and the next metric
-            gamma, next_elements = step.predicted_error(mesh, h, target), start.budget.count(mesh, h)
-            seconds, phases = clock.row()
-            history.append(row := Iteration(it, mesh.n_triangles, mesh.n_points, err, gamma, seconds, stats, phases,
-                                            target))
-            last = (mesh, err, tri_err, stats)
-            _log_row(row, problem.norm)
-            best.offer(last, err, mesh.n_triangles, target, elements)
-            if callback is not None and callback(row):
-                break
-            if stop.done(it, mesh.n_triangles, err, target, elements):
-                stopped = stop.reason
-                break
-            elements = next_elements
-    except KeyboardInterrupt as exc:
-        (mesh, err, tri_err, stats), stopped = _reached(exc, last, mesh), "interrupted"
-    if stopped != "interrupted":
-        mesh, err, tri_err, stats = best.pick(last, err, mesh.n_triangles, elements)
-    return _finish(problem, mesh, err, tri_err, stats, history, elements, polish_options, overrides, stopped,
-                   clock)
+    # eigen-decompositions of large stacks (metric, polishing) on the same threads
+    with eigen_threads(problem.threads):
+        budget = Budget(elements, error, mo, ro.max_vertices)
+        history, best, last, stopped, overrides = [], BestIterate(count_rate(mo.norm)), None, "callback", {}
+        try:
+            start = choose_start(problem, mesh, domain, budget, Schedule(iterations, ramp), mo, ro, error_correction)
+            mesh, h, elements, schedule = start.mesh, start.hessian, start.elements, start.schedule
+            step = MetricStep(start.metric_options, schedule, not start.aligned, start.error_correction)
+            stop, overrides = StopRule(schedule, any_iteration=start.aligned), start.overrides
+            clock.lap("hessian")
+            for it in itertools.count():
+                target = schedule.target(elements, it)
+                m = clock.timed("metric", step.metric, mesh, h, elements, it)
+                old, (mesh, stats) = mesh, remesh(mesh, m, start.remesh_options, domain=start.domain)
+                clock.lap("remesh")
+                step.count_feedback(target, mesh.n_triangles)
+                err, tri_err = clock.timed("error", problem.error, mesh)
+                clock.timed("transfer", step.error_feedback, old, mesh, tri_err, it)
+                h = clock.timed("hessian", problem.hessian, mesh)  # for gamma and the next metric
+                gamma, next_elements = step.predicted_error(mesh, h, target), start.budget.count(mesh, h)
+                seconds, phases = clock.row()
+                history.append(row := Iteration(it, mesh.n_triangles, mesh.n_points, err, gamma, seconds, stats, phases,
+                                                target))
+                last = (mesh, err, tri_err, stats)
+                _log_row(row, problem.norm)
+                best.offer(last, err, mesh.n_triangles, target, elements)
+                if callback is not None and callback(row):
+                    break
+                if stop.done(it, mesh.n_triangles, err, target, elements):
+                    stopped = stop.reason
+                    break
+                elements = next_elements
+        except KeyboardInterrupt as exc:
+            (mesh, err, tri_err, stats), stopped = _reached(exc, last, mesh), "interrupted"
+        if stopped != "interrupted":
+            mesh, err, tri_err, stats = best.pick(last, err, mesh.n_triangles, elements)
+        return _finish(problem, mesh, err, tri_err, stats, history, elements, polish_options, overrides, stopped,
+                       clock)
 
 
 def _finish(problem: Problem, mesh: Mesh, err: float, tri_err: np.ndarray, stats: dict, history: list,
@@ -218,7 +221,7 @@ def _finish(problem: Problem, mesh: Mesh, err: float, tri_err: np.ndarray, stats
     unpolished, report, seconds, seconds_f = _with_error(mesh, tri_err), None, 0.0, 0.0
     if polish_options is not None and stopped != "interrupted":
         mesh, report, err, tri_err, interrupted, seconds, seconds_f = run_polish(
-            mesh, problem.f, elements, polish_options, problem.order, err, tri_err, problem.norm)
+            mesh, problem.f, elements, polish_options, problem.order, err, tri_err, problem.norm, problem.threads)
         mesh = mesh.carry_from(unpolished)  # the windows and splits rebuild the Mesh
         stopped = "interrupted" if interrupted else stopped
     summary = {k: float(sum(row.phases[k] for row in history)) for k in PHASES}

@@ -42,6 +42,7 @@ from anisoadapt.saddle import (
 from anisoadapt.tensor import (  # noqa: F401 (re-export)
     abs_eigen,
     capped_eigenvalues,
+    eigh,
     from_eigen,
     pack,
     sym_eigen,
@@ -302,7 +303,7 @@ def _shaped_eigen(mesh: Mesh, hessian: np.ndarray, opts: MetricOptions):
         return lam * factors, vec
     weight = transition_weight(signed, opts.saddle_transition)
     implied = implied_metric(mesh.points, mesh.triangles)
-    return np.linalg.eigh(boost_to_mesh(signed, vec, factors, implied, weight, BOOST_CAP))
+    return eigh(boost_to_mesh(signed, vec, factors, implied, weight, BOOST_CAP))
 
 
 def _norm_shaped(mesh: Mesh, signed: np.ndarray, vec: np.ndarray, opts: MetricOptions):
@@ -319,7 +320,7 @@ def _norm_shaped(mesh: Mesh, signed: np.ndarray, vec: np.ndarray, opts: MetricOp
     if not opts.saddle_boost:
         return lam * w[:, None], vec
     implied = implied_metric(mesh.points, mesh.triangles)
-    return np.linalg.eigh(boost_to_mesh(signed, vec, np.column_stack([w, w]), implied, blend, BOOST_CAP))
+    return eigh(boost_to_mesh(signed, vec, np.column_stack([w, w]), implied, blend, BOOST_CAP))
 
 
 def _boundary_raise(mesh: Mesh, hessian: np.ndarray, opts: MetricOptions):

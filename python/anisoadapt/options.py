@@ -350,6 +350,9 @@ class PolishOptions:
                          minimum=0)
     redistribute: int = _opt(4, "rounds of collapsing edges of the lowest-error triangles to give the "
                                 "triangles to the worst ones, while the maximum drops", minimum=0)
+    threads: int = _opt(0, "threads of each relocation pass and of the large evaluations of a thread-safe f "
+                           "(0: adapt's remesh threads; a polish call alone, every core); the result does "
+                           "not depend on them", minimum=0)
 
     def __post_init__(self):
         check_fields(self)

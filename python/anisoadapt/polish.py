@@ -22,6 +22,7 @@ error (`interpolation_error(norm=p)`, by quadrature) rose.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -287,7 +288,7 @@ def polish(mesh: Mesh, f, options: PolishOptions | None = None, seed: int = 0, a
         polisher = _core.Polisher(points, tris, fv, err, shape, nodes, fit, active,
                                   min_angle=opts.min_angle, directions=opts.directions,
                                   iterations=opts.iterations, patience=opts.patience, **selection,
-                                  **geometry)
+                                  **geometry, threads=opts.threads or os.cpu_count() or 1)
         while True:
             x, y = polisher.propose(rng.random())  # candidates, then their balls' estimator nodes
             if x.size == 0:

@@ -8,9 +8,11 @@ splits and the redistribution rounds judge the maximum. The count does not chang
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import logging
 import time
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
@@ -18,6 +20,7 @@ from anisoadapt.error import interpolation_error
 from anisoadapt.mesh import Mesh
 from anisoadapt.options import PolishOptions
 from anisoadapt.polish import coarsen_best, neighbourhood, polish, refine_worst, window
+from anisoadapt.sampling import SplitCalls
 
 log = logging.getLogger("anisoadapt")
 # The polished count stays within this of the target (splits never go above, rounds of
@@ -26,19 +29,27 @@ COUNT_TOLERANCE = 0.02
 
 
 def run_polish(mesh: Mesh, f, elements: int, options: PolishOptions, order: int, err: float,
-               tri_err: np.ndarray, norm=np.inf):
+               tri_err: np.ndarray, norm=np.inf, threads: int = 1):
     """`polish_stage`, timed, stopped by Ctrl-C: (mesh, report, error, per-triangle error,
     interrupted, seconds, seconds spent evaluating f), the errors in `norm` (as
     `interpolation_error` gives them). Interrupted, the input mesh is returned with its
-    error `err`, `tri_err` (`report` None)."""
-    timed, tic = Timed(f), time.perf_counter()
+    error `err`, `tri_err` (`report` None). The passes run on ``options.threads`` threads,
+    or `threads` when that is 0; a thread-safe f (``f.thread_safe``) is evaluated on as many
+    where its batches are large (`anisoadapt.sampling.SplitCalls`; the same values)."""
+    tic = time.perf_counter()
     log.info("polishing %d triangles", mesh.n_triangles)
-    try:
-        mesh, report, err, tri_err = polish_stage(mesh, timed, elements, options, order, tri_err, norm)
-        interrupted = False
-    except KeyboardInterrupt:
-        log.warning("interrupted while polishing: returning the unpolished mesh")
-        report, interrupted = None, True
+    threads = options.threads or threads
+    options = dataclasses.replace(options, threads=threads)
+    if getattr(f, "thread_safe", False) is not True:
+        threads = 1
+    with ThreadPoolExecutor(threads) if threads > 1 else contextlib.nullcontext() as pool:
+        timed = Timed(SplitCalls(f, pool, threads) if pool else f)
+        try:
+            mesh, report, err, tri_err = polish_stage(mesh, timed, elements, options, order, tri_err, norm)
+            interrupted = False
+        except KeyboardInterrupt:
+            log.warning("interrupted while polishing: returning the unpolished mesh")
+            report, interrupted = None, True
     return mesh, report, err, tri_err, interrupted, time.perf_counter() - tic, timed.seconds
 
 

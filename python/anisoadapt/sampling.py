@@ -6,9 +6,11 @@ finiteness, and the number of triangles per call of ``f``.
 """
 from __future__ import annotations
 
+from concurrent.futures import Executor
+
 import numpy as np
 
-__all__ = ["SAMPLES_PER_CHUNK", "check_mesh", "call_f", "checked_vertex_values", "chunk_size"]
+__all__ = ["SAMPLES_PER_CHUNK", "SplitCalls", "check_mesh", "call_f", "checked_vertex_values", "chunk_size"]
 
 #: Target number of sample points evaluated per call of ``f`` (per chunk of triangles).
 #: Chunks of a few hundred thousand samples keep the working arrays (a few MB each) in
@@ -82,3 +84,30 @@ def chunk_size(chunk, k: int, m: int) -> int:
     elif chunk < 1:
         raise ValueError(f"chunk must be a positive int, got {chunk}")
     return int(min(chunk, m))
+
+
+class SplitCalls:
+    """f, each call of which on at least `min_points` points is made as calls on slices of
+    them (along the first axis) run at once on `pool`'s threads, their results joined: for
+    an f that may be called from several threads at once (a true ``f.thread_safe``, as an
+    `anisoadapt.Expression` has: numpy releases the GIL in its loops). The values are those
+    of one call for an elementwise f. A result whose shape is not its slice's (an f that
+    returns a constant) is redone as one call. Other attributes are f's."""
+
+    def __init__(self, f, pool: Executor, slices: int, min_points: int = 131_072):
+        self.f, self.pool, self.slices, self.min_points = f, pool, slices, min_points
+
+    def __call__(self, x, y):
+        x, y = np.asarray(x), np.asarray(y)
+        n = x.shape[0] if x.ndim else 0
+        if self.slices < 2 or x.size < self.min_points or y.shape != x.shape:
+            return self.f(x, y)
+        bounds = np.linspace(0, n, self.slices + 1).astype(int)
+        jobs = [self.pool.submit(self.f, x[a:b], y[a:b]) for a, b in zip(bounds[:-1], bounds[1:])]
+        parts = [np.asarray(job.result()) for job in jobs]
+        if any(part.shape != (b - a,) + x.shape[1:] for part, a, b in zip(parts, bounds[:-1], bounds[1:])):
+            return self.f(x, y)
+        return np.concatenate(parts)
+
+    def __getattr__(self, name):
+        return getattr(self.f, name)

@@ -10,9 +10,41 @@ and file boundary, is (n, 3) in the order **(xx, xy, yy)**: the order of MMG/med
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
+from concurrent.futures import ThreadPoolExecutor
+
 import numpy as np
 
-__all__ = ["abs_eigen", "capped_eigenvalues", "from_eigen", "pack", "sym_eigen", "unpack"]
+__all__ = ["abs_eigen", "capped_eigenvalues", "eigen_threads", "eigh", "from_eigen", "pack", "sym_eigen",
+           "unpack"]
+
+_THREADS = contextvars.ContextVar("anisoadapt_eigen_threads", default=1)
+#: Stacks of at least this many matrices are decomposed in slices on `eigen_threads`' threads.
+THREADED_EIGH_MIN = 65_536
+
+
+@contextlib.contextmanager
+def eigen_threads(n: int):
+    """Within it (in this context), `eigh` decomposes large stacks on `n` threads at once
+    (LAPACK's loop releases the GIL; each matrix alone, so the same bits)."""
+    token = _THREADS.set(max(1, int(n)))
+    try:
+        yield
+    finally:
+        _THREADS.reset(token)
+
+
+def eigh(m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """`numpy.linalg.eigh` of an (n, 2, 2) stack: (eigenvalues (n, 2), vectors (n, 2, 2)),
+    in slices on `eigen_threads`' threads when n >= THREADED_EIGH_MIN."""
+    threads = _THREADS.get()
+    if threads < 2 or len(m) < THREADED_EIGH_MIN:
+        return tuple(np.linalg.eigh(m))
+    bounds = np.linspace(0, len(m), threads + 1).astype(int)
+    with ThreadPoolExecutor(threads) as pool:
+        parts = list(pool.map(np.linalg.eigh, [m[a:b] for a, b in zip(bounds[:-1], bounds[1:])]))
+    return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
 
 
 def pack(m: np.ndarray) -> np.ndarray:
@@ -39,7 +71,7 @@ def sym_eigen(m: np.ndarray):
     triangle of the matrix eigh would read.
     """
     m = np.asarray(m, dtype=np.float64)
-    return np.linalg.eigh(0.5 * (m + np.swapaxes(m, 1, 2)))
+    return eigh(0.5 * (m + np.swapaxes(m, 1, 2)))
 
 
 def abs_eigen(h: np.ndarray):

@@ -28,6 +28,9 @@ struct PolishSettings {
   // With a geometry: no move along a curve that is not a line makes a chord to a curve
   // neighbour farther than this from the curve (absolute; 0: no bound).
   double hausdorff = 0.0;
+  // Threads of each pass's candidates, estimates and queries (the vertices of a pass are
+  // independent; the result does not depend on the count).
+  int threads = 1;
 };
 
 // Per-vertex steps, in units of metric length: initial value, growth on an accepted move,
@@ -120,7 +123,9 @@ class Polisher {
   void make_queries();
   void prepare_estimator();
   void index_nodes(size_t i);
-  double pair_error(size_t c, int64_t bp, const double* values, double bound);
+  double pair_error(size_t c, int64_t bp, const double* values, double bound, double* scratch) const;
+  // Threads for a pass over `work` items (1 below a few thousand: not worth starting them).
+  int workers(size_t work) const;
   void finish_pass(const std::vector<uint8_t>& improved);
 
   std::vector<Vec2> points_;
@@ -176,7 +181,7 @@ class Polisher {
   uint32_t spoke_stamp_ = 0;
   std::vector<int32_t> node_class_, spoke_to_;  // per (corner, node): see prepare_estimator
   size_t n_spoke_ids_ = 1;
-  std::vector<double> node_err_;    // f - Pi_h f at the estimator nodes of one pair
+  std::vector<std::vector<double>> node_err_;  // per thread: f - Pi_h f at the estimator nodes of one pair
   std::vector<double> fit_blocks_;  // est_.fit in blocks of rows, transposed (see pair_error)
   std::vector<double> grad_blocks_;  // est_.gradient the same way (H1)
   size_t n_queries_ = 0;
