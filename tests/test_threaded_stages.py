@@ -83,6 +83,11 @@ def test_split_calls_give_one_calls_values():
         calls.clear()
         SplitCalls(constant, pool, 3)(x[:1000], y[:1000])  # small: one call
         assert calls == [1000]
+        calls.clear()
+        other = SplitCalls(constant, pool, 3)
+        with ThreadPoolExecutor(1) as elsewhere:  # from a thread that did not make it: one call
+            elsewhere.submit(other, x, y).result()
+        assert calls == [200_000]
 
 
 def test_threaded_eigen_decomposition_is_bitwise_the_serial_one():

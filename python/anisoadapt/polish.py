@@ -55,6 +55,11 @@ class PolishReport:
                             self.collapses + later.collapses + collapses)
 
 
+def polish_threads(options: PolishOptions) -> int:
+    """The threads the polishing runs on: ``options.threads``, 0 meaning every core."""
+    return options.threads or os.cpu_count() or 1
+
+
 def constrained_edges(mesh: Mesh) -> np.ndarray:
     """The labelled edges of a mesh on a domain (its boundary and interface edges; in a
     polishing window, those the window kept), boundary ones oriented with the mesh on
@@ -244,12 +249,13 @@ def polish(mesh: Mesh, f, options: PolishOptions | None = None, seed: int = 0, a
     """
     p = _norm_of(norm)
     opts = options or PolishOptions()
+    threads = polish_threads(opts)
     points, tris = mesh.points, mesh.triangles
     fv = np.array(f(points[:, 0], points[:, 1]), dtype=np.float64)
     nodes, fit = error_estimator(opts.order, opts.fit_order)
     if p == np.inf:
         def errors(points, fv):  # the sampled per-triangle maxima
-            return interpolation_error(points, tris, f, order=opts.order, vertex_values=fv)[1]
+            return interpolation_error(points, tris, f, order=opts.order, vertex_values=fv, threads=threads)[1]
 
         def measured(points, fv, err):
             return float(err.max())
@@ -288,7 +294,7 @@ def polish(mesh: Mesh, f, options: PolishOptions | None = None, seed: int = 0, a
         polisher = _core.Polisher(points, tris, fv, err, shape, nodes, fit, active,
                                   min_angle=opts.min_angle, directions=opts.directions,
                                   iterations=opts.iterations, patience=opts.patience, **selection,
-                                  **geometry, threads=opts.threads or os.cpu_count() or 1)
+                                  **geometry, threads=threads)
         while True:
             x, y = polisher.propose(rng.random())  # candidates, then their balls' estimator nodes
             if x.size == 0:
@@ -355,7 +361,7 @@ def refine_worst(mesh: Mesh, tri_err: np.ndarray, budget: int = 0, ratio: float 
 
 
 def coarsen_best(mesh: Mesh, f, tri_err: np.ndarray, level: float, ratio: float = 0.9,
-                 accept: float = 0.95, min_angle: float = 5.0, order: int = 12, movable=None):
+                 accept: float = 0.95, min_angle: float = 5.0, order: int = 12, movable=None, threads: int = 1):
     """Collapse edges of the triangles with the lowest measured error, freeing triangles
     for the worst ones (which `refine_worst` then splits): the budget moves to where the
     error is.
@@ -368,7 +374,8 @@ def coarsen_best(mesh: Mesh, f, tri_err: np.ndarray, level: float, ratio: float 
     once, and no two merged vertices share a triangle, so that every prediction holds;
     the C++ core re-checks each collapse exactly (orientation, link condition, corners
     and boundary segments: a boundary vertex only goes along its boundary). With
-    `movable` ((n,) bool) only movable vertices are merged away.
+    `movable` ((n,) bool) only movable vertices are merged away. The predictions are
+    measured on `threads` threads (a thread-safe f; `interpolation_error`).
 
     Returns (mesh, number of collapses, kept, keeps): `kept` lists the input indices of
     the surviving vertices (in order; the mesh's vertices are those), `keeps` the
@@ -423,7 +430,7 @@ def coarsen_best(mesh: Mesh, f, tri_err: np.ndarray, level: float, ratio: float 
     fine = ~bad[cand]
     predicted = np.full(len(gone), np.inf)
     if fine.any():
-        _, err = interpolation_error(p, tri[fine], f, order=order)
+        _, err = interpolation_error(p, tri[fine], f, order=order, threads=threads)
         predicted[:] = -np.inf
         np.maximum.at(predicted, cand[fine], err)
         predicted[bad] = np.inf

@@ -19,7 +19,7 @@ import numpy as np
 from anisoadapt.error import interpolation_error
 from anisoadapt.mesh import Mesh
 from anisoadapt.options import PolishOptions
-from anisoadapt.polish import coarsen_best, neighbourhood, polish, refine_worst, window
+from anisoadapt.polish import coarsen_best, neighbourhood, polish, polish_threads, refine_worst, window
 from anisoadapt.sampling import SplitCalls
 
 log = logging.getLogger("anisoadapt")
@@ -107,7 +107,7 @@ def _redistribute(mesh: Mesh, f, elements: int, po: PolishOptions, order: int, a
     origin, active = _grown(origin, mesh.n_points, -1), _grown(active, mesh.n_points, True)
     for _ in range(po.redistribute):
         coarse, done, kept, keeps = coarsen_best(mesh, f, tri_err, err, min_angle=po.min_angle, order=order,
-                                                 movable=active)
+                                                 movable=active, threads=polish_threads(po))
         if done == 0:
             break
         c_active = None if active is None else active[kept]
@@ -135,7 +135,7 @@ def _polish_part(mesh: Mesh, f, elements: int, po: PolishOptions, order: int, ac
     With `focus` ((n,) bool, within `active`), the first and last polish move only those
     vertices and the ones around the splits (the splits may be anywhere in `active`)."""
     mesh, report = polish(mesh, f, po, active=active if focus is None else focus)
-    err, tri_err = interpolation_error(mesh.points, mesh.triangles, f, order=order)
+    err, tri_err = interpolation_error(mesh.points, mesh.triangles, f, order=order, threads=polish_threads(po))
     refined_any = False
     for _ in range(po.spike_rounds):
         budget = int(max(0, elements - outside - mesh.n_triangles) // 2)  # a split adds 2 triangles
@@ -149,7 +149,8 @@ def _polish_part(mesh: Mesh, f, elements: int, po: PolishOptions, order: int, ac
         if grown is not None:
             near &= grown
         candidate, rep = polish(refined, f, po, active=near)
-        cand_err, cand_tri = interpolation_error(candidate.points, candidate.triangles, f, order=order)
+        cand_err, cand_tri = interpolation_error(candidate.points, candidate.triangles, f, order=order,
+                                                 threads=polish_threads(po))
         # Kept only if better and within the quality floor (splits can make small angles).
         floor = min(po.min_angle, float(mesh.min_angles.min()))
         if cand_err >= err or candidate.min_angles.min() < floor:
@@ -162,7 +163,8 @@ def _polish_part(mesh: Mesh, f, elements: int, po: PolishOptions, order: int, ac
         report = report.then(rep, splits)
     if refined_any:
         candidate, rep = polish(mesh, f, po, active=active if focus is None else focus)
-        cand_err, cand_tri = interpolation_error(candidate.points, candidate.triangles, f, order=order)
+        cand_err, cand_tri = interpolation_error(candidate.points, candidate.triangles, f, order=order,
+                                                 threads=polish_threads(po))
         if cand_err < err:
             mesh, err, tri_err = candidate, cand_err, cand_tri
             report = report.then(rep)

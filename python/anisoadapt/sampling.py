@@ -6,6 +6,7 @@ finiteness, and the number of triangles per call of ``f``.
 """
 from __future__ import annotations
 
+import threading
 from concurrent.futures import Executor
 
 import numpy as np
@@ -92,15 +93,21 @@ class SplitCalls:
     an f that may be called from several threads at once (a true ``f.thread_safe``, as an
     `anisoadapt.Expression` has: numpy releases the GIL in its loops). The values are those
     of one call for an elementwise f. A result whose shape is not its slice's (an f that
-    returns a constant) is redone as one call. Other attributes are f's."""
+    returns a constant) is redone as one call. Only calls from the thread that made it are
+    split (those from other threads, e.g. the chunk threads of `interpolation_error`, are
+    already parallel). Below about 131,072 points a split call is slower than one call
+    (2 cores, the paper's f2: 0.7x at 20,000 points, 1.5x at 200,000): the slices' ufuncs
+    wait on each other for the GIL. Other attributes are f's."""
 
     def __init__(self, f, pool: Executor, slices: int, min_points: int = 131_072):
         self.f, self.pool, self.slices, self.min_points = f, pool, slices, min_points
+        self.owner = threading.get_ident()
 
     def __call__(self, x, y):
         x, y = np.asarray(x), np.asarray(y)
         n = x.shape[0] if x.ndim else 0
-        if self.slices < 2 or x.size < self.min_points or y.shape != x.shape:
+        if (self.slices < 2 or x.size < self.min_points or y.shape != x.shape
+                or threading.get_ident() != self.owner):
             return self.f(x, y)
         bounds = np.linspace(0, n, self.slices + 1).astype(int)
         jobs = [self.pool.submit(self.f, x[a:b], y[a:b]) for a, b in zip(bounds[:-1], bounds[1:])]
