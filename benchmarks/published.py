@@ -89,6 +89,8 @@ PROSE = {
     "memory 10M triangles": (r"from the same 82k start, ([\d,]+) triangles in", 1),
     "memory 10M peak GB": (r"triangles in [\d.]+ s with a ([\d.]+) GB peak on one thread", 1),
     "mpi4 r front": (r"%\) at r [\d.]+ and ([\d.]+) \(serial", 1),
+    # benchmarks/adapt_threads.py
+    "adapt threads speedup 4M": (r"`adapt` to 4M took [\d.]+ s on one thread and [\d.]+ s on two: ([\d.]+)×", 1),
 }
 
 # Single table cells: (row pattern, column index after the row's label cell).
