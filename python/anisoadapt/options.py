@@ -326,7 +326,11 @@ class PolishOptions:
     maximum drops, edges of the triangles whose error is lowest (below 0.9 of the
     maximum) are collapsed where the triangles they make stay below 0.95 of it, and the
     splits and polishing above are run again: the freed triangles go to the worst ones
-    (count within 2% of the target).
+    (count within 2% of the target). All of it runs on `threads` threads (0: in `adapt`,
+    ``remesh_options.threads``; a `polish` call alone, every core): each pass's
+    candidates, queries and error estimates over vertex ranges, the error measurements,
+    and f in slices where a batch is large and f is thread-safe; the result is the same
+    on any count.
     """
 
     iterations: int = _opt(200, "relocation passes at most (per round)")

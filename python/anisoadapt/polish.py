@@ -222,7 +222,8 @@ def polish(mesh: Mesh, f, options: PolishOptions | None = None, seed: int = 0, a
     """Relocate vertices of the worst triangles to lower the measured L-infinity (or Lp) error.
 
     The pass loop runs in C++ (`_core.Polisher`); each pass asks for f at its candidate
-    positions and estimator nodes in one batch.
+    positions and estimator nodes in one batch. It runs on ``options.threads`` threads (0:
+    every core), as do the error measurements; the result does not depend on them.
 
     Parameters
     ----------
