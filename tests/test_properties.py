@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 from anisoadapt import MeshTopologyError, _core
+from anisoadapt.generators import grid
 from anisoadapt.mesh import Mesh
 from anisoadapt.metric import (
     gradate,
@@ -790,3 +791,20 @@ def run_polish_case(p: dict) -> dict:
 @given(p=case_params(op="polish"))
 def test_polish_keeps_invariants(p):
     run_polish_case(p)
+
+
+def test_boundary_edges_are_the_half_edges_in_one_triangle_only():
+    """Mesh.boundary_edges (sorted keys, lone ones looked up) against the definition, in
+    half-edge order: a grid with holes punched in it, and triangles repeated or sharing
+    an edge three times (not boundary)."""
+    rng = np.random.default_rng(3)
+    start = grid(0.0, 1.0, 0.0, 1.0, 40, 30)
+    kept = start.triangles[rng.random(start.n_triangles) > 0.2]
+    odd = np.vstack([kept, kept[:5], [[0, 1, start.n_points - 1]]])
+    for tris in (start.triangles, kept, odd):
+        mesh = Mesh(start.points, tris)
+        half = np.concatenate([tris[:, [0, 1]], tris[:, [1, 2]], tris[:, [2, 0]]])
+        key = np.minimum(half[:, 0], half[:, 1]) * mesh.n_points + np.maximum(half[:, 0], half[:, 1])
+        _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
+        assert np.array_equal(mesh.boundary_edges, half[counts[inverse] == 1])
+    assert Mesh(start.points, start.triangles[:0]).boundary_edges.shape == (0, 2)

@@ -176,10 +176,20 @@ class Mesh:
     @functools.cached_property
     def boundary_edges(self) -> np.ndarray:
         """(b, 2) int64 boundary edges, oriented with the domain on their left."""
+        # The half-edges whose undirected key appears once, in half_edges' order: the keys
+        # sorted (a plain sort, as in `edges`; np.unique's inverse costs twice that), the
+        # lone ones found beside their neighbours, then looked up (few) by bisection.
         half = half_edges(self.triangles)
         key = edge_keys(half, self.n_points)
-        _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
-        return half[counts[inverse] == 1]
+        s = np.sort(key)
+        lone = np.ones(len(s), dtype=bool)
+        repeat = s[1:] == s[:-1]
+        lone[1:] &= ~repeat
+        lone[:-1] &= ~repeat
+        single = s[lone]
+        if not len(single):
+            return half[:0]
+        return half[single[np.minimum(np.searchsorted(single, key), len(single) - 1)] == key]
 
     @property
     def has_labels(self) -> bool:
