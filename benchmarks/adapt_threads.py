@@ -71,7 +71,7 @@ def main(argv=None) -> int:
     at = f"{args.function} {args.check_at}"
     if args.elements != args.check_at or args.function != "f2":
         for name in ("speed-up 2 threads / 1", "speed-up against the README's", "|r 2 threads / r 1 - 1|"):
-            checks.not_run(f"{at}: {name}", f"ran f2? {args.function}, {args.elements}")
+            checks.not_run(f"{at}: {name}", f"this run: {args.function} at {args.elements}")
     else:
         checks.at_least(f"{at}: speed-up 2 threads / 1", speedup, bar=SPEEDUP)
         checks.at_least(f"{at}: speed-up against the README's", speedup, key="adapt threads speedup 4M",

@@ -3,6 +3,7 @@
 (`anisoadapt.sampling.SplitCalls`) and the eigen-decompositions of large stacks
 (`anisoadapt.tensor.eigen_threads`) give the bits of the serial run."""
 
+import dataclasses
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -28,7 +29,7 @@ def f2_mesh():
 
 def test_polisher_threads_give_the_serial_result(f2_mesh):
     opts = PolishOptions(iterations=40, restarts=0)
-    runs = [polish(f2_mesh, F, PolishOptions(**{**opts.__dict__, "threads": t})) for t in (1, 2, 3)]
+    runs = [polish(f2_mesh, F, dataclasses.replace(opts, threads=t)) for t in (1, 2, 3)]
     (serial, report), *others = runs
     assert report.moves > 1000  # the passes were large enough to be split
     assert report.error_after < 0.9 * report.error_before

@@ -897,7 +897,7 @@ int remesh_parts_count(const MeshArrays& in, const RemeshOptions& opts) {
   long long edges = 0, outside = 0;
   for (const Tri& x : in.triangles)
     for (int k = 0; k < 3; ++k) {
-      const int64_t a = x[k], b = x[(k + 1) % 3];
+      const int64_t a = x[k], b = x[ccw(k)];
       const double l = edge_length(opts.edge_length, in.metric[a], in.metric[b], in.points[b] - in.points[a]);
       ++edges;
       outside += !(l >= opts.min_length_desired && l <= opts.max_length_desired);
