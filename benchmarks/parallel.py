@@ -8,7 +8,7 @@ scale.py's start (the uniform 320 x 128 grid with the exact L-infinity metric,
 * ``ours (call)`` rows, threads/parts = 1/1 (the serial loop), 1/2 and 2/2 (and 2/4 with
   ``--more``): `anisoadapt.remesh(mesh, metric, RemeshOptions(threads=T, parts=P))` timed
   inside a fresh Python process that has read the files (the call alone, the median of
-  three calls when one takes under 5 s, like scale.py's); that process writes the mesh,
+  three calls when one takes under 12 s: at 1M every call row); that process writes the mesh,
   its metric and the segments of the cuts and of the zone's border (``stats["cut_edges"]``,
   ``stats["zone_edges"]``) to a .npz beside it, and prints the parts used and the split of
   the seconds (partition, parts, zone, merge);
@@ -41,7 +41,7 @@ quality >= 0.98 x the rest's, 1% quantile >= 0.9 x, in-band fraction >= the rest
 the CLI >= 7x (2 threads) and >= 4x (1 thread) faster than MMG2D as whole processes, and the
 2-thread CLI's peak RSS at most MMG2D's. Exit status 1 when one fails.
 
-Long: the default run (1M, both functions) takes about 5 minutes on a 2-core machine;
+Long: the default run (1M, both functions) takes about 6 minutes on a 2-core machine;
 ``--targets 100000`` is a quick look (its checks are "not run" unless ``--check-at 100000``).
 """
 
@@ -82,7 +82,8 @@ PHASES = ("partition", "parts", "zone", "merge")
 BAND = (1 / np.sqrt(2), np.sqrt(2))
 
 # Runs in a fresh interpreter: read the start files, time the remesh call (median of three
-# when one takes under 5 s), write the mesh, and its metric and cut segments as .npz.
+# when one takes under 12 s: every call row at 1M, so that the ratios compare like with
+# like), write the mesh, and its metric and cut segments as .npz.
 CALL = r"""
 import json, os, sys, time
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
@@ -97,7 +98,7 @@ for _ in range(3):
     t, c = time.perf_counter(), time.process_time()
     out, stats = remesh(mesh, metric, options)
     times.append(time.perf_counter() - t); cpu.append(time.process_time() - c)
-    if times[0] >= 5.0:
+    if times[0] >= 12.0:
         break
 median = sorted(range(len(times)), key=times.__getitem__)[len(times) // 2]
 write_mesh(out, sys.argv[3] + ".mesh")

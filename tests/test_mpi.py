@@ -20,7 +20,7 @@ import pytest
 
 from anisoadapt import _core, parallel
 from anisoadapt.generators import grid
-from anisoadapt.io import read_mesh, write_mesh, write_metric
+from anisoadapt.io import read_mesh, read_metric, write_mesh, write_metric
 from anisoadapt.mesh import Mesh
 from anisoadapt.metric import linf_metric
 from anisoadapt.options import RemeshOptions
@@ -122,6 +122,54 @@ def test_cli_under_mpirun(medit_input):
     assert np.array_equal(a.points, b.points) and np.array_equal(a.triangles, b.triangles)
     report = json.loads((d / "out2.json").read_text())
     assert report["stats"]["ranks"] == 2 and report["stats"]["parts"] == 2
+
+
+@needs_mpi
+def test_distributed_files_under_mpirun(medit_input, tmp_path):
+    """Each rank reads its part and writes its part: the parts of the result join into the
+    merged output, which is valid and conforming, and it does not depend on how the input
+    was cut (2 or 3 part files, read by 2 ranks)."""
+    start = read_mesh(medit_input / "in.mesh")
+    metric = read_metric(medit_input / "in.sol", start.n_points)
+    whole = start.replace(point_data={"metric": pack(metric)})
+    outs = {}
+    for files in (2, 3):
+        for k, p in enumerate(parallel.split(whole, files)):
+            write_mesh(p, parallel.part_path(tmp_path / f"in{files}.mesh", k))
+            write_metric(parallel.part_path(tmp_path / f"in{files}.sol", k), p.point_data["metric"], p)
+        out = tmp_path / f"out{files}.mesh"
+        r = mpirun(2, "-m", "anisoadapt", "remesh", "--mesh-in", str(tmp_path / f"in{files}.mesh"),
+                   "--distributed-in", "--mesh-out", str(out), "--distributed-out")
+        assert r.returncode == 0, r.stdout + r.stderr
+        assert "2 parts out" in r.stdout
+        merged = read_mesh(out)
+        merged.check()
+        assert parallel.parts_on_disk(out) == 2
+        pieces = [parallel.read_part(out, k) for k in range(2)]
+        for p in pieces:
+            assert np.all(p.areas > 0) and p.point_data["metric"].shape == (p.n_points, 2, 2)
+            assert abs(p.n_triangles - merged.n_triangles / 2) <= 1
+        joined, _ = parallel.without_metric(parallel.join(pieces))
+        assert np.array_equal(joined.points, merged.points)
+        assert np.array_equal(np.sort(np.sort(joined.triangles, axis=1), axis=0),
+                              np.sort(np.sort(merged.triangles, axis=1), axis=0))
+        outs[files] = merged
+    assert np.array_equal(outs[2].points, outs[3].points) and np.array_equal(outs[2].triangles, outs[3].triangles)
+    # against the whole file's run: the same method, a count within 1%
+    direct = tmp_path / "direct.mesh"
+    r = mpirun(2, "-m", "anisoadapt", "remesh", "--mesh-in", str(medit_input / "in.mesh"), "--mesh-out", str(direct),
+               "-q")
+    assert r.returncode == 0, r.stderr
+    assert abs(outs[2].n_triangles / read_mesh(direct).n_triangles - 1) < 0.01
+    # a lost part, a metric part that is not there: every rank stops, rank 0 says why
+    parallel.part_path(tmp_path / "in3.mesh", 2).unlink()
+    r = mpirun(2, "-m", "anisoadapt", "remesh", "--mesh-in", str(tmp_path / "in3.mesh"), "--distributed-in",
+               "--mesh-out", str(tmp_path / "x.mesh"), timeout=120)
+    assert r.returncode == 2 and "a part is missing" in r.stderr
+    r = mpirun(3, "-m", "anisoadapt", "remesh", "--mesh-in", str(tmp_path / "in2.mesh"), "--distributed-in",
+               "--mesh-out", str(tmp_path / "x.mesh"), "--metric-in", str(tmp_path / "missing.sol"), timeout=120)
+    assert not (tmp_path / "x.mesh").exists()
+    assert r.returncode == 2 and "missing.0.sol" in r.stderr
 
 
 @needs_mpi

@@ -481,6 +481,95 @@ def _print_remesh_summary(mesh, out, stats, options, interrupted, written, timin
           f"read {timings['read']:.3g} s, write {timings['write']:.3g} s, total {timings['total']:.3g} s")
 
 
+class _WorkerSteps:
+    """Rank 0's side of what the other ranks do under mpirun (`_remesh_worker`), in order:
+    "read" (--distributed-in), "remesh" (`parallel.remesh`), "write" (--distributed-out).
+    Rank 0 starts each step it reaches; the steps it does not reach are called off, so
+    that no rank is left waiting. Without MPI (comm None) nothing is sent."""
+
+    def __init__(self, comm, args):
+        self.comm = comm
+        self.pending = ["read"] * bool(args.distributed_in) + ["remesh"] + ["write"] * bool(args.distributed_out)
+
+    def start(self, step: str) -> None:
+        while self.pending and self.pending[0] != step:
+            self._call_off(self.pending.pop(0))
+        self.pending.pop(0)
+        if self.comm is not None and step != "remesh":  # (parallel.remesh says its own)
+            self.comm.bcast(True, root=0)
+
+    def failed_everywhere(self) -> None:
+        """A collective step raised on every rank: the workers have stopped."""
+        self.pending.clear()
+
+    def call_off(self) -> None:
+        for step in self.pending:
+            self._call_off(step)
+        self.pending.clear()
+
+    def _call_off(self, step: str) -> None:
+        if self.comm is not None:
+            if step == "remesh":
+                parallel.release(self.comm)
+            else:
+                self.comm.bcast(False, root=0)
+
+
+def _remesh_worker(args, comm, options) -> int:
+    """A rank other than 0 under mpirun: its share of the steps that rank 0 starts
+    (`_WorkerSteps`); rank 0 reports what fails."""
+    try:
+        if args.distributed_in and comm.bcast(None, root=0):
+            parallel.read_parts(args.mesh_in, comm, args.metric_in)
+        parallel.remesh(None, None, comm=comm)
+        if args.distributed_out and comm.bcast(None, root=0):
+            parallel.write_parts(None, args.mesh_out, comm, args.metric_out, threads=options.threads)
+    except ValueError:  # (raised on every rank alike: rank 0 says it)
+        return EXIT_USAGE
+    return 0
+
+
+def _distributed_input(args, comm, steps: _WorkerSteps):
+    """--distributed-in: (mesh, metric) of the parts of --mesh-in, joined (under mpirun each
+    rank reads its own; one process reads every part on disk)."""
+    if comm is None:
+        count = parallel.parts_on_disk(args.mesh_in)
+        if count == 0:
+            raise FileNotFoundError(f"{parallel.part_path(args.mesh_in, 0)}: no such file (--distributed-in reads "
+                                    f"the parts {parallel.part_path(args.mesh_in, 0).name}, ...)")
+        mesh, metric = parallel.without_metric(parallel.join(
+            [parallel.read_part(args.mesh_in, k, args.metric_in) for k in range(count)]))
+    else:
+        steps.start("read")
+        try:
+            mesh, metric = parallel.read_parts(args.mesh_in, comm, args.metric_in)
+        except ValueError:
+            steps.failed_everywhere()
+            raise
+    if metric is None:
+        raise UsageError(f"no metric: give --metric-in (no .sol beside every part of {args.mesh_in})")
+    return mesh, metric
+
+
+def _write_parts(out, args, comm, steps: _WorkerSteps, threads: int) -> None:
+    """--distributed-out: the parts of `out` beside --mesh-out, one per rank (one process:
+    one part)."""
+    if comm is None:
+        part = parallel.split(out, 1)[0]
+        write_mesh(part, parallel.part_path(args.mesh_out, 0), threads=threads)
+        sol = args.metric_out if args.metric_out is not None else (
+            Path(args.mesh_out).with_suffix(".sol") if Path(args.mesh_out).suffix.lower() == ".mesh" else None)
+        if sol is not None:
+            write_metric(parallel.part_path(sol, 0), part.point_data["metric"], part, threads=threads)
+        return
+    steps.start("write")
+    try:
+        parallel.write_parts(out, args.mesh_out, comm, args.metric_out, threads=threads)
+    except ValueError:
+        steps.failed_everywhere()
+        raise
+
+
 def _remesh(args) -> int:
     t_start = time.perf_counter()
     options = _options_of(args, RemeshOptions)
@@ -488,18 +577,23 @@ def _remesh(args) -> int:
     if parallel.launched_by_mpi() > 1:  # under mpirun: the parts on the ranks, the files on rank 0
         comm = parallel.world()
         if comm.rank != 0:
-            parallel.remesh(None, None, comm=comm)
-            return 0
+            return _remesh_worker(args, comm, options)
+    steps = _WorkerSteps(comm, args)
     try:
-        _check_output(args.mesh_out, "mesh")
-        _check_output(args.metric_out, "metric")
-        _check_output(args.report, "report")
+        return _remesh_root(args, comm, options, steps, t_start)
+    finally:
+        steps.call_off()
+
+
+def _remesh_root(args, comm, options, steps: _WorkerSteps, t_start: float) -> int:
+    _check_output(args.mesh_out, "mesh")
+    _check_output(args.metric_out, "metric")
+    _check_output(args.report, "report")
+    if args.distributed_in:
+        mesh, metric = _distributed_input(args, comm, steps)
+    else:
         mesh, metric = _remesh_input(args)
-        domain = _domain_of(args, mesh)
-    except BaseException:
-        if comm is not None:
-            parallel.release(comm)
-        raise
+    domain = _domain_of(args, mesh)
     timings = {"read": time.perf_counter() - t_start}
     t0 = time.perf_counter()
     interrupted = False
@@ -507,6 +601,7 @@ def _remesh(args) -> int:
         if comm is None:
             out, stats = remesh(mesh, metric, options, domain=domain)
         else:
+            steps.start("remesh")
             out, stats = parallel.remesh(mesh, metric, options, comm=comm, domain=domain)
     except Interrupted as exc:
         out, stats, interrupted = exc.mesh, exc.stats, True
@@ -521,6 +616,12 @@ def _remesh(args) -> int:
     write_mesh(out, args.mesh_out, threads=options.threads)  # --threads also formats the text
     if metric_out is not None:
         write_metric(metric_out, out.point_data["metric"], out, threads=options.threads)
+    written = [p for p in (args.mesh_out, metric_out) if p is not None]
+    if args.distributed_out:
+        _write_parts(out, args, comm, steps, options.threads)
+        size = 1 if comm is None else comm.size
+        written.append(f"{size} part{'s' if size > 1 else ''} "
+                       f"{parallel.part_path(args.mesh_out, 0).name}" + (" ..." if size > 1 else ""))
     timings["write"] = time.perf_counter() - t0
     timings["total"] = time.perf_counter() - t_start
     if args.report:
@@ -530,7 +631,6 @@ def _remesh(args) -> int:
             "triangles": out.n_triangles, "vertices": out.n_points, "stats": stats, "timings": timings,
         })
     if not args.quiet:
-        written = [p for p in (args.mesh_out, metric_out) if p is not None]
         _print_remesh_summary(mesh, out, stats, options, interrupted, written, timings)
     return EXIT_INTERRUPTED if interrupted else 0
 
@@ -685,7 +785,8 @@ def _add_remesh(sub) -> None:
                     "summary. A .mesh output is Medit, with the metric written as a .sol beside it, as "
                     "mmg2d does. Under mpirun (mpirun -n N anisoadapt remesh ...) the parts are remeshed "
                     "on the N ranks (anisoadapt.parallel; --parts default: N), rank 0 reading and "
-                    "writing the files. --threads also formats the Medit output text on that many threads.",
+                    "writing the files (each rank its own part with --distributed-in, --distributed-out). "
+                    "--threads also formats the Medit output text on that many threads.",
     )
     r.add_argument("--mesh-in", required=True, metavar="FILE", help="mesh file (.mesh, .vtu, .msh, ...)")
     r.add_argument("--metric-in", metavar="FILE",
@@ -697,6 +798,14 @@ def _add_remesh(sub) -> None:
                    help="the metric at the output vertices (default for a .mesh output: the .sol of "
                         "the same name; other formats carry it as point data 'metric')")
     r.add_argument("--report", metavar="FILE.json", help="JSON report: counts, remesher stats, timings")
+    r.add_argument("--distributed-in", action="store_true",
+                   help="--mesh-in is a distributed mesh: read its parts STEM.<rank>.SUFFIX (each with a "
+                        "GlobalVertexIds section, its metric in STEM.<rank>.sol or the parts of --metric-in), "
+                        "each rank its own under mpirun (one process joins every part on disk)")
+    r.add_argument("--distributed-out", action="store_true",
+                   help="also write the result as a distributed mesh beside --mesh-out: one part per rank "
+                        "(one process: one part), STEM.<rank>.SUFFIX with GlobalVertexIds, its metric in "
+                        "STEM.<rank>.sol (or the parts of --metric-out)")
     _add_geometry_flags(r.add_argument_group("geometry (default: the polygon of --mesh-in; its labels are kept)"))
     _add_option_flags(r.add_argument_group("remesher options (RemeshOptions)"), RemeshOptions)
     r.set_defaults(run=_remesh)

@@ -11,6 +11,11 @@ required vertices (nothing in anisoadapt holds an edge fixed; logged), and is no
 written. The other element sections (Quadrilaterals, Tetrahedra, ...) are read as meshio
 cells (`Mesh.from_meshio` keeps only the triangles and edges), the remaining known
 sections (Ridges, Normals, RequiredTriangles, ...) skipped.
+
+One section is anisoadapt's own: ``GlobalVertexIds`` (one integer a row, a vertex's
+1-based number in the whole mesh of n vertices, 1 to n), written for ``point_data["global_id"]`` (0-based) and
+read back into it. It marks a file as one part of a distributed mesh
+(`anisoadapt.parallel.write_parts`); other Medit readers skip or refuse the keyword.
 """
 
 from __future__ import annotations
@@ -39,6 +44,8 @@ ELEMENTS = {"Edges": ("line", 2), "Triangles": ("triangle", 3), "Quadrilaterals"
             "Hexahedra": ("hexahedron", 8), "Hexaedra": ("hexahedron", 8)}
 #: Sections of one index a row that are read.
 INDEX_LISTS = ("Corners", "RequiredVertices", "RequiredEdges")
+#: anisoadapt's section of the vertices' 1-based numbers in the whole mesh (a part's file).
+GLOBAL_IDS = "GlobalVertexIds"
 #: Sections skipped: keyword -> numbers a row (0: the dimension).
 SKIPPED = {"Ridges": 1, "RequiredTriangles": 1, "RequiredQuadrilaterals": 1, "RequiredTetrahedra": 1,
            "RequiredHexahedra": 1, "Normals": 0, "Tangents": 0, "NormalAtVertices": 2,
@@ -121,6 +128,9 @@ def write_medit(path: Path, mesh, threads: int = 1) -> None:
             if len(vertices):
                 fh.write(f"\n{keyword}\n{len(vertices)}\n".encode())
                 write_rows(fh, np.zeros((len(vertices), 0)), vertices[:, None] + 1)
+        if "global_id" in mesh.point_data:
+            fh.write(f"\n{GLOBAL_IDS}\n{n}\n".encode())
+            write_rows(fh, np.zeros((n, 0)), np.asarray(mesh.point_data["global_id"], np.int64)[:, None] + 1, threads)
         fh.write(f"\nTriangles\n{m}\n".encode())
         write_rows(fh, np.zeros((m, 0)), np.column_stack([mesh.triangles + 1, refs]), threads)
         if k:
@@ -192,7 +202,7 @@ def read_medit(path: Path) -> tuple[meshio.Mesh, dict]:
                 rows = r.rows(keyword, width + 1)
                 cells.append((kind, rows[:, :width] - 1))
                 cell_refs.append(rows[:, width])
-            elif keyword in INDEX_LISTS:
+            elif keyword in INDEX_LISTS or keyword == GLOBAL_IDS:
                 lists[keyword] = r.rows(keyword, 1)[:, 0] - 1
             elif keyword in SKIPPED:
                 r.rows(keyword, SKIPPED[keyword] or (dim or 2), np.float64)
@@ -215,8 +225,14 @@ def read_medit(path: Path) -> tuple[meshio.Mesh, dict]:
         required.append(edges[lists["RequiredEdges"]].ravel())
         log.warning("%s: %d required edges read as their ends' required vertices (the edges themselves "
                     "are not kept)", path, len(lists["RequiredEdges"]))
-    m = meshio.Mesh(points[:, :dim], cells, point_data={"medit:ref": points[:, dim].astype(np.int64)},
-                    cell_data={"medit:ref": cell_refs})
+    point_data = {"medit:ref": points[:, dim].astype(np.int64)}
+    if GLOBAL_IDS in lists:
+        ids = lists[GLOBAL_IDS]
+        if len(ids) != n or (n and ids.min() < 0):
+            raise ValueError(f"{path}: {GLOBAL_IDS} has {len(ids)} rows for {n} vertices"
+                             + ("" if len(ids) != n else ", and a number below 1"))
+        point_data["global_id"] = ids
+    m = meshio.Mesh(points[:, :dim], cells, point_data=point_data, cell_data={"medit:ref": cell_refs})
     return m, {"corners": lists.get("Corners", np.zeros(0, np.int64)),
                "required_vertices": np.concatenate(required)}
 

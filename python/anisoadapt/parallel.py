@@ -25,6 +25,17 @@ Run every rank through the same call::
 
 or from the command line: ``mpirun -n 4 anisoadapt remesh --mesh-in in.mesh --mesh-out
 out.mesh`` (the CLI sees that it runs under MPI).
+
+Distributed files (one part per rank, as ParMmg's distributed input and output): a part is
+a Medit file whose ``GlobalVertexIds`` section numbers its vertices in the whole mesh
+(`anisoadapt.io_medit`; ``point_data["global_id"]``), named ``stem.<rank>.mesh`` for a
+``stem.mesh`` (`part_path`), its metric in ``stem.<rank>.sol``. `read_parts` (every rank
+reads its own file, the root joins them) and `write_parts` (the root cuts the mesh into
+one part per rank in space order, every rank writes its own) are collective;
+`split` and `join` do the cutting and joining without MPI. From the command line:
+``mpirun -n 4 anisoadapt remesh --mesh-in in.mesh --distributed-in --mesh-out out.mesh
+--distributed-out`` reads in.0.mesh ... in.3.mesh and writes out.0.mesh ... out.3.mesh
+plus the merged out.mesh.
 """
 
 from __future__ import annotations
@@ -32,12 +43,15 @@ from __future__ import annotations
 import dataclasses
 import os
 import time
+from pathlib import Path
 
 import numpy as np
 
 from anisoadapt import _core
 from anisoadapt.domain import Domain
+from anisoadapt.io import read_mesh, read_metric, write_mesh, write_metric
 from anisoadapt.mesh import Mesh
+from anisoadapt.mesh_arrays import edge_keys, half_edges
 from anisoadapt.options import RemeshOptions
 from anisoadapt.remesh import (
     _remesh_core,
@@ -227,4 +241,234 @@ def _check(mesh, metric, options, domain):
     return geometry_of(mesh, domain), pack(m)
 
 
-__all__ = ["launched_by_mpi", "release", "remesh", "spread", "world"]
+# ------------------------------------------------------------------ distributed files
+def part_path(path, rank: int) -> Path:
+    """The file of part `rank` of a distributed mesh written as `path`: ``stem.<rank>.suffix``
+    (``out.mesh`` -> ``out.3.mesh``, ``in.sol`` -> ``in.3.sol``)."""
+    p = Path(path)
+    if not (isinstance(rank, (int, np.integer)) and rank >= 0):
+        raise ValueError(f"rank must be an int >= 0, got {rank!r}")
+    return p.with_name(f"{p.stem}.{int(rank)}{p.suffix}")
+
+
+def _morton(points: np.ndarray) -> np.ndarray:
+    """(n,) uint64 Morton (Z-order) codes of points on a 2^21 grid over their bounding box."""
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    q = ((points - lo) / np.where(hi > lo, hi - lo, 1.0) * (2 ** 21 - 1)).astype(np.uint64)
+    code = np.zeros(len(points), np.uint64)
+    for bit in range(21):
+        for axis in (0, 1):
+            code |= ((q[:, axis] >> np.uint64(bit)) & np.uint64(1)) << np.uint64(2 * bit + axis)
+    return code
+
+
+def split(mesh: Mesh, parts: int) -> list[Mesh]:
+    """`mesh` cut into `parts` meshes of consecutive triangles in Z order of their centroids
+    (equal counts within one), each with ``point_data["global_id"]``: its vertices'
+    indices in `mesh` (in increasing order, the other point data sliced alike), its
+    triangles' labels, the labelled edges that are edges of its triangles, and the
+    corners and required vertices among its vertices. `join` gives `mesh` back."""
+    if not isinstance(mesh, Mesh):
+        raise ValueError(f"mesh must be an anisoadapt Mesh, got {type(mesh).__name__}")
+    if not (isinstance(parts, (int, np.integer)) and 1 <= parts <= max(1, mesh.n_triangles)):
+        raise ValueError(f"parts must be an int in [1, {max(1, mesh.n_triangles)}] (one triangle a part at "
+                         f"least), got {parts!r}")
+    order = np.argsort(_morton(mesh.points[mesh.triangles].mean(axis=1)), kind="stable")
+    n = mesh.n_points
+    keys = edge_keys(mesh.labelled_edges, n)
+    out = []
+    for chunk in np.array_split(order, parts):
+        chunk = np.sort(chunk)
+        t = mesh.triangles[chunk]
+        ids = np.unique(t)
+        local = np.full(n, -1, np.int64)
+        local[ids] = np.arange(len(ids))
+        mine = np.isin(keys, edge_keys(half_edges(t), n))
+        point_data = {k: np.asarray(v)[ids] for k, v in mesh.point_data.items() if k != "global_id"}
+        point_data["global_id"] = ids
+        out.append(Mesh(mesh.points[ids], local[t], point_data,
+                        {k: np.asarray(v)[chunk] for k, v in mesh.cell_data.items()},
+                        mesh.cell_labels[chunk] if mesh.has_labels else None,
+                        local[mesh.labelled_edges[mine]] if mesh.has_labels else None,
+                        mesh.edge_labels[mine] if mesh.has_labels else None,
+                        corners=local[mesh.corners[local[mesh.corners] >= 0]],
+                        required_vertices=local[mesh.required_vertices[local[mesh.required_vertices] >= 0]],
+                        label_names=mesh.label_names))
+    return out
+
+
+def join(parts: list[Mesh]) -> Mesh:
+    """The one mesh of the parts of a distributed mesh (`split`'s, or files' read back):
+    the vertices numbered by their ``point_data["global_id"]`` in increasing order (the
+    vertices of `split`'s mesh come back in its order), the triangles sorted by their
+    vertices (so the mesh does not depend on how it was cut into parts), the
+    labels, labelled edges, corners and required vertices of every part, the point data
+    every part has (from the first part with the vertex).
+
+    The ids of all parts together must be 0 to n - 1 for n vertices (as `split` gives
+    them): a lost part file is then found by its vertices of its own.
+
+    Raises ValueError naming the part: one without global ids, ids that repeat within a
+    part, ids with a gap (a part missing), a vertex whose coordinates differ between two
+    parts, a triangle in two parts."""
+    if not parts:
+        raise ValueError("no parts to join")
+    gids = []
+    for k, m in enumerate(parts):
+        if not isinstance(m, Mesh):
+            raise ValueError(f"part {k} is not an anisoadapt Mesh ({type(m).__name__})")
+        g = m.point_data.get("global_id")
+        if g is None or np.shape(g) != (m.n_points,) or not np.issubdtype(np.asarray(g).dtype, np.integer):
+            raise ValueError(f"part {k} has no point_data['global_id'] of one integer a vertex")
+        g = np.asarray(g, np.int64)
+        if len(np.unique(g)) != len(g):
+            raise ValueError(f"part {k}: a global vertex id is given to two of its vertices")
+        gids.append(g)
+    every, where = np.unique(np.concatenate(gids), return_inverse=True)
+    if every[0] != 0 or every[-1] != len(every) - 1:
+        gap = int(np.flatnonzero(every != np.arange(len(every)))[0])
+        raise ValueError(f"the parts' global vertex ids are not 0 to {len(every) - 1} ({len(every)} vertices): "
+                         f"{gap} is missing (a part is missing, or the ids have gaps)")
+    offsets = np.cumsum([0] + [len(g) for g in gids])
+    to_global = [where[offsets[k]:offsets[k + 1]] for k in range(len(parts))]
+    first = np.full(len(every), -1, np.int64)  # the first (part, vertex) of each id, as a flat index
+    flat = np.arange(offsets[-1])
+    first[where[::-1]] = flat[::-1]
+    points = np.concatenate([m.points for m in parts])
+    for k, m in enumerate(parts):
+        other = points[first[to_global[k]]]
+        bad = np.flatnonzero(np.any(other != m.points, axis=1))
+        if bad.size:
+            i = int(bad[0])
+            raise ValueError(f"part {k}: vertex {i} (global id {gids[k][i]}) is at {m.points[i].tolist()}, "
+                             f"another part has it at {other[i].tolist()}")
+    triangles = np.concatenate([tg[m.triangles] for tg, m in zip(to_global, parts)])
+    corner = np.sort(triangles, axis=1)
+    order = np.lexsort(corner.T[::-1])  # by their vertices: the same mesh however it was cut
+    same = np.flatnonzero(np.all(corner[order[1:]] == corner[order[:-1]], axis=1))
+    if same.size:
+        twice = np.sort(order[same[0]:same[0] + 2])
+        owner = np.searchsorted(np.cumsum([m.n_triangles for m in parts]), twice, side="right")
+        raise ValueError(f"parts {owner[0]} and {owner[1]} both have the triangle of global vertices "
+                         f"{every[triangles[twice[0]]].tolist()}")
+    names = set.intersection(*(set(m.point_data) for m in parts)) - {"global_id"}
+    point_data = {k: np.concatenate([np.asarray(m.point_data[k]) for m in parts])[first] for k in sorted(names)}
+    cells = set.intersection(*(set(m.cell_data) for m in parts))
+    cell_data = {k: np.concatenate([np.asarray(m.cell_data[k]) for m in parts])[order] for k in sorted(cells)}
+    labelled = any(m.has_labels for m in parts)
+    kw = {}
+    if labelled:
+        edges = np.concatenate([tg[m.labelled_edges] for tg, m in zip(to_global, parts)])
+        values = np.concatenate([m.edge_labels for m in parts])
+        _, once = np.unique(edge_keys(edges, len(every)), return_index=True)
+        kw = {"cell_labels": np.concatenate([m.cell_labels for m in parts])[order], "labelled_edges": edges[once],
+              "edge_labels": values[once]}
+    corners = np.unique(np.concatenate([tg[m.corners] for tg, m in zip(to_global, parts)]))
+    required = np.unique(np.concatenate([tg[m.required_vertices] for tg, m in zip(to_global, parts)]))
+    names_of = {}
+    for m in parts:
+        names_of.update(m.label_names)
+    return Mesh(points[first], triangles[order], point_data, cell_data, corners=corners, required_vertices=required,
+                label_names=names_of, **kw)
+
+
+def _agree(comm, error: str | None) -> None:
+    """Collective: raises on every rank the first rank's error (ValueError naming the rank)
+    if any rank has one, so that none is left waiting."""
+    errors = comm.allgather(error)
+    bad = [f"rank {r}: {e}" for r, e in enumerate(errors) if e is not None]
+    if bad:
+        raise ValueError("; ".join(bad))
+
+
+def read_part(path, rank: int, metric_path=None) -> Mesh:
+    """Part `rank` of the distributed mesh `path`: ``part_path(path, rank)`` read
+    (`anisoadapt.io.read_mesh`) with its metric in ``point_data["metric"]`` (n, 2, 2) from
+    ``part_path(metric_path, rank)`` (default: the .sol beside a .mesh part, if there is
+    one). Raises FileNotFoundError, or ValueError for a file that does not read or has no
+    global vertex ids."""
+    part = read_mesh(part_path(path, rank))
+    if "global_id" not in part.point_data:
+        raise ValueError(f"{part_path(path, rank)}: no GlobalVertexIds section (not a part of a distributed mesh)")
+    sol = part_path(metric_path, rank) if metric_path is not None else None
+    if sol is None and Path(path).suffix.lower() == ".mesh":
+        sol = part_path(Path(path).with_suffix(".sol"), rank)
+        sol = sol if sol.is_file() else None
+    if sol is not None:
+        part.point_data["metric"] = read_metric(sol, part.n_points)
+    return part
+
+
+def parts_on_disk(path) -> int:
+    """How many parts of the distributed mesh `path` exist: the files ``part_path(path, k)``
+    for k = 0, 1, ... up to the first missing one."""
+    k = 0
+    while part_path(path, k).is_file():
+        k += 1
+    return k
+
+
+def without_metric(mesh: Mesh) -> tuple[Mesh, np.ndarray | None]:
+    """(the mesh without ``point_data["metric"]``, that metric or None)."""
+    rest = {k: v for k, v in mesh.point_data.items() if k != "metric"}
+    return mesh.replace(point_data=rest), mesh.point_data.get("metric")
+
+
+def read_parts(path, comm=None, metric_path=None, root: int = 0) -> tuple[Mesh | None, np.ndarray | None]:
+    """Collective: the parts of a distributed mesh on disk (``part_path(path, k)`` for k = 0,
+    1, ... up to the first missing file, `parts_on_disk`) read by the ranks, part k by rank
+    k modulo the number of ranks (`read_part`: with its metric), and joined on the root
+    (`join`).
+
+    Returns on the root (mesh, metric (n, 2, 2), or None unless every part has one),
+    elsewhere (None, None). Raises on every rank ValueError naming the rank whose file
+    does not read (or the first part's name if there is none), and what `join` raises."""
+    comm = comm if comm is not None else world()
+    count = comm.bcast(parts_on_disk(path) if comm.rank == root else None, root=root)
+    if count == 0:
+        raise ValueError(f"{part_path(path, 0)}: no such file (the first part of the distributed mesh {path})")
+    mine, error = [], None
+    try:
+        mine = [read_part(path, k, metric_path) for k in range(comm.rank, count, comm.size)]
+    except (OSError, ValueError) as exc:
+        error = str(exc)
+    _agree(comm, error)
+    gathered = comm.gather(mine, root=root)
+    error, mesh = None, None
+    if comm.rank == root:
+        parts = [gathered[k % comm.size][k // comm.size] for k in range(count)]  # in the order of k
+        try:
+            mesh = join(parts)
+        except ValueError as exc:
+            error = f"the parts of {path}: {exc}"
+    error = comm.bcast(error, root=root)
+    if error is not None:
+        raise ValueError(error)
+    if comm.rank != root:
+        return None, None
+    return without_metric(mesh)
+
+
+def write_parts(mesh: Mesh | None, path, comm=None, metric_path=None, root: int = 0, threads: int = 1) -> None:
+    """Collective: the root's `mesh` cut into one part per rank (`split`), every rank writing
+    its own to ``part_path(path, rank)`` (`anisoadapt.io.write_mesh`), with its metric
+    (``point_data["metric"]``) in ``part_path(metric_path, rank)`` (default: the .sol
+    beside a .mesh part). Other ranks pass None for `mesh`. Raises on every rank the
+    error of any rank's write."""
+    comm = comm if comm is not None else world()
+    pieces = split(mesh, comm.size) if comm.rank == root else None
+    part = comm.scatter(pieces, root=root)
+    error = None
+    try:
+        write_mesh(part, part_path(path, comm.rank), threads=threads)
+        sol = metric_path if metric_path is not None else (
+            Path(path).with_suffix(".sol") if Path(path).suffix.lower() == ".mesh" else None)
+        if sol is not None and "metric" in part.point_data:
+            write_metric(part_path(sol, comm.rank), part.point_data["metric"], part, threads=threads)
+    except (OSError, ValueError) as exc:
+        error = str(exc)
+    _agree(comm, error)
+
+
+__all__ = ["join", "launched_by_mpi", "part_path", "parts_on_disk", "read_part", "read_parts", "release",
+           "remesh", "split", "spread", "without_metric", "world", "write_parts"]
