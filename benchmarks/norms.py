@@ -10,8 +10,11 @@ gradient of the `Expression`). MMG2D (`mmg2d_O3` of the mmgpy wheel) and BAMG (`
 Debian's freefem++) get the norm's metric (`linf_metric(..., norm=...)`, exact Hessian, no
 gradation of ours) at the vertices of the same start, rectangle(N), rescaled until their
 count is within 3% of N: one call, and 5 calls each on the metric recomputed at the
-vertices of the previous output. Prints the tables and the checks of the issue's bars,
-writes ``norms.json``; exit status 1 when a check fails.
+vertices of the previous output. With ``--time N`` (the issue asks 100000), also `adapt`
+of f1 at N for L-infinity and for L2, each timed once in this process, and the check that
+L2 costs at most 1.5 times L-infinity (``--time 100000 --sizes`` with no size runs only
+that: about 3 minutes). Prints the tables and the checks of the issue's bars, writes
+``norms.json``; exit status 1 when a check fails.
 """
 
 from __future__ import annotations
@@ -127,8 +130,10 @@ def check(rows: list, targets: list, checks: Checks) -> None:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--output", type=Path, default=Path("out/norms"))
-    ap.add_argument("--sizes", nargs="+", type=int, default=[1000, 4000, 16000])
+    ap.add_argument("--sizes", nargs="*", type=int, default=[1000, 4000, 16000])
     ap.add_argument("--functions", nargs="+", default=list(CASES), choices=list(CASES))
+    ap.add_argument("--time", type=int, default=0, metavar="N",
+                    help="also time adapt of f1 at N triangles for L-infinity and L2 (item 6; 0: not run)")
     args = ap.parse_args(argv)
     args.output.mkdir(parents=True, exist_ok=True)
     mmg, bamg = mmg_binary(), bamg_binary()
@@ -147,9 +152,19 @@ def main(argv=None) -> int:
                  "seconds"])
     print()
     table(targets, ["function", "norm", "target", "triangles", "error", "ratio"])
-    (args.output / "norms.json").write_text(json.dumps({"rows": rows, "targets": targets}, indent=1))
+    timed = [ours("f1", args.time, norm) for norm in (np.inf, 2.0)] if args.time else []
+    if timed:
+        print()
+        table(timed, ["function", "N", "norm", "triangles", "L-inf", "L2", "seconds"])
+    (args.output / "norms.json").write_text(json.dumps({"rows": rows, "targets": targets, "timed": timed}, indent=1))
     checks = Checks()
-    check(rows, targets, checks)
+    if rows:
+        check(rows, targets, checks)
+    if timed:
+        checks.at_most(f"f1 N={args.time}: L2 adapt seconds / L-infinity adapt seconds",
+                       timed[1]["seconds"] / timed[0]["seconds"], bar=1.5)
+    else:
+        checks.not_run("L2 / L-infinity adapt time", "no --time N")
     return checks.report()
 
 

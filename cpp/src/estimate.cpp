@@ -68,26 +68,19 @@ double power(double x, double p) {
   return p == 2.0 ? x * x : p == 1.0 ? x : std::pow(x, p);
 }
 
-// sum_r w[r] |grad ê_r|^2 over the dense points of triangle q: the barycentric derivatives
-// (b0, b1) from the gradient blocks (rows 2r, 2r + 1 interleaved), mapped by the inverse
-// transpose of the Jacobian [q0 - q2, q1 - q2].
-double h1_sum(const double* blocks, size_t grows, const Vec2 q[3], const double* e, size_t k, const double* w) {
-  const Vec2 a = q[0] - q[2], b = q[1] - q[2];
-  const double det = a.x * b.y - b.x * a.y;
-  if (det == 0.0) return std::numeric_limits<double>::infinity();
-  const double inv = 1.0 / det;
-  double out[kBlock], sum = 0.0;
-  for (size_t blk = 0; blk * kBlock < grows; ++blk) {
-    block_rows(blocks + blk * k * kBlock, e, k, out);
-    for (size_t i = 0; i < kBlock && blk * kBlock + i < grows; i += 2) {  // grows and kBlock are even
-      const size_t r = (blk * kBlock + i) / 2;
-      const double g0 = out[i], g1 = out[i + 1];
-      const double gx = inv * (b.y * g0 - a.y * g1), gy = inv * (-b.x * g0 + a.x * g1);
-      sum += w[r] * (gx * gx + gy * gy);
-    }
+// e^T Q e for a k x k row-major Q, signed.
+double e_form(const double* q, const double* e, size_t k) {
+  double sum = 0.0;
+  for (size_t i = 0; i < k; ++i) {
+    double row = 0.0;
+    for (size_t j = 0; j < k; ++j) row += q[i * k + j] * e[j];
+    sum += e[i] * row;
   }
   return sum;
 }
+
+// e^T Q e for a k x k row-major Q (not below 0: rounding of a positive semi-definite form).
+double quadratic(const double* q, const double* e, size_t k) { return std::max(e_form(q, e, k), 0.0); }
 
 }  // namespace
 
@@ -106,6 +99,25 @@ void Polisher::prepare_estimator() {
   for (size_t r = 0; r < grows; ++r)
     for (size_t j = 0; j < k; ++j)
       grad_blocks_[(r / kBlock) * k * kBlock + j * kBlock + r % kBlock] = est_.gradient[r * k + j];
+  // p = 2 (and H1): the quadratic forms of the contributions (quad_), the same sums with
+  // k x k multiply-adds a triangle instead of rows x k
+  quad_.clear();
+  const bool h1 = est_.h1(), squares = est_.integral() && est_.p == 2.0 && est_.rows > 0;
+  if (h1 || squares) {
+    const size_t forms = h1 ? 3 : 1;
+    quad_.assign(forms * k * k, 0.0);
+    for (size_t r = 0; r < est_.rows; ++r) {
+      const double w = est_.weights[r];
+      for (size_t f = 0; f < forms; ++f) {
+        // rows (a, b): the fit's row r, or the derivative rows (0, 0), (0, 1), (1, 1)
+        const double* ra = h1 ? &est_.gradient[(2 * r + (f == 2)) * k] : &est_.fit[r * k];
+        const double* rb = h1 ? &est_.gradient[(2 * r + (f >= 1)) * k] : ra;
+        double* q = quad_.data() + f * k * k;
+        for (size_t i = 0; i < k; ++i)
+          for (size_t j = 0; j < k; ++j) q[i * k + j] += w * 0.5 * (ra[i] * rb[j] + rb[i] * ra[j]);
+      }
+    }
+  }
   node_class_.assign(3 * k, kInteriorNode);
   spoke_to_.assign(3 * k, 0);
   std::vector<std::pair<double, double>> pairs;  // (weight on c, weight on the other end)
@@ -266,7 +278,18 @@ double Polisher::pair_error(size_t c, int64_t bp, const double* values, double b
     const double area = 0.5 * ((q[1].x - q[0].x) * (q[2].y - q[0].y) - (q[1].y - q[0].y) * (q[2].x - q[0].x));
     const double p = est_.p, *w = est_.weights.data();
     double sum = 0.0;
-    if (est_.h1()) return std::fabs(area) * h1_sum(grad_blocks_.data(), 2 * est_.rows, q, e, k, w);
+    if (est_.h1()) {
+      // |J^-T (g0, g1)|^2 = (|b|^2 g0^2 - 2 a.b g0 g1 + |a|^2 g1^2) / det^2, J = [a b] (the inverse transpose of the Jacobian [q0 - q2, q1 - q2] on the derivatives)
+      const Vec2 a = q[0] - q[2], b = q[1] - q[2];
+      const double det = a.x * b.y - b.x * a.y;
+      if (det == 0.0) return std::numeric_limits<double>::infinity();
+      const double s00 = quadratic(quad_.data(), e, k), s01 = e_form(quad_.data() + k * k, e, k),
+                   s11 = quadratic(quad_.data() + 2 * k * k, e, k);
+      const double g = ((b.x * b.x + b.y * b.y) * s00 - 2.0 * (a.x * b.x + a.y * b.y) * s01 +
+                        (a.x * a.x + a.y * a.y) * s11) / (det * det);
+      return std::fabs(area) * std::max(g, 0.0);
+    }
+    if (!quad_.empty()) return std::fabs(area) * quadratic(quad_.data(), e, k);
     if (est_.rows == 0) {
       for (size_t j = 0; j < k; ++j) sum += w[j] * power(e[j], p);
     } else {
