@@ -215,6 +215,7 @@ def test_remesh_options(kwargs, message):
         (dict(spike_rounds=-1), "spike_rounds must be >= 0, got -1"),
         (dict(patience=0), "patience must be >= 1, got 0"),
         (dict(directions=1), "directions must be >= 2, got 1"),
+        (dict(lp_directions=1), "lp_directions must be >= 2, got 1"),
     ],
 )
 def test_polish_options(kwargs, message):

@@ -310,7 +310,8 @@ class PolishOptions:
     there is interpolated from f at the `fit_order` lattice (12 evaluations per triangle
     for 4) instead of evaluating f at every sample. Each pass moves vertices of the
     triangles whose error is at least `tail` times the maximum (at most a `fraction`
-    of all triangles), in `directions` directions; polishing stops after `iterations`
+    of all triangles), in `directions` directions (`lp_directions` for an Lp norm or H1);
+    polishing stops after `iterations`
     passes, or once the mean of the top 1% of errors has not dropped for `patience`
     passes; then, while that lowered the sampled maximum by 1% or more, up to `restarts`
     fresh rounds start again from full steps (`adapt` makes none on a window, below).
@@ -326,7 +327,9 @@ class PolishOptions:
     maximum drops, edges of the triangles whose error is lowest (below 0.9 of the
     maximum) are collapsed where the triangles they make stay below 0.95 of it, and the
     splits and polishing above are run again: the freed triangles go to the worst ones
-    (count within 2% of the target). All of it runs on `threads` threads (0: in `adapt`,
+    (count within 2% of the target). For an Lp norm or H1 (`adapt(norm=...)`) only the
+    relocation runs, on the whole mesh (every triangle counts in the sum), and above
+    `window` triangles without restarts. All of it runs on `threads` threads (0: in `adapt`,
     ``remesh_options.threads``; a `polish` call alone, every core): each pass's
     candidates, queries and error estimates over vertex ranges, the error measurements,
     and f in slices where a batch is large and f is thread-safe; the result is the same
@@ -344,6 +347,8 @@ class PolishOptions:
     tail: float = _opt(0.8, "move the vertices of the triangles whose error is at least this times the "
                             "maximum (L-infinity; Lp passes rank all triangles)")
     directions: int = _opt(8, "directions tried for each vertex move")
+    lp_directions: int = _opt(4, "directions tried for each vertex move for an Lp norm or H1 (their sum is "
+                                 "smoother than a maximum: 4 lower it as much as 8, in 0.6 of the time)")
     patience: int = _opt(15, "stop a round once the mean of the top 1% of errors has not dropped for this "
                              "many passes")
     spike_rounds: int = _opt(3, "rounds of splitting the longest edges of error spikes and of the worst "
@@ -378,6 +383,8 @@ class PolishOptions:
             raise ValueError(f"patience must be >= 1, got {self.patience}")
         if self.directions < 2:
             raise ValueError(f"directions must be >= 2, got {self.directions}")
+        if self.lp_directions < 2:
+            raise ValueError(f"lp_directions must be >= 2, got {self.lp_directions}")
         check_finite(self)
 
 

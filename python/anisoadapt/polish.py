@@ -293,7 +293,8 @@ def polish(mesh: Mesh, f, options: PolishOptions | None = None, seed: int = 0, a
     for _ in range(1 + opts.restarts):
         start = float(score(err))
         polisher = _core.Polisher(points, tris, fv, err, shape, nodes, fit, active,
-                                  min_angle=opts.min_angle, directions=opts.directions,
+                                  min_angle=opts.min_angle,
+                                  directions=opts.directions if p == np.inf else opts.lp_directions,
                                   iterations=opts.iterations, patience=opts.patience, **selection,
                                   **geometry, threads=threads)
         while True:

@@ -62,8 +62,16 @@ def polish_stage(mesh: Mesh, f, elements: int, po: PolishOptions, order: int, tr
     the `anisoadapt.polish.window` of the `po.window` worst triangles, stitched back.
 
     For an Lp `norm` (p >= 1) or "h1": the vertex moves only, on the whole mesh (see the
-    module); returns (mesh, report, error in that norm, per-triangle contributions)."""
+    module), and above `po.window` triangles one round of them, no restarts (as on the
+    L-infinity windows); returns (mesh, report, error in that norm, per-triangle
+    contributions)."""
     if norm != np.inf:
+        if po.window and mesh.n_triangles > po.window:
+            # Every triangle counts in the sum, so no window; but restarts cost about 2.5
+            # times the first round for little: L2 adapt of f1 at 100k, polishing 78.5 s
+            # and L2 x 0.946 with restarts, 23.0 s and x 0.964 without (the whole adapt
+            # then 1.36 times the L-infinity one's 20.7 s; benchmarks/norms.py --time).
+            po = dataclasses.replace(po, restarts=0)
         mesh, report = polish(mesh, f, po, norm=norm)
         err, tri_err = interpolation_error(mesh.points, mesh.triangles, f, order=order, norm=norm)
         return mesh, report, err, tri_err
