@@ -13,7 +13,7 @@ count is within 3% of N: one call, and 5 calls each on the metric recomputed at 
 vertices of the previous output. With ``--time N`` (the issue asks 100000), also `adapt`
 of f1 at N for L-infinity and for L2, each timed once in this process, and the check that
 L2 costs at most 1.5 times L-infinity (``--time 100000 --sizes`` with no size runs only
-that: about 3 minutes). Prints the tables and the checks of the issue's bars, writes
+that, no error targets either: about a minute; L-infinity runs first, in the same process). Prints the tables and the checks of the issue's bars, writes
 ``norms.json``; exit status 1 when a check fails.
 """
 
@@ -147,7 +147,7 @@ def main(argv=None) -> int:
                         rows += [peer(tool, binary, name, n, norm, calls) for calls in (1, 5)]
         if 4000 in args.sizes:
             rows += [ours(name, 4000, norm, "recovered") for norm in NORMS]
-    targets = [error_target(name, norm) for name in args.functions for norm in (2.0, "h1")]
+    targets = [error_target(name, norm) for name in args.functions for norm in (2.0, "h1")] if args.sizes else []
     table(rows, ["tool", "function", "N", "norm", "hessian", "triangles", "L-inf", "L2", "H1", "predicted",
                  "seconds"])
     print()

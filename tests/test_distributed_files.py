@@ -84,11 +84,10 @@ def test_parts_round_trip_through_medit_files(tmp_path):
     m = plate_mesh()
     pieces = parallel.split(m, 3)
     for k, p in enumerate(pieces):
-        write_mesh(p, parallel.part_path(tmp_path / "x.mesh", k))
-        write_metric(parallel.part_path(tmp_path / "x.sol", k), p.point_data["metric"], p)
-    assert parallel.parts_on_disk(tmp_path / "x.mesh") == 3
+        parallel.write_part(p, tmp_path / "x.mesh", k, 3, m.n_points)
+    assert parallel.part_count(tmp_path / "x.mesh") == (3, m.n_points)
     assert parallel.part_path(tmp_path / "x.mesh", 2).name == "x.2.mesh"
-    back = [parallel.read_part(tmp_path / "x.mesh", k) for k in range(3)]
+    back = [parallel.read_part(tmp_path / "x.mesh", k, parts=(3, m.n_points)) for k in range(3)]
     for p, q in zip(pieces, back):
         assert np.array_equal(p.point_data["global_id"], q.point_data["global_id"])
         assert np.array_equal(p.points, q.points) and np.array_equal(p.triangles, q.triangles)
@@ -98,10 +97,32 @@ def test_parts_round_trip_through_medit_files(tmp_path):
     assert np.array_equal(mesh.points, m.points) and triangle_set(mesh) == triangle_set(m)
     assert edge_label_map(mesh) == edge_label_map(m)
     assert metric.shape == (m.n_points, 2, 2) and np.allclose(metric[:, 0, 1], m.point_data["metric"][:, 1])
-    # a whole mesh's file is not a part
+    assert np.array_equal(parallel.read_all_parts(tmp_path / "x.mesh").triangles, j.triangles)
+    # a whole mesh's file is not a part; a part read as another one, or of another mesh, is refused
     write_mesh(m, tmp_path / "whole.0.mesh")
-    with pytest.raises(ValueError, match="no GlobalVertexIds"):
+    with pytest.raises(ValueError, match="no DistributedPart"):
+        parallel.part_count(tmp_path / "whole.mesh")
+    with pytest.raises(ValueError, match="expected part 0"):
         parallel.read_part(tmp_path / "whole.mesh", 0)
+    (tmp_path / "y.0.mesh").write_bytes(parallel.part_path(tmp_path / "x.mesh", 1).read_bytes())
+    with pytest.raises(ValueError, match="expected part 0"):
+        parallel.read_part(tmp_path / "y.mesh", 0)
+    with pytest.raises(ValueError, match="expected part 1 of 2 parts"):
+        parallel.read_part(tmp_path / "x.mesh", 1, parts=(2, m.n_points))
+
+
+@pytest.mark.parametrize("lost", [0, 1])
+def test_a_lost_part_is_found(tmp_path, lost):
+    """Two parts of a grid (the second has the highest ids of its own): either one lost."""
+    m = grid(0.0, 1.0, 0.0, 1.0, 12, 12)
+    for k, p in enumerate(parallel.split(m, 2)):
+        parallel.write_part(p, tmp_path / "g.mesh", k, 2, m.n_points)
+    parallel.part_path(tmp_path / "g.mesh", lost).unlink()
+    with pytest.raises((ValueError, FileNotFoundError), match="no such file"):
+        parallel.read_all_parts(tmp_path / "g.mesh")
+    kept = parallel.read_part(tmp_path / "g.mesh", 1 - lost)
+    with pytest.raises(ValueError, match="is missing .a part is missing"):
+        parallel.join([kept], vertices=m.n_points)
 
 
 def test_join_names_what_is_wrong():
@@ -150,8 +171,7 @@ def test_cli_distributed_files_in_one_process(tmp_path):
     write_mesh(start, tmp_path / "in.mesh")
     write_metric(tmp_path / "in.sol", metric, start)
     for k, p in enumerate(parallel.split(whole, 3)):
-        write_mesh(p, parallel.part_path(tmp_path / "in.mesh", k))
-        write_metric(parallel.part_path(tmp_path / "in.sol", k), p.point_data["metric"], p)
+        parallel.write_part(p, tmp_path / "in.mesh", k, 3, whole.n_points)
 
     def run(*args):
         r = subprocess.run([sys.executable, "-m", "anisoadapt", "remesh", *args], capture_output=True, text=True,
@@ -163,7 +183,7 @@ def test_cli_distributed_files_in_one_process(tmp_path):
     out = read_mesh(tmp_path / "d.mesh")
     out.check()
     part = parallel.read_part(tmp_path / "d.mesh", 0)
-    assert parallel.parts_on_disk(tmp_path / "d.mesh") == 1
+    assert parallel.part_count(tmp_path / "d.mesh") == (1, out.n_points)
     assert np.array_equal(part.points, out.points) and triangle_set(part) == triangle_set(out)
     # the joined input is the whole mesh with its triangles sorted: remeshing that file
     # gives the same mesh
@@ -176,3 +196,7 @@ def test_cli_distributed_files_in_one_process(tmp_path):
     r = subprocess.run([sys.executable, "-m", "anisoadapt", "remesh", "--mesh-in", "none.mesh", "--distributed-in",
                         "--mesh-out", "x.mesh"], capture_output=True, text=True, timeout=120, env=ENV, cwd=tmp_path)
     assert r.returncode == 2 and "none.0.mesh: no such file" in r.stderr
+    r = subprocess.run([sys.executable, "-m", "anisoadapt", "remesh", "--mesh-in", "in.mesh", "--distributed-in",
+                        "--mesh-out", "x.vtu", "--distributed-out"], capture_output=True, text=True, timeout=120,
+                       env=ENV, cwd=tmp_path)
+    assert r.returncode == 2 and "are Medit .mesh files" in r.stderr

@@ -135,8 +135,7 @@ def test_distributed_files_under_mpirun(medit_input, tmp_path):
     outs = {}
     for files in (2, 3):
         for k, p in enumerate(parallel.split(whole, files)):
-            write_mesh(p, parallel.part_path(tmp_path / f"in{files}.mesh", k))
-            write_metric(parallel.part_path(tmp_path / f"in{files}.sol", k), p.point_data["metric"], p)
+            parallel.write_part(p, tmp_path / f"in{files}.mesh", k, files, whole.n_points)
         out = tmp_path / f"out{files}.mesh"
         r = mpirun(2, "-m", "anisoadapt", "remesh", "--mesh-in", str(tmp_path / f"in{files}.mesh"),
                    "--distributed-in", "--mesh-out", str(out), "--distributed-out")
@@ -144,7 +143,7 @@ def test_distributed_files_under_mpirun(medit_input, tmp_path):
         assert "2 parts out" in r.stdout
         merged = read_mesh(out)
         merged.check()
-        assert parallel.parts_on_disk(out) == 2
+        assert parallel.part_count(out) == (2, merged.n_points)
         pieces = [parallel.read_part(out, k) for k in range(2)]
         for p in pieces:
             assert np.all(p.areas > 0) and p.point_data["metric"].shape == (p.n_points, 2, 2)
@@ -161,15 +160,24 @@ def test_distributed_files_under_mpirun(medit_input, tmp_path):
                "-q")
     assert r.returncode == 0, r.stderr
     assert abs(outs[2].n_triangles / read_mesh(direct).n_triangles - 1) < 0.01
-    # a lost part, a metric part that is not there: every rank stops, rank 0 says why
+    # a lost part, a metric part that is not there, a cut into more parts than triangles:
+    # every rank stops, rank 0 says why
+    parallel.part_path(tmp_path / "in2.mesh", 1).with_suffix(".sol").unlink()
     parallel.part_path(tmp_path / "in3.mesh", 2).unlink()
     r = mpirun(2, "-m", "anisoadapt", "remesh", "--mesh-in", str(tmp_path / "in3.mesh"), "--distributed-in",
                "--mesh-out", str(tmp_path / "x.mesh"), timeout=120)
-    assert r.returncode == 2 and "a part is missing" in r.stderr
+    assert r.returncode == 2 and "in3.2.mesh: no such file" in r.stderr
+    tiny = tmp_path / "tiny.mesh"
+    start_tiny = grid(0.0, 1.0, 0.0, 1.0, 1, 1)
+    write_mesh(start_tiny, tiny)
+    write_metric(tiny.with_suffix(".sol"), np.tile([1e-4, 0.0, 1e-4], (start_tiny.n_points, 1)), start_tiny)
+    r = mpirun(3, "-m", "anisoadapt", "remesh", "--mesh-in", str(tiny), "--mesh-out", str(tmp_path / "t.mesh"),
+               "--distributed-out", timeout=120)
+    assert r.returncode == 2 and "parts must be an int" in r.stderr
     r = mpirun(3, "-m", "anisoadapt", "remesh", "--mesh-in", str(tmp_path / "in2.mesh"), "--distributed-in",
-               "--mesh-out", str(tmp_path / "x.mesh"), "--metric-in", str(tmp_path / "missing.sol"), timeout=120)
+               "--mesh-out", str(tmp_path / "x.mesh"), timeout=120)
     assert not (tmp_path / "x.mesh").exists()
-    assert r.returncode == 2 and "missing.0.sol" in r.stderr
+    assert r.returncode == 2 and "no metric" in r.stderr
 
 
 @needs_mpi

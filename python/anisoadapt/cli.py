@@ -533,12 +533,7 @@ def _distributed_input(args, comm, steps: _WorkerSteps):
     """--distributed-in: (mesh, metric) of the parts of --mesh-in, joined (under mpirun each
     rank reads its own; one process reads every part on disk)."""
     if comm is None:
-        count = parallel.parts_on_disk(args.mesh_in)
-        if count == 0:
-            raise FileNotFoundError(f"{parallel.part_path(args.mesh_in, 0)}: no such file (--distributed-in reads "
-                                    f"the parts {parallel.part_path(args.mesh_in, 0).name}, ...)")
-        mesh, metric = parallel.without_metric(parallel.join(
-            [parallel.read_part(args.mesh_in, k, args.metric_in) for k in range(count)]))
+        mesh, metric = parallel.without_metric(parallel.read_all_parts(args.mesh_in, args.metric_in))
     else:
         steps.start("read")
         try:
@@ -555,12 +550,7 @@ def _write_parts(out, args, comm, steps: _WorkerSteps, threads: int) -> None:
     """--distributed-out: the parts of `out` beside --mesh-out, one per rank (one process:
     one part)."""
     if comm is None:
-        part = parallel.split(out, 1)[0]
-        write_mesh(part, parallel.part_path(args.mesh_out, 0), threads=threads)
-        sol = args.metric_out if args.metric_out is not None else (
-            Path(args.mesh_out).with_suffix(".sol") if Path(args.mesh_out).suffix.lower() == ".mesh" else None)
-        if sol is not None:
-            write_metric(parallel.part_path(sol, 0), part.point_data["metric"], part, threads=threads)
+        parallel.write_part(parallel.split(out, 1)[0], args.mesh_out, 0, 1, out.n_points, args.metric_out, threads)
         return
     steps.start("write")
     try:
@@ -799,13 +789,14 @@ def _add_remesh(sub) -> None:
                         "the same name; other formats carry it as point data 'metric')")
     r.add_argument("--report", metavar="FILE.json", help="JSON report: counts, remesher stats, timings")
     r.add_argument("--distributed-in", action="store_true",
-                   help="--mesh-in is a distributed mesh: read its parts STEM.<rank>.SUFFIX (each with a "
-                        "GlobalVertexIds section, its metric in STEM.<rank>.sol or the parts of --metric-in), "
-                        "each rank its own under mpirun (one process joins every part on disk)")
+                   help="--mesh-in is a distributed mesh: read its parts STEM.<k>.mesh, as many as part 0 "
+                        "says (Medit with DistributedPart and GlobalVertexIds sections, the metric in "
+                        "STEM.<k>.sol or the parts of --metric-in), part k on rank k mod N under mpirun (one "
+                        "process reads them all)")
     r.add_argument("--distributed-out", action="store_true",
-                   help="also write the result as a distributed mesh beside --mesh-out: one part per rank "
-                        "(one process: one part), STEM.<rank>.SUFFIX with GlobalVertexIds, its metric in "
-                        "STEM.<rank>.sol (or the parts of --metric-out)")
+                   help="also write the result as a distributed mesh beside a .mesh --mesh-out: one part per "
+                        "rank (one process: one part), STEM.<rank>.mesh with DistributedPart and "
+                        "GlobalVertexIds sections, its metric in STEM.<rank>.sol (or the parts of --metric-out)")
     _add_geometry_flags(r.add_argument_group("geometry (default: the polygon of --mesh-in; its labels are kept)"))
     _add_option_flags(r.add_argument_group("remesher options (RemeshOptions)"), RemeshOptions)
     r.set_defaults(run=_remesh)

@@ -12,10 +12,12 @@ written. The other element sections (Quadrilaterals, Tetrahedra, ...) are read a
 cells (`Mesh.from_meshio` keeps only the triangles and edges), the remaining known
 sections (Ridges, Normals, RequiredTriangles, ...) skipped.
 
-One section is anisoadapt's own: ``GlobalVertexIds`` (one integer a row, a vertex's
-1-based number in the whole mesh of n vertices, 1 to n), written for ``point_data["global_id"]`` (0-based) and
-read back into it. It marks a file as one part of a distributed mesh
-(`anisoadapt.parallel.write_parts`); other Medit readers skip or refuse the keyword.
+Two sections are anisoadapt's own, those of a part of a distributed mesh
+(`anisoadapt.parallel.write_part`): ``DistributedPart`` (one row: the part's 1-based
+number, the number of parts, the vertices of the whole mesh; written when asked, read by
+`part_header`) and ``GlobalVertexIds`` (one integer a row, each vertex's 1-based number
+in the whole mesh, 1 to n over all parts), written for ``point_data["global_id"]``
+(0-based) and read back into it. Other Medit readers skip or refuse the keywords.
 """
 
 from __future__ import annotations
@@ -46,6 +48,8 @@ ELEMENTS = {"Edges": ("line", 2), "Triangles": ("triangle", 3), "Quadrilaterals"
 INDEX_LISTS = ("Corners", "RequiredVertices", "RequiredEdges")
 #: anisoadapt's section of the vertices' 1-based numbers in the whole mesh (a part's file).
 GLOBAL_IDS = "GlobalVertexIds"
+#: anisoadapt's section of a part's place: one row, its 1-based number, the parts, the vertices in all.
+PART = "DistributedPart"
 #: Sections skipped: keyword -> numbers a row (0: the dimension).
 SKIPPED = {"Ridges": 1, "RequiredTriangles": 1, "RequiredQuadrilaterals": 1, "RequiredTetrahedra": 1,
            "RequiredHexahedra": 1, "Normals": 0, "Tangents": 0, "NormalAtVertices": 2,
@@ -115,14 +119,20 @@ def _refs(data: dict, name: str, n: int) -> np.ndarray:
     return np.ones(n, dtype=np.int64)
 
 
-def write_medit(path: Path, mesh, threads: int = 1) -> None:
+def write_medit(path: Path, mesh, threads: int = 1, part: tuple[int, int, int] | None = None) -> None:
     """Medit ASCII: coordinates in shortest exact round-trip form, 1-based indices; the
     corners and required vertices after the vertices (MMG's order), the labels as the
-    triangles' references and an Edges section. `threads`: see `write_rows`."""
+    triangles' references and an Edges section. `threads`: see `write_rows`. `part`
+    (k, parts, vertices): the file is part k (0-based) of a distributed mesh of `parts`
+    parts and `vertices` vertices in all, said in a ``DistributedPart`` section (one row:
+    k + 1, parts, vertices) before the vertices (`part_header` reads it back)."""
     n, m, k = mesh.n_points, mesh.n_triangles, len(mesh.labelled_edges)
     refs = mesh.cell_labels if mesh.has_labels else _refs(mesh.cell_data, "medit:ref", m)
     with open(path, "wb") as fh:
-        fh.write(f"MeshVersionFormatted 2\n\nDimension 2\n\nVertices\n{n}\n".encode())
+        fh.write(b"MeshVersionFormatted 2\n\nDimension 2\n\n")
+        if part is not None:
+            fh.write(f"{PART}\n1\n{part[0] + 1} {part[1]} {part[2]}\n\n".encode())
+        fh.write(f"Vertices\n{n}\n".encode())
         write_rows(fh, mesh.points, _refs(mesh.point_data, "medit:ref", n)[:, None], threads)
         for keyword, vertices in (("Corners", mesh.corners), ("RequiredVertices", mesh.required_vertices)):
             if len(vertices):
@@ -202,8 +212,15 @@ def read_medit(path: Path) -> tuple[meshio.Mesh, dict]:
                 rows = r.rows(keyword, width + 1)
                 cells.append((kind, rows[:, :width] - 1))
                 cell_refs.append(rows[:, width])
-            elif keyword in INDEX_LISTS or keyword == GLOBAL_IDS:
+            elif keyword == GLOBAL_IDS:
+                ids = r.rows(keyword, 1, np.float64)[:, 0]
+                if not np.all(ids == np.floor(ids)):
+                    raise ValueError(f"{path}: {GLOBAL_IDS} has a number that is not an integer")
+                lists[keyword] = ids.astype(np.int64) - 1
+            elif keyword in INDEX_LISTS:
                 lists[keyword] = r.rows(keyword, 1)[:, 0] - 1
+            elif keyword == PART:
+                r.rows(keyword, 3)  # (read by part_header)
             elif keyword in SKIPPED:
                 r.rows(keyword, SKIPPED[keyword] or (dim or 2), np.float64)
             elif keyword in ("Identifier", "Geometry"):
@@ -228,13 +245,32 @@ def read_medit(path: Path) -> tuple[meshio.Mesh, dict]:
     point_data = {"medit:ref": points[:, dim].astype(np.int64)}
     if GLOBAL_IDS in lists:
         ids = lists[GLOBAL_IDS]
-        if len(ids) != n or (n and ids.min() < 0):
-            raise ValueError(f"{path}: {GLOBAL_IDS} has {len(ids)} rows for {n} vertices"
-                             + ("" if len(ids) != n else ", and a number below 1"))
+        if len(ids) != n:
+            raise ValueError(f"{path}: {GLOBAL_IDS} has {len(ids)} rows for {n} vertices")
+        if n and ids.min() < 0:
+            raise ValueError(f"{path}: {GLOBAL_IDS} has a number below 1")
         point_data["global_id"] = ids
     m = meshio.Mesh(points[:, :dim], cells, point_data=point_data, cell_data={"medit:ref": cell_refs})
     return m, {"corners": lists.get("Corners", np.zeros(0, np.int64)),
                "required_vertices": np.concatenate(required)}
+
+
+def part_header(path: Path) -> tuple[int, int, int] | None:
+    """(k, parts, vertices) of a part's ``DistributedPart`` section (k 0-based), read from
+    the file's first lines (the section comes before the vertices); None if it has none.
+    ValueError for a section that is not one row of three positive integers, k <= parts."""
+    with open(path, "rb") as fh:
+        r = _Reader(fh, path)
+        while (keyword := r.word()) not in (None, "End", "Vertices"):
+            if keyword == PART:
+                row = r.rows(keyword, 3)
+                if len(row) != 1 or row.min() < 1 or row[0, 0] > row[0, 1]:
+                    raise ValueError(f"{path}: {PART} must be one row: the part's number (1 to the parts), "
+                                     f"the parts, the vertices in all; got {row.tolist()}")
+                return int(row[0, 0]) - 1, int(row[0, 1]), int(row[0, 2])
+            if keyword in ("MeshVersionFormatted", "Dimension"):
+                r.integer(keyword)
+    return None
 
 
 def _check_indices(path: Path, keyword: str, indices: np.ndarray, count: int, what: str) -> None:

@@ -354,7 +354,8 @@ class PolishOptions:
     spike_rounds: int = _opt(3, "rounds of splitting the longest edges of error spikes and of the worst "
                                 "triangles")
     window: int = _opt(20_000, "on a larger mesh, polish the balls of the vertices of this many worst "
-                               "triangles only (0: the whole mesh)", minimum=0)
+                               "triangles only (0: the whole mesh); for an Lp norm or H1, the whole mesh in "
+                               "one round, no restarts", minimum=0)
     restarts: int = _opt(3, "fresh rounds from full steps, while a round lowers the maximum by 1% or more",
                          minimum=0)
     redistribute: int = _opt(4, "rounds of collapsing edges of the lowest-error triangles to give the "

@@ -27,12 +27,14 @@ or from the command line: ``mpirun -n 4 anisoadapt remesh --mesh-in in.mesh --me
 out.mesh`` (the CLI sees that it runs under MPI).
 
 Distributed files (one part per rank, as ParMmg's distributed input and output): a part is
-a Medit file whose ``GlobalVertexIds`` section numbers its vertices in the whole mesh
-(`anisoadapt.io_medit`; ``point_data["global_id"]``), named ``stem.<rank>.mesh`` for a
-``stem.mesh`` (`part_path`), its metric in ``stem.<rank>.sol``. `read_parts` (every rank
-reads its own file, the root joins them) and `write_parts` (the root cuts the mesh into
-one part per rank in space order, every rank writes its own) are collective;
-`split` and `join` do the cutting and joining without MPI. From the command line:
+a Medit file with two more sections (`anisoadapt.io_medit`), ``DistributedPart`` (its
+number, the number of parts, the vertices in all) and ``GlobalVertexIds`` (its vertices'
+numbers in the whole mesh, ``point_data["global_id"]``), named ``stem.<k>.mesh`` for a
+``stem.mesh`` (`part_path`), its metric in ``stem.<k>.sol``. `read_parts` (the ranks read
+the parts, the root joins them) and `write_parts` (the root cuts the mesh into one part
+per rank in space order, every rank writes its own) are collective, and any rank's
+failure is raised on every rank; `split`, `join`, `read_part`, `write_part` and
+`read_all_parts` work without MPI. From the command line:
 ``mpirun -n 4 anisoadapt remesh --mesh-in in.mesh --distributed-in --mesh-out out.mesh
 --distributed-out`` reads in.0.mesh ... in.3.mesh and writes out.0.mesh ... out.3.mesh
 plus the merged out.mesh.
@@ -49,7 +51,8 @@ import numpy as np
 
 from anisoadapt import _core
 from anisoadapt.domain import Domain
-from anisoadapt.io import read_mesh, read_metric, write_mesh, write_metric
+from anisoadapt.io import read_mesh, read_metric, write_metric
+from anisoadapt.io_medit import part_header, write_medit
 from anisoadapt.mesh import Mesh
 from anisoadapt.mesh_arrays import edge_keys, half_edges
 from anisoadapt.options import RemeshOptions
@@ -297,7 +300,7 @@ def split(mesh: Mesh, parts: int) -> list[Mesh]:
     return out
 
 
-def join(parts: list[Mesh]) -> Mesh:
+def join(parts: list[Mesh], vertices: int | None = None) -> Mesh:
     """The one mesh of the parts of a distributed mesh (`split`'s, or files' read back):
     the vertices numbered by their ``point_data["global_id"]`` in increasing order (the
     vertices of `split`'s mesh come back in its order), the triangles sorted by their
@@ -306,11 +309,12 @@ def join(parts: list[Mesh]) -> Mesh:
     every part has (from the first part with the vertex).
 
     The ids of all parts together must be 0 to n - 1 for n vertices (as `split` gives
-    them): a lost part file is then found by its vertices of its own.
+    them), n = `vertices` if given (a part's file says it): a lost part is then found by
+    the ids it alone had.
 
     Raises ValueError naming the part: one without global ids, ids that repeat within a
-    part, ids with a gap (a part missing), a vertex whose coordinates differ between two
-    parts, a triangle in two parts."""
+    part, ids that do not cover 0 to n - 1 (a part missing), a vertex whose coordinates
+    differ between two parts, a triangle in two parts."""
     if not parts:
         raise ValueError("no parts to join")
     gids = []
@@ -324,16 +328,17 @@ def join(parts: list[Mesh]) -> Mesh:
         if len(np.unique(g)) != len(g):
             raise ValueError(f"part {k}: a global vertex id is given to two of its vertices")
         gids.append(g)
-    every, where = np.unique(np.concatenate(gids), return_inverse=True)
-    if every[0] != 0 or every[-1] != len(every) - 1:
-        gap = int(np.flatnonzero(every != np.arange(len(every)))[0])
-        raise ValueError(f"the parts' global vertex ids are not 0 to {len(every) - 1} ({len(every)} vertices): "
-                         f"{gap} is missing (a part is missing, or the ids have gaps)")
+    every, first, where = np.unique(np.concatenate(gids), return_index=True, return_inverse=True)
+    n = len(every) if vertices is None else int(vertices)
+    if len(every) != n or every[0] != 0 or every[-1] != n - 1:
+        present = np.zeros(max(n, int(every[-1]) + 1), bool)
+        present[every[every >= 0]] = True
+        gap = int(np.flatnonzero(~present)[0]) if not present[:n].all() else int(every[-1])
+        raise ValueError(f"the parts' global vertex ids are not 0 to {n - 1} ({n} vertices): "
+                         f"{gap + 1} (1-based) is {'missing' if gap < n else 'beyond them'} "
+                         f"(a part is missing, or the ids have gaps)")
     offsets = np.cumsum([0] + [len(g) for g in gids])
     to_global = [where[offsets[k]:offsets[k + 1]] for k in range(len(parts))]
-    first = np.full(len(every), -1, np.int64)  # the first (part, vertex) of each id, as a flat index
-    flat = np.arange(offsets[-1])
-    first[where[::-1]] = flat[::-1]
     points = np.concatenate([m.points for m in parts])
     for k, m in enumerate(parts):
         other = points[first[to_global[k]]]
@@ -373,39 +378,89 @@ def join(parts: list[Mesh]) -> Mesh:
 
 
 def _agree(comm, error: str | None) -> None:
-    """Collective: raises on every rank the first rank's error (ValueError naming the rank)
-    if any rank has one, so that none is left waiting."""
+    """Collective: if any rank has an error, raises on every rank ValueError naming each
+    rank that has one, so that none is left waiting."""
     errors = comm.allgather(error)
     bad = [f"rank {r}: {e}" for r, e in enumerate(errors) if e is not None]
     if bad:
         raise ValueError("; ".join(bad))
 
 
-def read_part(path, rank: int, metric_path=None) -> Mesh:
-    """Part `rank` of the distributed mesh `path`: ``part_path(path, rank)`` read
+def _on_root(comm, root: int, work):
+    """Collective: `work()` on the root, its result broadcast; any exception it raises is
+    raised on every rank as ValueError (the same text), so that none is left waiting."""
+    value, error = None, None
+    if comm.rank == root:
+        try:
+            value = work()
+        except Exception as exc:  # noqa: BLE001 - every rank raises it
+            error = str(exc) or type(exc).__name__
+    value, error = comm.bcast((value, error), root=root)
+    if error is not None:
+        raise ValueError(error)
+    return value
+
+
+def _sol_path(path, metric_path):
+    """The metric file beside a mesh file: `metric_path`, else the .sol of a .mesh, else None."""
+    if metric_path is not None:
+        return Path(metric_path)
+    return Path(path).with_suffix(".sol") if Path(path).suffix.lower() == ".mesh" else None
+
+
+def part_count(path) -> tuple[int, int]:
+    """(parts, vertices in all) of the distributed mesh `path`, from its part 0's
+    ``DistributedPart`` section. FileNotFoundError if part 0 is missing, ValueError if it
+    is not a part (no such section)."""
+    first = part_path(path, 0)
+    if not first.is_file():
+        raise FileNotFoundError(f"{first}: no such file (the first part of the distributed mesh {path})")
+    header = part_header(first)
+    if header is None:
+        raise ValueError(f"{first}: no DistributedPart section (not a part of a distributed mesh)")
+    return header[1], header[2]
+
+
+def read_part(path, k: int, metric_path=None, parts: tuple[int, int] | None = None) -> Mesh:
+    """Part `k` of the distributed mesh `path`: ``part_path(path, k)`` read
     (`anisoadapt.io.read_mesh`) with its metric in ``point_data["metric"]`` (n, 2, 2) from
-    ``part_path(metric_path, rank)`` (default: the .sol beside a .mesh part, if there is
-    one). Raises FileNotFoundError, or ValueError for a file that does not read or has no
-    global vertex ids."""
-    part = read_mesh(part_path(path, rank))
+    ``part_path(metric_path, k)`` (default: the .sol beside a .mesh part, if there is
+    one). `parts` (parts, vertices), as `part_count` gives them: the file must say the
+    same. Raises FileNotFoundError, or ValueError for a file that does not read, is not
+    part k of such a mesh or has no global vertex ids."""
+    file = part_path(path, k)
+    if not file.is_file():
+        raise FileNotFoundError(f"{file}: no such file (part {k} of the distributed mesh {path})")
+    header = part_header(file)
+    if header is None or header[0] != k or (parts is not None and header[1:] != tuple(parts)):
+        raise ValueError(f"{file}: its DistributedPart section says {header}, expected part {k}"
+                         + (f" of {parts[0]} parts and {parts[1]} vertices" if parts is not None else ""))
+    part = read_mesh(file)
     if "global_id" not in part.point_data:
-        raise ValueError(f"{part_path(path, rank)}: no GlobalVertexIds section (not a part of a distributed mesh)")
-    sol = part_path(metric_path, rank) if metric_path is not None else None
-    if sol is None and Path(path).suffix.lower() == ".mesh":
-        sol = part_path(Path(path).with_suffix(".sol"), rank)
-        sol = sol if sol.is_file() else None
-    if sol is not None:
-        part.point_data["metric"] = read_metric(sol, part.n_points)
+        raise ValueError(f"{file}: no GlobalVertexIds section (not a part of a distributed mesh)")
+    sol = _sol_path(path, metric_path)
+    if sol is not None and (metric_path is not None or part_path(sol, k).is_file()):
+        part.point_data["metric"] = read_metric(part_path(sol, k), part.n_points)
     return part
 
 
-def parts_on_disk(path) -> int:
-    """How many parts of the distributed mesh `path` exist: the files ``part_path(path, k)``
-    for k = 0, 1, ... up to the first missing one."""
-    k = 0
-    while part_path(path, k).is_file():
-        k += 1
-    return k
+def read_all_parts(path, metric_path=None) -> Mesh:
+    """Every part of the distributed mesh `path` read in this process and joined."""
+    count = part_count(path)
+    return join([read_part(path, k, metric_path, count) for k in range(count[0])], vertices=count[1])
+
+
+def write_part(part: Mesh, path, k: int, parts: int, vertices: int, metric_path=None, threads: int = 1) -> None:
+    """`part` (with ``point_data["global_id"]``, as `split` gives it) written as part `k` of
+    `parts` of a distributed mesh of `vertices` vertices: ``part_path(path, k)`` (Medit, with
+    its DistributedPart and GlobalVertexIds sections) and its ``point_data["metric"]`` in
+    ``part_path(metric_path, k)`` (default: the .sol beside it)."""
+    if Path(path).suffix.lower() != ".mesh":
+        raise ValueError(f"{path}: the parts of a distributed mesh are Medit .mesh files")
+    write_medit(part_path(path, k), part, threads, part=(k, parts, vertices))
+    sol = _sol_path(path, metric_path)
+    if sol is not None and "metric" in part.point_data:
+        write_metric(part_path(sol, k), part.point_data["metric"], part, threads=threads)
 
 
 def without_metric(mesh: Mesh) -> tuple[Mesh, np.ndarray | None]:
@@ -415,60 +470,54 @@ def without_metric(mesh: Mesh) -> tuple[Mesh, np.ndarray | None]:
 
 
 def read_parts(path, comm=None, metric_path=None, root: int = 0) -> tuple[Mesh | None, np.ndarray | None]:
-    """Collective: the parts of a distributed mesh on disk (``part_path(path, k)`` for k = 0,
-    1, ... up to the first missing file, `parts_on_disk`) read by the ranks, part k by rank
-    k modulo the number of ranks (`read_part`: with its metric), and joined on the root
-    (`join`).
+    """Collective: the parts of a distributed mesh (as many as its part 0 says,
+    `part_count`) read by the ranks, part k by rank k modulo the number of ranks
+    (`read_part`: with its metric), and joined on the root (`join`).
 
     Returns on the root (mesh, metric (n, 2, 2), or None unless every part has one),
-    elsewhere (None, None). Raises on every rank ValueError naming the rank whose file
-    does not read (or the first part's name if there is none), and what `join` raises."""
+    elsewhere (None, None). Any failure (a missing or unreadable part, one that is not
+    what part 0 says, what `join` raises) is raised on every rank as ValueError naming
+    the rank."""
     comm = comm if comm is not None else world()
-    count = comm.bcast(parts_on_disk(path) if comm.rank == root else None, root=root)
-    if count == 0:
-        raise ValueError(f"{part_path(path, 0)}: no such file (the first part of the distributed mesh {path})")
+    count = _on_root(comm, root, lambda: part_count(path))
     mine, error = [], None
     try:
-        mine = [read_part(path, k, metric_path) for k in range(comm.rank, count, comm.size)]
-    except (OSError, ValueError) as exc:
-        error = str(exc)
+        mine = [read_part(path, k, metric_path, count) for k in range(comm.rank, count[0], comm.size)]
+    except Exception as exc:  # noqa: BLE001 - every rank raises it
+        error = str(exc) or type(exc).__name__
     _agree(comm, error)
     gathered = comm.gather(mine, root=root)
-    error, mesh = None, None
-    if comm.rank == root:
-        parts = [gathered[k % comm.size][k // comm.size] for k in range(count)]  # in the order of k
-        try:
-            mesh = join(parts)
-        except ValueError as exc:
-            error = f"the parts of {path}: {exc}"
-    error = comm.bcast(error, root=root)
-    if error is not None:
-        raise ValueError(error)
-    if comm.rank != root:
-        return None, None
-    return without_metric(mesh)
+    joined = []
+
+    def join_on_root():  # (kept on the root: only the verdict is broadcast)
+        joined.append(join([gathered[k % comm.size][k // comm.size] for k in range(count[0])], vertices=count[1]))
+
+    _on_root(comm, root, join_on_root)
+    return without_metric(joined[0]) if comm.rank == root else (None, None)
 
 
 def write_parts(mesh: Mesh | None, path, comm=None, metric_path=None, root: int = 0, threads: int = 1) -> None:
     """Collective: the root's `mesh` cut into one part per rank (`split`), every rank writing
-    its own to ``part_path(path, rank)`` (`anisoadapt.io.write_mesh`), with its metric
-    (``point_data["metric"]``) in ``part_path(metric_path, rank)`` (default: the .sol
-    beside a .mesh part). Other ranks pass None for `mesh`. Raises on every rank the
-    error of any rank's write."""
+    its own (`write_part`: ``part_path(path, rank)``, its metric from
+    ``point_data["metric"]`` in ``part_path(metric_path, rank)``, default the .sol beside
+    it). Other ranks pass None for `mesh`. Any failure (the cut, a write) is raised on
+    every rank as ValueError naming the rank."""
     comm = comm if comm is not None else world()
-    pieces = split(mesh, comm.size) if comm.rank == root else None
-    part = comm.scatter(pieces, root=root)
+    pieces = []
+
+    def cut():  # (the pieces stay on the root until the scatter; the vertex count is broadcast)
+        pieces.extend(split(mesh, comm.size))
+        return mesh.n_points
+
+    vertices = _on_root(comm, root, cut)
+    part = comm.scatter(pieces if comm.rank == root else None, root=root)
     error = None
     try:
-        write_mesh(part, part_path(path, comm.rank), threads=threads)
-        sol = metric_path if metric_path is not None else (
-            Path(path).with_suffix(".sol") if Path(path).suffix.lower() == ".mesh" else None)
-        if sol is not None and "metric" in part.point_data:
-            write_metric(part_path(sol, comm.rank), part.point_data["metric"], part, threads=threads)
-    except (OSError, ValueError) as exc:
-        error = str(exc)
+        write_part(part, path, comm.rank, comm.size, vertices, metric_path, threads)
+    except Exception as exc:  # noqa: BLE001 - every rank raises it
+        error = str(exc) or type(exc).__name__
     _agree(comm, error)
 
 
-__all__ = ["join", "launched_by_mpi", "part_path", "parts_on_disk", "read_part", "read_parts", "release",
-           "remesh", "split", "spread", "without_metric", "world", "write_parts"]
+__all__ = ["join", "launched_by_mpi", "part_count", "part_path", "read_all_parts", "read_part", "read_parts",
+           "release", "remesh", "split", "spread", "without_metric", "world", "write_part", "write_parts"]

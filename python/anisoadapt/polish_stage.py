@@ -68,9 +68,10 @@ def polish_stage(mesh: Mesh, f, elements: int, po: PolishOptions, order: int, tr
     if norm != np.inf:
         if po.window and mesh.n_triangles > po.window:
             # Every triangle counts in the sum, so no window; but restarts cost about 2.5
-            # times the first round for little: L2 adapt of f1 at 100k, polishing 78.5 s
-            # and L2 x 0.946 with restarts, 23.0 s and x 0.964 without (the whole adapt
-            # then 1.36 times the L-infinity one's 20.7 s; benchmarks/norms.py --time).
+            # times the first round for little: L2 adapt of f1 at 100k (8 directions),
+            # polishing 78.5 s and L2 x 0.946 with restarts, 23.0 s and x 0.964 without.
+            # With lp_directions 4 as well the whole adapt took 1.03 times the L-infinity
+            # one (21.8 s against 21.1 s; benchmarks/norms.py --time 100000).
             po = dataclasses.replace(po, restarts=0)
         mesh, report = polish(mesh, f, po, norm=norm)
         err, tri_err = interpolation_error(mesh.points, mesh.triangles, f, order=order, norm=norm)
