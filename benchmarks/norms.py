@@ -11,10 +11,10 @@ Debian's freefem++) get the norm's metric (`linf_metric(..., norm=...)`, exact H
 gradation of ours) at the vertices of the same start, rectangle(N), rescaled until their
 count is within 3% of N: one call, and 5 calls each on the metric recomputed at the
 vertices of the previous output. With ``--time N`` (the issue asks 100000), also `adapt`
-of f1 at N for L-infinity and for L2, each timed once in this process, and the check that
-L2 costs at most 1.5 times L-infinity (``--time 100000 --sizes`` with no size runs only
-that, no error targets either: about a minute; L-infinity runs first, in the same process). Prints the tables and the checks of the issue's bars, writes
-``norms.json``; exit status 1 when a check fails.
+of f1 at N for L-infinity and for L2, each timed once in this process (L-infinity first),
+and the check that L2 costs at most 1.5 times L-infinity (``--time 100000 --sizes`` with
+no size runs only that, no error targets either: about a minute). Prints the tables and
+the checks of the issue's bars, writes ``norms.json``; exit status 1 when a check fails.
 """
 
 from __future__ import annotations

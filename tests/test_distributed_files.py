@@ -97,7 +97,8 @@ def test_parts_round_trip_through_medit_files(tmp_path):
     assert np.array_equal(mesh.points, m.points) and triangle_set(mesh) == triangle_set(m)
     assert edge_label_map(mesh) == edge_label_map(m)
     assert metric.shape == (m.n_points, 2, 2) and np.allclose(metric[:, 0, 1], m.point_data["metric"][:, 1])
-    assert np.array_equal(parallel.read_all_parts(tmp_path / "x.mesh").triangles, j.triangles)
+    whole, whole_metric = parallel.read_all_parts(tmp_path / "x.mesh")
+    assert np.array_equal(whole.triangles, j.triangles) and np.array_equal(whole_metric, metric)
     # a whole mesh's file is not a part; a part read as another one, or of another mesh, is refused
     write_mesh(m, tmp_path / "whole.0.mesh")
     with pytest.raises(ValueError, match="no DistributedPart"):

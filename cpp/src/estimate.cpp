@@ -94,11 +94,6 @@ void Polisher::prepare_estimator() {
   for (size_t r = 0; r < est_.rows; ++r)
     for (size_t j = 0; j < k; ++j)
       fit_blocks_[(r / kBlock) * k * kBlock + j * kBlock + r % kBlock] = est_.fit[r * k + j];
-  const size_t grows = est_.gradient.size() / std::max<size_t>(k, 1);  // 2d (H1), else 0
-  grad_blocks_.assign(((grows + kBlock - 1) / kBlock) * k * kBlock, 0.0);
-  for (size_t r = 0; r < grows; ++r)
-    for (size_t j = 0; j < k; ++j)
-      grad_blocks_[(r / kBlock) * k * kBlock + j * kBlock + r % kBlock] = est_.gradient[r * k + j];
   // p = 2 (and H1): the quadratic forms of the contributions (quad_), the same sums with
   // k x k multiply-adds a triangle instead of rows x k
   quad_.clear();
@@ -279,7 +274,9 @@ double Polisher::pair_error(size_t c, int64_t bp, const double* values, double b
     const double p = est_.p, *w = est_.weights.data();
     double sum = 0.0;
     if (est_.h1()) {
-      // |J^-T (g0, g1)|^2 = (|b|^2 g0^2 - 2 a.b g0 g1 + |a|^2 g1^2) / det^2, J = [a b] (the inverse transpose of the Jacobian [q0 - q2, q1 - q2] on the derivatives)
+      // the barycentric derivatives (g0, g1) mapped by the inverse transpose of the
+      // Jacobian J = [a b] = [q0 - q2, q1 - q2]:
+      // |J^-T (g0, g1)|^2 = (|b|^2 g0^2 - 2 a.b g0 g1 + |a|^2 g1^2) / det^2
       const Vec2 a = q[0] - q[2], b = q[1] - q[2];
       const double det = a.x * b.y - b.x * a.y;
       if (det == 0.0) return std::numeric_limits<double>::infinity();

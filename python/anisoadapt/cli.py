@@ -533,7 +533,7 @@ def _distributed_input(args, comm, steps: _WorkerSteps):
     """--distributed-in: (mesh, metric) of the parts of --mesh-in, joined (under mpirun each
     rank reads its own; one process reads every part on disk)."""
     if comm is None:
-        mesh, metric = parallel.without_metric(parallel.read_all_parts(args.mesh_in, args.metric_in))
+        mesh, metric = parallel.read_all_parts(args.mesh_in, args.metric_in)
     else:
         steps.start("read")
         try:

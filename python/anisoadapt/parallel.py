@@ -330,12 +330,10 @@ def join(parts: list[Mesh], vertices: int | None = None) -> Mesh:
         gids.append(g)
     every, first, where = np.unique(np.concatenate(gids), return_index=True, return_inverse=True)
     n = len(every) if vertices is None else int(vertices)
-    if len(every) != n or every[0] != 0 or every[-1] != n - 1:
-        present = np.zeros(max(n, int(every[-1]) + 1), bool)
-        present[every[every >= 0]] = True
-        gap = int(np.flatnonzero(~present)[0]) if not present[:n].all() else int(every[-1])
-        raise ValueError(f"the parts' global vertex ids are not 0 to {n - 1} ({n} vertices): "
-                         f"{gap + 1} (1-based) is {'missing' if gap < n else 'beyond them'} "
+    missing, outside = np.setdiff1d(np.arange(n), every), every[(every < 0) | (every >= n)]
+    if missing.size or outside.size:
+        what = f"{missing[0] + 1} is missing" if missing.size else f"{outside[0] + 1} is outside them"
+        raise ValueError(f"the parts' global vertex ids are not 1 to {n} (1-based; {n} vertices): {what} "
                          f"(a part is missing, or the ids have gaps)")
     offsets = np.cumsum([0] + [len(g) for g in gids])
     to_global = [where[offsets[k]:offsets[k + 1]] for k in range(len(parts))]
@@ -444,10 +442,12 @@ def read_part(path, k: int, metric_path=None, parts: tuple[int, int] | None = No
     return part
 
 
-def read_all_parts(path, metric_path=None) -> Mesh:
-    """Every part of the distributed mesh `path` read in this process and joined."""
+def read_all_parts(path, metric_path=None) -> tuple[Mesh, np.ndarray | None]:
+    """`read_parts` in this process alone: every part of the distributed mesh `path` read
+    and joined; (mesh, metric or None) as `read_parts` returns them on its root."""
     count = part_count(path)
-    return join([read_part(path, k, metric_path, count) for k in range(count[0])], vertices=count[1])
+    return without_metric(join([read_part(path, k, metric_path, count) for k in range(count[0])],
+                               vertices=count[1]))
 
 
 def write_part(part: Mesh, path, k: int, parts: int, vertices: int, metric_path=None, threads: int = 1) -> None:
@@ -476,8 +476,8 @@ def read_parts(path, comm=None, metric_path=None, root: int = 0) -> tuple[Mesh |
 
     Returns on the root (mesh, metric (n, 2, 2), or None unless every part has one),
     elsewhere (None, None). Any failure (a missing or unreadable part, one that is not
-    what part 0 says, what `join` raises) is raised on every rank as ValueError naming
-    the rank."""
+    what part 0 says, what `join` raises) is raised on every rank as ValueError: naming
+    the ranks that failed to read, else with the root's message."""
     comm = comm if comm is not None else world()
     count = _on_root(comm, root, lambda: part_count(path))
     mine, error = [], None

@@ -183,7 +183,6 @@ class Polisher {
   size_t n_spoke_ids_ = 1;
   std::vector<std::vector<double>> node_err_;  // per thread: f - Pi_h f at the estimator nodes of one pair
   std::vector<double> fit_blocks_;  // est_.fit in blocks of rows, transposed (see pair_error)
-  std::vector<double> grad_blocks_;  // est_.gradient the same way (H1)
   // p = 2 and H1 with a fit: the contributions as quadratic forms in the nodes' errors e
   // (sum_r w_r (B e)_r^2 = e^T Q e, Q = B^T diag(w) B, k x k row-major; for H1 the three of
   // the two barycentric derivative rows, Q00, sym(Q01), Q11), instead of the rows one by one
